@@ -1,0 +1,1 @@
+"""Flight controller: the paper's controllers behind a MAVLink autopilot, driven by the HIL clock."""

@@ -1,0 +1,97 @@
+"""The HIL link's message contract (simulator <-> flight controller), modelled on PX4's simulator API.
+
+Lockstep: the simulator sends the vehicle's ground-truth state for simulation time t_k; the FC
+answers with actuator controls stamped with the same time_usec; the simulator integrates one step
+with them and only then sends the state for t_{k+1}. The FC's clock is the simulation clock.
+
+Simulator -> FC: ODOMETRY (MAVLink 2, id 331)
+    time_usec        simulation time, us
+    frame_id         MAV_FRAME_LOCAL_NED: x, y, z = north, east, down position, m
+    child_frame_id   MAV_FRAME_LOCAL_NED: vx, vy, vz are NED velocities, m/s
+    q                attitude quaternion (w, x, y, z), body FRD to NED
+    rollspeed, pitchspeed, yawspeed   body FRD angular rates, rad/s
+    covariances      NaN in the first element: unknown (ground truth)
+    estimator_type   MAV_ESTIMATOR_TYPE_UNKNOWN (this is simulator truth)
+
+FC -> simulator: HIL_ACTUATOR_CONTROLS (id 93)
+    time_usec        the time_usec of the state it answers
+    controls[0]      total thrust u_z, N (along body -z FRD, i.e. upward), >= 0 after saturation
+    controls[1..3]   generalized torques (roll, pitch, yaw) in NED/FRD sign convention, N m:
+                     (tau_phi, -tau_theta, -tau_psi) of the paper's eq. (2)
+    controls[4..15]  0
+    mode             MAV_MODE_FLAG bits; MAV_MODE_FLAG_SAFETY_ARMED set when armed
+    flags            HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP (1)
+"""
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from . import frames
+
+NAN = float("nan")
+_COV = [NAN] + [0.0] * 20
+ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+LOCKSTEP = 1
+
+
+class _Sink:
+    """File-like sink so that pymavlink's MAVLink.send() fills a buffer we then send ourselves."""
+    __slots__ = ("buf",)
+
+    def __init__(self):
+        self.buf = b""
+
+    def write(self, b):
+        self.buf = b
+
+
+def make_mav(sysid: int, compid: int):
+    sink = _Sink()
+    mav = mavlink.MAVLink(sink, srcSystem=sysid, srcComponent=compid)
+    mav.robust_parsing = True
+    return mav, sink
+
+
+def encode_state(mav, sink, time_usec: int, s) -> bytes:
+    """Paper-frame state (12 floats) at time_usec -> one ODOMETRY datagram."""
+    st = frames.state_to_ned(s)
+    n, e, d = st["pos"]
+    vn, ve, vd = st["vel"]
+    p, q, r = st["rates"]
+    mav.send(mav.odometry_encode(
+        time_usec, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_NED,
+        n, e, d, st["q"], vn, ve, vd, p, q, r, _COV, _COV, 0,
+        mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100))
+    return sink.buf
+
+
+def decode_state(msg):
+    """ODOMETRY -> (time_usec, paper-frame state list)."""
+    if msg.frame_id != mavlink.MAV_FRAME_LOCAL_NED or msg.child_frame_id != mavlink.MAV_FRAME_LOCAL_NED:
+        raise ValueError(f"ODOMETRY frames {msg.frame_id}/{msg.child_frame_id}: expected LOCAL_NED/LOCAL_NED")
+    s = frames.state_from_ned((msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz), msg.q,
+                              (msg.rollspeed, msg.pitchspeed, msg.yawspeed))
+    if not all(math.isfinite(v) for v in s):
+        raise ValueError("ODOMETRY carries non-finite values")
+    return msg.time_usec, s
+
+
+def encode_controls(mav, sink, time_usec: int, u, armed: bool) -> bytes:
+    """Paper-frame input (u_z, tau_phi, tau_theta, tau_psi) -> one HIL_ACTUATOR_CONTROLS datagram."""
+    tr, tp, ty = frames.torque_to_ned(u[1], u[2], u[3])
+    controls = [u[0], tr, tp, ty] + [0.0] * 12
+    mode = ARMED if armed else 0
+    mav.send(mav.hil_actuator_controls_encode(time_usec, controls, mode, LOCKSTEP))
+    return sink.buf
+
+
+def decode_controls(msg):
+    """HIL_ACTUATOR_CONTROLS -> (time_usec, paper-frame input tuple, armed)."""
+    c = msg.controls
+    tphi, ttheta, tpsi = frames.torque_from_ned(c[1], c[2], c[3])
+    u = (c[0], tphi, ttheta, tpsi)
+    if not all(math.isfinite(v) for v in u):
+        raise ValueError("HIL_ACTUATOR_CONTROLS carries non-finite values")
+    return msg.time_usec, u, bool(msg.mode & ARMED)

@@ -1,0 +1,221 @@
+"""Missions: the trajectory encoding, its validation, and the FC side of the mission protocol.
+
+Encoding of a timed trajectory as a standard mission (MISSION_ITEM_INT, mission_type MISSION):
+  item 0     MAV_CMD_USER_1 (31010), frame MAV_FRAME_MISSION: "trajectory timing"
+               param1  sample interval dt, s (> 0)
+               param2  horizontal spline: one knot every N samples (>= 1; 1 = interpolate)
+               param3  vertical / yaw spline: one knot every N samples (>= 1)
+               param4  time of the first waypoint, s after mission start (>= 0)
+  items 1..N MAV_CMD_NAV_WAYPOINT (16), frame MAV_FRAME_LOCAL_NED: x, y = north, east in
+             metres * 1e4, z = down in metres, param4 = yaw in degrees (NED; NaN = 0);
+             waypoint i is reached at t = param4(item 0) + (i - 1) * dt.
+A mission without the timing item is refused with MAV_MISSION_UNSUPPORTED in this version.
+
+The protocol follows the MAVLink mission microservice: upload (MISSION_COUNT, then
+MISSION_REQUEST_INT for each item, MISSION_ACK), download (MISSION_REQUEST_LIST, MISSION_COUNT,
+items on request), clear (MISSION_CLEAR_ALL). Items are re-requested after 1.5 s without an
+answer, at most 5 times; a failed or cancelled upload keeps the previous mission.
+`MissionServer` is pure: it takes messages and the wall time, and returns messages to send.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from . import frames
+from .trajectory import Trajectory
+
+CMD_TRAJ_TIMING = mavlink.MAV_CMD_USER_1
+MAX_ITEMS = 100000
+TIMEOUT = 1.5
+RETRIES = 5
+
+
+@dataclass(frozen=True)
+class Item:
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+
+    @classmethod
+    def from_msg(cls, m) -> "Item":
+        if m.get_type() == "MISSION_ITEM":   # deprecated float form: convert to the INT form
+            local = m.frame in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_OFFSET_NED)
+            sc = 1e4 if local else 1e7
+            x, y = int(round(m.x * sc)), int(round(m.y * sc))
+        else:
+            x, y = m.x, m.y
+        return cls(m.seq, m.frame, m.command, m.current, m.autocontinue,
+                   m.param1, m.param2, m.param3, m.param4, x, y, m.z)
+
+    def to_msg(self, mav, target_system, target_component):
+        return mav.mission_item_int_encode(
+            target_system, target_component, self.seq, self.frame, self.command, self.current,
+            self.autocontinue, self.param1, self.param2, self.param3, self.param4,
+            self.x, self.y, self.z, mavlink.MAV_MISSION_TYPE_MISSION)
+
+
+class MissionInvalid(ValueError):
+    def __init__(self, code: int, text: str):
+        super().__init__(text)
+        self.code = code
+
+
+def trajectory_from_items(items) -> tuple[Trajectory, float, float]:
+    """Validate a mission and build its trajectory. Returns (trajectory, t_first, dt)."""
+    if not items:
+        raise MissionInvalid(mavlink.MAV_MISSION_INVALID, "empty mission")
+    it0 = items[0]
+    if it0.command != CMD_TRAJ_TIMING:
+        raise MissionInvalid(mavlink.MAV_MISSION_UNSUPPORTED,
+                             "item 0 must be the trajectory timing item (MAV_CMD_USER_1); "
+                             "untimed waypoint missions are not supported yet")
+    dt, mxy, mz, tfirst = it0.param1, it0.param2, it0.param3, it0.param4
+    if not (math.isfinite(dt) and 0.001 <= dt <= 3600):
+        raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM1, f"timing: dt = {dt} s not in [0.001, 3600]")
+    for v, code, nm in ((mxy, mavlink.MAV_MISSION_INVALID_PARAM2, "horizontal knot spacing"),
+                        (mz, mavlink.MAV_MISSION_INVALID_PARAM3, "vertical knot spacing")):
+        if not (math.isfinite(v) and v >= 1 and v == int(v)):
+            raise MissionInvalid(code, f"timing: {nm} must be a whole number >= 1, got {v}")
+    if not (math.isfinite(tfirst) and tfirst >= 0):
+        raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM4, f"timing: start time {tfirst} must be >= 0")
+    pts, yaws = [], []
+    for it in items[1:]:
+        if it.command != mavlink.MAV_CMD_NAV_WAYPOINT:
+            raise MissionInvalid(mavlink.MAV_MISSION_UNSUPPORTED,
+                                 f"item {it.seq}: command {it.command} not supported after the timing item")
+        if it.frame != mavlink.MAV_FRAME_LOCAL_NED:
+            raise MissionInvalid(mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+                                 f"item {it.seq}: frame {it.frame}, expected MAV_FRAME_LOCAL_NED (1)")
+        if not math.isfinite(it.z):
+            raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM7, f"item {it.seq}: z is not finite")
+        pts.append(frames.pos_from_ned(it.x * 1e-4, it.y * 1e-4, it.z))
+        yaw_ned = math.radians(it.param4) if math.isfinite(it.param4) else 0.0
+        yaws.append(-yaw_ned)
+    if len(pts) < 2:
+        raise MissionInvalid(mavlink.MAV_MISSION_INVALID, "a trajectory needs at least 2 waypoints")
+    t = [tfirst + i * dt for i in range(len(pts))]
+    try:
+        traj = Trajectory(t, pts, yaws, m_xy=int(mxy), m_z=int(mz))
+    except ValueError as e:
+        raise MissionInvalid(mavlink.MAV_MISSION_INVALID, str(e)) from None
+    return traj, tfirst, dt
+
+
+class MissionServer:
+    """FC side of the mission protocol (pure). handle(msg, now) / tick(now) -> list of messages."""
+
+    def __init__(self, mav, on_new_mission, can_change=lambda: (True, "")):
+        self.mav = mav
+        self.items: list[Item] = []
+        self.on_new_mission = on_new_mission   # called with (items, trajectory, t_first, dt)
+        self.can_change = can_change           # -> (ok, reason)
+        self.up = None      # upload in progress: dict
+        self.text = []      # STATUSTEXT lines to send
+
+    def _ack(self, m_or_peer, code, mtype=mavlink.MAV_MISSION_TYPE_MISSION):
+        ts, tc = m_or_peer
+        return self.mav.mission_ack_encode(ts, tc, code, mtype)
+
+    def handle(self, m, now: float):
+        t = m.get_type()
+        peer = (m.get_srcSystem(), m.get_srcComponent())
+        mtype = getattr(m, "mission_type", 0)
+        if t in ("MISSION_COUNT", "MISSION_REQUEST_LIST", "MISSION_CLEAR_ALL") and \
+                mtype != mavlink.MAV_MISSION_TYPE_MISSION:
+            if t == "MISSION_REQUEST_LIST":   # no fence or rally points: an empty list
+                return [self.mav.mission_count_encode(peer[0], peer[1], 0, mtype)]
+            return [self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mtype)]
+        if t == "MISSION_COUNT":
+            ok, why = self.can_change()
+            if not ok:
+                self.text.append(f"Mission upload refused: {why}")
+                return [self._ack(peer, mavlink.MAV_MISSION_DENIED)]
+            if m.count > MAX_ITEMS:
+                return [self._ack(peer, mavlink.MAV_MISSION_NO_SPACE)]
+            if m.count == 0:
+                return self._finish_upload(peer, [])
+            self.up = {"peer": peer, "count": m.count, "items": [], "last": now, "tries": 0}
+            return [self._request(0)]
+        if t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            up = self.up
+            if up is None or peer != up["peer"]:
+                return []
+            if mtype != mavlink.MAV_MISSION_TYPE_MISSION:
+                return []
+            nxt = len(up["items"])
+            if m.seq != nxt:
+                return [self._request(nxt)] if m.seq < nxt else []
+            up["items"].append(Item.from_msg(m))
+            up["last"], up["tries"] = now, 0
+            if len(up["items"]) == up["count"]:
+                items = up["items"]
+                self.up = None
+                return self._finish_upload(peer, items)
+            return [self._request(nxt + 1)]
+        if t == "MISSION_REQUEST_LIST":
+            return [self.mav.mission_count_encode(peer[0], peer[1], len(self.items),
+                                                  mavlink.MAV_MISSION_TYPE_MISSION)]
+        if t in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            if mtype != mavlink.MAV_MISSION_TYPE_MISSION:
+                return [self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mtype)]
+            if not 0 <= m.seq < len(self.items):
+                return [self._ack(peer, mavlink.MAV_MISSION_INVALID_SEQUENCE)]
+            return [self.items[m.seq].to_msg(self.mav, *peer)]
+        if t == "MISSION_CLEAR_ALL":
+            ok, why = self.can_change()
+            if not ok:
+                self.text.append(f"Mission clear refused: {why}")
+                return [self._ack(peer, mavlink.MAV_MISSION_DENIED)]
+            self.items = []
+            self.on_new_mission([], None, 0.0, 0.0)
+            return [self._ack(peer, mavlink.MAV_MISSION_ACCEPTED)]
+        if t == "MISSION_ACK":
+            if self.up is not None and peer == self.up["peer"]:   # the GCS cancelled its upload
+                self.up = None
+                self.text.append("Mission upload cancelled by the ground station; previous mission kept")
+            return []
+        return []
+
+    def _request(self, seq):
+        ts, tc = self.up["peer"]
+        return self.mav.mission_request_int_encode(ts, tc, seq, mavlink.MAV_MISSION_TYPE_MISSION)
+
+    def _finish_upload(self, peer, items):
+        if not items:
+            self.items = []
+            self.on_new_mission([], None, 0.0, 0.0)
+            return [self._ack(peer, mavlink.MAV_MISSION_ACCEPTED)]
+        try:
+            traj, tfirst, dt = trajectory_from_items(items)
+        except MissionInvalid as e:
+            self.text.append(f"Mission rejected: {e}; previous mission kept")
+            return [self._ack(peer, e.code)]
+        self.items = items
+        self.on_new_mission(items, traj, tfirst, dt)
+        self.text.append(f"Mission accepted: {len(items) - 1} waypoints, {traj.duration:.1f} s")
+        return [self._ack(peer, mavlink.MAV_MISSION_ACCEPTED)]
+
+    def tick(self, now: float):
+        up = self.up
+        if up is None or now - up["last"] < TIMEOUT:
+            return []
+        if up["tries"] >= RETRIES:
+            peer = up["peer"]
+            self.up = None
+            self.text.append("Mission upload timed out; previous mission kept")
+            return [self._ack(peer, mavlink.MAV_MISSION_OPERATION_CANCELLED)]
+        up["tries"] += 1
+        up["last"] = now
+        return [self._request(len(up["items"]))]

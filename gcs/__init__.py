@@ -1,0 +1,1 @@
+"""Ground station: LMI gain synthesis, parameter and mission upload, logging, analysis, reports."""

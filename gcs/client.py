@@ -1,0 +1,241 @@
+"""Ground-station side of the GCS link: parameters, missions and commands over pymavlink.
+
+Written against the MAVLink microservice specifications, not against our FC alone: parameter
+ints are encoded as the autopilot's AUTOPILOT_VERSION capabilities say (bytewise by default,
+C-cast when MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST is set), missions use MISSION_ITEM_INT.
+"""
+from __future__ import annotations
+
+import os
+import struct
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+mavutil.set_dialect("common")
+mavlink = mavutil.mavlink
+
+REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
+INT32 = mavlink.MAV_PARAM_TYPE_INT32
+
+
+class GcsError(RuntimeError):
+    pass
+
+
+def f32(x):
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+class Client:
+    def __init__(self, url: str, sysid: int = 255, compid: int = 190, tlog: str | None = None,
+                 log=print):
+        self.url = url
+        self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid,
+                                               dialect="common")
+        try:
+            import socket
+            self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+        except Exception:
+            pass
+        if tlog:
+            os.makedirs(os.path.dirname(os.path.abspath(tlog)), exist_ok=True)
+            self.conn.setup_logfile(tlog, mode="wb")
+        self.tlog = tlog
+        self.log = log
+        self.target = (1, 1)
+        self.c_cast = False
+        self.param_types = {}
+        self.texts = []
+        self.hooks = []
+
+    # -------------------------------------------------------------- receiving
+    def recv(self, types=None, timeout=1.0, cond=None):
+        """Next message of the given types (and condition) within timeout, else None.
+        Every message received is logged (tlog) and shown to the hooks."""
+        end = time.monotonic() + timeout
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                return None
+            m = self.conn.recv_match(blocking=True, timeout=min(left, 0.2))
+            if m is None:
+                continue
+            t = m.get_type()
+            if t == "BAD_DATA":
+                continue
+            if t == "STATUSTEXT":
+                self.texts.append(m.text)
+            for h in self.hooks:
+                h(m)
+            if (types is None or t in types) and (cond is None or cond(m)):
+                return m
+
+    def wait_heartbeat(self, timeout=15.0, alive=None):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if alive is not None:
+                alive()
+            m = self.recv(["HEARTBEAT"], timeout=0.5,
+                          cond=lambda m: m.type != mavlink.MAV_TYPE_GCS)
+            if m is not None:
+                self.target = (m.get_srcSystem(), m.get_srcComponent())
+                return m
+        raise GcsError(f"no heartbeat from an autopilot on {self.url} within {timeout:g} s")
+
+    def capabilities(self, timeout=2.0):
+        """AUTOPILOT_VERSION capabilities (0 if the autopilot does not answer)."""
+        for _ in range(3):
+            self.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                         check=False, timeout=0.5)
+            m = self.recv(["AUTOPILOT_VERSION"], timeout=timeout / 3)
+            if m is not None:
+                self.c_cast = bool(m.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
+                return m.capabilities
+        return 0
+
+    # -------------------------------------------------------------- commands
+    def command(self, cmd, p1=0, p2=0, p3=0, p4=0, p5=0, p6=0, p7=0, timeout=1.0, retries=3,
+                check=True):
+        ts, tc = self.target
+        for conf in range(retries):
+            self.conn.mav.command_long_send(ts, tc, cmd, conf, p1, p2, p3, p4, p5, p6, p7)
+            m = self.recv(["COMMAND_ACK"], timeout=timeout, cond=lambda m: m.command == cmd)
+            if m is not None:
+                if check and m.result != mavlink.MAV_RESULT_ACCEPTED:
+                    name = mavlink.enums["MAV_RESULT"][m.result].name if m.result in mavlink.enums["MAV_RESULT"] else m.result
+                    why = f" ({self.texts[-1]})" if self.texts else ""
+                    raise GcsError(f"command {mavlink.enums['MAV_CMD'][cmd].name} refused: {name}{why}")
+                return m
+        if check:
+            raise GcsError(f"command {mavlink.enums['MAV_CMD'][cmd].name}: no COMMAND_ACK after {retries} tries")
+        return None
+
+    def set_mode(self, custom_mode: int):
+        return self.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                            custom_mode)
+
+    def arm(self, arm=True, force=False):
+        return self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1 if arm else 0,
+                            21196 if force else 0)
+
+    # -------------------------------------------------------------- parameters
+    def _encode(self, value, ptype):
+        if ptype in (REAL32,):
+            return float(value)
+        if self.c_cast:
+            return float(int(value))
+        return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+
+    def _decode(self, m):
+        if m.param_type == REAL32 or self.c_cast:
+            return m.param_value if m.param_type == REAL32 else int(m.param_value)
+        return struct.unpack("<i", struct.pack("<f", m.param_value))[0]
+
+    def fetch_params(self, timeout=10.0) -> dict:
+        """PARAM_REQUEST_LIST, then PARAM_REQUEST_READ by index for anything missed."""
+        ts, tc = self.target
+        self.conn.mav.param_request_list_send(ts, tc)
+        got, count = {}, None
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            m = self.recv(["PARAM_VALUE"], timeout=0.5)
+            if m is None:
+                if count is not None:
+                    missing = [i for i in range(count) if i not in got]
+                    if not missing:
+                        break
+                    for i in missing[:20]:
+                        self.conn.mav.param_request_read_send(ts, tc, b"", i)
+                continue
+            count = m.param_count
+            self.param_types[m.param_id] = m.param_type
+            got[m.param_index] = (m.param_id, self._decode(m))
+            if len(got) == count:
+                break
+        if count is None or len(got) != count:
+            raise GcsError(f"parameter list incomplete: {len(got)} of {count}")
+        return {name: v for name, v in (got[i] for i in sorted(got))}
+
+    def set_param(self, name: str, value, ptype=None, retries=3, timeout=1.0):
+        """PARAM_SET and check the PARAM_VALUE read-back; returns the value in force."""
+        ts, tc = self.target
+        ptype = ptype or self.param_types.get(name, REAL32)
+        want = f32(value) if ptype == REAL32 else int(value)
+        for _ in range(retries):
+            self.conn.mav.param_set_send(ts, tc, name.encode(), self._encode(value, ptype), ptype)
+            m = self.recv(["PARAM_VALUE"], timeout=timeout, cond=lambda m: m.param_id == name)
+            if m is None:
+                continue
+            got = self._decode(m)
+            if got != want:
+                why = f": {self.texts[-1]}" if self.texts else ""
+                raise GcsError(f"parameter {name}: set {value}, read back {got}{why}")
+            return got
+        raise GcsError(f"parameter {name}: no PARAM_VALUE after {retries} tries")
+
+    # -------------------------------------------------------------- missions
+    def upload_mission(self, items, timeout=3.0, progress=None):
+        ts, tc = self.target
+        mt = mavlink.MAV_MISSION_TYPE_MISSION
+        n = len(items)
+        self.conn.mav.mission_count_send(ts, tc, n, mt)
+        sent_any = False
+        next_report = 0.0
+        tries = 0
+        while True:
+            m = self.recv(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], timeout=timeout)
+            if m is None:
+                tries += 1
+                if tries > 3:
+                    raise GcsError("mission upload: the autopilot stopped answering")
+                if not sent_any:
+                    self.conn.mav.mission_count_send(ts, tc, n, mt)
+                continue
+            tries = 0
+            if m.get_type() == "MISSION_ACK":
+                if m.type != mavlink.MAV_MISSION_ACCEPTED:
+                    name = mavlink.enums["MAV_MISSION_RESULT"][m.type].name
+                    why = f" ({self.texts[-1]})" if self.texts else ""
+                    raise GcsError(f"mission upload refused: {name}{why}")
+                return n
+            if not 0 <= m.seq < n:
+                continue
+            sent_any = True
+            it = items[m.seq]
+            self.conn.mav.send(it.to_msg(self.conn.mav, ts, tc))
+            if progress and m.seq / n >= next_report:
+                progress(m.seq, n)
+                next_report += 0.25
+
+    def download_mission(self, timeout=2.0):
+        from fc.mission import Item
+        ts, tc = self.target
+        mt = mavlink.MAV_MISSION_TYPE_MISSION
+        self.conn.mav.mission_request_list_send(ts, tc, mt)
+        m = self.recv(["MISSION_COUNT"], timeout=timeout)
+        if m is None:
+            raise GcsError("mission download: no MISSION_COUNT")
+        items = []
+        for seq in range(m.count):
+            for _ in range(5):
+                self.conn.mav.mission_request_int_send(ts, tc, seq, mt)
+                it = self.recv(["MISSION_ITEM_INT"], timeout=timeout, cond=lambda x: x.seq == seq)
+                if it is not None:
+                    items.append(Item.from_msg(it))
+                    break
+            else:
+                raise GcsError(f"mission download: item {seq} never came")
+        self.conn.mav.mission_ack_send(ts, tc, mavlink.MAV_MISSION_ACCEPTED, mt)
+        return items
+
+    def close(self):
+        try:
+            if self.conn.logfile:
+                self.conn.logfile.flush()
+                self.conn.logfile.close()
+                self.conn.logfile = None
+        except Exception:
+            pass
+        self.conn.close()

@@ -1,0 +1,78 @@
+"""Reference trajectories (paper frame, z up) with analytic derivatives, and their missions.
+
+circle (eq. 69):  r_x = R cos(w t), r_y = R sin(w t), r_z = H / (1 + exp(-a (t - t_c)))
+                  paper: R = 5 m, w = 0.15 rad/s, H = 4 m, a = 0.9 1/s, t_c = 5 s; yaw 0.
+
+A trajectory is sampled every dt into the mission encoding of fc/mission.py: a timing item
+(MAV_CMD_USER_1) and one MAV_CMD_NAV_WAYPOINT per sample in MAV_FRAME_LOCAL_NED.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fc.mission import CMD_TRAJ_TIMING, Item
+
+MAV_FRAME_MISSION = 2
+MAV_FRAME_LOCAL_NED = 1
+MAV_CMD_NAV_WAYPOINT = 16
+
+
+@dataclass
+class Circle:
+    radius: float = 5.0
+    omega: float = 0.15
+    height: float = 4.0
+    climb_rate: float = 0.9
+    climb_center: float = 5.0
+    yaw: float = 0.0
+
+    def eval(self, t):
+        """t (array) -> pos, vel, acc as 3 x N arrays, and yaw (N)."""
+        t = np.asarray(t, dtype=float)
+        R, w, H, a, tc = self.radius, self.omega, self.height, self.climb_rate, self.climb_center
+        c, s = np.cos(w * t), np.sin(w * t)
+        sg = 1.0 / (1.0 + np.exp(-a * (t - tc)))
+        pos = np.array([R * c, R * s, H * sg])
+        vel = np.array([-R * w * s, R * w * c, H * a * sg * (1 - sg)])
+        acc = np.array([-R * w * w * c, -R * w * w * s, H * a * a * sg * (1 - sg) * (1 - 2 * sg)])
+        return pos, vel, acc, np.full_like(t, self.yaw)
+
+
+KINDS = {"circle": Circle}
+
+
+def from_dict(d: dict):
+    d = dict(d or {})
+    kind = d.pop("kind", "circle")
+    if kind not in KINDS:
+        raise ValueError(f"trajectory kind {kind!r} unknown; known: {sorted(KINDS)}")
+    cls = KINDS[kind]
+    unknown = set(d) - set(cls.__dataclass_fields__) - {"sample_dt", "knots_xy", "knots_z"}
+    if unknown:
+        raise ValueError(f"trajectory ({kind}): unknown key(s) {sorted(unknown)}")
+    params = {k: float(v) for k, v in d.items() if k in cls.__dataclass_fields__}
+    return cls(**params)
+
+
+def mission_items(traj, duration: float, dt: float = 0.1, knots_xy: int = 10, knots_z: int = 1):
+    """Sample traj over [0, duration] into the timed-trajectory mission (list of Item)."""
+    if not duration > 0:
+        raise ValueError("duration must be > 0")
+    if not dt > 0:
+        raise ValueError("sample interval must be > 0")
+    n = int(math.floor(duration / dt + 1e-9)) + 1
+    t = np.arange(n) * dt
+    if t[-1] < duration - 1e-9:
+        t = np.append(t, t[-1] + dt)
+    pos, _, _, yaw = traj.eval(t)
+    items = [Item(0, MAV_FRAME_MISSION, CMD_TRAJ_TIMING, 1, 1, float(dt), float(knots_xy),
+                  float(knots_z), 0.0, 0, 0, 0.0)]
+    for i in range(len(t)):
+        north, east, down = pos[0, i], -pos[1, i], -pos[2, i]
+        items.append(Item(i + 1, MAV_FRAME_LOCAL_NED, MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0,
+                          float(-math.degrees(yaw[i])), int(round(north * 1e4)),
+                          int(round(east * 1e4)), float(down)))
+    return items

@@ -1,0 +1,64 @@
+"""`sitl`: the simulated vehicle process (simulator side of the HIL link)."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .config import ConfigError, load
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="sitl", description="Simulated quadrotor (the paper's model, RK4, Dryden gusts) "
+        "stepping in lockstep with a flight controller over the MAVLink HIL link.")
+    ap.add_argument("--config", default=None, help="YAML config (default: built-in paper scenario)")
+    ap.add_argument("--fc", default="udpout:127.0.0.1:4560",
+                    help="HIL link endpoint of the FC (default udpout:127.0.0.1:4560)")
+    ap.add_argument("--seed", type=int, default=None, help="gust seed (overrides the config)")
+    ap.add_argument("--no-wind", action="store_true", help="disable the gusts")
+    ap.add_argument("--wind-window", nargs=2, type=float, metavar=("T_ON", "T_OFF"),
+                    help="gust window in flight time, s (overrides the config)")
+    ap.add_argument("--realtime", action="store_true", help="pace the simulation to wall time")
+    ap.add_argument("--speed", type=float, default=1.0, help="real-time factor when --realtime")
+    ap.add_argument("--truth", default=None, help="write the full-rate truth log (.npy) here")
+    ap.add_argument("--truth-every", type=int, default=1, help="log every Nth step (default 1)")
+    ap.add_argument("--duration", type=float, default=None, help="stop after this simulated time, s")
+    ap.add_argument("--link-timeout", type=float, default=10.0,
+                    help="stop when the FC has not answered for this long, s (default 10)")
+    ap.add_argument("--progress", type=float, default=0.0, help="print progress every N simulated s")
+    a = ap.parse_args(argv)
+    try:
+        cfg = load(a.config)
+        if a.no_wind:
+            cfg.wind.enabled = False
+        if a.wind_window:
+            if a.wind_window[1] < a.wind_window[0]:
+                raise ConfigError("--wind-window: T_OFF must be >= T_ON")
+            cfg.wind.window = tuple(a.wind_window)
+        if a.speed <= 0:
+            raise ConfigError("--speed must be > 0")
+    except ConfigError as e:
+        print(f"sitl: {e}", file=sys.stderr)
+        return 2
+    # Imported here so that a bad config fails fast and --help stays light.
+    from fc.link import UdpLink
+    from .node import Simulator, run_lockstep
+    from .truthlog import TruthLog
+    try:
+        link = UdpLink(a.fc, sysid=1, compid=25)
+    except (ValueError, OSError) as e:
+        print(f"sitl: --fc: {e}", file=sys.stderr)
+        return 2
+    sim = Simulator(cfg, seed=a.seed)
+    truth = TruthLog(a.truth, every=a.truth_every) if a.truth else None
+    seed = cfg.seed if a.seed is None else a.seed
+    print(f"sitl: h = {cfg.step * 1e3:g} ms, seed {seed}, wind "
+          f"{'on, window %s s' % (list(cfg.wind.window) if cfg.wind.window else 'always') if cfg.wind.enabled else 'off'}; "
+          f"HIL link {a.fc} (from port {link.local_port})", flush=True)
+    return run_lockstep(sim, link, truth=truth, realtime=a.realtime, speed=a.speed,
+                        link_timeout=a.link_timeout, duration=a.duration, progress=a.progress,
+                        log=lambda s: print(s, flush=True))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

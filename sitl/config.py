@@ -1,0 +1,74 @@
+"""Loading and checking the simulator's YAML configuration."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import yaml
+
+from .dynamics import Vehicle
+from .wind import WindConfig
+
+
+class ConfigError(ValueError):
+    pass
+
+
+@dataclass
+class SitlConfig:
+    step: float
+    seed: int
+    vehicle: Vehicle
+    initial_state: list
+    wind: WindConfig
+
+    def as_dict(self) -> dict:
+        v = self.vehicle
+        return {"step": self.step, "seed": self.seed,
+                "vehicle": {k: getattr(v, k) for k in v.__dataclass_fields__},
+                "initial_state": self.initial_state, "wind": self.wind.as_dict()}
+
+
+def from_dict(d: dict | None) -> SitlConfig:
+    d = dict(d or {})
+    try:
+        unknown = set(d) - {"step", "seed", "vehicle", "initial", "wind"}
+        if unknown:
+            raise ValueError(f"unknown key(s): {sorted(unknown)}")
+        step = float(d.get("step", 0.001))
+        if not 0 < step <= 0.1:
+            raise ValueError(f"step must be in (0, 0.1] s, got {step}")
+        if abs(step * 1e6 - round(step * 1e6)) > 1e-6:
+            raise ValueError("step must be a whole number of microseconds")
+        vd = dict(d.get("vehicle") or {})
+        cor = vd.pop("coriolis", "none")
+        if cor != "none":
+            raise ValueError(f"vehicle.coriolis: only 'none' (C = 0) is modelled, got {cor!r}")
+        veh = Vehicle.from_dict(vd)
+        ini = d.get("initial") or {}
+        pos = [float(x) for x in ini.get("position", [2.0, 3.0, 0.0])]
+        eul = [float(x) for x in ini.get("euler", [0.0, 0.0, 0.0])]
+        if len(pos) != 3 or len(eul) != 3:
+            raise ValueError("initial.position and initial.euler need 3 numbers each")
+        if pos[2] < 0:
+            raise ValueError("initial.position z must be >= 0 (z is up; the ground is z = 0)")
+        state = pos + [0.0, 0.0, 0.0] + eul + [0.0, 0.0, 0.0]
+        wind = WindConfig.from_dict(d.get("wind"))
+        seed = int(d.get("seed", 1))
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"sitl config: {e}") from None
+    return SitlConfig(step, seed, veh, state, wind)
+
+
+def load(path: str | None) -> SitlConfig:
+    if path is None:
+        return from_dict({})
+    try:
+        with open(path) as f:
+            d = yaml.safe_load(f)
+    except OSError as e:
+        raise ConfigError(f"cannot read sitl config {path}: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"sitl config {path} is not valid YAML: {e}") from None
+    if d is not None and not isinstance(d, dict):
+        raise ConfigError(f"sitl config {path}: expected a mapping at the top level")
+    return from_dict(d)

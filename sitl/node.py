@@ -1,0 +1,134 @@
+"""The simulator: physics + wind stepped one HIL exchange at a time, and its lockstep loop.
+
+`Simulator` is pure (no I/O): `apply(u, armed)` integrates one step and returns the truth-log row.
+`run_lockstep` is the thin I/O edge: it sends the state, waits for the FC's answer, steps, repeats.
+"""
+from __future__ import annotations
+
+import select
+import signal
+import sys
+import time
+
+from fc import hil
+from fc.link import UdpLink
+
+from .dynamics import Airframe
+from .wind import Disturbance
+
+
+class Simulator:
+    """Vehicle + disturbance. The flight clock (gust clock) starts at the first armed step."""
+
+    def __init__(self, cfg, seed: int | None = None):
+        self.cfg = cfg
+        self.h = cfg.step
+        self.h_us = int(round(cfg.step * 1e6))
+        self.air = Airframe(cfg.vehicle, cfg.initial_state, landed=True)
+        self.dist = Disturbance(cfg.wind, cfg.step, cfg.seed if seed is None else seed)
+        self.k = 0
+        self.k_arm = None
+
+    @property
+    def time_usec(self) -> int:
+        return self.k * self.h_us
+
+    @property
+    def state(self):
+        return self.air.s
+
+    def apply(self, u, armed: bool):
+        """Apply input u over [t_k, t_k + h]; returns the truth row for t_k; advances k."""
+        if armed and self.k_arm is None:
+            self.k_arm = self.k
+        s = self.air.s
+        if self.k_arm is not None:
+            tf = (self.k - self.k_arm) * self.h
+            d, g = self.dist.step(tf, (s[3], s[4], s[5]))
+        else:
+            tf = -1.0
+            d, g = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        if not armed:
+            u = (0.0, 0.0, 0.0, 0.0)
+        landed = self.air.landed
+        uc = self.air.step(u, d, self.h)
+        row = [self.k * self.h, tf, *s, *uc, *g, *d, float(landed), float(armed)]
+        self.k += 1
+        return row
+
+
+def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = False,
+                 speed: float = 1.0, link_timeout: float = 10.0, resend: float = 0.25,
+                 duration: float | None = None, progress: float = 0.0, log=print) -> int:
+    """Lockstep loop. Returns an exit code: 0 on a clean stop, 3 when the FC link is lost."""
+    stop = {"flag": False}
+
+    def _stop(signum, frame):
+        stop["flag"] = True
+
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    mav, sink = link.mav, link.sink
+    enc = hil.encode_state
+    wall0 = time.monotonic()
+    next_progress = progress if progress > 0 else None
+    code = 0
+    answered_once = False
+    try:
+        buf = enc(mav, sink, sim.time_usec, sim.state)
+        link.send_bytes(buf)
+        t_sent = time.monotonic()
+        t_wait0 = t_sent
+        while not stop["flag"]:
+            r, _, _ = select.select([link.sock], [], [], resend)
+            got = None
+            if r:
+                for m in link.recv():
+                    if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == sim.time_usec:
+                        got = m
+            now = time.monotonic()
+            if got is None:
+                if now - t_wait0 > link_timeout:
+                    log(f"sitl: no answer from the FC at {link.url} for {link_timeout:.0f} s "
+                        f"(t = {sim.time_usec / 1e6:.3f} s): link lost, stopping")
+                    code = 3
+                    break
+                if now - t_sent >= resend:
+                    link.send_bytes(buf)
+                    t_sent = now
+                continue
+            try:
+                _, u, armed = hil.decode_controls(got)
+            except ValueError as e:
+                log(f"sitl: rejected controls at t = {sim.time_usec / 1e6:.3f} s: {e}; holding")
+                u, armed = (0.0, 0.0, 0.0, 0.0), False
+            if not answered_once:
+                answered_once = True
+                log(f"sitl: FC answered; lockstep running ({'real time x%g' % speed if realtime else 'as fast as possible'})")
+            row = sim.apply(u, armed)
+            if truth is not None:
+                truth.add(row)
+            if duration is not None and sim.time_usec >= duration * 1e6:
+                log(f"sitl: reached the requested {duration:g} s of simulation")
+                break
+            if realtime:
+                lag = sim.time_usec / 1e6 / speed - (time.monotonic() - wall0)
+                if lag > 0:
+                    time.sleep(lag)
+            if next_progress is not None and sim.time_usec / 1e6 >= next_progress:
+                wall = time.monotonic() - wall0
+                log(f"sitl: t = {sim.time_usec / 1e6:.0f} s, {sim.time_usec / 1e6 / max(wall, 1e-9):.1f}x real time")
+                next_progress += progress
+            buf = enc(mav, sink, sim.time_usec, sim.state)
+            link.send_bytes(buf)
+            t_sent = t_wait0 = time.monotonic()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        if truth is not None:
+            truth.close()
+    wall = time.monotonic() - wall0
+    t = sim.time_usec / 1e6
+    log(f"sitl: stopped at t = {t:.3f} s after {wall:.1f} s wall ({t / max(wall, 1e-9):.2f}x real time)"
+        + (f"; truth log {truth.path} ({truth.rows} rows)" if truth is not None else ""))
+    sys.stdout.flush()
+    return code

@@ -1,0 +1,75 @@
+"""Full-rate truth log: a NumPy .npy file of a structured array, written as the run goes.
+
+Rows are buffered and appended in blocks; the header is rewritten with the final row count when
+the log is closed (and at every flush), so the file is a valid .npy that `numpy.load` reads at
+any time, even if the process is killed between flushes (only the last block is lost then).
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+FIELDS = (["t", "t_flight"]
+          + ["px", "py", "pz", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
+          + ["u_z", "tau_phi", "tau_theta", "tau_psi"]
+          + ["gust_u", "gust_v", "gust_w", "delta_x", "delta_y", "delta_z"]
+          + ["landed", "armed"])
+DTYPE = np.dtype([(f, "<f8") for f in FIELDS])
+_HEADER_LEN = 2048  # bytes reserved for the .npy header (magic included)
+
+
+def _header(rows: int) -> bytes:
+    d = {"descr": np.lib.format.dtype_to_descr(DTYPE), "fortran_order": False, "shape": (rows,)}
+    text = repr(d).encode("latin1")
+    pad = _HEADER_LEN - 10 - len(text) - 1
+    if pad < 0:
+        raise RuntimeError("truth log header does not fit")
+    body = text + b" " * pad + b"\n"
+    return b"\x93NUMPY\x01\x00" + len(body).to_bytes(2, "little") + body
+
+
+class TruthLog:
+    def __init__(self, path: str, every: int = 1, block: int = 5000):
+        self.path = path
+        self.every = max(1, int(every))
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        self.f = open(path, "wb")
+        self.f.write(_header(0))
+        self.rows = 0
+        self.buf = np.zeros(block, dtype=DTYPE).view("<f8").reshape(block, len(FIELDS))
+        self.n = 0
+        self.k = 0
+
+    def add(self, row):
+        """row: a sequence of len(FIELDS) floats."""
+        self.k += 1
+        if (self.k - 1) % self.every:
+            return
+        self.buf[self.n] = row
+        self.n += 1
+        if self.n == len(self.buf):
+            self.flush()
+
+    def flush(self):
+        if self.f is None:
+            return
+        if self.n:
+            self.f.write(self.buf[:self.n].tobytes())
+            self.rows += self.n
+            self.n = 0
+        pos = self.f.tell()
+        self.f.seek(0)
+        self.f.write(_header(self.rows))
+        self.f.seek(pos)
+        self.f.flush()
+
+    def close(self):
+        if self.f is not None:
+            self.flush()
+            self.f.close()
+            self.f = None
+
+
+def load(path: str) -> np.ndarray:
+    return np.load(path)

@@ -1,0 +1,236 @@
+"""Dryden wind gusts (MIL-F-8785C shaping filters) and the gust-to-force model.
+
+Shaping filters, driven by unit white noise, with T = L / V:
+    H_u(s) = sigma_u sqrt(2 L_u / (pi V)) / (1 + T_u s)
+    H_v(s) = sigma_v sqrt(L_v / (pi V)) (1 + sqrt(3) T_v s) / (1 + T_v s)^2
+    H_w(s) = sigma_w sqrt(L_w / (pi V)) (1 + sqrt(3) T_w s) / (1 + T_w s)^2
+
+Discretisation: each filter is put in state-space form and discretised exactly for white-noise
+input (Phi = exp(A h), process covariance by Van Loan's method), so that the sampled process has
+the continuous filter's stationary statistics at every step size. The output map is scaled so
+that the stationary standard deviation of each component is exactly its sigma (the continuous
+filter's own variance, computed from its Lyapunov equation; the Dryden gains above give sigma
+only up to the PSD convention, so the scaling is computed, not assumed). The filter starts from
+its stationary distribution, so there is no start-up transient.
+
+Gust axes: u, v, w are taken along the world x, y, z axes (the vehicle flies near level; the
+paper does not say which axes it used).
+
+Gust-to-force model (not given by the paper, documented here and configurable):
+    Delta = c * (w_gust - r * v_vehicle) * window(t)
+with c = drag_coeff (N per m/s, per axis) and r = relative (0 by default: only the gust acts,
+so that the disturbance is zero outside its window, as in the paper's figures; 1 makes it a
+linear drag on the air-relative velocity while the window is open).
+The window is [t_on, t_off] in flight time (seconds since arming).
+
+Parameter sets: `preset: paper` uses the paper's numbers (L_u = L_v = 200 m, L_w = 50 m,
+sigma_u = sigma_v = 1.06 m/s, sigma_w = 0.7 m/s); `preset: mil8785c` derives L and sigma
+from altitude and W20 with the MIL-F-8785C low-altitude formulas.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import expm, solve_continuous_lyapunov
+
+FT = 0.3048
+KT = 0.514444
+
+
+def mil8785c_low_altitude(altitude_m: float, w20_mps: float) -> dict:
+    """Turbulence scales and intensities below 1000 ft (MIL-F-8785C)."""
+    h = max(altitude_m / FT, 1.0)  # formulas are in feet
+    base = 0.177 + 0.000823 * h
+    lu = h / base ** 1.2
+    sigma_w = 0.1 * w20_mps
+    sigma_u = sigma_w / base ** 0.4
+    return {"L_u": lu * FT, "L_v": lu * FT, "L_w": h * FT,
+            "sigma_u": sigma_u, "sigma_v": sigma_u, "sigma_w": sigma_w}
+
+
+PAPER = {"L_u": 200.0, "L_v": 200.0, "L_w": 50.0,
+         "sigma_u": 1.06, "sigma_v": 1.06, "sigma_w": 0.7}
+
+
+def shaping_filter(kind: str, sigma: float, L: float, V: float):
+    """Continuous state-space (A, B, C, P) of one Dryden filter, output scaled to std sigma.
+
+    P is the stationary state covariance for unit white noise (A P + P A^T + B B^T = 0).
+    """
+    T = L / V
+    if kind == "u":
+        A = np.array([[-1.0 / T]])
+        B = np.array([[1.0]])
+        C = np.array([[math.sqrt(2.0 * L / (math.pi * V)) / T]])
+    else:
+        k = math.sqrt(L / (math.pi * V))
+        A = np.array([[0.0, 1.0], [-1.0 / T ** 2, -2.0 / T]])
+        B = np.array([[0.0], [1.0]])
+        C = np.array([[k / T ** 2, k * math.sqrt(3.0) / T]])
+    P = solve_continuous_lyapunov(A, -B @ B.T)
+    var = float((C @ P @ C.T)[0, 0])
+    C = C * (sigma / math.sqrt(var))
+    return A, B, C, P
+
+
+def discretise(A, B, h: float):
+    """Exact discretisation of x' = A x + B n, n unit white noise: (Phi, Qd)."""
+    n = A.shape[0]
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n] = -A
+    M[:n, n:] = B @ B.T
+    M[n:, n:] = A.T
+    E = expm(M * h)
+    Phi = E[n:, n:].T
+    Qd = Phi @ E[:n, n:]
+    Qd = 0.5 * (Qd + Qd.T)
+    return Phi, Qd
+
+
+def _psd_sqrt(Q):
+    """A square root S with S S^T = Q for a symmetric positive semi-definite Q."""
+    w, V = np.linalg.eigh(Q)
+    return V * np.sqrt(np.clip(w, 0.0, None))
+
+
+@dataclass
+class WindConfig:
+    preset: str = "paper"
+    L_u: float = PAPER["L_u"]
+    L_v: float = PAPER["L_v"]
+    L_w: float = PAPER["L_w"]
+    sigma_u: float = PAPER["sigma_u"]
+    sigma_v: float = PAPER["sigma_v"]
+    sigma_w: float = PAPER["sigma_w"]
+    altitude: float = 4.0          # m, used by the mil8785c preset (and reported)
+    w20: float = 15.0 * KT         # m/s, wind at 20 ft, mil8785c preset
+    airspeed: float = 1.0          # m/s, V of the shaping filters
+    drag_coeff: tuple = (1.0, 1.0, 1.0)   # N per m/s, per world axis
+    relative: float = 0.0          # 0: gust only; 1: drag on air-relative velocity
+    window: tuple = (160.0, 200.0)  # s of flight time; None = always on
+    enabled: bool = True
+    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "WindConfig":
+        d = dict(d or {})
+        known = set(cls.__dataclass_fields__) - {"extra"}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"unknown wind key(s): {sorted(unknown)}")
+        preset = d.get("preset", "paper")
+        base: dict = {}
+        if preset == "paper":
+            base = dict(PAPER)
+        elif preset == "mil8785c":
+            base = mil8785c_low_altitude(float(d.get("altitude", 4.0)),
+                                         float(d.get("w20", 15.0 * KT)))
+        else:
+            raise ValueError(f"wind.preset must be 'paper' or 'mil8785c', got {preset!r}")
+        base.update({k: v for k, v in d.items() if k in PAPER})
+        cfg = cls(preset=preset, **{k: float(v) for k, v in base.items()})
+        for k in ("altitude", "w20", "airspeed", "relative"):
+            if k in d:
+                setattr(cfg, k, float(d[k]))
+        if "enabled" in d:
+            cfg.enabled = bool(d["enabled"])
+        if "drag_coeff" in d:
+            c = d["drag_coeff"]
+            c = [c, c, c] if isinstance(c, (int, float)) else list(c)
+            if len(c) != 3:
+                raise ValueError("wind.drag_coeff needs 1 or 3 numbers")
+            cfg.drag_coeff = tuple(float(x) for x in c)
+        if "window" in d:
+            w = d["window"]
+            if w is None:
+                cfg.window = None
+            else:
+                w = [float(x) for x in w]
+                if len(w) != 2 or w[1] < w[0]:
+                    raise ValueError("wind.window must be [t_on, t_off] with t_off >= t_on")
+                cfg.window = tuple(w)
+        for k in ("L_u", "L_v", "L_w", "airspeed"):
+            if not getattr(cfg, k) > 0:
+                raise ValueError(f"wind.{k} must be > 0")
+        for k in ("sigma_u", "sigma_v", "sigma_w"):
+            if getattr(cfg, k) < 0:
+                raise ValueError(f"wind.{k} must be >= 0")
+        return cfg
+
+    def as_dict(self) -> dict:
+        return {"preset": self.preset, "L_u": self.L_u, "L_v": self.L_v, "L_w": self.L_w,
+                "sigma_u": self.sigma_u, "sigma_v": self.sigma_v, "sigma_w": self.sigma_w,
+                "altitude": self.altitude, "w20": self.w20, "airspeed": self.airspeed,
+                "drag_coeff": list(self.drag_coeff), "relative": self.relative,
+                "window": list(self.window) if self.window else None,
+                "enabled": self.enabled}
+
+
+class DrydenGust:
+    """Seeded discrete Dryden gust generator: step() returns (u, v, w) in m/s."""
+
+    def __init__(self, cfg: WindConfig, h: float, seed: int):
+        self.h = h
+        self.rng = np.random.default_rng(seed)
+        self._blocks = []
+        for kind, sigma, L in (("u", cfg.sigma_u, cfg.L_u), ("v", cfg.sigma_v, cfg.L_v),
+                               ("w", cfg.sigma_w, cfg.L_w)):
+            A, B, C, P = shaping_filter(kind, sigma, L, cfg.airspeed)
+            Phi, Qd = discretise(A, B, h)
+            Lq = _psd_sqrt(Qd)
+            x0 = _psd_sqrt(P) @ self.rng.standard_normal(len(P))
+            self._blocks.append((Phi, Lq, C[0].copy(), x0))
+        # Unit-noise draws are taken in chunks for speed; the sequence is the same as one
+        # draw per step from the same generator.
+        self._chunk = np.empty((0, 5))
+        self._i = 0
+
+    def _noise(self):
+        if self._i >= len(self._chunk):
+            self._chunk = self.rng.standard_normal((4096, 5))
+            self._i = 0
+        n = self._chunk[self._i]
+        self._i += 1
+        return n
+
+    def step(self):
+        n = self._noise()
+        out = []
+        j = 0
+        new_blocks = []
+        for Phi, Lq, C, x in self._blocks:
+            k = len(x)
+            y = float(C @ x)
+            x = Phi @ x + Lq @ n[j:j + k]
+            j += k
+            new_blocks.append((Phi, Lq, C, x))
+            out.append(y)
+        self._blocks = new_blocks
+        return tuple(out)
+
+
+class Disturbance:
+    """Gust generator + force model + window: force(t_flight, v) -> (Delta, gust)."""
+
+    def __init__(self, cfg: WindConfig, h: float, seed: int):
+        self.cfg = cfg
+        self.gust = DrydenGust(cfg, h, seed)
+        self.c = cfg.drag_coeff
+        self.r = cfg.relative
+
+    def active(self, t: float) -> bool:
+        if not self.cfg.enabled:
+            return False
+        w = self.cfg.window
+        return w is None or (w[0] <= t < w[1])
+
+    def step(self, t: float, vel):
+        """Advance the gust one step; returns (force Delta (N), gust velocity (m/s))."""
+        g = self.gust.step()
+        if not self.active(t):
+            return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        c, r = self.c, self.r
+        f = (c[0] * (g[0] - r * vel[0]), c[1] * (g[1] - r * vel[1]), c[2] * (g[2] - r * vel[2]))
+        return f, g
