@@ -39,10 +39,12 @@ class Client:
             self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         except Exception:
             pass
+        self.tlog = tlog
+        self.tlog_file = None
         if tlog:
             os.makedirs(os.path.dirname(os.path.abspath(tlog)), exist_ok=True)
-            self.conn.setup_logfile(tlog, mode="wb")
-        self.tlog = tlog
+            self.tlog_file = open(tlog, "wb")
+        self.received = 0
         self.log = log
         self.target = (1, 1)
         self.c_cast = False
@@ -65,6 +67,9 @@ class Client:
             t = m.get_type()
             if t == "BAD_DATA":
                 continue
+            self.received += 1
+            if self.tlog_file is not None:   # .tlog: big-endian microseconds, then the packet
+                self.tlog_file.write(struct.pack(">Q", int(time.time() * 1e6)) + m.get_msgbuf())
             if t == "STATUSTEXT":
                 self.texts.append(m.text)
             for h in self.hooks:
@@ -231,11 +236,7 @@ class Client:
         return items
 
     def close(self):
-        try:
-            if self.conn.logfile:
-                self.conn.logfile.flush()
-                self.conn.logfile.close()
-                self.conn.logfile = None
-        except Exception:
-            pass
+        if self.tlog_file is not None:
+            self.tlog_file.close()
+            self.tlog_file = None
         self.conn.close()

@@ -1,0 +1,167 @@
+"""Error indices (eq. 70) and control energy (eq. 71), from arrays or from a telemetry log.
+
+    IAE = int |e| dt,  ISE = int |e|^2 dt,  ITAE = int t |e| dt,  ITSE = int t |e|^2 dt
+    E_u = int u^T u dt,  u = (u_z, tau_phi, tau_theta, tau_psi)
+
+|e| is the Euclidean norm of the error vector: attitude (e_phi, e_theta, e_psi) [Table 3],
+altitude e_z [Table 4], translation (e_x, e_y, e_z) [Table 5]. Integrals are trapezoidal over the
+samples, with t counted from the start of the mission.
+
+`load_tlog` reads any .tlog with the standard messages (LOCAL_POSITION_NED with
+POSITION_TARGET_LOCAL_NED, ATTITUDE with ATTITUDE_TARGET, matched by time_boot_ms); the FC's
+DEBUG_FLOAT_ARRAY "CTRL" adds the mission clock, the exact control inputs, the sliding variables
+and the FC's 1 kHz energy integral when present.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+INDEX_NAMES = ("IAE", "ISE", "ITAE", "ITSE")
+
+
+def _trapz(y, t):
+    y = np.asarray(y, dtype=float)
+    t = np.asarray(t, dtype=float)
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def indices(t, e) -> dict:
+    """t: N times (s from mission start); e: N x k errors (or N). Returns the four indices."""
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(e, dtype=float)
+    if e.ndim == 1:
+        e = e[:, None]
+    if len(t) != len(e):
+        raise ValueError("indices: t and e lengths differ")
+    n2 = np.sum(e * e, axis=1)
+    n1 = np.sqrt(n2)
+    return {"IAE": _trapz(n1, t), "ISE": _trapz(n2, t), "ITAE": _trapz(t * n1, t),
+            "ITSE": _trapz(t * n2, t)}
+
+
+def energy(t, u) -> float:
+    u = np.asarray(u, dtype=float)
+    return _trapz(np.sum(u * u, axis=1), t)
+
+
+def wrap(a):
+    return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
+
+
+def _quat_to_euler(q):
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1, 1))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=1)
+
+
+class LogError(ValueError):
+    pass
+
+
+def load_tlog(path: str) -> dict:
+    """Read a telemetry log into arrays (paper frame, z up). Raises LogError with a reason."""
+    if not os.path.exists(path):
+        raise LogError(f"{path}: no such file")
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil
+    try:
+        mlog = mavutil.mavlink_connection(path, dialect="common", robust_parsing=True)
+    except Exception as e:  # pymavlink raises many kinds on unreadable files
+        raise LogError(f"{path}: cannot open as a MAVLink log: {e}") from None
+    lp, pt, att, at, ctrl = {}, {}, {}, {}, []
+    types = ["LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED", "ATTITUDE", "ATTITUDE_TARGET",
+             "DEBUG_FLOAT_ARRAY"]
+    while True:
+        try:
+            m = mlog.recv_match(type=types)
+        except Exception:
+            continue
+        if m is None:
+            break
+        t = m.get_type()
+        if t == "LOCAL_POSITION_NED":
+            lp[m.time_boot_ms] = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
+        elif t == "POSITION_TARGET_LOCAL_NED":
+            pt[m.time_boot_ms] = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
+        elif t == "ATTITUDE":
+            att[m.time_boot_ms] = (m.roll, m.pitch, m.yaw)
+        elif t == "ATTITUDE_TARGET":
+            at[m.time_boot_ms] = tuple(m.q)
+        elif t == "DEBUG_FLOAT_ARRAY" and m.name == "CTRL":
+            ctrl.append((m.time_usec, list(m.data)))
+    if not pt or not lp:
+        raise LogError(f"{path}: no LOCAL_POSITION_NED / POSITION_TARGET_LOCAL_NED pairs: "
+                       "not a flight log, or no mission was flown")
+    from fc.node import CTRL_FIELDS
+    out = {"path": path}
+    # mission clock: from the FC's CTRL array when present, else the first position target
+    if ctrl:
+        tu = np.array([c[0] for c in ctrl], dtype=np.int64)
+        data = np.array([c[1][:len(CTRL_FIELDS)] for c in ctrl], dtype=float)
+        i0 = int(np.argmin(data[:, 0]))
+        t0_ms = (tu[i0] - int(round(data[i0, 0] * 1e6))) / 1000.0
+        out["ctrl"] = {name: data[:, i] for i, name in enumerate(CTRL_FIELDS)}
+        out["ctrl"]["t"] = (tu / 1000.0 - t0_ms) / 1000.0
+    else:
+        t0_ms = float(min(pt))
+    keys = sorted(set(lp) & set(pt))
+    P = np.array([lp[k] for k in keys])
+    R = np.array([pt[k] for k in keys])
+    t = (np.array(keys, dtype=float) - t0_ms) / 1000.0
+    sel = t >= -1e-9
+    # NED -> z up: x = N, y = -E, z = -D
+    flip = np.array([1.0, -1.0, -1.0])
+    out["pos_t"] = t[sel]
+    out["pos"] = P[sel, :3] * flip
+    out["vel"] = P[sel, 3:6] * flip
+    out["ref"] = R[sel, :3] * flip
+    akeys = sorted(set(att) & set(at))
+    if akeys:
+        A = np.array([att[k] for k in akeys])
+        Q = _quat_to_euler(np.array([at[k] for k in akeys]))
+        ta = (np.array(akeys, dtype=float) - t0_ms) / 1000.0
+        sa = ta >= -1e-9
+        out["att_t"] = ta[sa]
+        out["att"] = A[sa] * flip          # (phi, theta, psi) = (roll, -pitch, -yaw)
+        out["att_ref"] = Q[sa] * flip
+    return out
+
+
+def analyze(log: dict, duration: float | None = None) -> dict:
+    """Indices and energy from a loaded log, over [0, duration] of mission time."""
+    res = {}
+    t = log["pos_t"]
+    sel = t <= duration + 1e-9 if duration else np.ones(len(t), bool)
+    e = log["pos"][sel] - log["ref"][sel]
+    res["translation"] = indices(t[sel], e)
+    res["altitude"] = indices(t[sel], e[:, 2])
+    res["samples"] = int(sel.sum())
+    res["mission_time"] = float(t[sel][-1]) if sel.any() else 0.0
+    if "att_t" in log:
+        ta = log["att_t"]
+        sa = ta <= duration + 1e-9 if duration else np.ones(len(ta), bool)
+        ea = log["att"][sa] - log["att_ref"][sa]
+        ea[:, 2] = wrap(ea[:, 2])
+        res["attitude"] = indices(ta[sa], ea)
+    else:
+        res["attitude"] = None
+    if "ctrl" in log:
+        c = log["ctrl"]
+        tc = c["t"]
+        sc = tc <= duration + 1e-9 if duration else np.ones(len(tc), bool)
+        u = np.stack([c["u_z"], c["tau_phi"], c["tau_theta"], c["tau_psi"]], axis=1)[sc]
+        res["energy"] = float(c["energy"][sc][-1]) if sc.any() else 0.0
+        res["energy_sampled"] = energy(tc[sc], u)
+        res["controller"] = int(c["ctrl"][0])
+    else:
+        res["energy"] = res["energy_sampled"] = None
+    return res

@@ -1,0 +1,159 @@
+"""`gcs`: ground-station commands.
+
+    gcs synth --alpha A --eps E [--json] [--physical]          LMI synthesis (Proposition 2)
+    gcs synth --verify K1 K2 --alpha A --eps E [--json]         certify given gains
+    gcs experiment CONFIG.yaml --out DIR [--duration S] [--controllers PD,DSMC,ISMC] [--seed N]
+    gcs analyze LOG.tlog [--json] [--duration S]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import warnings
+
+SUBS = ("z", "theta", "phi", "psi")
+
+
+def _jsonable(x):
+    if isinstance(x, complex):
+        return [x.real, x.imag]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return x
+
+
+def cmd_synth(a) -> int:
+    from .lmi import LmiError, synthesize, verify
+    warnings.filterwarnings("ignore")
+    J = {"z": None, "theta": a.inertia[1], "phi": a.inertia[0], "psi": a.inertia[2]}
+    out = {"alpha": a.alpha, "eps": a.eps, "delta": a.delta,
+           "input": "physical (B = [0, q_i])" if a.physical else "normalised (B = [0, 1], Table 2)",
+           "subsystems": {}}
+    cache = {}
+    try:
+        for s in SUBS:
+            q = 1.0 if (not a.physical or J[s] is None) else 1.0 / J[s]
+            if q not in cache:
+                if a.verify:
+                    cache[q] = verify(a.verify[0], a.verify[1], a.alpha, a.eps, q)
+                else:
+                    cache[q] = synthesize(a.alpha, a.eps, q)
+            r = dict(cache[q])
+            if "min_eig_P" in r and r.get("min_eig_P", 0) > 0:
+                r["ultimate_bound_sq"] = a.eps * a.delta / (r["min_eig_P"] * a.alpha)
+            out["subsystems"][s] = r
+    except LmiError as e:
+        print(f"gcs synth: {e}", file=sys.stderr)
+        return 2
+    key = "certified" if a.verify else "feasible"
+    ok = all(r.get(key) for r in out["subsystems"].values())
+    if a.json:
+        print(json.dumps(_jsonable(out), indent=2))
+    else:
+        what = f"verify k = ({a.verify[0]:g}, {a.verify[1]:g})" if a.verify else "synthesis"
+        print(f"Proposition 2, {what}: alpha = {a.alpha:g}, eps = {a.eps:g}, {out['input']}")
+        for s, r in out["subsystems"].items():
+            if r.get(key):
+                P = r["P"]
+                print(f"  {s:6s} k1 = {r['k1']:.6g}  k2 = {r['k2']:.6g}  "
+                      f"P = [[{P[0][0]:.4g}, {P[0][1]:.4g}], [{P[1][0]:.4g}, {P[1][1]:.4g}]]  "
+                      f"max eig W = {r['max_eig_W']:.3g}  ||x||^2 <= {r['ultimate_bound_sq']:.4g} "
+                      f"(delta = {a.delta:g})  [{r['status']}]")
+            else:
+                print(f"  {s:6s} {'NOT CERTIFIED' if a.verify else 'INFEASIBLE'} [{r['status']}]")
+    if not ok:
+        msg = ("the gains are not certified by (34) at these alpha and eps" if a.verify else
+               "no gain satisfies (34) at these alpha and eps (try a smaller alpha or a larger eps)")
+        print(f"gcs synth: {msg}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_analyze(a) -> int:
+    from .analysis import LogError, analyze, load_tlog
+    try:
+        log = load_tlog(a.log)
+        res = analyze(log, a.duration)
+    except LogError as e:
+        print(f"gcs analyze: {e}", file=sys.stderr)
+        return 1
+    res = {"log": a.log, **res}
+    if a.json:
+        print(json.dumps(_jsonable(res), indent=2))
+    else:
+        print(f"{a.log}: {res['samples']} samples, {res['mission_time']:.2f} s of mission")
+        for grp in ("attitude", "altitude", "translation"):
+            r = res.get(grp)
+            if r:
+                print(f"  {grp:12s} " + "  ".join(f"{k} {r[k]:.5g}" for k in ("IAE", "ISE", "ITAE", "ITSE")))
+        if res.get("energy") is not None:
+            print(f"  energy       {res['energy']:.5g} N^2 m^2 s (FC 1 kHz integral), "
+                  f"{res['energy_sampled']:.5g} from the telemetry samples")
+    return 0
+
+
+def cmd_experiment(a) -> int:
+    from .experiment import ExperimentError, run_experiment
+    ctrls = [c.strip().upper() for c in a.controllers.split(",")] if a.controllers else None
+    try:
+        run_experiment(a.config, a.out, duration=a.duration, controllers=ctrls, seed=a.seed)
+    except ExperimentError as e:
+        print(f"gcs experiment: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("gcs experiment: interrupted; processes stopped", file=sys.stderr)
+        return 130
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="gcs", description="Ground station for the sitl/fc pair.")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    s = sub.add_parser("synth", help="LMI gain synthesis / verification (Proposition 2)")
+    s.add_argument("--alpha", type=float, required=True, help="decay rate alpha > 0")
+    s.add_argument("--eps", type=float, required=True, help="epsilon > 0 of eq. (34)")
+    s.add_argument("--delta", type=float, default=1.0,
+                   help="disturbance bound ||zeta||^2 <= delta for the ultimate bound (default 1)")
+    s.add_argument("--verify", type=float, nargs=2, metavar=("K1", "K2"), help="check these gains")
+    s.add_argument("--physical", action="store_true",
+                   help="use B = [0, 1/J] for the angles instead of the normalised B = [0, 1]")
+    s.add_argument("--inertia", type=float, nargs=3, default=(1.2, 1.2, 1.2),
+                   metavar=("J_PHI", "J_THETA", "J_PSI"), help="for --physical (default Table 1)")
+    s.add_argument("--json", action="store_true", help="print JSON")
+    s.set_defaults(func=cmd_synth)
+    e = sub.add_parser("experiment", help="fly an experiment through sitl + fc over MAVLink")
+    e.add_argument("config", help="experiment YAML (configs/experiments/...)")
+    e.add_argument("--out", required=True, help="output directory")
+    e.add_argument("--duration", type=float, default=None, help="mission length, s (default: config)")
+    e.add_argument("--controllers", default=None, help="comma list, e.g. PD,DSMC,ISMC")
+    e.add_argument("--seed", type=int, default=None, help="gust seed (default: config)")
+    e.set_defaults(func=cmd_experiment)
+    n = sub.add_parser("analyze", help="error indices and energy from a .tlog")
+    n.add_argument("log")
+    n.add_argument("--duration", type=float, default=None, help="analyse [0, S] of mission time")
+    n.add_argument("--json", action="store_true")
+    n.set_defaults(func=cmd_analyze)
+    a = ap.parse_args(argv)
+    if a.cmd == "synth":
+        for name in ("alpha", "eps", "delta"):
+            v = getattr(a, name)
+            if not math.isfinite(v) or v <= 0:
+                print(f"gcs synth: --{name} must be a finite number > 0, got {v}", file=sys.stderr)
+                return 2
+        if a.verify and not all(math.isfinite(v) for v in a.verify):
+            print("gcs synth: --verify gains must be finite", file=sys.stderr)
+            return 2
+        if any(not (math.isfinite(j) and j > 0) for j in a.inertia):
+            print("gcs synth: --inertia values must be > 0", file=sys.stderr)
+            return 2
+    return a.func(a)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

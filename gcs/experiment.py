@@ -1,0 +1,319 @@
+"""`gcs experiment`: fly one mission per controller through real sitl + fc processes.
+
+For each controller: pick free ports, start `fc` and `sitl` as separate processes, wait for the
+autopilot's heartbeat and for the HIL link, upload the gains with PARAM_SET (each read back),
+upload the trajectory with the mission protocol, select AUTO and arm (the mission starts on the
+arming step), log every message to DIR/<controller>.tlog until the mission time reaches the
+duration, disarm, stop both processes, then analyse. Finally DIR/results.json, DIR/report.md
+and the figures.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import yaml
+
+from fc.control import NAMES
+from fc.params import gains_to_params
+
+from . import analysis
+from .client import Client, GcsError
+
+CTRL_IDS = {v: k for k, v in NAMES.items()}
+AUTO = 2
+
+
+class ExperimentError(RuntimeError):
+    pass
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def _load_yaml(path):
+    try:
+        with open(path) as f:
+            d = yaml.safe_load(f)
+    except OSError as e:
+        raise ExperimentError(f"cannot read {path}: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        raise ExperimentError(f"{path} is not valid YAML: {e}") from None
+    if not isinstance(d, dict):
+        raise ExperimentError(f"{path}: expected a mapping at the top level")
+    return d
+
+
+def load_config(path: str) -> dict:
+    """Read an experiment YAML and the files it names; check everything before flying."""
+    cfg = _load_yaml(path)
+    base = os.path.dirname(os.path.abspath(path))
+
+    def rel(p):
+        return p if os.path.isabs(p) else os.path.normpath(os.path.join(base, p))
+
+    known = {"name", "title", "duration", "seed", "controllers", "sitl", "trajectory", "gains",
+             "params", "tables"}
+    unknown = set(cfg) - known
+    if unknown:
+        raise ExperimentError(f"{path}: unknown key(s) {sorted(unknown)}")
+    out = {"path": os.path.abspath(path), "name": cfg.get("name") or os.path.splitext(os.path.basename(path))[0],
+           "title": cfg.get("title", ""), "tables": cfg.get("tables") or {}}
+    try:
+        out["duration"] = float(cfg.get("duration", 500.0))
+        out["seed"] = int(cfg.get("seed", 1))
+    except (TypeError, ValueError):
+        raise ExperimentError(f"{path}: duration and seed must be numbers") from None
+    ctrls = [str(c).upper() for c in cfg.get("controllers", ["PD", "DSMC", "ISMC"])]
+    for c in ctrls:
+        if c not in CTRL_IDS:
+            raise ExperimentError(f"{path}: unknown controller {c!r}; known: {', '.join(CTRL_IDS)}")
+    out["controllers"] = ctrls
+    if "sitl" not in cfg:
+        raise ExperimentError(f"{path}: 'sitl' (the simulator config) is required")
+    out["sitl_path"] = rel(cfg["sitl"])
+    from sitl.config import ConfigError, load as load_sitl
+    try:
+        out["sitl"] = load_sitl(out["sitl_path"])
+    except ConfigError as e:
+        raise ExperimentError(str(e)) from None
+    tr = cfg.get("trajectory")
+    if isinstance(tr, str):
+        out["trajectory_path"] = rel(tr)
+        tr = _load_yaml(rel(tr))
+    if not isinstance(tr, dict):
+        raise ExperimentError(f"{path}: 'trajectory' must be a file name or a mapping")
+    from .trajectories import from_dict
+    try:
+        out["trajectory_obj"] = from_dict(tr)
+    except (TypeError, ValueError) as e:
+        raise ExperimentError(f"{path}: trajectory: {e}") from None
+    out["trajectory"] = tr
+    g = cfg.get("gains") or {}
+    gains = {}
+    if "file" in g:
+        out["gains_path"] = rel(g["file"])
+        gains = _load_yaml(rel(g["file"]))
+    out["gains"] = gains
+    out["gains_check"] = g.get("check")
+    out["gains_synth"] = g.get("synth")
+    params = dict(cfg.get("params") or {})
+    try:
+        out["params"] = {**gains_to_params(gains), **{str(k): float(v) for k, v in params.items()}}
+    except (TypeError, ValueError, KeyError) as e:
+        raise ExperimentError(f"{path}: bad gains or params: {e}") from None
+    from fc.params import BY_NAME, PARAMS, ParamError, ParamStore
+    store = ParamStore()
+    for k, v in out["params"].items():
+        try:
+            store.set(k, v)
+        except ParamError as e:
+            raise ExperimentError(f"{path}: {e}") from None
+    return out
+
+
+def _gains_certificates(cfg, log):
+    """Check (or synthesise) the LMI gains before flying; returns the certificates."""
+    from .lmi import synthesize, verify
+    import warnings
+    warnings.filterwarnings("ignore")
+    res = {}
+    if cfg["gains_synth"]:
+        a, e = float(cfg["gains_synth"]["alpha"]), float(cfg["gains_synth"]["eps"])
+        r = synthesize(a, e)
+        if not r.get("feasible"):
+            raise ExperimentError(f"gain synthesis infeasible at alpha = {a}, eps = {e}")
+        for p in ("Z", "PHI", "THE", "PSI"):
+            cfg["params"][f"{p}_K1"], cfg["params"][f"{p}_K2"] = r["k1"], r["k2"]
+        log(f"gcs: synthesised k1 = {r['k1']:.6g}, k2 = {r['k2']:.6g} (alpha {a}, eps {e})")
+        res["synth"] = r
+    if cfg["gains_check"]:
+        a, e = float(cfg["gains_check"]["alpha"]), float(cfg["gains_check"]["eps"])
+        for sub, p in (("z", "Z"), ("phi", "PHI"), ("theta", "THE"), ("psi", "PSI")):
+            k1 = cfg["params"].get(f"{p}_K1", 11.0762)
+            k2 = cfg["params"].get(f"{p}_K2", 7.9104)
+            r = verify(k1, k2, a, e)
+            if not r.get("certified"):
+                raise ExperimentError(f"gains of {sub} ({k1}, {k2}) are not certified by (34) at "
+                                      f"alpha = {a}, eps = {e}")
+            res[sub] = r
+        log(f"gcs: gains certified by Proposition 2 at alpha = {a}, eps = {e}")
+    return res
+
+
+def _stop(proc, name, log, timeout=10.0):
+    if proc is None or proc.poll() is not None:
+        return None if proc is None else proc.returncode
+    proc.send_signal(signal.SIGINT)
+    try:
+        return proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        log(f"gcs: {name} did not stop within {timeout:g} s; killing it")
+        proc.kill()
+        return proc.wait()
+
+
+def _tail(path, n=8):
+    try:
+        with open(path) as f:
+            return "".join(f.readlines()[-n:])
+    except OSError:
+        return ""
+
+
+def write_params_file(path, values: dict, sysid=1, compid=1):
+    """QGroundControl / MAVProxy-loadable parameter file (tab separated, with types)."""
+    from fc.params import BY_NAME, PARAMS
+    with open(path, "w") as f:
+        f.write(f"# Onboard parameters for Vehicle {sysid}\n#\n# Vehicle-Id Component-Id Name Value Type\n")
+        for name, v in values.items():
+            p = PARAMS[BY_NAME[name]] if name in BY_NAME else None
+            t = p.type if p else 9
+            val = f"{int(v)}" if t == 6 else f"{float(v):.9g}"
+            f.write(f"{sysid}\t{compid}\t{name}\t{val}\t{t}\n")
+
+
+def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
+            items=None) -> dict:
+    """One controller's run through three processes. Returns its summary dict."""
+    from .trajectories import mission_items
+    tr = cfg["trajectory"]
+    if items is None:
+        items = mission_items(cfg["trajectory_obj"], duration, float(tr.get("sample_dt", 0.1)),
+                              int(tr.get("knots_xy", 10)), int(tr.get("knots_z", 1)))
+    tlog = os.path.join(out_dir, f"{ctrl}.tlog")
+    truth = os.path.join(out_dir, f"{ctrl}.truth.npy")
+    gport, hport = free_udp_port(), free_udp_port()
+    while hport == gport:
+        hport = free_udp_port()
+    client = Client(f"udpin:127.0.0.1:{gport}", tlog=tlog, log=log)
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    fc_log = open(os.path.join(out_dir, f"{ctrl}.fc.log"), "w")
+    sitl_log = open(os.path.join(out_dir, f"{ctrl}.sitl.log"), "w")
+    fc_p = sitl_p = None
+    wall0 = time.monotonic()
+    try:
+        fc_p = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{hport}",
+                                 "--gcs", f"udpout:127.0.0.1:{gport}"],
+                                stdout=fc_log, stderr=subprocess.STDOUT, env=env)
+        sitl_p = subprocess.Popen([sys.executable, "-m", "sitl", "--config", cfg["sitl_path"],
+                                   "--fc", f"udpout:127.0.0.1:{hport}", "--seed", str(seed),
+                                   "--truth", truth, "--link-timeout", "20"],
+                                  stdout=sitl_log, stderr=subprocess.STDOUT, env=env)
+
+        def alive():
+            for p, name, lp in ((fc_p, "fc", fc_log), (sitl_p, "sitl", sitl_log)):
+                if p.poll() is not None:
+                    lp.flush()
+                    raise ExperimentError(f"{name} exited with code {p.returncode}:\n{_tail(lp.name)}")
+
+        client.wait_heartbeat(timeout=20.0, alive=alive)
+        if client.recv(["LOCAL_POSITION_NED"], timeout=15.0) is None:
+            alive()
+            raise ExperimentError("the FC sends no telemetry: the HIL link to sitl is not running")
+        client.capabilities()
+        params = client.fetch_params()
+        values = dict(cfg["params"])
+        values["CTRL_TYPE"] = CTRL_IDS[ctrl]
+        for name, v in values.items():
+            if name not in params:
+                raise ExperimentError(f"the autopilot has no parameter {name}")
+            client.set_param(name, v)
+        final = client.fetch_params()
+        for name, v in values.items():
+            if client.param_types.get(name) == 9:
+                import struct
+                v = struct.unpack("<f", struct.pack("<f", v))[0]
+            if final[name] != v:
+                raise ExperimentError(f"parameter {name} reads back {final[name]}, expected {v}")
+        write_params_file(os.path.join(out_dir, f"{ctrl}.params"), final)
+        log(f"gcs: {ctrl}: {len(values)} parameters set and read back; uploading "
+            f"{len(items)} mission items")
+        t_up = time.monotonic()
+        client.upload_mission(items)
+        log(f"gcs: {ctrl}: mission accepted in {time.monotonic() - t_up:.1f} s; AUTO, arming")
+        client.set_mode(AUTO)
+        client.arm(True)
+        t_fly = time.monotonic()
+        last_t, next_report = -1.0, 0.1 * duration
+        while True:
+            m = client.recv(["DEBUG_FLOAT_ARRAY"], timeout=10.0, cond=lambda m: m.name == "CTRL")
+            if m is None:
+                alive()
+                raise ExperimentError(f"{ctrl}: telemetry stopped at mission time {last_t:.2f} s")
+            last_t = m.data[0]
+            if last_t >= next_report - 1e-6:
+                w = time.monotonic() - t_fly
+                log(f"gcs: {ctrl}: t = {last_t:6.1f} / {duration:g} s  ({last_t / max(w, 1e-9):.2f}x real time)")
+                next_report += 0.1 * duration
+            if last_t >= duration - 1e-6:
+                break
+        fly_wall = time.monotonic() - t_fly
+        try:
+            client.arm(False, force=True)
+        except GcsError as e:
+            log(f"gcs: {ctrl}: disarm: {e}")
+    finally:
+        codes = {"sitl": _stop(sitl_p, "sitl", log), "fc": _stop(fc_p, "fc", log)}
+        client.close()
+        fc_log.close()
+        sitl_log.close()
+    wall = time.monotonic() - wall0
+    res = analysis.analyze(analysis.load_tlog(tlog), duration)
+    res["wall_seconds"] = wall
+    res["flight_wall_seconds"] = fly_wall
+    res["simulated_seconds"] = duration
+    res["real_time_factor"] = duration / fly_wall
+    res["exit_codes"] = codes
+    res["tlog"] = os.path.basename(tlog)
+    res["truth"] = os.path.basename(truth)
+    res["messages_received"] = client.received
+    log(f"gcs: {ctrl}: done in {wall:.1f} s wall ({res['real_time_factor']:.2f}x real time in flight); "
+        f"log {tlog}")
+    return res
+
+
+def run_experiment(config_path: str, out_dir: str, duration=None, controllers=None, seed=None,
+                   log=lambda s: print(s, flush=True)) -> dict:
+    cfg = load_config(config_path)
+    duration = float(duration if duration is not None else cfg["duration"])
+    if not duration > 0:
+        raise ExperimentError("--duration must be > 0")
+    seed = int(seed if seed is not None else cfg["seed"])
+    ctrls = controllers or cfg["controllers"]
+    for c in ctrls:
+        if c not in CTRL_IDS:
+            raise ExperimentError(f"unknown controller {c!r}; known: {', '.join(CTRL_IDS)}")
+    os.makedirs(out_dir, exist_ok=True)
+    log(f"gcs: experiment {cfg['name']}: {', '.join(ctrls)}; {duration:g} s each, seed {seed}; "
+        f"output in {out_dir}")
+    certs = _gains_certificates(cfg, log)
+    results = {}
+    for c in ctrls:
+        try:
+            results[c] = fly_one(cfg, c, out_dir, duration, seed, log)
+        except GcsError as e:
+            raise ExperimentError(f"{c}: {e}") from None
+    from . import report
+    summary = report.build_results(cfg, results, certs, duration, seed, out_dir)
+    path = os.path.join(out_dir, "results.json")
+    with open(path + ".tmp", "w") as f:
+        json.dump(summary, f, indent=2, default=report.json_default)
+    os.replace(path + ".tmp", path)
+    log(f"gcs: wrote {path}")
+    written = report.write_report(cfg, summary, out_dir, log)
+    for p in written:
+        log(f"gcs: wrote {p}")
+    return summary
