@@ -48,11 +48,11 @@ class _Axis:
 
     def eval(self, t: float):
         x = self.x
-        if t <= x[0]:
+        if t < x[0]:
             return self.y0, 0.0, 0.0
-        if t >= x[-1]:
+        if t > x[-1]:
             return self.y1, 0.0, 0.0
-        i = bisect.bisect_right(x, t) - 1
+        i = min(bisect.bisect_right(x, t) - 1, len(self.c) - 1)
         a, b, c, d = self.c[i]
         s = t - x[i]
         return (((a * s + b) * s + c) * s + d, (3.0 * a * s + 2.0 * b) * s + c, 6.0 * a * s + 2.0 * b)

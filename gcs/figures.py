@@ -36,6 +36,8 @@ def make_all(cfg, summary, out_dir) -> list:
     C = summary["controllers"]
     T = summary["duration"]
     win = summary["wind"]["window"] if summary["wind"]["enabled"] else None
+    if win and win[0] >= T:
+        win = None      # the gust window lies beyond this (short) mission
     logs = {c: analysis.load_tlog(os.path.join(out_dir, r["tlog"])) for c, r in C.items()}
     written = []
 

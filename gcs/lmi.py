@@ -89,7 +89,7 @@ def synthesize(alpha: float, eps: float, q: float = 1.0) -> dict:
     I2 = np.eye(2)
     M = A @ X - B @ Y + X @ A.T - Y.T @ B.T + alpha * X + (1.0 / eps) * I2
     cons = [0.5 * (M + M.T) << -SYNTH_MARGIN * I2, X >> I2,
-            cp.bmat([[cp.reshape(kappa, (1, 1)), Y], [Y.T, I2]]) >> 0]
+            cp.bmat([[cp.reshape(kappa, (1, 1), order="F"), Y], [Y.T, I2]]) >> 0]
     prob = cp.Problem(cp.Minimize(kappa), cons)
     status = _solve(prob)
     out = {"alpha": alpha, "eps": eps, "q": q, "status": status,

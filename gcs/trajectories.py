@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fc.mission import CMD_TRAJ_TIMING, Item
+from fc.params import f32
 
 MAV_FRAME_MISSION = 2
 MAV_FRAME_LOCAL_NED = 1
@@ -68,11 +69,12 @@ def mission_items(traj, duration: float, dt: float = 0.1, knots_xy: int = 10, kn
     if t[-1] < duration - 1e-9:
         t = np.append(t, t[-1] + dt)
     pos, _, _, yaw = traj.eval(t)
-    items = [Item(0, MAV_FRAME_MISSION, CMD_TRAJ_TIMING, 1, 1, float(dt), float(knots_xy),
+    # values are rounded to what the wire carries (float32), so that a download compares equal
+    items = [Item(0, MAV_FRAME_MISSION, CMD_TRAJ_TIMING, 1, 1, f32(dt), float(knots_xy),
                   float(knots_z), 0.0, 0, 0, 0.0)]
     for i in range(len(t)):
         north, east, down = pos[0, i], -pos[1, i], -pos[2, i]
         items.append(Item(i + 1, MAV_FRAME_LOCAL_NED, MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0,
-                          float(-math.degrees(yaw[i])), int(round(north * 1e4)),
-                          int(round(east * 1e4)), float(down)))
+                          f32(-math.degrees(yaw[i])), int(round(north * 1e4)),
+                          int(round(east * 1e4)), f32(down)))
     return items

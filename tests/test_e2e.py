@@ -1,0 +1,129 @@
+"""End to end: real sitl + fc processes over MAVLink/UDP on free ports, short missions."""
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DURATION = 25.0
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = ROOT + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
+@pytest.fixture(scope="module")
+def circle_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("circle")
+    with open(os.path.join(ROOT, "configs", "sitl.yaml")) as f:
+        sitl = yaml.safe_load(f)
+    sitl["wind"]["window"] = [12.0, 20.0]           # gusts inside the short mission
+    with open(d / "sitl.yaml", "w") as f:
+        yaml.safe_dump(sitl, f)
+    with open(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml")) as f:
+        exp = yaml.safe_load(f)
+    exp["sitl"] = str(d / "sitl.yaml")
+    for k in ("trajectory",):
+        exp[k] = os.path.join(ROOT, "configs", "trajectories", "circle.yaml")
+    exp["gains"]["file"] = os.path.join(ROOT, "configs", "gains", "table2.yaml")
+    with open(d / "exp.yaml", "w") as f:
+        yaml.safe_dump(exp, f)
+    out = d / "out"
+    t = time.monotonic()
+    p = subprocess.run([sys.executable, "-m", "gcs", "experiment", str(d / "exp.yaml"), "--out", str(out),
+                        "--duration", str(DURATION), "--controllers", "PD,DSMC,ISMC", "--seed", "4"],
+                       capture_output=True, text=True, env=_env(), timeout=600, cwd=str(d))
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    with open(out / "results.json") as f:
+        res = json.load(f)
+    return out, res, p.stdout, time.monotonic() - t
+
+
+def test_results_schema_and_finite(circle_run):
+    out, res, stdout, _ = circle_run
+    assert set(res["controllers"]) == {"PD", "DSMC", "ISMC"}
+    for c, r in res["controllers"].items():
+        for grp in ("attitude", "altitude", "translation"):
+            assert set(r[grp]) == {"IAE", "ISE", "ITAE", "ITSE"}
+            assert all(math.isfinite(v) and v >= 0 for v in r[grp].values())
+        assert r["simulated_seconds"] == DURATION and r["wall_seconds"] > 0
+        assert math.isfinite(r["energy"])
+        assert r["exit_codes"] == {"sitl": 0, "fc": 0}
+    assert (out / "report.md").exists()
+    for f in ("fig3_disturbances.png", "fig4_translation_errors.png", "fig5_attitude.png",
+              "fig6_paths_3d.png", "fig_control_inputs.png"):
+        assert (out / f).stat().st_size > 10_000
+    assert "wrote" in stdout and "results.json" in stdout
+
+
+def test_each_controller_tracks_the_circle(circle_run):
+    _, res, _, _ = circle_run
+    floor = res["hover_energy_floor"]
+    for c, r in res["controllers"].items():
+        k = r["checks"]
+        assert k["max_position_error_after_20s"] < 0.05, c
+        assert k["max_abs_ez_calm"] < 0.03, c
+        assert k["max_abs_ez_in_gust_window"] < 0.2, c
+        if c in ("DSMC", "ISMC"):
+            for sub, v in k["sliding"].items():
+                assert v["reached_at"] is not None and v["reached_at"] < 2.0, (c, sub)
+                assert v["share_within_after"] > 0.9, (c, sub)
+    E = {c: r["energy"] for c, r in res["controllers"].items()}
+    assert floor < E["DSMC"] < 1.2 * floor
+    assert floor < E["PD"] < 1.3 * floor
+    assert E["ISMC"] > max(E["PD"], E["DSMC"])
+
+
+def test_gusts_act_in_their_window_only(circle_run):
+    out, res, _, _ = circle_run
+    from sitl.truthlog import load
+    d = load(str(out / "PD.truth.npy"))
+    tf = d["t_flight"]
+    F = np.abs(np.stack([d["delta_x"], d["delta_y"], d["delta_z"]], 1)).sum(1)
+    assert np.all(F[(tf >= 0) & (tf < 12.0)] == 0)
+    assert np.all(F[(tf >= 12.0) & (tf < 20.0)] > 0)
+    assert np.all(F[tf >= 20.0] == 0)
+    assert len(d) >= DURATION * 1000
+
+
+def test_tlog_readable_by_mavlogdump_and_analyze_agrees(circle_run):
+    out, res, _, _ = circle_run
+    tool = shutil.which("mavlogdump.py") or os.path.join(os.path.dirname(sys.executable), "mavlogdump.py")
+    p = subprocess.run([sys.executable, tool, "--types", "LOCAL_POSITION_NED", str(out / "DSMC.tlog")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stdout.count("LOCAL_POSITION_NED") > DURATION * 40
+    p = subprocess.run([sys.executable, "-m", "gcs", "analyze", str(out / "DSMC.tlog"), "--json",
+                        "--duration", str(DURATION)], capture_output=True, text=True, env=_env(), timeout=120)
+    assert p.returncode == 0, p.stderr
+    a = json.loads(p.stdout)
+    for grp in ("attitude", "altitude", "translation"):
+        for k, v in a[grp].items():
+            assert v == pytest.approx(res["controllers"]["DSMC"][grp][k], rel=1e-9)
+
+
+def test_params_file_written(circle_run):
+    out, _, _, _ = circle_run
+    lines = [l for l in (out / "ISMC.params").read_text().splitlines() if not l.startswith("#")]
+    rows = {l.split("\t")[2]: l.split("\t") for l in lines}
+    assert rows["CTRL_TYPE"][3] == "2" and rows["CTRL_TYPE"][4] == "6"
+    assert float(rows["Z_K1"][3]) == pytest.approx(11.0762, rel=1e-6)
+
+
+def test_analyze_rejects_non_logs(tmp_path):
+    bad = tmp_path / "x.tlog"
+    bad.write_bytes(b"\x00" * 100)
+    p = subprocess.run([sys.executable, "-m", "gcs", "analyze", str(bad)], capture_output=True,
+                       text=True, env=_env(), timeout=60)
+    assert p.returncode == 1 and "Traceback" not in p.stderr
+    p = subprocess.run([sys.executable, "-m", "gcs", "analyze", str(tmp_path / "missing.tlog")],
+                       capture_output=True, text=True, env=_env(), timeout=60)
+    assert p.returncode == 1 and "no such file" in p.stderr

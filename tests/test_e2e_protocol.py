@@ -1,0 +1,110 @@
+"""The FC as a MAVLink autopilot on a live sitl + fc pair: refusals, bad input, lost links."""
+import os
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from gcs.client import Client, GcsError, mavlink
+from gcs.experiment import free_udp_port
+from gcs.trajectories import Circle, mission_items
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = ROOT + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
+@pytest.fixture()
+def pair():
+    g, h = free_udp_port(), free_udp_port()
+    c = Client(f"udpin:127.0.0.1:{g}")
+    fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
+                           f"udpout:127.0.0.1:{g}"], env=_env(), stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True)
+    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{h}",
+                             "--link-timeout", "3"], env=_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        c.wait_heartbeat(timeout=20)
+        assert c.recv(["LOCAL_POSITION_NED"], timeout=10) is not None
+        c.fetch_params()
+        yield c, fc, sitl, h, g
+    finally:
+        for p in (sitl, fc):
+            if p.poll() is None:
+                p.send_signal(2)
+        for p in (sitl, fc):
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        c.close()
+
+
+def test_heartbeat_says_quadrotor_and_state(pair):
+    c, *_ = pair
+    hb = c.recv(["HEARTBEAT"], timeout=3)
+    assert hb.type == mavlink.MAV_TYPE_QUADROTOR
+    assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert hb.system_status == mavlink.MAV_STATE_STANDBY
+
+
+def test_param_set_refused_is_answered_with_the_value_in_force(pair):
+    c, *_ = pair
+    with pytest.raises(GcsError, match="read back"):
+        c.set_param("Z_K1", -5.0)
+    assert c.fetch_params()["Z_K1"] == pytest.approx(11.0762, rel=1e-6)
+    with pytest.raises(GcsError, match="read back"):
+        c.set_param("CTRL_TYPE", 9)
+    assert c.set_param("CTRL_TYPE", 2) == 2
+    assert c.set_param("Z_K1", 12.5) == 12.5
+
+
+def test_bad_mission_refused_and_old_mission_kept(pair):
+    c, *_ = pair
+    good = mission_items(Circle(), 3.0, 0.5, 1, 1)
+    c.upload_mission(good)
+    bad = list(good)
+    from fc.mission import Item
+    bad[0] = Item(**{**bad[0].__dict__, "param1": 0.0})
+    with pytest.raises(GcsError, match="MAV_MISSION_INVALID_PARAM1"):
+        c.upload_mission(bad)
+    back = c.download_mission()
+    assert [(i.x, i.y, i.z, i.command) for i in back] == [(i.x, i.y, i.z, i.command) for i in good]
+
+
+def test_commands_refused_cleanly(pair):
+    c, *_ = pair
+    c.upload_mission([])          # clear
+    with pytest.raises(GcsError, match="DENIED"):
+        c.set_mode(2)             # AUTO without a mission
+    with pytest.raises(GcsError, match="DENIED"):
+        c.command(mavlink.MAV_CMD_MISSION_START)
+    m = c.command(mavlink.MAV_CMD_NAV_LOITER_UNLIM, check=False)
+    assert m.result == mavlink.MAV_RESULT_UNSUPPORTED
+
+
+def test_garbage_does_not_stop_the_fc(pair):
+    c, fc, sitl, h, g = pair
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    for dest in (h,):
+        for junk in (b"", b"\xfd", b"\xfd\xff" + os.urandom(300), os.urandom(1000)):
+            s.sendto(junk, ("127.0.0.1", dest))
+    time.sleep(0.5)
+    assert fc.poll() is None and c.recv(["HEARTBEAT"], timeout=3) is not None
+    assert c.recv(["LOCAL_POSITION_NED"], timeout=3) is not None
+
+
+def test_sitl_stops_when_the_fc_is_lost(pair):
+    c, fc, sitl, h, g = pair
+    fc.kill()
+    fc.wait()
+    code = sitl.wait(15)
+    out = sitl.stdout.read()
+    assert code == 3 and "link lost" in out

@@ -1,0 +1,127 @@
+import math
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.mission import CMD_TRAJ_TIMING, Item, MissionInvalid, MissionServer, trajectory_from_items
+from fc.trajectory import Trajectory
+from gcs.trajectories import Circle, mission_items
+
+
+def test_circle_reconstructed_within_1mm_and_1pct():
+    c = Circle()
+    traj, _, _ = trajectory_from_items(mission_items(c, 500.0, 0.1, 10, 1))
+    t = np.linspace(0, 500, 50001)
+    pos, vel, acc, _ = c.eval(t)
+    got = np.array([sum((list(v) for v in traj.eval(ti)[:3]), []) for ti in t])
+    for k, (ref, tol_abs) in enumerate(((pos, 1e-3), (vel, None), (acc, None))):
+        for i in range(3):
+            err = np.abs(got[:, 3 * k + i] - ref[i])
+            if k == 0:
+                assert err.max() < 1e-3
+            else:
+                assert err.max() < 0.01 * np.abs(ref[i]).max(), (k, i, err.max())
+
+
+def test_trajectory_holds_outside_its_span():
+    tr = Trajectory([0, 1, 2, 3], [[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 1]])
+    p, v, a, *_ = tr.eval(-1)
+    assert p == (0, 0, 0) and v == (0, 0, 0)
+    p, v, a, *_ = tr.eval(10)
+    assert p == pytest.approx((3, 0, 1)) and v == (0, 0, 0)
+
+
+def _items(over=None):
+    its = mission_items(Circle(), 1.0, 0.25, 1, 1)
+    over = over or {}
+    return [Item(**{**it.__dict__, **over.get(it.seq, {})}) for it in its]
+
+
+@pytest.mark.parametrize("over,code", [
+    ({0: {"command": 16}}, mavlink.MAV_MISSION_UNSUPPORTED),
+    ({0: {"param1": 0.0}}, mavlink.MAV_MISSION_INVALID_PARAM1),
+    ({0: {"param2": 1.5}}, mavlink.MAV_MISSION_INVALID_PARAM2),
+    ({2: {"frame": 3}}, mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
+    ({2: {"command": 178}}, mavlink.MAV_MISSION_UNSUPPORTED),
+    ({2: {"z": float("nan")}}, mavlink.MAV_MISSION_INVALID_PARAM7),
+])
+def test_invalid_missions(over, code):
+    with pytest.raises(MissionInvalid) as e:
+        trajectory_from_items(_items(over))
+    assert e.value.code == code
+
+
+class _Msg:
+    def __init__(self, type_, src=(255, 190), **kw):
+        self._t, self._src = type_, src
+        self.__dict__.update(kw)
+
+    def get_type(self):
+        return self._t
+
+    def get_srcSystem(self):
+        return self._src[0]
+
+    def get_srcComponent(self):
+        return self._src[1]
+
+
+def _server():
+    mav = mavlink.MAVLink(None, 1, 1)
+    got = []
+    return MissionServer(mav, lambda *a: got.append(a)), got
+
+
+def _upload(srv, items, now=0.0):
+    out = srv.handle(_Msg("MISSION_COUNT", count=len(items), mission_type=0, target_system=1), now)
+    while out and out[-1].get_type() == "MISSION_REQUEST_INT":
+        it = items[out[-1].seq]
+        m = _Msg("MISSION_ITEM_INT", mission_type=0, **{k: getattr(it, k) for k in it.__dataclass_fields__})
+        out = srv.handle(m, now)
+    return out
+
+
+def test_upload_download_and_failed_upload_keeps_old_mission():
+    srv, got = _server()
+    good = _items()
+    out = _upload(srv, good)
+    assert out[-1].get_type() == "MISSION_ACK" and out[-1].type == mavlink.MAV_MISSION_ACCEPTED
+    assert len(srv.items) == len(good) and got[-1][1] is not None
+    bad = _items(over={0: {"param1": -1.0}})
+    out = _upload(srv, bad)
+    assert out[-1].type == mavlink.MAV_MISSION_INVALID_PARAM1
+    assert srv.items == good                     # the old mission is kept
+    r = srv.handle(_Msg("MISSION_REQUEST_LIST", mission_type=0), 0)
+    assert r[0].count == len(good)
+    r = srv.handle(_Msg("MISSION_REQUEST_INT", seq=2, mission_type=0), 0)
+    assert r[0].get_type() == "MISSION_ITEM_INT" and r[0].x == good[2].x
+
+
+def test_upload_timeout_retries_then_cancels():
+    srv, _ = _server()
+    srv.handle(_Msg("MISSION_COUNT", count=3, mission_type=0), 0.0)
+    reqs = []
+    t = 0.0
+    for _ in range(10):
+        t += 1.6
+        reqs += srv.tick(t)
+    assert [m.get_type() for m in reqs[:5]] == ["MISSION_REQUEST_INT"] * 5
+    assert reqs[5].get_type() == "MISSION_ACK"
+    assert reqs[5].type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+    assert srv.up is None
+
+
+def test_fence_and_rally_refused():
+    srv, _ = _server()
+    r = srv.handle(_Msg("MISSION_COUNT", count=3, mission_type=mavlink.MAV_MISSION_TYPE_FENCE), 0)
+    assert r[0].type == mavlink.MAV_MISSION_UNSUPPORTED
+    r = srv.handle(_Msg("MISSION_REQUEST_LIST", mission_type=mavlink.MAV_MISSION_TYPE_RALLY), 0)
+    assert r[0].count == 0
+
+
+def test_upload_refused_while_flying():
+    mav = mavlink.MAVLink(None, 1, 1)
+    srv = MissionServer(mav, lambda *a: None, lambda: (False, "flying"))
+    r = srv.handle(_Msg("MISSION_COUNT", count=3, mission_type=0), 0)
+    assert r[0].type == mavlink.MAV_MISSION_DENIED

@@ -1,0 +1,74 @@
+import numpy as np
+import pytest
+from scipy.signal import welch
+
+from sitl.wind import Disturbance, DrydenGust, WindConfig, mil8785c_low_altitude
+
+
+def _series(cfg, h, n, seed=3):
+    g = DrydenGust(cfg, h, seed)
+    return np.array([g.step() for _ in range(n)])
+
+
+def test_sample_std_matches_sigma():
+    cfg = WindConfig.from_dict({"L_u": 2.0, "L_v": 2.0, "L_w": 1.0, "window": None})
+    y = _series(cfg, 0.01, 300_000)   # 3000 s, 1500 correlation times of u
+    for i, s in enumerate((cfg.sigma_u, cfg.sigma_v, cfg.sigma_w)):
+        assert abs(y[:, i].std() / s - 1) < 0.05
+
+
+def test_std_independent_of_step():
+    cfg = WindConfig.from_dict({"L_u": 2.0, "L_v": 2.0, "L_w": 1.0})
+    y = _series(cfg, 0.1, 100_000)
+    assert abs(y[:, 0].std() / cfg.sigma_u - 1) < 0.05
+    assert abs(y[:, 2].std() / cfg.sigma_w - 1) < 0.05
+
+
+def test_spectrum_corner_near_V_over_L():
+    V, L, h = 1.0, 2.0, 0.01
+    cfg = WindConfig.from_dict({"L_u": L, "airspeed": V})
+    y = _series(cfg, h, 400_000)[:, 0]
+    f, P = welch(y, fs=1 / h, nperseg=2 ** 15)
+    w = 2 * np.pi * f
+    wc = V / L
+    low = P[(w > 0) & (w <= 0.3 * wc)].mean()       # first-order filter: flat to ~ 1/(1 + 0.09)
+    at = P[(w > 0.9 * wc) & (w < 1.1 * wc)].mean()   # half power at the corner
+    far = P[(w > 2.7 * wc) & (w < 3.3 * wc)].mean()  # 1 / (1 + 9)
+    assert 0.35 < at / low < 0.65
+    assert far / low < 0.2
+
+
+def test_seeded_and_reproducible():
+    cfg = WindConfig.from_dict({})
+    a = _series(cfg, 0.001, 1000, seed=7)
+    b = _series(cfg, 0.001, 1000, seed=7)
+    c = _series(cfg, 0.001, 1000, seed=8)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def test_mil8785c_preset_matches_reading():
+    p = mil8785c_low_altitude(4.0, 15 * 0.514444)
+    assert p["L_u"] == pytest.approx(29.8, abs=0.1)
+    assert p["L_w"] == pytest.approx(4.0, abs=0.01)
+    assert p["sigma_u"] == pytest.approx(1.51, abs=0.01)
+    assert p["sigma_w"] == pytest.approx(0.77, abs=0.01)
+
+
+def test_window_and_force_model():
+    cfg = WindConfig.from_dict({"window": [1.0, 2.0], "drag_coeff": [2.0, 2.0, 2.0]})
+    d = Disturbance(cfg, 0.001, 1)
+    f, g = d.step(0.5, (0, 0, 0))
+    assert f == (0.0, 0.0, 0.0)
+    f, g = d.step(1.5, (0, 0, 0))
+    assert f == pytest.approx(tuple(2.0 * x for x in g))
+    cfg = WindConfig.from_dict({"window": None, "relative": 1.0})
+    f, g = Disturbance(cfg, 0.001, 1).step(0.0, (1.0, 0, 0))
+    assert f[0] == pytest.approx(g[0] - 1.0)
+
+
+@pytest.mark.parametrize("bad,msg", [({"preset": "x"}, "preset"), ({"L_u": 0}, "L_u"),
+                                     ({"window": [3, 1]}, "window"), ({"sigma_w": -1}, "sigma_w"),
+                                     ({"foo": 1}, "unknown"), ({"drag_coeff": [1, 2]}, "drag_coeff")])
+def test_wind_config_errors(bad, msg):
+    with pytest.raises(ValueError, match=msg):
+        WindConfig.from_dict(bad)
