@@ -10,7 +10,8 @@ Flight modes (HEARTBEAT.custom_mode, with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in b
 
 Telemetry (simulation-time stamps; at TLM_RATE Hz of simulation time):
   LOCAL_POSITION_NED, ATTITUDE                       always while the HIL link runs
-  POSITION_TARGET_LOCAL_NED, ATTITUDE_TARGET,
+  POSITION_TARGET_LOCAL_NED, ATTITUDE_TARGET (q: the outer loop's r_phi, r_theta of eqs. (19),
+  (14) and the mission's yaw; rates: the filtered reference's),
   DEBUG_FLOAT_ARRAY "CTRL" (layout CTRL_FIELDS)      while a mission runs
   MISSION_CURRENT (on change), MISSION_ITEM_REACHED   while a mission runs
   HEARTBEAT (1 Hz wall), STATUSTEXT (events)
@@ -324,11 +325,14 @@ class Autopilot:
         self.send(mav.position_target_local_ned_encode(
             ms, mavlink.MAV_FRAME_LOCAL_NED, 0, rn[0], rn[1], rn[2], rvn[0], rvn[1], rvn[2],
             ran[0], ran[1], ran[2], -rpsi, -rpsid))
-        rr, rpi, ry = frames.euler_to_ned(*out.ref_att)
+        # the attitude reference of the paper, r_phi and r_theta of eqs. (19), (14) and the
+        # mission's yaw; the body rates are those of the filtered reference (its r')
+        cr, cp, cy = frames.euler_to_ned(out.cmd_att[0], out.cmd_att[1], out.ref_att[2])
+        fr, fp, fy = frames.euler_to_ned(*out.ref_att)
         drr, drp, dry = frames.euler_to_ned(*out.ref_att_rate)
-        bp, bq, br = frames.euler_rates_to_body(rr, rpi, ry, drr, drp, dry)
+        bp, bq, br = frames.euler_rates_to_body(fr, fp, fy, drr, drp, dry)
         thr = out.u[0] / self.params.get("THR_MAX")
-        self.send(mav.attitude_target_encode(ms, 0, frames.euler_to_quat(rr, rpi, ry), bp, bq, br, thr))
+        self.send(mav.attitude_target_encode(ms, 0, frames.euler_to_quat(cr, cp, cy), bp, bq, br, thr))
         u = out.u
         data = [tm, u[0], u[1], u[2], u[3], *out.sigma, *out.ref_att, *out.err, s[6], s[7], s[8],
                 self.energy, float(self.params.get("CTRL_TYPE")), out.u_zz, *out.cmd_att,

@@ -3,7 +3,9 @@
     IAE = int |e| dt,  ISE = int |e|^2 dt,  ITAE = int t |e| dt,  ITSE = int t |e|^2 dt
     E_u = int u^T u dt,  u = (u_z, tau_phi, tau_theta, tau_psi)
 
-|e| is the Euclidean norm of the error vector: attitude (e_phi, e_theta, e_psi) [Table 3],
+|e| is the Euclidean norm of the error vector: attitude (e_phi, e_theta, e_psi) [Table 3]
+against ATTITUDE_TARGET, i.e. the outer loop's r_phi, r_theta of eqs. (19), (14) as the paper
+defines them ("attitude_filtered": against the command-filtered reference, from CTRL),
 altitude e_z [Table 4], translation (e_x, e_y, e_z) [Table 5]. Integrals are trapezoidal over the
 samples, with t counted from the start of the mission.
 
@@ -154,6 +156,13 @@ def analyze(log: dict, duration: float | None = None) -> dict:
         res["attitude"] = indices(ta[sa], ea)
     else:
         res["attitude"] = None
+    if "ctrl" in log:   # against the filtered reference the attitude loops track (CTRL 9-11)
+        c = log["ctrl"]
+        tc = c["t"]
+        sc = tc <= duration + 1e-9 if duration else np.ones(len(tc), bool)
+        ef = np.stack([c["phi"] - c["r_phi"], c["theta"] - c["r_theta"],
+                       wrap(c["psi"] - c["r_psi"])], axis=1)[sc]
+        res["attitude_filtered"] = indices(tc[sc], ef)
     if "ctrl" in log:
         c = log["ctrl"]
         tc = c["t"]

@@ -86,6 +86,9 @@ def checks(log, cfg, res, ctrl, duration):
     for t1 in (10.0, 20.0, 60.0):
         m = t >= t1
         out[f"max_position_error_after_{int(t1)}s"] = float(en[m].max()) if m.any() else None
+    if win:
+        outside = (t >= 10.0) & ~((t >= win[0]) & (t < win[1] + 10.0))
+        out["max_position_error_after_10s_outside_gusts"] = float(en[outside].max()) if outside.any() else None
     calm = t >= 10.0
     if win:
         calm &= ~((t >= win[0]) & (t < win[1] + 10.0))
@@ -215,6 +218,14 @@ def write_report(cfg, summary, out_dir, log=print):
         if pk in PAPER:
             lines.append(f"\nPaper: {PAPER[pk]['title']}.")
         lines.append("")
+    if any(r.get("attitude_filtered") for r in C.values()):
+        lines += ["Attitude against the command-filtered reference that the attitude loops track "
+                  "(our implementation detail, not a paper table):", "",
+                  "| Controller | IAE | ISE | ITAE | ITSE |", "|---|---|---|---|---|"]
+        for c, r in C.items():
+            v = r.get("attitude_filtered") or {}
+            lines.append(f"| {c} | " + " | ".join(_fmt(v.get(k)) for k in analysis.INDEX_NAMES) + " |")
+        lines.append("")
     ek = tables.get("energy")
     lines += ["## Control energy (eq. 71), u = (u_z, tau_phi, tau_theta, tau_psi)", "",
               f"Hover floor (M g)^2 T = {_fmt(summary['hover_energy_floor'])} N^2 s.", "",
@@ -226,13 +237,14 @@ def write_report(cfg, summary, out_dir, log=print):
         lines.append(f"| {c} | {_fmt(r.get('energy'))} | {_fmt(r.get('energy_sampled'))} | "
                      f"{_fmt(tl.get('energy_applied'))} | {_fmt(pe)} |")
     lines += ["", "## Checks", "",
-              "| Controller | max \\|e\\| after 10 s (m) | after 20 s | after 60 s | max \\|e_z\\| calm (m) | "
+              "| Controller | max \\|e\\| after 10 s (m) | same, outside gusts | after 60 s | max \\|e_z\\| calm (m) | "
               "rms e_z calm (m) | max \\|e_z\\| in gusts (m) | wall (s) | real-time factor |",
               "|---|---|---|---|---|---|---|---|---|"]
     for c, r in C.items():
         k = r["checks"]
         lines.append(f"| {c} | {_fmt(k.get('max_position_error_after_10s'))} | "
-                     f"{_fmt(k.get('max_position_error_after_20s'))} | {_fmt(k.get('max_position_error_after_60s'))} | "
+                     f"{_fmt(k.get('max_position_error_after_10s_outside_gusts'))} | "
+                     f"{_fmt(k.get('max_position_error_after_60s'))} | "
                      f"{_fmt(k.get('max_abs_ez_calm'))} | {_fmt(k.get('rms_ez_calm'))} | "
                      f"{_fmt(k.get('max_abs_ez_in_gust_window'))} | {r['wall_seconds']:.1f} | "
                      f"{r['real_time_factor']:.2f} |")
@@ -265,12 +277,30 @@ def write_report(cfg, summary, out_dir, log=print):
     return written + [path]
 
 
+def ismc_switching_amplitudes(summary) -> dict:
+    """Physical amplitude of the ISMC switching input u2 per channel (N for z, N m for angles)."""
+    p = summary["parameters"]
+    M = p.get("VEH_MASS", 1.6)
+    J = {"phi": p.get("VEH_J_PHI", 1.2), "theta": p.get("VEH_J_THE", 1.2), "psi": p.get("VEH_J_PSI", 1.2)}
+    form = int(p.get("ISMC_FORM", 0))
+    out = {}
+    for sub, pre in (("z", "Z"), ("phi", "PHI"), ("theta", "THE"), ("psi", "PSI")):
+        q = 1.0 if sub == "z" else 1.0 / J[sub]
+        g1, g2 = p.get(f"{pre}_G1", 0.1), p.get(f"{pre}_G2", 0.1)
+        R = p.get(f"{pre}_R", 1.0)
+        gg = g1 * g1 + g2 * g2
+        v = q ** 3 * g2 * R / gg if form == 0 else R / (gg * g2)
+        out[sub] = abs(v) * (M if sub == "z" else J[sub])
+    return out
+
+
 def _order(C, key, idx="ISE"):
     vals = [(r[key][idx], c) for c, r in C.items() if r.get(key)]
     return [c for _, c in sorted(vals)]
 
 
 def comparison_notes(summary, tables) -> list:
+    """What our numbers say beside the paper's: orderings and ratios computed, reasons stated."""
     C = summary["controllers"]
     out = []
     for key in ("attitude", "altitude", "translation"):
@@ -279,24 +309,55 @@ def comparison_notes(summary, tables) -> list:
             continue
         ours = _order(C, key)
         paper = [c for _, c in sorted((v[1], c) for c, v in PAPER[pk]["rows"].items() if c in C)]
-        same = ours == paper
         out.append(f"- {key.capitalize()} ISE ordering, best first: ours {' < '.join(ours)}; paper "
-                   f"{' < '.join(paper)}{' (same)' if same else ' (differs)'}.")
+                   f"{' < '.join(paper)}{' (same)' if ours == paper else ' (differs)'}.")
     ek = tables.get("energy")
+    floor = summary["hover_energy_floor"]
     if ek in PAPER_ENERGY:
         ours = [c for _, c in sorted((r["energy"], c) for c, r in C.items() if r.get("energy") is not None)]
         paper = [c for _, c in sorted((v, c) for c, v in PAPER_ENERGY[ek].items() if c in C)]
-        out.append(f"- Energy ordering, lowest first: ours {' < '.join(ours)}; paper {' < '.join(paper)}.")
-    att = {c: r["attitude"] for c, r in C.items() if r.get("attitude")}
-    if att:
-        out.append("- The attitude indices are dominated by the first seconds: the vehicle starts "
-                   "about 4.2 m from the reference, so the outer loop commands a large tilt at t = 0 "
-                   "that the attitude loops then track; ITAE and ITSE weigh the later, windy part.")
-    if "ISMC" in C:
-        out.append("- The ISMC's energy sits above the hover floor by its switching: with the literal "
-                   "reading of (56) the altitude switching amplitude is M * 10 m/s^2 = 16 N, the roll "
-                   "and pitch ones 2.9 R rad/s^2 * J. Its altitude error stays small, while the paper "
-                   "reports a large ISMC altitude error (Table 4); our switching term rejects the gusts.")
+        out.append(f"- Energy ordering, lowest first: ours {' < '.join(ours)}; paper {' < '.join(paper)}"
+                   f"{' (same)' if ours == paper else ' (differs)'}. Relative to the hover floor: "
+                   + ", ".join(f"{c} {100 * (r['energy'] / floor - 1):+.1f} %" for c, r in C.items()
+                               if r.get("energy") is not None) + ".")
+    if "PD" in C and "DSMC" in C and C["PD"].get("altitude") and C["DSMC"].get("altitude"):
+        ratio = C["DSMC"]["altitude"]["ISE"] / max(C["PD"]["altitude"]["ISE"], 1e-300)
+        out.append(f"- DSMC vs PD altitude ISE: ratio {ratio:.2f} (paper 0.006). On sigma = 0 the DSMC "
+                   "is exactly the PD law u = -(k1 e + k2 e') with the same gains (Section 3.1), and "
+                   "the altitude PD has no feed-forward either, so a faithful DSMC tracks altitude like "
+                   "the PD; its switching acts only on sigma's reaching phase and chattering band.")
+    if "ISMC" in C and C["ISMC"].get("altitude"):
+        others = [C[c]["altitude"]["ISE"] for c in C if c != "ISMC" and C[c].get("altitude")]
+        if others:
+            ratio = C["ISMC"]["altitude"]["ISE"] / max(min(others), 1e-300)
+            out.append(f"- ISMC altitude ISE is {ratio:.3g} times the best of the others (paper: the "
+                       "ISMC's altitude error is large, Table 4). With the literal reading of (56) its "
+                       "altitude switching amplitude is M * 10 m/s^2 = 16 N, larger than the gust "
+                       "forces, so the integral surface holds e_z at the nominal response and rejects "
+                       "the gusts; the price is energy.")
+        if C["ISMC"].get("energy") is not None:
+            amps = ismc_switching_amplitudes(summary)
+            sq = sum(a * a for a in amps.values())
+            out.append(f"- ISMC energy {C['ISMC']['energy']:.4g} vs the paper's "
+                       f"{PAPER_ENERGY.get(ek, {}).get('ISMC', float('nan')):.4g}: the switching term "
+                       "of each channel is on for the whole flight, amplitudes "
+                       + ", ".join(f"{k} {v:.3g}" for k, v in amps.items())
+                       + f" (N, N m), which adds about {sq:.0f} N^2 on average, "
+                       f"{sq * summary['duration']:.3g} over the mission. Yaw is excited only by the "
+                       "float32 rounding of the HIL messages (C = 0, no gust torques), which is enough "
+                       "to make its sign term switch.")
+    if C and all(r.get("attitude") for r in C.values()):
+        out.append("- Attitude indices are dominated by the first seconds: the vehicle starts 4.2 m "
+                   "from the reference and the outer loop commands a step of about 0.5 rad at t = 0 "
+                   "(eq. 14), which every attitude loop tracks with a lag; PD carries the r'' "
+                   "feed-forward of eqs. (15), (20) and lags least, DSMC and ISMC carry none.")
+    k = [r["checks"].get("max_position_error_after_10s") for r in C.values()]
+    k2 = [r["checks"].get("max_position_error_after_10s_outside_gusts") for r in C.values()]
+    if all(v is not None for v in k + k2):
+        out.append(f"- After the climb, the largest position error is {max(k):.3g} m, inside the gust "
+                   f"window ({max(k2):.3g} m outside it): the x/y outer loop is a PD (k = (2, 2.4), "
+                   "(2, 5)) with no integral action, so a steady gust force F shifts it by about "
+                   "F / (M k1).")
     out.append("- Orders of magnitude, not digits: one gust realisation of an unknown seed, a gust "
                "force model the paper does not state, and a reference filter of our choice.")
     return out

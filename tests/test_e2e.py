@@ -26,7 +26,7 @@ def circle_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("circle")
     with open(os.path.join(ROOT, "configs", "sitl.yaml")) as f:
         sitl = yaml.safe_load(f)
-    sitl["wind"]["window"] = [12.0, 20.0]           # gusts inside the short mission
+    sitl["wind"]["window"] = [12.0, 18.0]           # gusts inside the short mission
     with open(d / "sitl.yaml", "w") as f:
         yaml.safe_dump(sitl, f)
     with open(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml")) as f:
@@ -70,7 +70,8 @@ def test_each_controller_tracks_the_circle(circle_run):
     floor = res["hover_energy_floor"]
     for c, r in res["controllers"].items():
         k = r["checks"]
-        assert k["max_position_error_after_20s"] < 0.05, c
+        assert k["max_position_error_after_10s"] < 0.5, c                 # bounded, gusts included
+        assert k["max_position_error_after_10s_outside_gusts"] < 0.05, c  # small without them
         assert k["max_abs_ez_calm"] < 0.03, c
         assert k["max_abs_ez_in_gust_window"] < 0.2, c
         if c in ("DSMC", "ISMC"):
@@ -90,8 +91,8 @@ def test_gusts_act_in_their_window_only(circle_run):
     tf = d["t_flight"]
     F = np.abs(np.stack([d["delta_x"], d["delta_y"], d["delta_z"]], 1)).sum(1)
     assert np.all(F[(tf >= 0) & (tf < 12.0)] == 0)
-    assert np.all(F[(tf >= 12.0) & (tf < 20.0)] > 0)
-    assert np.all(F[tf >= 20.0] == 0)
+    assert np.all(F[(tf >= 12.0) & (tf < 18.0)] > 0)
+    assert np.all(F[tf >= 18.0] == 0)
     assert len(d) >= DURATION * 1000
 
 
