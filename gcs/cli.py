@@ -16,16 +16,9 @@ import warnings
 SUBS = ("z", "theta", "phi", "psi")
 
 
-def _jsonable(x):
-    if isinstance(x, complex):
-        return [x.real, x.imag]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    return x
+def _clean(x):
+    from .report import json_safe
+    return json_safe(x)
 
 
 def cmd_synth(a) -> int:
@@ -54,7 +47,7 @@ def cmd_synth(a) -> int:
     key = "certified" if a.verify else "feasible"
     ok = all(r.get(key) for r in out["subsystems"].values())
     if a.json:
-        print(json.dumps(_jsonable(out), indent=2))
+        print(json.dumps(_clean(out), indent=2))
     else:
         what = f"verify k = ({a.verify[0]:g}, {a.verify[1]:g})" if a.verify else "synthesis"
         print(f"Proposition 2, {what}: alpha = {a.alpha:g}, eps = {a.eps:g}, {out['input']}")
@@ -85,7 +78,7 @@ def cmd_analyze(a) -> int:
         return 1
     res = {"log": a.log, **res}
     if a.json:
-        print(json.dumps(_jsonable(res), indent=2))
+        print(json.dumps(_clean(res), indent=2))
     else:
         print(f"{a.log}: {res['samples']} samples, {res['mission_time']:.2f} s of mission")
         for grp in ("attitude", "altitude", "translation"):

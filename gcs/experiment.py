@@ -17,8 +17,6 @@ import subprocess
 import sys
 import time
 
-import yaml
-
 from fc.control import NAMES
 from fc.params import gains_to_params
 
@@ -42,16 +40,8 @@ def free_udp_port() -> int:
 
 
 def _load_yaml(path):
-    try:
-        with open(path) as f:
-            d = yaml.safe_load(f)
-    except OSError as e:
-        raise ExperimentError(f"cannot read {path}: {e.strerror}") from None
-    except yaml.YAMLError as e:
-        raise ExperimentError(f"{path} is not valid YAML: {e}") from None
-    if not isinstance(d, dict):
-        raise ExperimentError(f"{path}: expected a mapping at the top level")
-    return d
+    from sitl.config import load_yaml_mapping
+    return load_yaml_mapping(path, "file", ExperimentError)
 
 
 def load_config(path: str) -> dict:

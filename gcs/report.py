@@ -35,14 +35,20 @@ def json_default(o):
     raise TypeError(type(o))
 
 
-def _clean(x):
+def json_safe(x):
+    """Plain JSON values: non-finite floats become null, complex numbers [re, im]."""
+    if isinstance(x, complex):
+        return [x.real, x.imag]
     if isinstance(x, float) and not math.isfinite(x):
         return None
     if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
+        return {k: json_safe(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
+        return [json_safe(v) for v in x]
     return x
+
+
+_clean = json_safe
 
 
 def sliding_reach(t, sigma, tol):

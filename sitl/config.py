@@ -59,16 +59,23 @@ def from_dict(d: dict | None) -> SitlConfig:
     return SitlConfig(step, seed, veh, state, wind)
 
 
-def load(path: str | None) -> SitlConfig:
-    if path is None:
-        return from_dict({})
+def load_yaml_mapping(path: str, what: str = "config", error=ConfigError) -> dict:
+    """A YAML file whose top level is a mapping (empty file: {}), or `error` saying why not."""
     try:
         with open(path) as f:
             d = yaml.safe_load(f)
     except OSError as e:
-        raise ConfigError(f"cannot read sitl config {path}: {e.strerror}") from None
+        raise error(f"cannot read {what} {path}: {e.strerror}") from None
     except yaml.YAMLError as e:
-        raise ConfigError(f"sitl config {path} is not valid YAML: {e}") from None
-    if d is not None and not isinstance(d, dict):
-        raise ConfigError(f"sitl config {path}: expected a mapping at the top level")
-    return from_dict(d)
+        raise error(f"{what} {path} is not valid YAML: {e}") from None
+    if d is None:
+        return {}
+    if not isinstance(d, dict):
+        raise error(f"{what} {path}: expected a mapping at the top level")
+    return d
+
+
+def load(path: str | None) -> SitlConfig:
+    if path is None:
+        return from_dict({})
+    return from_dict(load_yaml_mapping(path, "sitl config"))
