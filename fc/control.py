@@ -20,14 +20,25 @@ Controllers (CTRL_TYPE):
           literal reading of (56) (ISMC_FORM = 0): with T = [N_B, B]^T, calB = T B = [0, q^2]:
               u2 = -calB^T G^T rho sign(s), rho = R / (G G^T)  ->  v2 = -q^3 G2 R/(G G^T) sign(s)
           textbook reading (ISMC_FORM = 1): u2 = -(G B)^-1 rho sign(s) -> v2 = -R/(G G^T G2) sign(s)
+  3 ASMC  s = e' + lambda e, v = -k_s s - nu sign(s)                               (63)-(65)
+          (66), read literally with gamma = sign(|s| - eps1), omega = |s| / kappa2:
+              nu' = kappa1 omega^gamma gamma   if nu > 0 and |s| >= eps2
+                    (outside the band: kappa1 |s| / kappa2, growing; inside: -kappa1 kappa2 / |s|)
+              nu' = kappa1 kappa2 / |s|        if nu = 0 and |s| >= eps2 (restart from zero)
+              nu' = 0                          otherwise;   eps2 = eps1 / 10, nu >= 0
+          for z and the three angles.
+  4 HINF  attitude: tau = b * Y(e_phi, e_theta, e_psi) - a * e'  (eqs. 67-68, Razmavar et al. 2021)
+          with Y of eq. (68) evaluated at the attitude errors and eta read as the attitude-rate
+          error; near zero Y = -2 e, so tau ~ -(2 b) e - a e', a PD in torque units.
+          Altitude: the PD law (H-infinity is attitude only in the paper).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 
-PD, DSMC, ISMC = 0, 1, 2
-NAMES = {PD: "PD", DSMC: "DSMC", ISMC: "ISMC"}
+PD, DSMC, ISMC, ASMC, HINF = 0, 1, 2, 3, 4
+NAMES = {PD: "PD", DSMC: "DSMC", ISMC: "ISMC", ASMC: "ASMC", HINF: "HINF"}
 SUBSYSTEMS = ("z", "phi", "theta", "psi")
 NAN = float("nan")
 
@@ -52,6 +63,10 @@ class Gains:
     ref_bw: float = 20.0
     ref_zeta: float = 1.0
     tilt_max: float = math.radians(80.0)
+    # ASMC (lambda, k_s, kappa1, kappa2, eps1) per subsystem, normalised units
+    asmc: dict = field(default_factory=lambda: {s: (1.4002, 7.9104, 20.0, 1.0, 0.05) for s in SUBSYSTEMS})
+    # H-infinity (a, b) per angle, torque units: a = k2 J, b = k1 J / 2 (Table 2's PD near zero)
+    hinf: dict = field(default_factory=lambda: {s: (9.49248, 6.64572) for s in ("phi", "theta", "psi")})
 
     def q(self, sub: str) -> float:
         return 1.0 if sub == "z" else 1.0 / self.J[SUBSYSTEMS.index(sub) - 1]
@@ -124,10 +139,68 @@ class ISMCLaw:
         return v1 + v2, v1, s
 
 
+class ASMCLaw:
+    """Eqs. (63)-(66) in the normalised input; nu(0) = 0."""
+    __slots__ = ("lam", "ks", "kap1", "kap2", "eps1", "eps2", "nu")
+
+    def __init__(self, lam, ks, kap1, kap2, eps1):
+        if not (lam > 0 and ks >= 0 and kap1 >= 0 and kap2 > 0 and eps1 > 0):
+            raise ValueError("ASMC needs lambda > 0, k_s >= 0, kappa1 >= 0, kappa2 > 0, eps1 > 0")
+        self.lam, self.ks, self.kap1, self.kap2, self.eps1 = lam, ks, kap1, kap2, eps1
+        self.eps2 = eps1 / 10.0
+        self.nu = 0.0
+
+    def reset(self, e, ed):
+        self.nu = 0.0
+
+    def update(self, e, ed, ff, h):
+        s = ed + self.lam * e
+        v1 = -self.ks * s
+        v = v1 - self.nu * sign(s)
+        a = abs(s)
+        if a >= self.eps2:
+            if self.nu > 0.0:
+                if a > self.eps1:
+                    nd = self.kap1 * a / self.kap2
+                elif a < self.eps1:
+                    nd = -self.kap1 * self.kap2 / a
+                else:
+                    nd = 0.0
+            else:
+                nd = self.kap1 * self.kap2 / a
+            nu = self.nu + h * nd
+            self.nu = nu if nu > 0.0 else 0.0
+        return v, v1, s
+
+
+def hinf_Y(phi: float, theta: float, psi: float):
+    """The vector Y of eq. (68)."""
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
+    return (sp * st * cf - sf * (cp + ct),
+            -st * (1.0 + cp * cf) - sp * sf,
+            cp * st * sf - sp * (cf + ct))
+
+
+def hinf_torque(gains: "Gains", e, ed):
+    """Eq. (67): tau = b Y(e) - a e' per axis (phi, theta, psi), N m."""
+    Y = hinf_Y(*e)
+    out = []
+    for i, sub in enumerate(("phi", "theta", "psi")):
+        a, b = gains.hinf[sub]
+        out.append(b * Y[i] - a * ed[i])
+    return tuple(out)
+
+
 def make_law(g: Gains, sub: str):
     k1, k2 = g.k[sub]
-    if g.ctrl == PD:
+    if g.ctrl == PD or (g.ctrl == HINF and sub == "z"):
         return PDLaw(k1, k2, use_ff=(sub != "z"))
+    if g.ctrl == ASMC:
+        return ASMCLaw(*g.asmc[sub])
+    if g.ctrl == HINF:
+        return None   # attitude by hinf_torque
     if g.ctrl == DSMC:
         return DSMCLaw(k1, k2, g.rho[sub])
     if g.ctrl == ISMC:
@@ -160,6 +233,7 @@ class Output:
     sigma: tuple        # sliding variables (z, phi, theta, psi); NaN for PD
     u_zz: float
     err: tuple          # (e_x, e_y, e_z)
+    nu: tuple = (NAN, NAN, NAN, NAN)   # ASMC adaptive gains (z, phi, theta, psi)
 
 
 class FlightController:
@@ -177,7 +251,7 @@ class FlightController:
             for s in SUBSYSTEMS:
                 a, b = old[s], self.laws[s]
                 if type(a) is type(b):
-                    for slot in ("w", "z1", "z2", "e0", "ed0", "started"):
+                    for slot in ("w", "z1", "z2", "e0", "ed0", "started", "nu"):
                         if hasattr(a, slot) and slot in type(b).__slots__:
                             setattr(b, slot, getattr(a, slot))
         if getattr(self, "filters", None):
@@ -228,10 +302,20 @@ class FlightController:
         rph, rphd, rphdd = fph.step(ph_c, h)
         rth, rthd, rthdd = fth.step(th_c, h)
         # 4. attitude subsystems (v = q u -> u = v / q = v J)
-        vph, _, sig_ph = laws["phi"].update(phi - rph, s[9] - rphd, rphdd, h)
-        vth, _, sig_th = laws["theta"].update(theta - rth, s[10] - rthd, rthdd, h)
-        vps, _, sig_ps = laws["psi"].update(psi - rpsi, s[11] - rpsid, rpsidd, h)
         J = g.J
-        u = (u_z, vph * J[0], vth * J[1], vps * J[2])
+        if g.ctrl == HINF:
+            e = (phi - rph, theta - rth, psi - rpsi)
+            ed = (s[9] - rphd, s[10] - rthd, s[11] - rpsid)
+            tq = hinf_torque(g, e, ed)
+            u = (u_z, tq[0], tq[1], tq[2])
+            sig_ph = sig_th = sig_ps = NAN
+        else:
+            vph, _, sig_ph = laws["phi"].update(phi - rph, s[9] - rphd, rphdd, h)
+            vth, _, sig_th = laws["theta"].update(theta - rth, s[10] - rthd, rthdd, h)
+            vps, _, sig_ps = laws["psi"].update(psi - rpsi, s[11] - rpsid, rpsidd, h)
+            u = (u_z, vph * J[0], vth * J[1], vps * J[2])
+        nu = (NAN, NAN, NAN, NAN)
+        if g.ctrl == ASMC:
+            nu = tuple(laws[k].nu for k in SUBSYSTEMS)
         return Output(u, (rph, rth, rpsi), (rphd, rthd, rpsid), (ph_c, th_c),
-                      (sig_z, sig_ph, sig_th, sig_ps), vz, (ex, ey, ez))
+                      (sig_z, sig_ph, sig_th, sig_ps), vz, (ex, ey, ez), nu)

@@ -39,7 +39,8 @@ CTRL_FIELDS = ("t_mission", "u_z", "tau_phi", "tau_theta", "tau_psi",
                "sigma_z", "sigma_phi", "sigma_theta", "sigma_psi",
                "r_phi", "r_theta", "r_psi", "e_x", "e_y", "e_z", "phi", "theta", "psi",
                "energy", "ctrl", "u_zz", "phi_cmd", "theta_cmd",
-               "r_x", "r_y", "r_z", "p_x", "p_y", "p_z")
+               "r_x", "r_y", "r_z", "p_x", "p_y", "p_z",
+               "nu_z", "nu_phi", "nu_theta", "nu_psi")
 CTRL_ARRAY_ID = 1
 
 
@@ -336,7 +337,7 @@ class Autopilot:
         u = out.u
         data = [tm, u[0], u[1], u[2], u[3], *out.sigma, *out.ref_att, *out.err, s[6], s[7], s[8],
                 self.energy, float(self.params.get("CTRL_TYPE")), out.u_zz, *out.cmd_att,
-                rp[0], rp[1], rp[2], s[0], s[1], s[2]]
+                rp[0], rp[1], rp[2], s[0], s[1], s[2], *out.nu]
         data += [0.0] * (58 - len(data))
         self.send(mav.debug_float_array_encode(time_usec, b"CTRL", CTRL_ARRAY_ID, data))
         if self.traj is not None and self.dt_wp > 0:

@@ -39,7 +39,7 @@ _R = {"z": 2.0, "phi": 1.0, "theta": 1.0, "psi": 2.0}
 
 def _declare():
     P = []
-    P.append(Param("CTRL_TYPE", INT32, 0, 0, 2, "", "Controller: 0 PD, 1 DSMC, 2 ISMC"))
+    P.append(Param("CTRL_TYPE", INT32, 0, 0, 4, "", "Controller: 0 PD, 1 DSMC, 2 ISMC, 3 ASMC, 4 HINF"))
     for s in SUBSYSTEMS:
         p, n = _PFX[s], _LONG[s]
         P.append(Param(f"{p}_K1", REAL32, 11.0762, 0.0, 1e4, "1/s^2",
@@ -58,6 +58,24 @@ def _declare():
         P.append(Param(f"{p}_R", REAL32, _R[s], 0.0, 1e5, "", f"{n}: ISMC gain R (eq. 56)"))
         P.append(Param(f"{p}_G1", REAL32, 0.1, -1e3, 1e3, "", f"{n}: ISMC surface weight G[0] (eq. 55)"))
         P.append(Param(f"{p}_G2", REAL32, 0.1, -1e3, 1e3, "", f"{n}: ISMC surface weight G[1] (eq. 55)"))
+    for s in SUBSYSTEMS:
+        p, n = _PFX[s], _LONG[s]
+        P.append(Param(f"{p}_AS_LAM", REAL32, 1.4002, 1e-3, 1e3, "1/s",
+                       f"{n}: ASMC surface slope lambda, s = e' + lambda e (eq. 63)"))
+        P.append(Param(f"{p}_AS_KS", REAL32, 7.9104, 0.0, 1e4, "1/s",
+                       f"{n}: ASMC linear gain k_s, v1 = -k_s s (eq. 64, normalised)"))
+        P.append(Param(f"{p}_AS_KAP1", REAL32, 20.0, 0.0, 1e5, "",
+                       f"{n}: ASMC adaptation rate kappa1 (eq. 66)"))
+        P.append(Param(f"{p}_AS_KAP2", REAL32, 1.0, 1e-6, 1e5, "",
+                       f"{n}: ASMC adaptation scale kappa2 (eq. 66)"))
+        P.append(Param(f"{p}_AS_EPS1", REAL32, 0.05, 1e-6, 1e3, "",
+                       f"{n}: ASMC band eps1 on |s| (eq. 66); eps2 = eps1 / 10"))
+    for s in ("phi", "theta", "psi"):
+        p, n = _PFX[s], _LONG[s]
+        P.append(Param(f"{p}_HI_A", REAL32, 9.49248, 0.0, 1e4, "N m s/rad",
+                       f"{n}: H-infinity rate gain a, tau = b Y - a e' (eq. 67)"))
+        P.append(Param(f"{p}_HI_B", REAL32, 6.64572, 0.0, 1e4, "N m",
+                       f"{n}: H-infinity gain b on Y of eq. (68)"))
     P.append(Param("ISMC_FORM", INT32, 0, 0, 1, "",
                    "ISMC switching law: 0 literal eq. (56), 1 textbook -(G B)^-1 rho sign(s)"))
     P.append(Param("REF_BW", REAL32, 20.0, 0.5, 500.0, "rad/s",
@@ -146,7 +164,10 @@ class ParamStore:
             G={s: (g(f"{_PFX[s]}_G1"), g(f"{_PFX[s]}_G2")) for s in SUBSYSTEMS},
             ismc_form=g("ISMC_FORM"), mass=g("VEH_MASS"),
             J=(g("VEH_J_PHI"), g("VEH_J_THE"), g("VEH_J_PSI")), g=g("VEH_GRAV"),
-            ref_bw=g("REF_BW"), ref_zeta=g("REF_ZETA"), tilt_max=math.radians(g("TILT_MAX")))
+            ref_bw=g("REF_BW"), ref_zeta=g("REF_ZETA"), tilt_max=math.radians(g("TILT_MAX")),
+            asmc={s: tuple(g(f"{_PFX[s]}_AS_{k}") for k in ("LAM", "KS", "KAP1", "KAP2", "EPS1"))
+                  for s in SUBSYSTEMS},
+            hinf={s: (g(f"{_PFX[s]}_HI_A"), g(f"{_PFX[s]}_HI_B")) for s in ("phi", "theta", "psi")})
 
 
 def gains_to_params(g: dict) -> dict:
@@ -164,4 +185,15 @@ def gains_to_params(g: dict) -> dict:
         out[f"{_PFX[s]}_R"] = v
     for s, v in (g.get("G") or {}).items():
         out[f"{_PFX[s]}_G1"], out[f"{_PFX[s]}_G2"] = v
+    for s, v in (g.get("asmc") or {}).items():
+        for k in ("lambda", "k_s", "kappa1", "kappa2", "eps1"):
+            if k in v:
+                out[f"{_PFX[s]}_AS_{_ASMC_KEYS[k]}"] = v[k]
+    for s, v in (g.get("hinf") or {}).items():
+        for k in ("a", "b"):
+            if k in v:
+                out[f"{_PFX[s]}_HI_{k.upper()}"] = v[k]
     return out
+
+
+_ASMC_KEYS = {"lambda": "LAM", "k_s": "KS", "kappa1": "KAP1", "kappa2": "KAP2", "eps1": "EPS1"}

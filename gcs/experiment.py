@@ -53,12 +53,13 @@ def load_config(path: str) -> dict:
         return p if os.path.isabs(p) else os.path.normpath(os.path.join(base, p))
 
     known = {"name", "title", "duration", "seed", "controllers", "sitl", "trajectory", "gains",
-             "params", "tables"}
+             "params", "tables", "figures"}
     unknown = set(cfg) - known
     if unknown:
         raise ExperimentError(f"{path}: unknown key(s) {sorted(unknown)}")
     out = {"path": os.path.abspath(path), "name": cfg.get("name") or os.path.splitext(os.path.basename(path))[0],
-           "title": cfg.get("title", ""), "tables": cfg.get("tables") or {}}
+           "title": cfg.get("title", ""), "tables": cfg.get("tables") or {},
+           "figures": cfg.get("figures") or {}}
     try:
         out["duration"] = float(cfg.get("duration", 500.0))
         out["seed"] = int(cfg.get("seed", 1))
@@ -91,9 +92,15 @@ def load_config(path: str) -> dict:
     out["trajectory"] = tr
     g = cfg.get("gains") or {}
     gains = {}
-    if "file" in g:
-        out["gains_path"] = rel(g["file"])
-        gains = _load_yaml(rel(g["file"]))
+    files = g.get("file", [])
+    files = [files] if isinstance(files, str) else list(files)
+    out["gains_paths"] = [rel(f) for f in files]
+    for f in out["gains_paths"]:          # later files add to / override earlier ones
+        for k, v in _load_yaml(f).items():
+            if isinstance(v, dict):
+                gains.setdefault(k, {}).update(v)
+            else:
+                gains[k] = v
     out["gains"] = gains
     out["gains_check"] = g.get("check")
     out["gains_synth"] = g.get("synth")
@@ -286,6 +293,7 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
     for c in ctrls:
         if c not in CTRL_IDS:
             raise ExperimentError(f"unknown controller {c!r}; known: {', '.join(CTRL_IDS)}")
+    cfg["controllers"] = list(ctrls)
     os.makedirs(out_dir, exist_ok=True)
     log(f"gcs: experiment {cfg['name']}: {', '.join(ctrls)}; {duration:g} s each, seed {seed}; "
         f"output in {out_dir}")

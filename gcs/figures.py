@@ -41,7 +41,15 @@ def make_all(cfg, summary, out_dir) -> list:
     logs = {c: analysis.load_tlog(os.path.join(out_dir, r["tlog"])) for c, r in C.items()}
     written = []
 
+    labels = cfg.get("figures") or {}
+
+    def title(key, text):
+        return f"{text} ({labels[key]})" if key in labels else text
+
     def save(fig, name):
+        key = name.split(".")[0]
+        if key in labels:   # "Fig. 7" -> fig7_paths_3d.png
+            name = labels[key].lower().replace(".", "").replace(" ", "") + "_" + name
         p = os.path.join(out_dir, name)
         fig.tight_layout()
         fig.savefig(p, dpi=110)
@@ -63,11 +71,11 @@ def make_all(cfg, summary, out_dir) -> list:
         ax[0].set_ylabel("force (N)")
         ax[1].set_ylabel("gust (m/s)")
         ax[1].set_xlabel("t (s)")
-        ax[0].set_title("Disturbances applied to the vehicle (Fig. 3)")
+        ax[0].set_title(title("disturbances", "Disturbances applied to the vehicle"))
         for a in ax:
             a.legend(loc="upper left", fontsize=8)
             a.grid(alpha=0.3)
-        save(fig, "fig3_disturbances.png")
+        save(fig, "disturbances.png")
 
     # Fig. 4: translation errors
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
@@ -80,9 +88,9 @@ def make_all(cfg, summary, out_dir) -> list:
         _shade(ax[i], win)
         ax[i].grid(alpha=0.3)
     ax[0].legend(fontsize=8)
-    ax[0].set_title("Translational errors (Fig. 4); grey: gust window")
+    ax[0].set_title(title("translation_errors", "Translational errors") + "; grey: gust window")
     ax[2].set_xlabel("t (s)")
-    save(fig, "fig4_translation_errors.png")
+    save(fig, "translation_errors.png")
 
     # Fig. 5: attitude with references, full run and a close-up in the gust window
     fig, ax = plt.subplots(3, 2, figsize=(11, 7), sharex="col", gridspec_kw={"width_ratios": [2, 1]})
@@ -103,11 +111,11 @@ def make_all(cfg, summary, out_dir) -> list:
             ax[i, j].grid(alpha=0.3)
         _shade(ax[i, 0], win)
     ax[0, 0].legend(fontsize=8)
-    ax[0, 0].set_title("Attitude (solid) and its reference (dashed) (Fig. 5)")
+    ax[0, 0].set_title(title("attitude", "Attitude (solid) and its reference (dashed)"))
     ax[0, 1].set_title(f"close-up {z0:g}-{z1:g} s")
     ax[2, 0].set_xlabel("t (s)")
     ax[2, 1].set_xlabel("t (s)")
-    save(fig, "fig5_attitude.png")
+    save(fig, "attitude.png")
 
     # Fig. 6: 3D paths
     fig = plt.figure(figsize=(7, 6))
@@ -124,8 +132,8 @@ def make_all(cfg, summary, out_dir) -> list:
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
     ax.legend(fontsize=8)
-    ax.set_title("3D paths (Fig. 6)")
-    save(fig, "fig6_paths_3d.png")
+    ax.set_title(title("paths_3d", "3D paths"))
+    save(fig, "paths_3d.png")
 
     # control inputs
     fig, ax = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
@@ -142,10 +150,10 @@ def make_all(cfg, summary, out_dir) -> list:
     ax[0].legend(fontsize=8)
     ax[0].set_title("Control inputs (telemetry samples)")
     ax[3].set_xlabel("t (s)")
-    save(fig, "fig_control_inputs.png")
+    save(fig, "control_inputs.png")
 
     # sliding variables
-    sl = [c for c in logs if c in ("DSMC", "ISMC") and "ctrl" in logs[c]]
+    sl = [c for c in logs if c in ("DSMC", "ISMC", "ASMC") and "ctrl" in logs[c]]
     if sl:
         fig, ax = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
         for c in sl:
@@ -157,7 +165,20 @@ def make_all(cfg, summary, out_dir) -> list:
             ax[i].grid(alpha=0.3)
             ax[i].set_xlim(0, min(T, 30))
         ax[0].legend(fontsize=8)
-        ax[0].set_title("Sliding variables, first 30 s (DSMC: sigma of eq. 27; ISMC: s of eq. 55)")
+        ax[0].set_title("Sliding variables, first 30 s (DSMC: sigma, eq. 27; ISMC: s, eq. 55; ASMC: s, eq. 63)")
         ax[3].set_xlabel("t (s)")
-        save(fig, "fig_sliding_variables.png")
+        save(fig, "sliding_variables.png")
+    # ASMC adaptive gains
+    if "ASMC" in logs and "ctrl" in logs["ASMC"]:
+        k = logs["ASMC"]["ctrl"]
+        fig, ax = plt.subplots(1, 1, figsize=(9, 3.5))
+        for n in ("z", "phi", "theta", "psi"):
+            ax.plot(k["t"], k[f"nu_{n}"], lw=0.8, label=f"$\\hat\\nu_{{{n}}}$")
+        _shade(ax, win)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("adaptive gain")
+        ax.set_title("ASMC adaptive gains (eq. 66)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        save(fig, "asmc_gains.png")
     return written

@@ -122,6 +122,13 @@ def checks(log, cfg, res, ctrl, duration):
             reach[sub] = {"tolerance": tol, "reached_at": tr, "share_within_after": share,
                           "max_abs_after_10s": float(np.abs(sig[tc[sc] >= 10]).max()) if (tc[sc] >= 10).any() else None}
         out["sliding"] = reach
+    if "ctrl" in log and ctrl == "ASMC":
+        c = log["ctrl"]
+        sc = c["t"] <= duration + 1e-9
+        out["adaptive_gain"] = {sub: {"max": float(np.max(c[f"nu_{sub}"][sc])),
+                                      "final": float(c[f"nu_{sub}"][sc][-1]),
+                                      "mean": float(np.mean(c[f"nu_{sub}"][sc]))}
+                                for sub in ("z", "phi", "theta", "psi")}
     return out
 
 
@@ -166,6 +173,7 @@ def open_constants(cfg) -> list:
         ("Gust-to-force model", f"Delta = c (gust - {w.relative:g} v), c = {list(w.drag_coeff)} N/(m/s)"),
         ("Disturbance window", f"{list(w.window) if w.window else 'always'} s of flight time"),
         ("Gust seed", f"{cfg['seed']}"),
+        ("Trajectory", ", ".join(f"{k} = {v}" for k, v in tr.items())),
         ("Yaw reference", f"{tr.get('yaw', 0.0)} rad"),
         ("r', r'' of the attitude reference", f"second-order command filter, {p.get('REF_BW', 20.0):g} rad/s, "
                                               f"damping {p.get('REF_ZETA', 1.0):g}"),
@@ -180,7 +188,19 @@ def open_constants(cfg) -> list:
                                  f"every {tr.get('knots_xy', 10)} samples, z every {tr.get('knots_z', 1)}"),
         ("Telemetry rate", f"{p.get('TLM_RATE', 50.0):g} Hz of simulation time"),
         ("LMI objective (gcs synth)", "smallest gain: min kappa >= ||Y||^2 with X = P^-1 >= I"),
-    ]
+    ] + ([("ASMC (63)-(66)", "s = e' + lambda e, v = -k_s s - nu sign(s); (66) read literally: "
+           "nu' = kappa1 (|s|/kappa2)^g g, g = sign(|s| - eps1), restart kappa1 kappa2 / |s| at nu = 0, "
+           "frozen for |s| < eps2 = eps1/10; " + "; ".join(
+               f"{sub}: lambda {p.get(pre + '_AS_LAM', 1.4002):g}, k_s {p.get(pre + '_AS_KS', 7.9104):g}, "
+               f"kappa1 {p.get(pre + '_AS_KAP1', 20.0):g}, kappa2 {p.get(pre + '_AS_KAP2', 1.0):g}, "
+               f"eps1 {p.get(pre + '_AS_EPS1', 0.05):g}"
+               for sub, pre in (("z", "Z"), ("phi", "PHI"), ("theta", "THE"), ("psi", "PSI"))))]
+         if "ASMC" in cfg.get("controllers", []) else []) + \
+        ([("H-infinity (67)-(68)", "tau = b Y(e) - a e' with Y of (68) at the attitude errors, "
+           "eta read as the attitude-rate error; altitude by the PD; " + "; ".join(
+               f"{sub}: a {p.get(pre + '_HI_A', 9.49248):g}, b {p.get(pre + '_HI_B', 6.64572):g}"
+               for sub, pre in (("phi", "PHI"), ("theta", "THE"), ("psi", "PSI"))))]
+         if "HINF" in cfg.get("controllers", []) else [])
 
 
 def _fmt(v):
@@ -265,6 +285,14 @@ def write_report(cfg, summary, out_dir, log=print):
                 lines.append(f"| {c} | {sub} | {_fmt(v['tolerance'])} | {_fmt(v['reached_at'])} | "
                              f"{v['share_within_after']:.3f} | {_fmt(v['max_abs_after_10s'])} |")
         lines.append("")
+    ag = [(c, r["checks"]["adaptive_gain"]) for c, r in C.items() if "adaptive_gain" in r["checks"]]
+    if ag:
+        lines += ["### ASMC adaptive gains (eq. 66)", "", "| subsystem | max | mean | final |",
+                  "|---|---|---|---|"]
+        for c, d in ag:
+            for sub, v in d.items():
+                lines.append(f"| {sub} | {_fmt(v['max'])} | {_fmt(v['mean'])} | {_fmt(v['final'])} |")
+        lines.append("")
     lines += ["## What differs from the paper, and why", ""]
     lines += comparison_notes(summary, tables)
     lines += ["", "## Constants the paper leaves open", "", "| What | Value used |", "|---|---|"]
@@ -332,7 +360,7 @@ def comparison_notes(summary, tables) -> list:
                    "is exactly the PD law u = -(k1 e + k2 e') with the same gains (Section 3.1), and "
                    "the altitude PD has no feed-forward either, so a faithful DSMC tracks altitude like "
                    "the PD; its switching acts only on sigma's reaching phase and chattering band.")
-    if "ISMC" in C and C["ISMC"].get("altitude"):
+    if "ISMC" in C and C["ISMC"].get("altitude") and tables.get("altitude") == "table4":
         others = [C[c]["altitude"]["ISE"] for c in C if c != "ISMC" and C[c].get("altitude")]
         if others:
             ratio = C["ISMC"]["altitude"]["ISE"] / max(min(others), 1e-300)
@@ -344,8 +372,8 @@ def comparison_notes(summary, tables) -> list:
         if C["ISMC"].get("energy") is not None:
             amps = ismc_switching_amplitudes(summary)
             sq = sum(a * a for a in amps.values())
-            out.append(f"- ISMC energy {C['ISMC']['energy']:.4g} vs the paper's "
-                       f"{PAPER_ENERGY.get(ek, {}).get('ISMC', float('nan')):.4g}: the switching term "
+            out.append(f"- ISMC energy {C['ISMC']['energy']:.4g} over {summary['duration']:g} s vs the "
+                       f"paper's {PAPER_ENERGY.get(ek, {}).get('ISMC', float('nan')):.4g} over 500 s: the switching term "
                        "of each channel is on for the whole flight, amplitudes "
                        + ", ".join(f"{k} {v:.3g}" for k, v in amps.items())
                        + f" (N, N m), which adds about {sq:.0f} N^2 on average, "
@@ -355,15 +383,15 @@ def comparison_notes(summary, tables) -> list:
     if C and all(r.get("attitude") for r in C.values()):
         out.append("- Attitude indices are dominated by the first seconds: the vehicle starts 4.2 m "
                    "from the reference and the outer loop commands a step of about 0.5 rad at t = 0 "
-                   "(eq. 14), which every attitude loop tracks with a lag; PD carries the r'' "
-                   "feed-forward of eqs. (15), (20) and lags least, DSMC and ISMC carry none.")
+                   "(eq. 14), which every attitude loop tracks with a lag; only the PD carries the r'' "
+                   "feed-forward of eqs. (15), (20), the sliding-mode and H-infinity laws carry none.")
     k = [r["checks"].get("max_position_error_after_10s") for r in C.values()]
     k2 = [r["checks"].get("max_position_error_after_10s_outside_gusts") for r in C.values()]
     if all(v is not None for v in k + k2):
-        out.append(f"- After the climb, the largest position error is {max(k):.3g} m, inside the gust "
-                   f"window ({max(k2):.3g} m outside it): the x/y outer loop is a PD (k = (2, 2.4), "
-                   "(2, 5)) with no integral action, so a steady gust force F shifts it by about "
-                   "F / (M k1).")
+        out.append(f"- After the climb, the largest position error is {max(k):.3g} m; outside the gust "
+                   f"window and the 10 s after it, {max(k2):.3g} m. The x/y outer loop is a PD "
+                   "(k = (2, 2.4), (2, 5)) with the r'' feed-forward and no integral action, so a "
+                   "steady gust force F shifts the vehicle by about F / (M k1).")
     out.append("- Orders of magnitude, not digits: one gust realisation of an unknown seed, a gust "
                "force model the paper does not state, and a reference filter of our choice.")
     return out

@@ -42,7 +42,37 @@ class Circle:
         return pos, vel, acc, np.full_like(t, self.yaw)
 
 
-KINDS = {"circle": Circle}
+@dataclass
+class Rose:
+    """Four-leaf rose in polar form, r = a cos(2 w t), at the circle's climb and altitude.
+
+    x = a cos(2 w t) cos(w t), y = a cos(2 w t) sin(w t), z as eq. (69); the paper gives no numbers
+    ("high manoeuvrability and high speed"); defaults a = 5 m, w = 0.3 rad/s: four leaves every
+    21 s, speeds up to 2 a w = 3 m/s, accelerations up to 5 a w^2 = 2.25 m/s^2.
+    """
+    a: float = 5.0
+    omega: float = 0.3
+    height: float = 4.0
+    climb_rate: float = 0.9
+    climb_center: float = 5.0
+    yaw: float = 0.0
+
+    def eval(self, t):
+        t = np.asarray(t, dtype=float)
+        a, w = self.a, self.omega
+        c1, s1 = np.cos(w * t), np.sin(w * t)
+        c2, s2 = np.cos(2 * w * t), np.sin(2 * w * t)
+        H, k, tc = self.height, self.climb_rate, self.climb_center
+        sg = 1.0 / (1.0 + np.exp(-k * (t - tc)))
+        pos = np.array([a * c2 * c1, a * c2 * s1, H * sg])
+        vel = np.array([a * w * (-2 * s2 * c1 - c2 * s1), a * w * (-2 * s2 * s1 + c2 * c1),
+                        H * k * sg * (1 - sg)])
+        acc = np.array([a * w * w * (-5 * c2 * c1 + 4 * s2 * s1), a * w * w * (-5 * c2 * s1 - 4 * s2 * c1),
+                        H * k * k * sg * (1 - sg) * (1 - 2 * sg)])
+        return pos, vel, acc, np.full_like(t, self.yaw)
+
+
+KINDS = {"circle": Circle, "rose": Rose}
 
 
 def from_dict(d: dict):

@@ -9,43 +9,18 @@ import time
 
 import numpy as np
 import pytest
-import yaml
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from e2e_helpers import ROOT, env as _env, fly
+
 DURATION = 25.0
-
-
-def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = ROOT + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    return env
 
 
 @pytest.fixture(scope="module")
 def circle_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("circle")
-    with open(os.path.join(ROOT, "configs", "sitl.yaml")) as f:
-        sitl = yaml.safe_load(f)
-    sitl["wind"]["window"] = [12.0, 18.0]           # gusts inside the short mission
-    with open(d / "sitl.yaml", "w") as f:
-        yaml.safe_dump(sitl, f)
-    with open(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml")) as f:
-        exp = yaml.safe_load(f)
-    exp["sitl"] = str(d / "sitl.yaml")
-    for k in ("trajectory",):
-        exp[k] = os.path.join(ROOT, "configs", "trajectories", "circle.yaml")
-    exp["gains"]["file"] = os.path.join(ROOT, "configs", "gains", "table2.yaml")
-    with open(d / "exp.yaml", "w") as f:
-        yaml.safe_dump(exp, f)
-    out = d / "out"
     t = time.monotonic()
-    p = subprocess.run([sys.executable, "-m", "gcs", "experiment", str(d / "exp.yaml"), "--out", str(out),
-                        "--duration", str(DURATION), "--controllers", "PD,DSMC,ISMC", "--seed", "4"],
-                       capture_output=True, text=True, env=_env(), timeout=600, cwd=str(d))
-    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
-    with open(out / "results.json") as f:
-        res = json.load(f)
-    return out, res, p.stdout, time.monotonic() - t
+    out, res, stdout = fly(d, "paper_circle", ["PD", "DSMC", "ISMC"], DURATION, (12.0, 18.0))
+    return out, res, stdout, time.monotonic() - t
 
 
 def test_results_schema_and_finite(circle_run):
@@ -60,7 +35,7 @@ def test_results_schema_and_finite(circle_run):
         assert r["exit_codes"] == {"sitl": 0, "fc": 0}
     assert (out / "report.md").exists()
     for f in ("fig3_disturbances.png", "fig4_translation_errors.png", "fig5_attitude.png",
-              "fig6_paths_3d.png", "fig_control_inputs.png"):
+              "fig6_paths_3d.png", "control_inputs.png", "sliding_variables.png"):
         assert (out / f).stat().st_size > 10_000
     assert "wrote" in stdout and "results.json" in stdout
 

@@ -19,3 +19,8 @@ tables:                         # which of the paper's tables the report prints
   attitude: table3
   altitude: table4
   energy: circle
+figures:                        # the paper's figure each of ours stands for (file name prefix)
+  disturbances: Fig. 3
+  translation_errors: Fig. 4
+  attitude: Fig. 5
+  paths_3d: Fig. 6

@@ -1,0 +1,44 @@
+"""Shared by the end-to-end tests: fly an experiment config through real processes."""
+import json
+import os
+import subprocess
+import sys
+
+import yaml
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def env():
+    e = dict(os.environ)
+    e["PYTHONPATH"] = ROOT + (os.pathsep + e["PYTHONPATH"] if e.get("PYTHONPATH") else "")
+    return e
+
+
+def fly(tmp, experiment, controllers, duration, window, seed=4):
+    """Run `gcs experiment` on configs/experiments/<experiment>.yaml with the gust window moved
+    inside the short mission; returns (out_dir, results, stdout)."""
+    with open(os.path.join(ROOT, "configs", "sitl.yaml")) as f:
+        sitl = yaml.safe_load(f)
+    sitl["wind"]["window"] = list(window)
+    with open(tmp / "sitl.yaml", "w") as f:
+        yaml.safe_dump(sitl, f)
+    src = os.path.join(ROOT, "configs", "experiments", f"{experiment}.yaml")
+    with open(src) as f:
+        exp = yaml.safe_load(f)
+    base = os.path.dirname(src)
+    exp["sitl"] = str(tmp / "sitl.yaml")
+    exp["trajectory"] = os.path.normpath(os.path.join(base, exp["trajectory"]))
+    files = exp["gains"]["file"]
+    files = [files] if isinstance(files, str) else files
+    exp["gains"]["file"] = [os.path.normpath(os.path.join(base, f)) for f in files]
+    with open(tmp / "exp.yaml", "w") as f:
+        yaml.safe_dump(exp, f)
+    out = tmp / "out"
+    p = subprocess.run([sys.executable, "-m", "gcs", "experiment", str(tmp / "exp.yaml"), "--out",
+                        str(out), "--duration", str(duration), "--controllers", ",".join(controllers),
+                        "--seed", str(seed)], capture_output=True, text=True, env=env(), timeout=900,
+                       cwd=str(tmp))
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    with open(out / "results.json") as f:
+        return out, json.load(f), p.stdout
