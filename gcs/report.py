@@ -392,6 +392,16 @@ def comparison_notes(summary, tables) -> list:
                    f"window and the 10 s after it, {max(k2):.3g} m. The x/y outer loop is a PD "
                    "(k = (2, 2.4), (2, 5)) with the r'' feed-forward and no integral action, so a "
                    "steady gust force F shifts the vehicle by about F / (M k1).")
+    if tables.get("translation") == "table5":
+        T = summary["duration"]
+        ours = {c: math.sqrt(r["translation"]["ISE"] / T) for c, r in C.items() if r.get("translation")}
+        paper = {c: math.sqrt(v[1] / 500.0) for c, v in PAPER["table5"]["rows"].items()}
+        out.append("- Size of the translation errors: RMS |e| = sqrt(ISE / T) is "
+                   + ", ".join(f"{c} {v:.3g} m" for c, v in ours.items()) + " for us, "
+                   + ", ".join(f"{c} {v:.3g} m" for c, v in paper.items()) + " in the paper's Table 5. "
+                   "The paper does not give the rose's size or speed (ours: configs/trajectories/rose.yaml); "
+                   "our outer loop carries the reference acceleration r'' as feed-forward, so most of "
+                   "our error is the initial 4.2 m offset and the gust window, not tracking lag.")
     out.append("- Orders of magnitude, not digits: one gust realisation of an unknown seed, a gust "
                "force model the paper does not state, and a reference filter of our choice.")
     return out
