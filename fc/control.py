@@ -259,6 +259,13 @@ class FlightController:
                 f.w2 = gains.ref_bw ** 2
                 f.c2 = 2.0 * gains.ref_zeta * gains.ref_bw
 
+    def reanchor(self):
+        """A new reference in flight: integral surfaces restart from the present error (ISMC's
+        x(t0)); dynamic and adaptive states are kept, so the input stays continuous."""
+        for law in self.laws.values():
+            if isinstance(law, ISMCLaw):
+                law.started = False
+
     def reset(self, s):
         """Start of a mission: controller memories cleared, filters at the current attitude."""
         g = self.gains

@@ -9,7 +9,20 @@ Encoding of a timed trajectory as a standard mission (MISSION_ITEM_INT, mission_
   items 1..N MAV_CMD_NAV_WAYPOINT (16), frame MAV_FRAME_LOCAL_NED: x, y = north, east in
              metres * 1e4, z = down in metres, param4 = yaw in degrees (NED; NaN = 0);
              waypoint i is reached at t = param4(item 0) + (i - 1) * dt.
-A mission without the timing item is refused with MAV_MISSION_UNSUPPORTED in this version.
+A mission without the timing item is a plain waypoint mission (as made in QGroundControl or
+MAVProxy), flown from wherever the vehicle is when the mission starts, in minimum-jerk legs at
+the cruise speed MIS_SPEED (fc/setpoints.py), stopping at each waypoint:
+  NAV_WAYPOINT (16)            fly to x, y, z; hold param1 s; param4 yaw (deg, NaN: keep)
+  NAV_LOITER_TIME (19)         fly there, hold param1 s
+  NAV_LOITER_UNLIM (17)        fly there and hold (the mission ends there)
+  NAV_TAKEOFF (22)             climb to z above the current position
+  NAV_LAND (21)                (fly over x, y if given, then) descend at LAND_SPEED and disarm
+  NAV_RETURN_TO_LAUNCH (20)    fly back over the home position, then land
+  DO_CHANGE_SPEED (178)        param2 = new cruise speed (m/s)
+  other DO_ / CONDITION_ items are accepted and skipped; other NAV items are refused.
+Frames: MAV_FRAME_LOCAL_NED (x, y in m * 1e4), MAV_FRAME_GLOBAL(_INT) (AMSL altitude) and
+MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT) (altitude above home), converted around the home position
+(parameters HOME_LAT, HOME_LON, HOME_ALT), MAV_FRAME_MISSION for items without a position.
 
 The protocol follows the MAVLink mission microservice: upload (MISSION_COUNT, then
 MISSION_REQUEST_INT for each item, MISSION_ACK), download (MISSION_REQUEST_LIST, MISSION_COUNT,
@@ -24,7 +37,8 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from . import frames
+from . import frames, geo
+from .setpoints import MinJerkPath
 from .trajectory import Trajectory
 
 CMD_TRAJ_TIMING = mavlink.MAV_CMD_USER_1
@@ -79,8 +93,7 @@ def trajectory_from_items(items) -> tuple[Trajectory, float, float]:
     it0 = items[0]
     if it0.command != CMD_TRAJ_TIMING:
         raise MissionInvalid(mavlink.MAV_MISSION_UNSUPPORTED,
-                             "item 0 must be the trajectory timing item (MAV_CMD_USER_1); "
-                             "untimed waypoint missions are not supported yet")
+                             "item 0 must be the trajectory timing item (MAV_CMD_USER_1)")
     dt, mxy, mz, tfirst = it0.param1, it0.param2, it0.param3, it0.param4
     if not (math.isfinite(dt) and 0.001 <= dt <= 3600):
         raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM1, f"timing: dt = {dt} s not in [0.001, 3600]")
@@ -113,14 +126,112 @@ def trajectory_from_items(items) -> tuple[Trajectory, float, float]:
     return traj, tfirst, dt
 
 
+GLOBAL_FRAMES = {mavlink.MAV_FRAME_GLOBAL: "amsl", mavlink.MAV_FRAME_GLOBAL_INT: "amsl",
+                 mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: "rel",
+                 mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: "rel"}
+NAV_POSITIONAL = {mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME,
+                  mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_CMD_NAV_TAKEOFF,
+                  mavlink.MAV_CMD_NAV_LAND}
+NAV_OTHER = {mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH}
+
+
+def item_position(it, home):
+    """Paper-frame position of a positional item (None parts where the item leaves them open)."""
+    f = it.frame
+    if f in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_OFFSET_NED):
+        return frames.pos_from_ned(it.x * 1e-4, it.y * 1e-4, it.z)
+    if f in GLOBAL_FRAMES:
+        has_ll = not (it.x == 0 and it.y == 0)
+        alt = it.z + (home[2] if GLOBAL_FRAMES[f] == "rel" else 0.0)
+        n, e, d = geo.global_to_ned(it.x * 1e-7, it.y * 1e-7, alt, home)
+        x, y, z = frames.pos_from_ned(n, e, d)
+        return (x if has_ll else None, y if has_ll else None, z)
+    if f == mavlink.MAV_FRAME_MISSION:
+        return (None, None, None)
+    raise MissionInvalid(mavlink.MAV_MISSION_UNSUPPORTED_FRAME, f"item {it.seq}: frame {f} not supported")
+
+
+def validate_plain(items, home=(0.0, 0.0, 0.0)):
+    """Check a plain waypoint mission; returns the list of warnings (skipped items)."""
+    warnings = []
+    if not items:
+        raise MissionInvalid(mavlink.MAV_MISSION_INVALID, "empty mission")
+    for it in items:
+        c = it.command
+        if c in NAV_POSITIONAL or c in NAV_OTHER:
+            if c in NAV_POSITIONAL:
+                p = item_position(it, home)
+                if not all(v is None or math.isfinite(v) for v in p):
+                    raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM7, f"item {it.seq}: position not finite")
+                if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) and \
+                        (p[0] is None and it.frame != mavlink.MAV_FRAME_LOCAL_NED):
+                    raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM5, f"item {it.seq}: waypoint without a position")
+            if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) and \
+                    not (math.isfinite(it.param1) and it.param1 >= 0):
+                raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: hold time must be >= 0")
+        elif c == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+            if not (math.isfinite(it.param2) and (it.param2 > 0 or it.param2 == -1)):
+                raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM2, f"item {it.seq}: speed must be > 0")
+        elif c == CMD_TRAJ_TIMING:
+            raise MissionInvalid(mavlink.MAV_MISSION_INVALID_SEQUENCE,
+                                 f"item {it.seq}: the trajectory timing item must be item 0")
+        elif 176 <= c <= 299 or 112 <= c <= 159:     # DO_ and CONDITION_ commands
+            warnings.append(f"item {it.seq}: command {c} is skipped")
+        else:
+            raise MissionInvalid(mavlink.MAV_MISSION_UNSUPPORTED, f"item {it.seq}: command {c} not supported")
+    return warnings
+
+
+def plan_plain(items, start, yaw, home, speed, land_speed, start_seq=0):
+    """Build the legs of a plain mission from the vehicle's position (paper frame).
+    Returns (path, ends_with_landing)."""
+    path = MinJerkPath(start, yaw)
+    cur = list(start)
+    land = False
+    for it in items:
+        if it.seq < start_seq:
+            continue
+        c = it.command
+        if c == mavlink.MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0:
+            speed = it.param2
+            continue
+        if c not in NAV_POSITIONAL and c not in NAV_OTHER:
+            continue
+        yaw_i = -math.radians(it.param4) if math.isfinite(it.param4) and c != mavlink.MAV_CMD_NAV_TAKEOFF else None
+        if c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            path.add((0.0, 0.0, cur[2]), speed, seq=it.seq)
+            path.add((0.0, 0.0, -0.3), land_speed, seq=it.seq)
+            land = True
+            break
+        p = item_position(it, home)
+        if c == mavlink.MAV_CMD_NAV_TAKEOFF:
+            tgt = (cur[0], cur[1], p[2])
+            path.add(tgt, speed, seq=it.seq)
+        elif c == mavlink.MAV_CMD_NAV_LAND:
+            if p[0] is not None:
+                path.add((p[0], p[1], cur[2]), speed, yaw_i, seq=it.seq)
+            path.add((path.end[0], path.end[1], -0.3), land_speed, seq=it.seq)
+            land = True
+            break
+        else:
+            tgt = (p[0] if p[0] is not None else cur[0], p[1] if p[1] is not None else cur[1], p[2])
+            hold = it.param1 if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) else 0.0
+            path.add(tgt, speed, yaw_i, seq=it.seq, hold=hold)
+            if c == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
+                break
+        cur = list(path.end)
+    return path, land
+
+
 class MissionServer:
     """FC side of the mission protocol (pure). handle(msg, now) / tick(now) -> list of messages."""
 
-    def __init__(self, mav, on_new_mission, can_change=lambda: (True, "")):
+    def __init__(self, mav, on_new_mission, can_change=lambda: (True, ""), home=lambda: (0.0, 0.0, 0.0)):
         self.mav = mav
         self.items: list[Item] = []
         self.on_new_mission = on_new_mission   # called with (items, trajectory, t_first, dt)
         self.can_change = can_change           # -> (ok, reason)
+        self.home = home
         self.up = None      # upload in progress: dict
         self.text = []      # STATUSTEXT lines to send
 
@@ -198,13 +309,20 @@ class MissionServer:
             self.on_new_mission([], None, 0.0, 0.0)
             return [self._ack(peer, mavlink.MAV_MISSION_ACCEPTED)]
         try:
-            traj, tfirst, dt = trajectory_from_items(items)
+            if items[0].command == CMD_TRAJ_TIMING:
+                traj, tfirst, dt = trajectory_from_items(items)
+                what = f"{len(items) - 1} timed waypoints, {traj.duration:.1f} s"
+            else:
+                warns = validate_plain(items, self.home())
+                traj, tfirst, dt = None, 0.0, 0.0
+                self.text += warns
+                what = f"{len(items)} items (waypoints at cruise speed)"
         except MissionInvalid as e:
             self.text.append(f"Mission rejected: {e}; previous mission kept")
             return [self._ack(peer, e.code)]
         self.items = items
         self.on_new_mission(items, traj, tfirst, dt)
-        self.text.append(f"Mission accepted: {len(items) - 1} waypoints, {traj.duration:.1f} s")
+        self.text.append(f"Mission accepted: {what}")
         return [self._ack(peer, mavlink.MAV_MISSION_ACCEPTED)]
 
     def tick(self, now: float):

@@ -92,6 +92,18 @@ def _declare():
                    "thrust that ATTITUDE_TARGET.thrust = 1 stands for (display only)"))
     P.append(Param("TLM_RATE", REAL32, 50.0, 0.1, 1000.0, "Hz",
                    "telemetry rate in simulation time"))
+    P.append(Param("MIS_SPEED", REAL32, 2.0, 0.1, 20.0, "m/s",
+                   "cruise speed of plain waypoint missions, takeoff and return"))
+    P.append(Param("LAND_SPEED", REAL32, 0.7, 0.1, 5.0, "m/s", "descent speed when landing"))
+    P.append(Param("TKO_ALT", REAL32, 2.5, 0.2, 100.0, "m",
+                   "takeoff altitude when MAV_CMD_NAV_TAKEOFF gives none"))
+    P.append(Param("OFB_LOSS_T", REAL32, 1.0, 0.1, 60.0, "s",
+                   "offboard setpoint loss timeout (simulation time): then HOLD"))
+    P.append(Param("HOME_LAT", INT32, 473977420, -900000000, 900000000, "degE7",
+                   "latitude of the local origin (home) for global frames"))
+    P.append(Param("HOME_LON", INT32, 85455940, -1800000000, 1800000000, "degE7",
+                   "longitude of the local origin (home)"))
+    P.append(Param("HOME_ALT", REAL32, 488.0, -500.0, 9000.0, "m", "altitude AMSL of the home"))
     for p in P:
         assert len(p.name) <= 16, p.name
     return P
@@ -127,6 +139,37 @@ class ParamStore:
             raise ParamError(f"{p.name}: {v} outside [{p.min:g}, {p.max:g}] {p.unit}".rstrip())
         return v
 
+    # persistence: a JSON object {name: value}, written atomically
+    def save_file(self, path: str):
+        import json
+        import os
+        d = os.path.dirname(os.path.abspath(path))
+        os.makedirs(d, exist_ok=True)
+        tmp = f"{path}.tmp{os.getpid()}"
+        with open(tmp, "w") as f:
+            json.dump({p.name: v for p, v in zip(PARAMS, self.values)}, f, indent=0)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+
+    def load_file(self, path: str) -> list:
+        """Load saved values; returns warnings (unknown names, refused values), loses nothing else."""
+        import json
+        with open(path) as f:
+            try:
+                d = json.load(f)
+            except json.JSONDecodeError as e:
+                raise ParamError(f"{path}: not a parameter file ({e})") from None
+        if not isinstance(d, dict):
+            raise ParamError(f"{path}: not a parameter file")
+        warn = []
+        for k, v in d.items():
+            try:
+                self.set(k, v)
+            except (ParamError, TypeError, ValueError) as e:
+                warn.append(f"{path}: {k}: {e}")
+        return warn
+
     def index(self, name: str) -> int:
         if name not in BY_NAME:
             raise ParamError(f"unknown parameter {name!r}")
@@ -149,8 +192,16 @@ class ParamStore:
 
     @staticmethod
     def decode(p: Param, wire: float, wire_type: int):
-        if wire_type == INT32 or (p.type == INT32 and wire_type != REAL32):
-            return struct.unpack("<i", struct.pack("<f", wire))[0]
+        """PARAM_SET value -> number. INT32 parameters arrive bytewise (our declared encoding);
+        a client that C-casts instead (ArduPilot style, e.g. MAVProxy) sends an integral float,
+        whose bytes read as a huge or NaN-pattern integer: such a value is taken as the cast."""
+        if p.type == INT32:
+            b = struct.unpack("<i", struct.pack("<f", wire))[0]
+            if p.min <= b <= p.max:
+                return b
+            if math.isfinite(wire) and wire == int(wire) and p.min <= wire <= p.max:
+                return int(wire)
+            return b
         return wire
 
     def gains(self) -> Gains:

@@ -1,0 +1,127 @@
+"""Reference generators for the flight modes (pure): each has eval(t) -> the controller's ref.
+
+A ref is (pos, vel, acc, yaw, yaw_rate, yaw_acc) in the paper frame (z up), as Trajectory gives.
+  Hold          a fixed point
+  MinJerkPath   point-to-point moves with the minimum-jerk profile s = 10 u^3 - 15 u^4 + 6 u^5,
+                at rest at both ends, chained with holds (takeoff, landing, plain waypoint
+                missions flown at a cruise speed)
+  Offboard      the latest SET_POSITION_TARGET_LOCAL_NED; velocity-only setpoints move the
+                reference position at that velocity
+"""
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+ZERO = (0.0, 0.0, 0.0)
+
+
+class Hold:
+    def __init__(self, pos, yaw=0.0):
+        self.pos = tuple(float(v) for v in pos)
+        self.yaw = float(yaw)
+        self.duration = 0.0
+
+    def eval(self, t):
+        return self.pos, ZERO, ZERO, self.yaw, 0.0, 0.0
+
+
+@dataclass
+class Leg:
+    t0: float
+    T: float
+    p0: tuple
+    p1: tuple
+    yaw0: float
+    yaw1: float
+    seq: int = -1          # mission item this leg belongs to (-1: none)
+
+    def eval(self, t):
+        if self.T <= 0:
+            return self.p1, ZERO, ZERO, self.yaw1, 0.0, 0.0
+        u = min(max((t - self.t0) / self.T, 0.0), 1.0)
+        s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+        sd = 30.0 * u * u * (1.0 - u) ** 2 / self.T
+        sdd = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (self.T * self.T)
+        d = tuple(b - a for a, b in zip(self.p0, self.p1))
+        dy = self.yaw1 - self.yaw0
+        return (tuple(a + s * x for a, x in zip(self.p0, d)), tuple(sd * x for x in d),
+                tuple(sdd * x for x in d), self.yaw0 + s * dy, sd * dy, sdd * dy)
+
+
+def move_time(p0, p1, speed: float, t_min: float = 1.0) -> float:
+    """Duration of a minimum-jerk move whose peak speed (1.875 d / T) is `speed`."""
+    d = math.dist(p0, p1)
+    return max(1.875 * d / max(speed, 1e-6), t_min if d > 0 else 0.0)
+
+
+class MinJerkPath:
+    """Legs flown one after the other; holds are legs with p0 == p1."""
+
+    def __init__(self, start, yaw=0.0):
+        self.legs: list[Leg] = []
+        self.end = tuple(float(v) for v in start)
+        self.end_yaw = float(yaw)
+        self.duration = 0.0
+
+    def add(self, p1, speed, yaw=None, seq=-1, hold=0.0, t_min=1.0):
+        p1 = tuple(float(v) for v in p1)
+        yaw1 = self.end_yaw if yaw is None else float(yaw)
+        T = move_time(self.end, p1, speed, t_min)
+        if T > 0 or yaw1 != self.end_yaw:
+            T = max(T, t_min)
+            self.legs.append(Leg(self.duration, T, self.end, p1, self.end_yaw, yaw1, seq))
+            self.duration += T
+        if hold > 0:
+            self.legs.append(Leg(self.duration, hold, p1, p1, yaw1, yaw1, seq))
+            self.duration += hold
+        self.end, self.end_yaw = p1, yaw1
+        return self
+
+    def leg_at(self, t):
+        if not self.legs:
+            return None
+        i = bisect.bisect_right([lg.t0 for lg in self.legs], t) - 1
+        return self.legs[max(0, min(i, len(self.legs) - 1))]
+
+    def eval(self, t):
+        if not self.legs or t >= self.duration:
+            return self.end, ZERO, ZERO, self.end_yaw, 0.0, 0.0
+        return self.leg_at(t).eval(t)
+
+
+class Offboard:
+    """Streamed setpoints (paper frame). update() stores one; eval(t, h) follows it."""
+
+    def __init__(self, pos, yaw):
+        self.pos = list(pos)
+        self.vel = list(ZERO)
+        self.acc = list(ZERO)
+        self.yaw = yaw
+        self.yaw_rate = 0.0
+        self.use_pos = True
+        self.last_t = None
+        self.duration = 0.0
+
+    def update(self, t, pos=None, vel=None, acc=None, yaw=None, yaw_rate=None):
+        self.last_t = t
+        self.use_pos = pos is not None
+        if pos is not None:
+            self.pos = list(pos)
+        self.vel = list(vel) if vel is not None else list(ZERO)
+        self.acc = list(acc) if acc is not None else list(ZERO)
+        if yaw is not None:
+            self.yaw = yaw
+        self.yaw_rate = yaw_rate if yaw_rate is not None else 0.0
+
+    def step(self, h):
+        """Velocity-only setpoints move the reference position (called once per control step)."""
+        if not self.use_pos:
+            for i in range(3):
+                self.pos[i] += h * self.vel[i]
+        if self.yaw_rate:
+            self.yaw += h * self.yaw_rate
+
+    def eval(self, t):
+        return tuple(self.pos), tuple(self.vel), tuple(self.acc), self.yaw, self.yaw_rate, 0.0
