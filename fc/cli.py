@@ -15,7 +15,11 @@ def main(argv=None) -> int:
                     help="GCS link endpoint (default udpout:127.0.0.1:14550, where QGC/MAVProxy listen)")
     ap.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                    help="set a parameter at start (repeatable)")
+                    help="set a parameter at start (repeatable; not saved)")
+    ap.add_argument("--storage", default=None,
+                    help="parameter storage file: loaded at start, written atomically on every "
+                    "change (default: ~/.local/state/quad-smc-sitl/fc-sysid<N>.json)")
+    ap.add_argument("--no-storage", action="store_true", help="keep parameters in memory only")
     a = ap.parse_args(argv)
     from .link import UdpLink
     from .node import Autopilot, serve
@@ -23,7 +27,22 @@ def main(argv=None) -> int:
     if not 1 <= a.sysid <= 255:
         print("fc: --sysid must be in 1..255", file=sys.stderr)
         return 2
+    import os
     params = ParamStore()
+    storage = None
+    if not a.no_storage:
+        storage = a.storage or os.path.join(
+            os.environ.get("XDG_STATE_HOME") or os.path.expanduser("~/.local/state"),
+            "quad-smc-sitl", f"fc-sysid{a.sysid}.json")
+        if os.path.exists(storage):
+            try:
+                for w in params.load_file(storage):
+                    print(f"fc: {w}", file=sys.stderr)
+                print(f"fc: parameters loaded from {storage}", flush=True)
+            except (OSError, ParamError) as e:
+                print(f"fc: cannot load parameters from {storage}: {e}; using defaults "
+                      "(the file is left as it is)", file=sys.stderr)
+                storage = None
     for kv in a.param:
         name, sep, val = kv.partition("=")
         try:
@@ -41,7 +60,7 @@ def main(argv=None) -> int:
         return 2
     print(f"fc: autopilot sysid {a.sysid}; GCS link {a.gcs} (local port {gcs.local_port}); "
           f"HIL link {a.hil} (port {hil.local_port})", flush=True)
-    pilot = Autopilot(gcs, hil, params, log=lambda s: print(s, flush=True))
+    pilot = Autopilot(gcs, hil, params, log=lambda s: print(s, flush=True), storage=storage)
     return serve(pilot, log=lambda s: print(s, flush=True))
 
 

@@ -318,7 +318,7 @@ class Autopilot:
         elif t == "TIMESYNC":
             if m.tc1 == 0:
                 self.send(self.mav.timesync_encode(int(self.sim_t * 1e9) or int(time.monotonic() * 1e9),
-                                                   m.ts1, m.get_srcSystem(), m.get_srcComponent()))
+                                                   m.ts1))
 
     def _send_param(self, i: int):
         p = PARAMS[i]
@@ -480,7 +480,7 @@ class Autopilot:
             self.statustext(f"Armed ({NAMES.get(self.params.get('CTRL_TYPE'), '?')}, {MODE_NAMES[self.mode]})")
             self.send_message(ID["HOME_POSITION"])
             if self.mode == AUTO:
-                self.pending = ("mission", 1 if self.traj is None else 0)
+                self.pending = ("mission", 0)
             elif self.mode in (OFFBOARD, TAKEOFF, LAND, RTL):
                 self.pending = ("mode", self.mode)
             return R.MAV_RESULT_ACCEPTED
@@ -523,7 +523,7 @@ class Autopilot:
         self.mode = custom
         self.statustext(f"Mode {MODE_NAMES[custom]}")
         if self.armed:
-            self.pending = ("mission", 1 if self.traj is None else 0) if custom == AUTO else ("mode", custom)
+            self.pending = ("mission", 0) if custom == AUTO else ("mode", custom)
         return R.MAV_RESULT_ACCEPTED
 
     def _mission_start(self, first=0):

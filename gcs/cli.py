@@ -105,6 +105,109 @@ def cmd_experiment(a) -> int:
     return 0
 
 
+def _connect(url, log):
+    from .client import Client, GcsError
+    c = Client(url, log=log)
+    try:
+        c.wait_heartbeat(timeout=10.0)
+    except GcsError:
+        c.close()
+        raise
+    c.capabilities()
+    return c
+
+
+def cmd_params(a) -> int:
+    from .client import GcsError
+    from .params_file import ParamFileError, read, write
+    try:
+        if a.action == "load":
+            values = read(a.file)
+        c = _connect(a.connect, print)
+    except (GcsError, ParamFileError) as e:
+        print(f"gcs params: {e}", file=sys.stderr)
+        return 1
+    try:
+        current = c.fetch_params()
+        if a.action == "save":
+            write(a.file, current, dict(c.param_types), a.format, *c.target)
+            print(f"gcs params: {len(current)} parameters of system {c.target[0]} written to {a.file}")
+            return 0
+        failed = []
+        changed = 0
+        for name, v in values.items():
+            if name not in current:
+                failed.append(f"{name}: the autopilot has no such parameter")
+                continue
+            try:
+                if current[name] != c.set_param(name, v):
+                    changed += 1
+            except GcsError as e:
+                failed.append(str(e))
+        print(f"gcs params: {len(values) - len(failed)} of {len(values)} parameters from {a.file} set "
+              f"({changed} changed)")
+        for f in failed:
+            print(f"gcs params: not set: {f}", file=sys.stderr)
+        return 1 if failed else 0
+    except GcsError as e:
+        print(f"gcs params: {e}", file=sys.stderr)
+        return 1
+    finally:
+        c.close()
+
+
+def cmd_launch(a) -> int:
+    import os
+    import signal
+    import subprocess
+    import time
+    from fc.link import parse_endpoint
+    try:
+        parse_endpoint(a.gcs)
+    except ValueError as e:
+        print(f"gcs launch: --gcs: {e}", file=sys.stderr)
+        return 2
+    hil = f"udpin:127.0.0.1:{a.hil_port}"
+    fc_cmd = [sys.executable, "-m", "fc", "--hil", hil, "--gcs", a.gcs]
+    if a.storage:
+        fc_cmd += ["--storage", a.storage]
+    sitl_cmd = [sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{a.hil_port}",
+                "--link-timeout", "30"]
+    if a.realtime:
+        sitl_cmd += ["--realtime", "--speed", str(a.speed)]
+    if a.config:
+        sitl_cmd += ["--config", a.config]
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    print(f"gcs launch: fc sends its GCS link to {a.gcs} (point QGroundControl or "
+          f"`mavproxy.py --master udpin:0.0.0.0:{a.gcs.rsplit(':', 1)[1]}` there); HIL link on {hil}; "
+          f"{'real time' if a.realtime else 'lockstep, as fast as possible'}. Ctrl-C stops both.",
+          flush=True)
+    procs = [subprocess.Popen(fc_cmd, env=env)]
+    time.sleep(0.3)
+    procs.append(subprocess.Popen(sitl_cmd, env=env))
+    code = 0
+    try:
+        while all(p.poll() is None for p in procs):
+            time.sleep(0.2)
+        code = next(p.returncode for p in procs if p.poll() is not None)
+        print(f"gcs launch: a process exited (code {code}); stopping the other", file=sys.stderr)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in procs:
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    print("gcs launch: stopped", flush=True)
+    return code
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="gcs", description="Ground station for the sitl/fc pair.")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -132,6 +235,22 @@ def main(argv=None) -> int:
     n.add_argument("--duration", type=float, default=None, help="analyse [0, S] of mission time")
     n.add_argument("--json", action="store_true")
     n.set_defaults(func=cmd_analyze)
+    pp = sub.add_parser("params", help="save / load parameters as QGroundControl / MAVProxy files")
+    pp.add_argument("action", choices=("save", "load"))
+    pp.add_argument("file")
+    pp.add_argument("--connect", default="udpin:0.0.0.0:14550",
+                    help="where the autopilot's GCS link arrives (default udpin:0.0.0.0:14550)")
+    pp.add_argument("--format", choices=("qgc", "mavproxy"), default="qgc", help="for save")
+    pp.set_defaults(func=cmd_params)
+    la = sub.add_parser("launch", help="start a sitl + fc pair in the foreground")
+    la.add_argument("--realtime", action="store_true", help="pace the simulation to wall time")
+    la.add_argument("--speed", type=float, default=1.0, help="real-time factor with --realtime")
+    la.add_argument("--gcs", default="udpout:127.0.0.1:14550",
+                    help="the FC's GCS link (default udpout:127.0.0.1:14550)")
+    la.add_argument("--hil-port", type=int, default=4560, help="HIL link port (default 4560)")
+    la.add_argument("--config", default=None, help="sitl config (default: the paper's scenario)")
+    la.add_argument("--storage", default=None, help="fc parameter storage file")
+    la.set_defaults(func=cmd_launch)
     a = ap.parse_args(argv)
     if a.cmd == "synth":
         for name in ("alpha", "eps", "delta"):

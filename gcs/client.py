@@ -15,6 +15,7 @@ from pymavlink import mavutil  # noqa: E402
 
 mavutil.set_dialect("common")
 mavlink = mavutil.mavlink
+import fc.protocol_version  # noqa: E402,F401  (registers PROTOCOL_VERSION with the parser)
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink.MAV_PARAM_TYPE_INT32

@@ -171,13 +171,9 @@ def _tail(path, n=8):
 def write_params_file(path, values: dict, sysid=1, compid=1):
     """QGroundControl / MAVProxy-loadable parameter file (tab separated, with types)."""
     from fc.params import BY_NAME, PARAMS
-    with open(path, "w") as f:
-        f.write(f"# Onboard parameters for Vehicle {sysid}\n#\n# Vehicle-Id Component-Id Name Value Type\n")
-        for name, v in values.items():
-            p = PARAMS[BY_NAME[name]] if name in BY_NAME else None
-            t = p.type if p else 9
-            val = f"{int(v)}" if t == 6 else f"{float(v):.9g}"
-            f.write(f"{sysid}\t{compid}\t{name}\t{val}\t{t}\n")
+    from .params_file import write
+    types = {n: PARAMS[BY_NAME[n]].type for n in values if n in BY_NAME}
+    write(path, values, types, "qgc", sysid, compid)
 
 
 def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
@@ -203,7 +199,7 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
     wall0 = time.monotonic()
     try:
         fc_p = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{hport}",
-                                 "--gcs", f"udpout:127.0.0.1:{gport}"],
+                                 "--gcs", f"udpout:127.0.0.1:{gport}", "--no-storage"],
                                 stdout=fc_log, stderr=subprocess.STDOUT, env=env)
         sitl_p = subprocess.Popen([sys.executable, "-m", "sitl", "--config", cfg["sitl_path"],
                                    "--fc", f"udpout:127.0.0.1:{hport}", "--seed", str(seed),

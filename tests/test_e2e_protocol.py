@@ -25,7 +25,7 @@ def pair():
     g, h = free_udp_port(), free_udp_port()
     c = Client(f"udpin:127.0.0.1:{g}")
     fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
-                           f"udpout:127.0.0.1:{g}"], env=_env(), stdout=subprocess.PIPE,
+                           f"udpout:127.0.0.1:{g}", "--no-storage"], env=_env(), stdout=subprocess.PIPE,
                           stderr=subprocess.STDOUT, text=True)
     sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{h}",
                              "--link-timeout", "3"], env=_env(), stdout=subprocess.PIPE,
