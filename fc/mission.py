@@ -43,6 +43,8 @@ from .trajectory import Trajectory
 
 CMD_TRAJ_TIMING = mavlink.MAV_CMD_USER_1
 MAX_ITEMS = 100000
+MAX_SPEED = 30.0      # m/s, feasibility limit of a timed trajectory
+MAX_ACCEL = 30.0      # m/s^2
 TIMEOUT = 1.5
 RETRIES = 5
 
@@ -123,6 +125,16 @@ def trajectory_from_items(items) -> tuple[Trajectory, float, float]:
         traj = Trajectory(t, pts, yaws, m_xy=int(mxy), m_z=int(mz))
     except ValueError as e:
         raise MissionInvalid(mavlink.MAV_MISSION_INVALID, str(e)) from None
+    # feasibility: a quadrotor of this class does not fly faster or pull harder than this
+    vmax = amax = 0.0
+    for ti in t:
+        _, v, a, *_ = traj.eval(ti)
+        vmax = max(vmax, math.sqrt(sum(x * x for x in v)))
+        amax = max(amax, math.sqrt(sum(x * x for x in a)))
+    if vmax > MAX_SPEED or amax > MAX_ACCEL:
+        raise MissionInvalid(mavlink.MAV_MISSION_INVALID,
+                             f"trajectory needs {vmax:.3g} m/s and {amax:.3g} m/s^2 "
+                             f"(limits {MAX_SPEED:g} m/s, {MAX_ACCEL:g} m/s^2): check the units")
     return traj, tfirst, dt
 
 

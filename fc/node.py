@@ -3,15 +3,16 @@
 One thread. Each HIL state (simulation clock) runs the controller and is answered at once; GCS
 messages are served between steps; heartbeats go out at 1 Hz of wall time.
 
-Flight modes (HEARTBEAT.custom_mode, with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in base_mode):
-  1 HOLD      on the ground: motors idle; in the air: hold the position where HOLD began
-  2 AUTO      fly the uploaded mission; arming in AUTO starts it on the same step (as PX4's
-              mission mode does); MAV_CMD_MISSION_START starts it when armed
-  3 OFFBOARD  follow streamed SET_POSITION_TARGET_LOCAL_NED; entered only while setpoints
-              arrive; after OFB_LOSS_T s without one, HOLD (as PX4's offboard loss failsafe)
-  4 TAKEOFF   climb to the takeoff altitude, then HOLD
-  5 LAND      descend at LAND_SPEED, disarm on touch-down
-  6 RTL       fly over the home position (where the vehicle was armed), then land
+Flight modes (HEARTBEAT.custom_mode, with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in base_mode; the
+numbers are ArduCopter's where the mode matches, so that MAVProxy names them):
+  5   HOLD      on the ground: motors idle; in the air: hold the position where HOLD began
+  3   AUTO      fly the uploaded mission; arming in AUTO starts it on the same step (as PX4's
+                mission mode does); MAV_CMD_MISSION_START starts it when armed
+  4   OFFBOARD  ("GUIDED") follow streamed SET_POSITION_TARGET_LOCAL_NED; entered only while
+                setpoints arrive; after OFB_LOSS_T s without one, HOLD (PX4's offboard loss)
+  100 TAKEOFF   climb to the takeoff altitude, then HOLD (entered by MAV_CMD_NAV_TAKEOFF)
+  9   LAND      descend at LAND_SPEED, disarm on touch-down
+  6   RTL       fly over the home position (where the vehicle was armed), then land
 
 Telemetry (simulation-time stamps; default intervals below, each changeable with
 MAV_CMD_SET_MESSAGE_INTERVAL, in simulation time):
@@ -41,7 +42,10 @@ from .mission import MissionServer, plan_plain
 from .params import PARAMS, ParamError, ParamStore
 from .setpoints import Hold, MinJerkPath, Offboard
 
-HOLD, AUTO, OFFBOARD, TAKEOFF, LAND, RTL = 1, 2, 3, 4, 5, 6
+# custom_mode numbers follow ArduCopter's where a mode matches (MAVProxy names a GENERIC
+# autopilot's modes with ArduCopter's table): LOITER 5 = HOLD, AUTO 3, GUIDED 4 = OFFBOARD,
+# RTL 6, LAND 9; TAKEOFF (100) has no ArduCopter counterpart.
+HOLD, AUTO, OFFBOARD, TAKEOFF, LAND, RTL = 5, 3, 4, 100, 9, 6
 MODE_NAMES = {HOLD: "HOLD", AUTO: "AUTO", OFFBOARD: "OFFBOARD", TAKEOFF: "TAKEOFF", LAND: "LAND",
               RTL: "RTL"}
 FORCE_DISARM = 21196
@@ -61,7 +65,10 @@ ID = {name: getattr(R, f"MAVLINK_MSG_ID_{name}") for name in (
     "MISSION_CURRENT", "HOME_POSITION", "GPS_GLOBAL_ORIGIN", "AUTOPILOT_VERSION", "HEARTBEAT")}
 ID["PROTOCOL_VERSION"] = protocol_version.MSG_ID
 REF_STREAMS = {ID["POSITION_TARGET_LOCAL_NED"], ID["ATTITUDE_TARGET"], ID["DEBUG_FLOAT_ARRAY"]}
+# simulated sensors (the simulator's truth stands for all of them); battery: a full 4S pack
 SENSORS = (R.MAV_SYS_STATUS_SENSOR_3D_GYRO | R.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+           | R.MAV_SYS_STATUS_SENSOR_3D_MAG | R.MAV_SYS_STATUS_SENSOR_GPS
+           | R.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | R.MAV_SYS_STATUS_GEOFENCE
            | R.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | R.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
            | R.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL | R.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
            | R.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
@@ -120,8 +127,16 @@ class Autopilot:
         self.gcs.send(msg)
 
     def statustext(self, text: str, severity=R.MAV_SEVERITY_INFO):
+        """STATUSTEXT, split into 50-character chunks with id / chunk_seq when longer."""
         self.log(f"fc: {text}")
-        self.send(self.mav.statustext_encode(severity, text[:50].encode()))
+        data = text.encode("ascii", "replace")
+        if len(data) <= 50:
+            self.send(self.mav.statustext_encode(severity, data))
+            return
+        self.text_id = (getattr(self, "text_id", 0) % 65535) + 1
+        chunks = [data[i:i + 50] for i in range(0, len(data), 50)]
+        for k, c in enumerate(chunks):
+            self.send(self.mav.statustext_encode(severity, c, self.text_id, k))
 
     def _flush_texts(self):
         while self.missions.text:
@@ -155,12 +170,13 @@ class Autopilot:
         self.intervals[ID["GLOBAL_POSITION_INT"]] = 100_000
         for name in ("SYS_STATUS", "SYSTEM_TIME", "EXTENDED_SYS_STATE", "MISSION_CURRENT"):
             self.intervals[ID[name]] = 1_000_000
+        self.intervals[ID["HOME_POSITION"]] = 2_000_000
 
     def _default_interval(self, msgid):
         tl = int(1e6 / self.params.get("TLM_RATE"))
         if msgid in REF_STREAMS or msgid in (ID["LOCAL_POSITION_NED"], ID["ATTITUDE"]):
             return tl
-        return {ID["GLOBAL_POSITION_INT"]: 100_000}.get(msgid, 1_000_000)
+        return {ID["GLOBAL_POSITION_INT"]: 100_000, ID["HOME_POSITION"]: 2_000_000}.get(msgid, 1_000_000)
 
     def heartbeat(self):
         base = R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | R.MAV_MODE_FLAG_HIL_ENABLED | \
@@ -197,8 +213,12 @@ class Autopilot:
         elif msgid == ID["PROTOCOL_VERSION"]:
             self.send(protocol_version.message())
         elif msgid == ID["SYS_STATUS"]:
-            self.send(mav.sys_status_encode(SENSORS, SENSORS, SENSORS if self.t_us is not None else 0,
-                                            0, 65535, -1, -1, 0, 0, 0, 0, 0, 0))
+            healthy = SENSORS if self._sim_alive() else 0
+            if self._sim_alive():
+                healthy |= R.MAV_SYS_STATUS_PREARM_CHECK
+            self.send(mav.sys_status_encode(SENSORS | R.MAV_SYS_STATUS_PREARM_CHECK,
+                                            SENSORS | R.MAV_SYS_STATUS_PREARM_CHECK, healthy,
+                                            0, 16800, -1, 100, 0, 0, 0, 0, 0, 0))
         elif msgid == ID["SYSTEM_TIME"]:
             self.send(mav.system_time_encode(int(time.time() * 1e6), ms))
         elif msgid == ID["GPS_GLOBAL_ORIGIN"]:
@@ -287,6 +307,13 @@ class Autopilot:
 
     # ---------------------------------------------------------------- GCS link
     def handle_gcs(self, m, now: float):
+        """Serve one GCS message; a message that makes a handler fail is reported, not fatal."""
+        try:
+            self._handle_gcs(m, now)
+        except Exception as e:   # noqa: BLE001 - a bad message must never stop the autopilot
+            self.statustext(f"{m.get_type()} rejected: {type(e).__name__}: {e}", R.MAV_SEVERITY_ERROR)
+
+    def _handle_gcs(self, m, now: float):
         t = m.get_type()
         tgt_sys = getattr(m, "target_system", None)
         if tgt_sys not in (None, 0, self.mav.srcSystem):
@@ -379,7 +406,13 @@ class Autopilot:
         else:
             p5, p6, p7 = m.param5, m.param6, m.param7
         self.reply = None
-        res = self._do_command(cmd, m.param1, m.param2, m.param3, m.param4, p5, p6, p7)
+        # NaN means "no value" for float params (spec); the integral params read it as 0
+        p1, p2, p3, p4 = (v if math.isfinite(v) else 0.0 for v in (m.param1, m.param2, m.param3, m.param4))
+        try:
+            res = self._do_command(cmd, p1, p2, p3, p4, p5, p6, p7)
+        except (ValueError, OverflowError, TypeError) as e:
+            self.statustext(f"Command {cmd} rejected: {e}", R.MAV_SEVERITY_WARNING)
+            res = R.MAV_RESULT_DENIED
         self._ack(m, cmd, res)
         if self.reply is not None:       # the requested message follows its COMMAND_ACK
             self.send_message(self.reply)
@@ -428,6 +461,9 @@ class Autopilot:
             return R.MAV_RESULT_ACCEPTED
         if cmd == R.MAV_CMD_PREFLIGHT_STORAGE:
             return self._storage(int(p1))
+        if cmd == R.MAV_CMD_GET_HOME_POSITION:
+            self.reply = ID["HOME_POSITION"]
+            return R.MAV_RESULT_ACCEPTED
         return R.MAV_RESULT_UNSUPPORTED
 
     def _storage(self, action):
@@ -512,10 +548,9 @@ class Autopilot:
         if custom == OFFBOARD and not self._setpoints_fresh():
             self.statustext("OFFBOARD refused: stream setpoints first", R.MAV_SEVERITY_WARNING)
             return R.MAV_RESULT_DENIED
-        if custom in (TAKEOFF, LAND, RTL) and not self.armed:
-            if custom == TAKEOFF:
-                self.mode = custom
-                return R.MAV_RESULT_ACCEPTED
+        if custom == TAKEOFF:
+            return self._takeoff(float("nan"))
+        if custom in (LAND, RTL) and not self.armed:
             self.statustext(f"{MODE_NAMES[custom]} refused: not armed", R.MAV_SEVERITY_WARNING)
             return R.MAV_RESULT_DENIED
         if custom == self.mode and (custom != AUTO or self.running or not self.armed):

@@ -24,7 +24,7 @@ from . import analysis
 from .client import Client, GcsError
 
 CTRL_IDS = {v: k for k, v in NAMES.items()}
-AUTO = 2
+AUTO = 3          # fc custom_mode of AUTO (fc/node.py)
 
 
 class ExperimentError(RuntimeError):

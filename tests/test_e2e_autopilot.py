@@ -146,7 +146,7 @@ def test_takeoff_hold_and_land(pair):
     c, *_ = pair
     c.arm(True)
     c.command(R.MAV_CMD_NAV_TAKEOFF, p7=float("nan"))
-    wait_for(c, lambda m: m.custom_mode == 1 and _armed(m), ["HEARTBEAT"], timeout=60)  # HOLD after
+    wait_for(c, lambda m: m.custom_mode == 5 and _armed(m), ["HEARTBEAT"], timeout=60)  # HOLD after
     lp = c.recv(["LOCAL_POSITION_NED"], timeout=3)
     assert lp.z == pytest.approx(-2.5, abs=0.05)           # TKO_ALT
     c.command(R.MAV_CMD_NAV_LAND)
@@ -166,7 +166,7 @@ def test_plain_waypoint_mission_in_global_frames(pair):
              Item(3, F, R.MAV_CMD_NAV_WAYPOINT, 0, 1, 1.0, 0, 0, float("nan"), lat0 + 300, lon0 + 400, 4.0),
              Item(4, F, R.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, float("nan"), 0, 0, 0.0)]
     c.upload_mission(items)
-    c.set_mode(2)
+    c.set_mode(3)
     c.arm(True)
     reached = set()
     north_max = 0.0
@@ -205,11 +205,11 @@ def test_offboard_and_its_loss_failsafe(pair):
         c.conn.mav.set_position_target_local_ned_send(0, ts, tc, R.MAV_FRAME_LOCAL_NED, mask_pos,
                                                       n, e, d, 0, 0, 0, 0, 0, 0, 0, 0)
     with pytest.raises(GcsError, match="DENIED"):
-        c.set_mode(3)                  # no setpoints yet
+        c.set_mode(4)                  # no setpoints yet
     for _ in range(5):
         sp(2.0, -3.0, -2.0)
         time.sleep(0.05)
-    c.set_mode(3)
+    c.set_mode(4)
     c.arm(True)
     end = time.monotonic() + 60
     lp = None
@@ -220,7 +220,7 @@ def test_offboard_and_its_loss_failsafe(pair):
             break
     assert lp is not None and abs(lp.z + 2.0) < 0.02
     # stop streaming: after OFB_LOSS_T of simulation time the FC falls back to HOLD
-    hb = wait_for(c, lambda m: m.custom_mode == 1, ["HEARTBEAT"], timeout=30)
+    hb = wait_for(c, lambda m: m.custom_mode == 5, ["HEARTBEAT"], timeout=30)
     assert _armed(hb)
     assert any("lost" in t for t in c.texts)
 

@@ -125,3 +125,11 @@ def test_upload_refused_while_flying():
     srv = MissionServer(mav, lambda *a: None, lambda: (False, "flying"))
     r = srv.handle(_Msg("MISSION_COUNT", count=3, mission_type=0), 0)
     assert r[0].type == mavlink.MAV_MISSION_DENIED
+
+
+def test_infeasible_trajectory_refused():
+    # 0.5 m written as 500 m (a local-frame file scaled by 1e7 instead of 1e4): refused
+    its = mission_items(Circle(), 2.0, 0.5, 1, 1)
+    bad = [its[0]] + [Item(**{**it.__dict__, "x": it.x * 1000}) for it in its[1:]]
+    with pytest.raises(MissionInvalid, match="check the units"):
+        trajectory_from_items(bad)
