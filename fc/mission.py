@@ -45,6 +45,7 @@ CMD_TRAJ_TIMING = mavlink.MAV_CMD_USER_1
 MAX_ITEMS = 100000
 MAX_SPEED = 30.0      # m/s, feasibility limit of a timed trajectory
 MAX_ACCEL = 30.0      # m/s^2
+MAX_RANGE = 10000.0   # m from the local origin: beyond it the flat-earth frame is not valid
 TIMEOUT = 1.5
 RETRIES = 5
 
@@ -175,9 +176,13 @@ def validate_plain(items, home=(0.0, 0.0, 0.0)):
                 p = item_position(it, home)
                 if not all(v is None or math.isfinite(v) for v in p):
                     raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM7, f"item {it.seq}: position not finite")
+                if p[0] is not None and math.hypot(p[0], p[1]) > MAX_RANGE:
+                    raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM5_X,
+                                         f"item {it.seq}: {math.hypot(p[0], p[1]) / 1000:.0f} km from home "
+                                         f"(limit {MAX_RANGE / 1000:g} km; set HOME_LAT / HOME_LON)")
                 if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) and \
                         (p[0] is None and it.frame != mavlink.MAV_FRAME_LOCAL_NED):
-                    raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM5, f"item {it.seq}: waypoint without a position")
+                    raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM5_X, f"item {it.seq}: waypoint without a position")
             if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) and \
                     not (math.isfinite(it.param1) and it.param1 >= 0):
                 raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: hold time must be >= 0")
@@ -332,6 +337,9 @@ class MissionServer:
         except MissionInvalid as e:
             self.text.append(f"Mission rejected: {e}; previous mission kept")
             return [self._ack(peer, e.code)]
+        except Exception as e:  # noqa: BLE001 - an unforeseen item must still get an answer
+            self.text.append(f"Mission rejected ({type(e).__name__}: {e}); previous mission kept")
+            return [self._ack(peer, mavlink.MAV_MISSION_ERROR)]
         self.items = items
         self.on_new_mission(items, traj, tfirst, dt)
         self.text.append(f"Mission accepted: {what}")

@@ -321,9 +321,10 @@ class Autopilot:
         if t == "MISSION_SET_CURRENT":
             self._set_current(m.seq)
         elif t.startswith("MISSION_"):
-            for r in self.missions.handle(m, now):
+            replies = self.missions.handle(m, now)
+            self._flush_texts()          # the reason goes out before the MISSION_ACK it explains
+            for r in replies:
                 self.send(r)
-            self._flush_texts()
         elif t == "PARAM_REQUEST_LIST":
             for i in range(len(PARAMS)):
                 self._send_param(i)

@@ -51,6 +51,7 @@ class Client:
         self.c_cast = False
         self.param_types = {}
         self.texts = []
+        self._chunks = {}
         self.hooks = []
 
     # -------------------------------------------------------------- receiving
@@ -72,11 +73,23 @@ class Client:
             if self.tlog_file is not None:   # .tlog: big-endian microseconds, then the packet
                 self.tlog_file.write(struct.pack(">Q", int(time.time() * 1e6)) + m.get_msgbuf())
             if t == "STATUSTEXT":
-                self.texts.append(m.text)
+                self._statustext(m)
             for h in self.hooks:
                 h(m)
             if (types is None or t in types) and (cond is None or cond(m)):
                 return m
+
+    def _statustext(self, m):
+        """Collect STATUSTEXT, joining the chunks of a long one (id != 0, chunk_seq)."""
+        text = m.text if isinstance(m.text, str) else m.text.decode("ascii", "replace")
+        if not getattr(m, "id", 0):
+            self.texts.append(text)
+            return
+        parts = self._chunks.setdefault(m.id, {})
+        parts[m.chunk_seq] = text
+        if len(text) < 50:
+            self.texts.append("".join(parts[k] for k in sorted(parts)))
+            del self._chunks[m.id]
 
     def wait_heartbeat(self, timeout=15.0, alive=None):
         end = time.monotonic() + timeout

@@ -238,3 +238,36 @@ def test_command_int_and_set_current(pair):
     c.conn.mav.mission_set_current_send(ts, tc, 2)
     m = c.recv(["MISSION_CURRENT"], timeout=3, cond=lambda m: m.seq == 2)
     assert m is not None
+
+
+def test_far_away_waypoints_refused(pair):
+    c, *_ = pair
+    F = R.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    with pytest.raises(GcsError, match="MAV_MISSION_INVALID_PARAM5_X"):   # Canberra, seen from Zurich
+        c.upload_mission([Item(0, F, R.MAV_CMD_NAV_WAYPOINT, 1, 1, 0, 0, 0, 0, -353632620, 1491652370, 10.0)])
+    assert any("km from home" in t for t in c.texts)
+
+
+def test_gcs_launch_runs_a_pair_and_stops_it(tmp_path):
+    import signal
+    g, h = free_udp_port(), free_udp_port()
+    c = Client(f"udpin:127.0.0.1:{g}")
+    p = subprocess.Popen([sys.executable, "-m", "gcs", "launch", "--realtime", "--gcs",
+                          f"udpout:127.0.0.1:{g}", "--hil-port", str(h), "--storage",
+                          str(tmp_path / "p.json")], env=env(), stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True)
+    try:
+        c.wait_heartbeat(timeout=20)
+        a = c.recv(["LOCAL_POSITION_NED"], timeout=10, cond=lambda m: m.time_boot_ms >= 500)
+        t_a = time.monotonic()
+        b = c.recv(["LOCAL_POSITION_NED"], timeout=10, cond=lambda m: m.time_boot_ms >= a.time_boot_ms + 2000)
+        wall = time.monotonic() - t_a
+        assert a is not None and b is not None
+        assert 1.5 < wall < 3.0          # 2 s of simulation took about 2 s: real time
+    finally:
+        p.send_signal(signal.SIGINT)
+        out, _ = p.communicate(timeout=20)
+        c.close()
+    assert p.returncode == 0
+    assert "Ctrl-C stops both" in out and "gcs launch: stopped" in out
+    assert "fc: stopped" in out and "sitl: stopped" in out
