@@ -147,8 +147,8 @@ def test_takeoff_hold_and_land(pair):
     c.arm(True)
     c.command(R.MAV_CMD_NAV_TAKEOFF, p7=float("nan"))
     wait_for(c, lambda m: m.custom_mode == 5 and _armed(m), ["HEARTBEAT"], timeout=60)  # HOLD after
-    lp = c.recv(["LOCAL_POSITION_NED"], timeout=3)
-    assert lp.z == pytest.approx(-2.5, abs=0.05)           # TKO_ALT
+    # settles at TKO_ALT = 2.5 m and holds there
+    wait_for(c, lambda m: abs(m.z + 2.5) < 0.03 and abs(m.vz) < 0.05, ["LOCAL_POSITION_NED"], timeout=30)
     c.command(R.MAV_CMD_NAV_LAND)
     wait_for(c, lambda m: not _armed(m), ["HEARTBEAT"], timeout=90)
     lp = c.recv(["LOCAL_POSITION_NED"], timeout=3)
