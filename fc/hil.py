@@ -95,3 +95,25 @@ def decode_controls(msg):
     if not all(math.isfinite(v) for v in u):
         raise ValueError("HIL_ACTUATOR_CONTROLS carries non-finite values")
     return msg.time_usec, u, bool(msg.mode & ARMED)
+
+
+_F32 = __import__("struct").Struct("<f")
+
+
+def f32(x: float) -> float:
+    return _F32.unpack(_F32.pack(x))[0]
+
+
+def roundtrip_state(s):
+    """What the FC decodes from the ODOMETRY the simulator sends for state s, without packing:
+    the same frame conversions and the same float32 rounding of every field."""
+    st = frames.state_to_ned(s)
+    r = lambda v: tuple(f32(x) for x in v)   # noqa: E731
+    return frames.state_from_ned(r(st["pos"]), r(st["vel"]), r(st["q"]), r(st["rates"]))
+
+
+def roundtrip_controls(u):
+    """What the simulator decodes from HIL_ACTUATOR_CONTROLS carrying u (float32 controls)."""
+    tr, tp, ty = frames.torque_to_ned(u[1], u[2], u[3])
+    tphi, ttheta, tpsi = frames.torque_from_ned(f32(tr), f32(tp), f32(ty))
+    return (f32(u[0]), tphi, ttheta, tpsi)

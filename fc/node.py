@@ -93,7 +93,7 @@ class Autopilot:
         self.mode = HOLD
         self.armed = False
         self.source = None            # the active reference generator
-        self.src_t0 = 0.0             # simulation time at which it started
+        self.src_t0_us = 0            # simulation time (us) at which it started
         self.running = False          # a mission is being flown
         self.land_at_end = False
         self.pending = None           # action to start on the next HIL step
@@ -160,6 +160,11 @@ class Autopilot:
     @property
     def sim_t(self) -> float:
         return (self.t_us or 0) * 1e-6
+
+    def ref_time(self) -> float:
+        """Seconds since the active reference started (integer microseconds first, so that the
+        in-process runner, gcs/inprocess.py, reproduces it bit for bit)."""
+        return ((self.t_us or 0) - self.src_t0_us) * 1e-6
 
     # ---------------------------------------------------------------- streams
     def _default_intervals(self):
@@ -273,7 +278,7 @@ class Autopilot:
         if out is None or self.source is None:
             return
         mav = self.mav
-        tm = self.sim_t - self.src_t0
+        tm = self.ref_time()
         if msgid == ID["POSITION_TARGET_LOCAL_NED"]:
             rp, rv, ra, rpsi, rpsid, _ = self.ref
             rn, rvn, ran = frames.pos_to_ned(*rp), frames.pos_to_ned(*rv), frames.pos_to_ned(*ra)
@@ -618,7 +623,10 @@ class Autopilot:
     # ---------------------------------------------------------------- HIL link
     def _start(self, s, source, reset_ctrl):
         self.source = source
-        self.src_t0 = self.sim_t
+        self.src_t0_us = self.t_us or 0
+        # the telemetry of the flight samples the reference's own clock from its t = 0
+        for msgid in (*REF_STREAMS, ID["LOCAL_POSITION_NED"], ID["ATTITUDE"]):
+            self.due[msgid] = self.src_t0_us
         if reset_ctrl:
             self.ctrl.reset(s)
         else:
@@ -642,7 +650,7 @@ class Autopilot:
                 if first > 1:   # MISSION_SET_CURRENT / start from item: jump in time
                     self.t0_us -= int((self.t_first + (first - 1) * self.dt_wp) * 1e6)
                 self._start(s, self.traj, reset_ctrl=on_ground)
-                self.src_t0 = self.t0_us * 1e-6
+                self.src_t0_us = self.t0_us
                 self.statustext(f"Mission started ({NAMES[g('CTRL_TYPE')]})")
             else:
                 path, land = plan_plain(self.missions.items, here, s[8], self.origin(),
@@ -682,7 +690,7 @@ class Autopilot:
     def _transitions(self, s):
         """Ends of legs, missions, takeoff and landing; the offboard loss failsafe."""
         src = self.source
-        t = self.sim_t - self.src_t0
+        t = self.ref_time()
         if self.mode == OFFBOARD and src is self.offboard and src is not None:
             if src.last_t is not None and self.sim_t - src.last_t > self.params.get("OFB_LOSS_T"):
                 self.statustext("Offboard setpoints lost: HOLD", R.MAV_SEVERITY_WARNING)
@@ -729,13 +737,13 @@ class Autopilot:
         if self.armed and self.source is not None:
             if self.source is self.offboard:
                 self.offboard.step(self.h)
-            self.ref = self.source.eval(self.sim_t - self.src_t0)
+            self.ref = self.source.eval(self.ref_time())
             out = self.ctrl.update(s, self.ref, self.h)
             u = out.u
             self.energy += (u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + u[3] * u[3]) * self.h
             self._transitions(s)
             if self.running and self.traj is not None and self.source is self.traj:
-                self._timed_progress(self.sim_t - self.src_t0)
+                self._timed_progress(self.ref_time())
         self.u, self.out = u, out
         self.streams(time_usec)
         return u, self.armed

@@ -251,6 +251,11 @@ def main(argv=None) -> int:
     la.add_argument("--config", default=None, help="sitl config (default: the paper's scenario)")
     la.add_argument("--storage", default=None, help="fc parameter storage file")
     la.set_defaults(func=cmd_launch)
+    be = sub.add_parser("bench", help="speed figures of this machine, as one JSON object")
+    be.add_argument("--duration", type=float, default=20.0, help="lockstep flight, s (default 20)")
+    be.add_argument("--inprocess-duration", type=float, default=20.0, help="in-process run, s")
+    be.add_argument("--out", default=None, help="where the bench log goes (default: a temp dir)")
+    be.set_defaults(func=lambda a: __import__("gcs.bench", fromlist=["main"]).main(a))
     a = ap.parse_args(argv)
     if a.cmd == "synth":
         for name in ("alpha", "eps", "delta"):

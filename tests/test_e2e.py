@@ -103,3 +103,27 @@ def test_analyze_rejects_non_logs(tmp_path):
     p = subprocess.run([sys.executable, "-m", "gcs", "analyze", str(tmp_path / "missing.tlog")],
                        capture_output=True, text=True, env=_env(), timeout=60)
     assert p.returncode == 1 and "no such file" in p.stderr
+
+
+@pytest.mark.parametrize("ctrl,cid", [("PD", 0), ("ISMC", 2)])
+def test_in_process_run_equals_the_three_process_run(circle_run, ctrl, cid):
+    """Same physics and control code with no transport: the truth log is reproduced exactly."""
+    from sitl.config import load
+    from sitl.truthlog import load as load_truth
+    from gcs.inprocess import simulate
+    from gcs.trajectories import Circle, mission_items
+    out, res, _, _ = circle_run
+    cfg = load(str(out.parent / "sitl.yaml"))
+    params = dict(res["parameters"], CTRL_TYPE=cid)
+    items = mission_items(Circle(), DURATION, 0.1, 10, 1)
+    r = simulate(cfg, params, items, DURATION, seed=res["seed"])
+    d = load_truth(str(out / f"{ctrl}.truth.npy"))
+    d = d[d["t_flight"] >= 0]
+    n = min(len(d), r["steps"])
+    assert n >= DURATION * 1000
+    cols = ["t_flight", "px", "py", "pz", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta",
+            "dpsi", "u_z", "tau_phi", "tau_theta", "tau_psi", "delta_x", "delta_y", "delta_z"]
+    for c in cols:
+        assert np.array_equal(d[c][:n], r["truth"][c][:n]), c
+    # the FC's energy integral, as logged (float32), equals the in-process one
+    assert res["controllers"][ctrl]["energy"] == pytest.approx(r["energy"], rel=1e-6)

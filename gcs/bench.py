@@ -1,0 +1,220 @@
+"""`gcs bench`: speed figures of this machine, printed as one JSON object.
+
+Measured in the same run: the raw UDP round trip between two processes (the floor of a lockstep
+exchange), pymavlink's pack + parse of the two HIL messages, the per-step costs of the physics,
+wind, controller and trajectory, an in-process run (no transport), a lockstep flight through
+real sitl + fc processes (real-time factor, resident memory), fc start-up, `gcs synth` and
+`gcs analyze` wall times. Targets are the issue's; `meets` says which hold.
+"""
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = ROOT + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
+ECHO = ("import socket,sys\ns=socket.socket(socket.AF_INET,socket.SOCK_DGRAM)\n"
+        "s.bind(('127.0.0.1',0))\nprint(s.getsockname()[1],flush=True)\n"
+        "while True:\n d,a=s.recvfrom(2048)\n if d==b'q': break\n s.sendto(d,a)\n")
+
+
+def udp_round_trip(n=20000, size=100):
+    p = subprocess.Popen([sys.executable, "-c", ECHO], stdout=subprocess.PIPE, text=True)
+    port = int(p.stdout.readline())
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    msg = b"x" * size
+    for _ in range(200):
+        s.sendto(msg, ("127.0.0.1", port))
+        s.recvfrom(2048)
+    t = time.perf_counter()
+    for _ in range(n):
+        s.sendto(msg, ("127.0.0.1", port))
+        s.recvfrom(2048)
+    dt = (time.perf_counter() - t) / n
+    s.sendto(b"q", ("127.0.0.1", port))
+    p.wait(5)
+    return dt * 1e6
+
+
+def per_step_costs(n=5000):
+    from fc import hil
+    from fc.control import FlightController
+    from fc.mission import trajectory_from_items
+    from fc.params import ParamStore
+    from sitl.config import load
+    from sitl.dynamics import rk4_step
+    from sitl.wind import DrydenGust
+    from gcs.trajectories import Circle, mission_items
+    cfg = load(os.path.join(ROOT, "configs", "sitl.yaml"))
+    mav, sink = hil.make_mav(1, 25)
+    rx, _ = hil.make_mav(1, 1)
+    s = [2.0, 3.0, 1.0, 0.1, 0.2, 0.3, 0.05, -0.04, 0.01, 0.1, 0.1, 0.1]
+    out = {}
+
+    def timeit(name, fn):
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        out[name] = (time.perf_counter() - t) / n * 1e6
+
+    timeit("hil_state_pack_parse", lambda: hil.decode_state(rx.parse_buffer(hil.encode_state(mav, sink, 1, s))[0]))
+    timeit("hil_controls_pack_parse", lambda: hil.decode_controls(
+        rx.parse_buffer(hil.encode_controls(mav, sink, 1, (15.0, 0.1, 0.2, 0.3), True))[0]))
+    timeit("rk4_step", lambda: rk4_step(cfg.vehicle, s, (16.0, 0.1, 0.1, 0.1), (0.1, 0.1, 0.1), 0.001))
+    g = DrydenGust(cfg.wind, 0.001, 1)
+    timeit("dryden_step", g.step)
+    store = ParamStore()
+    store.set("CTRL_TYPE", 2)
+    fc = FlightController(store.gains())
+    traj, _, _ = trajectory_from_items(mission_items(Circle(), 30.0, 0.1, 10, 1))
+    ref = traj.eval(3.0)
+    timeit("controller_ismc", lambda: fc.update(s, ref, 0.001))
+    timeit("trajectory_eval", lambda: traj.eval(12.345))
+    return out
+
+
+def inprocess(duration):
+    from gcs.inprocess import simulate
+    from gcs.experiment import load_config
+    from gcs.trajectories import mission_items
+    cfg = load_config(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"))
+    items = mission_items(cfg["trajectory_obj"], duration, 0.1, 10, 1)
+    r = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=2), items, duration, keep_truth=False)
+    return {"simulated_seconds": r["simulated_seconds"], "wall_seconds": r["wall_seconds"],
+            "real_time_factor": r["real_time_factor"],
+            "step_us": r["wall_seconds"] / r["steps"] * 1e6}
+
+
+def _rss_mb(pid):
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        return None
+    return None
+
+
+def lockstep(duration, out_dir):
+    """A flight through real processes: RTF, start-up and memory."""
+    from gcs.client import Client
+    from gcs.experiment import free_udp_port, load_config
+    from gcs.trajectories import mission_items
+    cfg = load_config(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"))
+    g, h = free_udp_port(), free_udp_port()
+    tlog = os.path.join(out_dir, "bench.tlog")
+    c = Client(f"udpin:127.0.0.1:{g}", tlog=tlog)
+    t0 = time.perf_counter()
+    fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
+                           f"udpout:127.0.0.1:{g}", "--no-storage"], env=_env(),
+                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    res = {}
+    sitl = None
+    try:
+        c.wait_heartbeat(timeout=30)
+        res["fc_first_heartbeat_s"] = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--config", cfg["sitl_path"], "--fc",
+                                 f"udpout:127.0.0.1:{h}", "--truth", os.path.join(out_dir, "bench.truth.npy")],
+                                env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        c.recv(["LOCAL_POSITION_NED"], timeout=30)
+        res["sitl_to_first_state_s"] = time.perf_counter() - t1
+        c.capabilities()
+        c.fetch_params()
+        for k, v in dict(cfg["params"], CTRL_TYPE=2).items():
+            c.set_param(k, v)
+        c.upload_mission(mission_items(cfg["trajectory_obj"], duration, 0.1, 10, 1))
+        c.set_mode(3)
+        c.arm(True)
+        tf = time.perf_counter()
+        rss = {"fc": 0.0, "sitl": 0.0}
+        last = 0.0
+        while last < duration:
+            m = c.recv(["DEBUG_FLOAT_ARRAY"], timeout=10)
+            if m is None:
+                raise RuntimeError("telemetry stopped")
+            last = m.data[0]
+            for name, p in (("fc", fc), ("sitl", sitl)):
+                v = _rss_mb(p.pid)
+                if v:
+                    rss[name] = max(rss[name], v)
+        wall = time.perf_counter() - tf
+        res.update({"simulated_seconds": duration, "wall_seconds": wall,
+                    "real_time_factor": duration / wall, "step_us": wall / duration * 1e3,
+                    "rss_mb": rss})
+        c.arm(False, force=True)
+    finally:
+        for p in (sitl, fc):
+            if p is not None and p.poll() is None:
+                p.send_signal(2)
+        for p in (sitl, fc):
+            if p is not None:
+                try:
+                    p.wait(10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+        c.close()
+    return res, tlog
+
+
+def timed_cmd(args):
+    t = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "gcs", *args], capture_output=True, env=_env(), timeout=300)
+    return time.perf_counter() - t, p.returncode
+
+
+def run(duration=20.0, inproc_duration=20.0, out_dir=None, log=print) -> dict:
+    import platform
+    import tempfile
+    out_dir = out_dir or tempfile.mkdtemp(prefix="bench-")
+    os.makedirs(out_dir, exist_ok=True)
+    log(f"gcs bench: machine {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}")
+    r = {"machine": {"arch": platform.machine(), "cores": os.cpu_count(),
+                     "python": platform.python_version(), "platform": platform.platform()}}
+    log("gcs bench: raw UDP round trip between two processes ...")
+    r["udp_round_trip_us"] = udp_round_trip()
+    log("gcs bench: per-step costs ...")
+    r["per_step_us"] = per_step_costs()
+    floor = r["udp_round_trip_us"] + r["per_step_us"]["hil_state_pack_parse"] + \
+        r["per_step_us"]["hil_controls_pack_parse"]
+    r["lockstep_floor_us"] = floor
+    log(f"gcs bench: in-process run, {inproc_duration:g} s ...")
+    r["inprocess"] = inprocess(inproc_duration)
+    log(f"gcs bench: lockstep flight through sitl + fc, {duration:g} s ...")
+    r["lockstep"], tlog = lockstep(duration, out_dir)
+    r["lockstep"]["step_over_floor"] = r["lockstep"]["step_us"] / floor
+    log("gcs bench: gcs synth, gcs analyze ...")
+    r["synth_cli_s"], _ = timed_cmd(["synth", "--alpha", "0.89", "--eps", "0.05", "--json"])
+    t_an, _ = timed_cmd(["analyze", tlog, "--json"])
+    t_start, _ = timed_cmd(["analyze", os.path.join(out_dir, "missing.tlog")])   # start-up only
+    r["analyze_cli_s"] = t_an
+    r["analyze_cli_startup_s"] = t_start
+    # cost is linear in the log's length once started: extrapolate the reading part to 500 s
+    r["analyze_cli_s_per_500s_log"] = t_start + max(t_an - t_start, 0.0) * 500.0 / duration
+    r["targets"] = {"lockstep_rtf": 20, "inprocess_rtf": 200, "synth_s": 1.0, "analyze_500s_s": 5.0,
+                    "fc_ready_s": 2.0, "rss_mb": 200}
+    r["meets"] = {"lockstep_rtf": r["lockstep"]["real_time_factor"] >= 20,
+                  "inprocess_rtf": r["inprocess"]["real_time_factor"] >= 200,
+                  "synth_s": r["synth_cli_s"] <= 1.0,
+                  "analyze_500s_s": r["analyze_cli_s_per_500s_log"] <= 5.0,
+                  "fc_ready_s": r["lockstep"]["fc_first_heartbeat_s"] <= 2.0,
+                  "rss_mb": max(r["lockstep"]["rss_mb"].values()) <= 200}
+    return r
+
+
+def main(a) -> int:
+    r = run(a.duration, a.inprocess_duration, a.out, log=lambda s: print(s, file=sys.stderr, flush=True))
+    print(json.dumps(r, indent=2))
+    return 0
