@@ -175,7 +175,7 @@ def timed_cmd(args):
     return time.perf_counter() - t, p.returncode
 
 
-def run(duration=20.0, inproc_duration=20.0, out_dir=None, log=print) -> dict:
+def run(duration=20.0, inproc_duration=20.0, out_dir=None, log=print, log_file=None) -> dict:
     import platform
     import tempfile
     out_dir = out_dir or tempfile.mkdtemp(prefix="bench-")
@@ -198,23 +198,22 @@ def run(duration=20.0, inproc_duration=20.0, out_dir=None, log=print) -> dict:
     log("gcs bench: gcs synth, gcs analyze ...")
     r["synth_cli_s"], _ = timed_cmd(["synth", "--alpha", "0.89", "--eps", "0.05", "--json"])
     t_an, _ = timed_cmd(["analyze", tlog, "--json"])
-    t_start, _ = timed_cmd(["analyze", os.path.join(out_dir, "missing.tlog")])   # start-up only
     r["analyze_cli_s"] = t_an
-    r["analyze_cli_startup_s"] = t_start
-    # cost is linear in the log's length once started: extrapolate the reading part to 500 s
-    r["analyze_cli_s_per_500s_log"] = t_start + max(t_an - t_start, 0.0) * 500.0 / duration
+    if log_file:     # a 500 s log is what the target speaks of
+        r["analyze_cli_s_given_log"], _ = timed_cmd(["analyze", log_file, "--json"])
     r["targets"] = {"lockstep_rtf": 20, "inprocess_rtf": 200, "synth_s": 1.0, "analyze_500s_s": 5.0,
                     "fc_ready_s": 2.0, "rss_mb": 200}
     r["meets"] = {"lockstep_rtf": r["lockstep"]["real_time_factor"] >= 20,
                   "inprocess_rtf": r["inprocess"]["real_time_factor"] >= 200,
                   "synth_s": r["synth_cli_s"] <= 1.0,
-                  "analyze_500s_s": r["analyze_cli_s_per_500s_log"] <= 5.0,
+                  "analyze_500s_s": (r["analyze_cli_s_given_log"] <= 5.0) if log_file else None,
                   "fc_ready_s": r["lockstep"]["fc_first_heartbeat_s"] <= 2.0,
                   "rss_mb": max(r["lockstep"]["rss_mb"].values()) <= 200}
     return r
 
 
 def main(a) -> int:
-    r = run(a.duration, a.inprocess_duration, a.out, log=lambda s: print(s, file=sys.stderr, flush=True))
+    r = run(a.duration, a.inprocess_duration, a.out, log=lambda s: print(s, file=sys.stderr, flush=True),
+            log_file=a.log)
     print(json.dumps(r, indent=2))
     return 0

@@ -255,6 +255,7 @@ def main(argv=None) -> int:
     be.add_argument("--duration", type=float, default=20.0, help="lockstep flight, s (default 20)")
     be.add_argument("--inprocess-duration", type=float, default=20.0, help="in-process run, s")
     be.add_argument("--out", default=None, help="where the bench log goes (default: a temp dir)")
+    be.add_argument("--log", default=None, help="also time `gcs analyze` on this log (e.g. a 500 s one)")
     be.set_defaults(func=lambda a: __import__("gcs.bench", fromlist=["main"]).main(a))
     a = ap.parse_args(argv)
     if a.cmd == "synth":

@@ -11,7 +11,7 @@ def test_bench_prints_its_figures(tmp_path):
                         "--out", str(tmp_path)], capture_output=True, text=True, env=env(), timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     r = json.loads(p.stdout)
-    for k in ("udp_round_trip_us", "lockstep_floor_us", "synth_cli_s", "analyze_cli_s_per_500s_log"):
+    for k in ("udp_round_trip_us", "lockstep_floor_us", "synth_cli_s", "analyze_cli_s"):
         assert r[k] > 0
     assert r["lockstep"]["real_time_factor"] > 0 and r["inprocess"]["real_time_factor"] > 0
     assert set(r["meets"]) == set(r["targets"])
