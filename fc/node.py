@@ -775,7 +775,7 @@ def _name(pid) -> str:
     return pid.split("\0")[0]
 
 
-def serve(ap: Autopilot, log=print) -> int:
+def serve(ap: Autopilot, log=print, spin: float = 0.0003) -> int:
     """Main loop: HIL states answered at once, GCS served between steps, until SIGINT/SIGTERM."""
     stop = {"flag": False}
 
@@ -791,10 +791,23 @@ def serve(ap: Autopilot, log=print) -> int:
     try:
         ap.tick_wall(time.monotonic())
         while not stop["flag"]:
-            r, _, _ = select.select(socks, [], [], 0.05)
+            # poll the HIL socket for a short while after each answer (the next state follows
+            # within ~100 us in lockstep) before sleeping in select
+            hil_msgs = hil_link.recv()
+            spin_end = time.perf_counter() + spin
+            while not hil_msgs and time.perf_counter() < spin_end:
+                hil_msgs = hil_link.recv()
+            if hil_msgs:
+                r = [hil_link.sock]
+                if steps % 32 == 0:
+                    r.append(gcs.sock)
+            else:
+                r, _, _ = select.select(socks, [], [], 0.05)
+                if hil_link.sock in r:
+                    hil_msgs = hil_link.recv()
             now = time.monotonic()
-            if hil_link.sock in r:
-                for m in hil_link.recv():
+            if hil_msgs:
+                for m in hil_msgs:
                     if m.get_type() != "ODOMETRY":
                         continue
                     try:

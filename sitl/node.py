@@ -59,7 +59,8 @@ class Simulator:
 
 def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = False,
                  speed: float = 1.0, link_timeout: float = 10.0, resend: float = 0.25,
-                 duration: float | None = None, progress: float = 0.0, log=print) -> int:
+                 duration: float | None = None, progress: float = 0.0, log=print,
+                 spin: float = 0.0005) -> int:
     """Lockstep loop. Returns an exit code: 0 on a clean stop, 3 when the FC link is lost."""
     stop = {"flag": False}
 
@@ -79,10 +80,18 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
         t_sent = time.monotonic()
         t_wait0 = t_sent
         while not stop["flag"]:
-            r, _, _ = select.select([link.sock], [], [], resend)
+            # the FC answers within ~100 us: poll the socket for a short while before sleeping
+            # in select, which saves the wake-up latency of a blocking wait on every step
+            msgs = link.recv()
+            spin_end = time.perf_counter() + spin
+            while not msgs and time.perf_counter() < spin_end:
+                msgs = link.recv()
+            if not msgs:
+                r, _, _ = select.select([link.sock], [], [], resend)
+                msgs = link.recv() if r else []
             got = None
-            if r:
-                for m in link.recv():
+            if msgs:
+                for m in msgs:
                     if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == sim.time_usec:
                         got = m
             now = time.monotonic()
