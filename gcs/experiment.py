@@ -109,7 +109,7 @@ def load_config(path: str) -> dict:
         out["params"] = {**gains_to_params(gains), **{str(k): float(v) for k, v in params.items()}}
     except (TypeError, ValueError, KeyError) as e:
         raise ExperimentError(f"{path}: bad gains or params: {e}") from None
-    from fc.params import BY_NAME, PARAMS, ParamError, ParamStore
+    from fc.params import ParamError, ParamStore
     store = ParamStore()
     for k, v in out["params"].items():
         try:

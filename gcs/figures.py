@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
-
 from . import analysis
 
 STYLE = {"PD": dict(ls="-", color="tab:blue"), "DSMC": dict(ls="-.", color="tab:orange"),

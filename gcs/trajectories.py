@@ -21,29 +21,44 @@ MAV_FRAME_LOCAL_NED = 1
 MAV_CMD_NAV_WAYPOINT = 16
 
 
+def climb(t, height, rate, center):
+    """The climb of eq. (69), z = H / (1 + exp(-a (t - t_c))), with its two derivatives."""
+    sg = 1.0 / (1.0 + np.exp(-rate * (t - center)))
+    return (height * sg, height * rate * sg * (1 - sg),
+            height * rate * rate * sg * (1 - sg) * (1 - 2 * sg))
+
+
 @dataclass
-class Circle:
-    radius: float = 5.0
-    omega: float = 0.15
+class Climbing:
+    """The altitude profile of eq. (69) and a constant yaw, shared by the horizontal shapes."""
     height: float = 4.0
     climb_rate: float = 0.9
     climb_center: float = 5.0
     yaw: float = 0.0
 
+    def _z(self, t):
+        return climb(t, self.height, self.climb_rate, self.climb_center)
+
+
+@dataclass
+class Circle(Climbing):
+    radius: float = 5.0
+    omega: float = 0.15
+
     def eval(self, t):
         """t (array) -> pos, vel, acc as 3 x N arrays, and yaw (N)."""
         t = np.asarray(t, dtype=float)
-        R, w, H, a, tc = self.radius, self.omega, self.height, self.climb_rate, self.climb_center
+        R, w = self.radius, self.omega
         c, s = np.cos(w * t), np.sin(w * t)
-        sg = 1.0 / (1.0 + np.exp(-a * (t - tc)))
-        pos = np.array([R * c, R * s, H * sg])
-        vel = np.array([-R * w * s, R * w * c, H * a * sg * (1 - sg)])
-        acc = np.array([-R * w * w * c, -R * w * w * s, H * a * a * sg * (1 - sg) * (1 - 2 * sg)])
+        z, zd, zdd = self._z(t)
+        pos = np.array([R * c, R * s, z])
+        vel = np.array([-R * w * s, R * w * c, zd])
+        acc = np.array([-R * w * w * c, -R * w * w * s, zdd])
         return pos, vel, acc, np.full_like(t, self.yaw)
 
 
 @dataclass
-class Rose:
+class Rose(Climbing):
     """Four-leaf rose in polar form, r = a cos(2 w t), at the circle's climb and altitude.
 
     x = a cos(2 w t) cos(w t), y = a cos(2 w t) sin(w t), z as eq. (69); the paper gives no numbers
@@ -52,23 +67,16 @@ class Rose:
     """
     a: float = 5.0
     omega: float = 0.3
-    height: float = 4.0
-    climb_rate: float = 0.9
-    climb_center: float = 5.0
-    yaw: float = 0.0
 
     def eval(self, t):
         t = np.asarray(t, dtype=float)
         a, w = self.a, self.omega
         c1, s1 = np.cos(w * t), np.sin(w * t)
         c2, s2 = np.cos(2 * w * t), np.sin(2 * w * t)
-        H, k, tc = self.height, self.climb_rate, self.climb_center
-        sg = 1.0 / (1.0 + np.exp(-k * (t - tc)))
-        pos = np.array([a * c2 * c1, a * c2 * s1, H * sg])
-        vel = np.array([a * w * (-2 * s2 * c1 - c2 * s1), a * w * (-2 * s2 * s1 + c2 * c1),
-                        H * k * sg * (1 - sg)])
-        acc = np.array([a * w * w * (-5 * c2 * c1 + 4 * s2 * s1), a * w * w * (-5 * c2 * s1 - 4 * s2 * c1),
-                        H * k * k * sg * (1 - sg) * (1 - 2 * sg)])
+        z, zd, zdd = self._z(t)
+        pos = np.array([a * c2 * c1, a * c2 * s1, z])
+        vel = np.array([a * w * (-2 * s2 * c1 - c2 * s1), a * w * (-2 * s2 * s1 + c2 * c1), zd])
+        acc = np.array([a * w * w * (-5 * c2 * c1 + 4 * s2 * s1), a * w * w * (-5 * c2 * s1 - 4 * s2 * c1), zdd])
         return pos, vel, acc, np.full_like(t, self.yaw)
 
 

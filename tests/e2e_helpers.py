@@ -42,3 +42,41 @@ def fly(tmp, experiment, controllers, duration, window, seed=4):
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     with open(out / "results.json") as f:
         return out, json.load(f), p.stdout
+
+
+def start_pair(storage=None, sitl_args=(), capture_sitl=False, link_timeout=5):
+    """A live sitl + fc pair on free ports with a gcs Client on the GCS link, parameters fetched.
+    Returns (client, fc_process, sitl_process, gcs_port, hil_port)."""
+    from gcs.client import Client
+    from gcs.experiment import free_udp_port
+    g, h = free_udp_port(), free_udp_port()
+    c = Client(f"udpin:127.0.0.1:{g}")
+    fc_args = ["--storage", str(storage)] if storage else ["--no-storage"]
+    fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
+                           f"udpout:127.0.0.1:{g}", *fc_args], env=env(), stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True)
+    out = subprocess.PIPE if capture_sitl else subprocess.DEVNULL
+    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{h}",
+                             "--link-timeout", str(link_timeout), *sitl_args], env=env(), stdout=out,
+                            stderr=subprocess.STDOUT if capture_sitl else subprocess.DEVNULL, text=True)
+    try:
+        c.wait_heartbeat(timeout=20)
+        assert c.recv(["LOCAL_POSITION_NED"], timeout=10) is not None
+        c.capabilities()
+        c.fetch_params()
+    except BaseException:
+        stop_pair(c, fc, sitl)
+        raise
+    return c, fc, sitl, g, h
+
+
+def stop_pair(c, fc, sitl):
+    for p in (sitl, fc):
+        if p.poll() is None:
+            p.send_signal(2)
+    for p in (sitl, fc):
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+    c.close()

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from e2e_helpers import ROOT, env as _env, fly
+from e2e_helpers import env as _env, fly
 
 DURATION = 25.0
 

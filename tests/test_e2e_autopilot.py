@@ -1,13 +1,12 @@
 """fc as a standard autopilot: services, modes, plain missions, offboard, persistence."""
 import math
-import os
 import subprocess
 import sys
 import time
 
 import pytest
 
-from e2e_helpers import env
+from e2e_helpers import env, start_pair as _start, stop_pair
 from gcs.client import Client, GcsError, mavlink
 from gcs.experiment import free_udp_port
 from fc.mission import Item
@@ -15,33 +14,9 @@ from fc.mission import Item
 R = mavlink
 
 
-def start_pair(storage, extra_sitl=()):
-    g, h = free_udp_port(), free_udp_port()
-    c = Client(f"udpin:127.0.0.1:{g}")
-    fc_args = ["--storage", str(storage)] if storage else ["--no-storage"]
-    fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
-                           f"udpout:127.0.0.1:{g}", *fc_args], env=env(), stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, text=True)
-    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{h}",
-                             "--link-timeout", "5", "--no-wind", *extra_sitl], env=env(),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    c.wait_heartbeat(timeout=20)
-    assert c.recv(["LOCAL_POSITION_NED"], timeout=10) is not None
-    c.capabilities()
-    c.fetch_params()
+def start_pair(storage):
+    c, fc, sitl, g, _ = _start(storage, sitl_args=("--no-wind",))
     return c, fc, sitl, g
-
-
-def stop_pair(c, fc, sitl):
-    for p in (sitl, fc):
-        if p.poll() is None:
-            p.send_signal(2)
-    for p in (sitl, fc):
-        try:
-            p.wait(10)
-        except subprocess.TimeoutExpired:
-            p.kill()
-    c.close()
 
 
 @pytest.fixture()

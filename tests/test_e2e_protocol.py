@@ -1,50 +1,21 @@
 """The FC as a MAVLink autopilot on a live sitl + fc pair: refusals, bad input, lost links."""
 import os
 import socket
-import subprocess
-import sys
 import time
 
 import pytest
 
-from gcs.client import Client, GcsError, mavlink
-from gcs.experiment import free_udp_port
+from gcs.client import GcsError, mavlink
 from gcs.trajectories import Circle, mission_items
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = ROOT + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    return env
+from e2e_helpers import start_pair, stop_pair
 
 
 @pytest.fixture()
 def pair():
-    g, h = free_udp_port(), free_udp_port()
-    c = Client(f"udpin:127.0.0.1:{g}")
-    fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
-                           f"udpout:127.0.0.1:{g}", "--no-storage"], env=_env(), stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, text=True)
-    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{h}",
-                             "--link-timeout", "3"], env=_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-    try:
-        c.wait_heartbeat(timeout=20)
-        assert c.recv(["LOCAL_POSITION_NED"], timeout=10) is not None
-        c.fetch_params()
-        yield c, fc, sitl, h, g
-    finally:
-        for p in (sitl, fc):
-            if p.poll() is None:
-                p.send_signal(2)
-        for p in (sitl, fc):
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        c.close()
+    c, fc, sitl, g, h = start_pair(capture_sitl=True, link_timeout=3)
+    yield c, fc, sitl, h, g
+    stop_pair(c, fc, sitl)
 
 
 def test_heartbeat_says_quadrotor_and_state(pair):

@@ -1,10 +1,8 @@
-import math
-
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.mission import CMD_TRAJ_TIMING, Item, MissionInvalid, MissionServer, trajectory_from_items
+from fc.mission import Item, MissionInvalid, MissionServer, trajectory_from_items
 from fc.trajectory import Trajectory
 from gcs.trajectories import Circle, mission_items
 
