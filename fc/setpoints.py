@@ -61,6 +61,7 @@ class MinJerkPath:
 
     def __init__(self, start, yaw=0.0):
         self.legs: list[Leg] = []
+        self.starts: list[float] = []     # leg start times, for bisect on every control step
         self.end = tuple(float(v) for v in start)
         self.end_yaw = float(yaw)
         self.duration = 0.0
@@ -72,9 +73,11 @@ class MinJerkPath:
         if T > 0 or yaw1 != self.end_yaw:
             T = max(T, t_min)
             self.legs.append(Leg(self.duration, T, self.end, p1, self.end_yaw, yaw1, seq))
+            self.starts.append(self.duration)
             self.duration += T
         if hold > 0:
             self.legs.append(Leg(self.duration, hold, p1, p1, yaw1, yaw1, seq))
+            self.starts.append(self.duration)
             self.duration += hold
         self.end, self.end_yaw = p1, yaw1
         return self
@@ -82,7 +85,7 @@ class MinJerkPath:
     def leg_at(self, t):
         if not self.legs:
             return None
-        i = bisect.bisect_right([lg.t0 for lg in self.legs], t) - 1
+        i = bisect.bisect_right(self.starts, t) - 1
         return self.legs[max(0, min(i, len(self.legs) - 1))]
 
     def eval(self, t):
