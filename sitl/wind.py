@@ -184,31 +184,39 @@ class DrydenGust:
             self._blocks.append((Phi, Lq, C[0].copy(), x0))
         # Unit-noise draws are taken in chunks for speed; the sequence is the same as one
         # draw per step from the same generator.
-        self._chunk = np.empty((0, 5))
+        self._chunk = []
         self._i = 0
+        # the same matrices as plain floats for the 1 kHz step
+        (Pu, Lu, Cu, xu), (Pv, Lv, Cv, xv), (Pw, Lw, Cw, xw) = self._blocks
+        flat = lambda M: [float(x) for x in np.asarray(M).ravel()]   # noqa: E731
+        self._f = ((float(Pu[0, 0]), float(Lu[0, 0]), float(Cu[0])),
+                   (flat(Pv), flat(Lv), flat(Cv)), (flat(Pw), flat(Lw), flat(Cw)))
+        self._x = [float(xu[0]), float(xv[0]), float(xv[1]), float(xw[0]), float(xw[1])]
 
     def _noise(self):
         if self._i >= len(self._chunk):
-            self._chunk = self.rng.standard_normal((4096, 5))
+            self._chunk = self.rng.standard_normal((4096, 5)).tolist()
             self._i = 0
         n = self._chunk[self._i]
         self._i += 1
         return n
 
     def step(self):
-        n = self._noise()
-        out = []
-        j = 0
-        new_blocks = []
-        for Phi, Lq, C, x in self._blocks:
-            k = len(x)
-            y = float(C @ x)
-            x = Phi @ x + Lq @ n[j:j + k]
-            j += k
-            new_blocks.append((Phi, Lq, C, x))
-            out.append(y)
-        self._blocks = new_blocks
-        return tuple(out)
+        """Advance one step; returns the gust (u, v, w) before the step. Plain floats: the
+        first-order u filter and the two second-order v, w filters written out."""
+        n0, n1, n2, n3, n4 = self._noise()
+        (pu, lu, cu), (pv, lv, cv), (pw, lw, cw) = self._f
+        xu = self._x[0]
+        xv0, xv1, xw0, xw1 = self._x[1], self._x[2], self._x[3], self._x[4]
+        u = cu * xu
+        v = cv[0] * xv0 + cv[1] * xv1
+        w = cw[0] * xw0 + cw[1] * xw1
+        self._x = [pu * xu + lu * n0,
+                   pv[0] * xv0 + pv[1] * xv1 + lv[0] * n1 + lv[1] * n2,
+                   pv[2] * xv0 + pv[3] * xv1 + lv[2] * n1 + lv[3] * n2,
+                   pw[0] * xw0 + pw[1] * xw1 + lw[0] * n3 + lw[1] * n4,
+                   pw[2] * xw0 + pw[3] * xw1 + lw[2] * n3 + lw[3] * n4]
+        return (u, v, w)
 
 
 class Disturbance:
