@@ -69,6 +69,35 @@ class UdpLink:
         self.mav.send(msg)
         return self.send_bytes(self.sink.buf)
 
+    def recv_raw(self):
+        """All datagrams waiting now (non-blocking), unparsed; remembers the sender (udpin)."""
+        out = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except ConnectionRefusedError:
+                continue
+            if self.kind == "udpin":
+                self.peer = addr
+            out.append(data)
+
+    def parse(self, data: bytes):
+        """pymavlink messages in one datagram; bad ones are counted and dropped."""
+        try:
+            msgs = self.mav.parse_buffer(data)
+        except Exception:
+            self.bad_packets += 1
+            return []
+        out = []
+        for m in msgs or ():
+            if m.get_type() == "BAD_DATA":
+                self.bad_packets += 1
+            else:
+                out.append(m)
+        return out
+
     def recv(self):
         """All messages waiting now (non-blocking); bad datagrams are counted and dropped."""
         out = []

@@ -35,7 +35,7 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from . import frames, geo, hil, protocol_version
+from . import frames, geo, hil, hilcodec, protocol_version
 from .control import NAMES, FlightController
 from .link import UdpLink
 from .mission import MissionServer, plan_plain
@@ -784,7 +784,7 @@ def serve(ap: Autopilot, log=print, spin: float = 0.0003) -> int:
 
     old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
     hil_link, gcs = ap.hil, ap.gcs
-    mav_h, sink_h = hil_link.mav, hil_link.sink
+    codec = hilcodec.Codec(hil_link.mav.srcSystem, hil_link.mav.srcComponent)
     socks = [hil_link.sock, gcs.sock]
     steps = 0
     bad = 0
@@ -793,34 +793,37 @@ def serve(ap: Autopilot, log=print, spin: float = 0.0003) -> int:
         while not stop["flag"]:
             # poll the HIL socket for a short while after each answer (the next state follows
             # within ~100 us in lockstep) before sleeping in select
-            hil_msgs = hil_link.recv()
+            data = hil_link.recv_raw()
             spin_end = time.perf_counter() + spin
-            while not hil_msgs and time.perf_counter() < spin_end:
-                hil_msgs = hil_link.recv()
-            if hil_msgs:
+            while not data and time.perf_counter() < spin_end:
+                data = hil_link.recv_raw()
+            if data:
                 r = [hil_link.sock]
                 if steps % 32 == 0:
                     r.append(gcs.sock)
             else:
                 r, _, _ = select.select(socks, [], [], 0.05)
                 if hil_link.sock in r:
-                    hil_msgs = hil_link.recv()
+                    data = hil_link.recv_raw()
             now = time.monotonic()
-            if hil_msgs:
-                for m in hil_msgs:
-                    if m.get_type() != "ODOMETRY":
-                        continue
-                    try:
-                        tu, s = hil.decode_state(m)
-                    except ValueError as e:
-                        bad += 1
-                        if bad <= 5:
-                            ap.statustext(f"HIL state rejected: {e}", R.MAV_SEVERITY_ERROR)
-                        continue
-                    u, armed = ap.on_state(tu, s)
-                    hil_link.send_bytes(hil.encode_controls(mav_h, sink_h, tu, u, armed))
-                    ap.last_hil_wall = now
-                    steps += 1
+            for d in data:
+                try:
+                    st = hilcodec.parse_state(d)
+                    if st is None:          # not our fast path: let pymavlink look at it
+                        st = next((hil.decode_state(m) for m in hil_link.parse(d)
+                                   if m.get_type() == "ODOMETRY"), None)
+                except ValueError as e:
+                    bad += 1
+                    if bad <= 5:
+                        ap.statustext(f"HIL state rejected: {e}", R.MAV_SEVERITY_ERROR)
+                    continue
+                if st is None:
+                    continue
+                tu, s = st
+                u, armed = ap.on_state(tu, s)
+                hil_link.send_bytes(codec.controls(tu, u, armed))
+                ap.last_hil_wall = now
+                steps += 1
             if gcs.sock in r:
                 for m in gcs.recv():
                     ap.handle_gcs(m, now)

@@ -10,7 +10,7 @@ import signal
 import sys
 import time
 
-from fc import hil
+from fc import hil, hilcodec
 from fc.link import UdpLink
 
 from .dynamics import Airframe
@@ -68,32 +68,44 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
         stop["flag"] = True
 
     old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    mav, sink = link.mav, link.sink
-    enc = hil.encode_state
+    codec = hilcodec.Codec(link.mav.srcSystem, link.mav.srcComponent)
+    enc = codec.state
     wall0 = time.monotonic()
     next_progress = progress if progress > 0 else None
     code = 0
     answered_once = False
     try:
-        buf = enc(mav, sink, sim.time_usec, sim.state)
+        buf = enc(sim.time_usec, sim.state)
         link.send_bytes(buf)
         t_sent = time.monotonic()
         t_wait0 = t_sent
         while not stop["flag"]:
             # the FC answers within ~100 us: poll the socket for a short while before sleeping
             # in select, which saves the wake-up latency of a blocking wait on every step
-            msgs = link.recv()
+            data = link.recv_raw()
             spin_end = time.perf_counter() + spin
-            while not msgs and time.perf_counter() < spin_end:
-                msgs = link.recv()
-            if not msgs:
+            while not data and time.perf_counter() < spin_end:
+                data = link.recv_raw()
+            if not data:
                 r, _, _ = select.select([link.sock], [], [], resend)
-                msgs = link.recv() if r else []
+                data = link.recv_raw() if r else []
             got = None
-            if msgs:
-                for m in msgs:
-                    if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == sim.time_usec:
-                        got = m
+            for d in data:
+                try:
+                    c = hilcodec.parse_controls(d)
+                except ValueError as e:
+                    log(f"sitl: rejected controls at t = {sim.time_usec / 1e6:.3f} s: {e}; holding")
+                    c = (sim.time_usec, (0.0, 0.0, 0.0, 0.0), False)
+                if c is None:       # not our fast path: let pymavlink look at it
+                    for m in link.parse(d):
+                        if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == sim.time_usec:
+                            try:
+                                c = hil.decode_controls(m)
+                            except ValueError as e:
+                                log(f"sitl: rejected controls: {e}; holding")
+                                c = (sim.time_usec, (0.0, 0.0, 0.0, 0.0), False)
+                if c is not None and c[0] == sim.time_usec:
+                    got = c
             now = time.monotonic()
             if got is None:
                 if now - t_wait0 > link_timeout:
@@ -105,11 +117,7 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                     link.send_bytes(buf)
                     t_sent = now
                 continue
-            try:
-                _, u, armed = hil.decode_controls(got)
-            except ValueError as e:
-                log(f"sitl: rejected controls at t = {sim.time_usec / 1e6:.3f} s: {e}; holding")
-                u, armed = (0.0, 0.0, 0.0, 0.0), False
+            _, u, armed = got
             if not answered_once:
                 answered_once = True
                 log(f"sitl: FC answered; lockstep running ({'real time x%g' % speed if realtime else 'as fast as possible'})")
@@ -127,7 +135,7 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                 wall = time.monotonic() - wall0
                 log(f"sitl: t = {sim.time_usec / 1e6:.0f} s, {sim.time_usec / 1e6 / max(wall, 1e-9):.1f}x real time")
                 next_progress += progress
-            buf = enc(mav, sink, sim.time_usec, sim.state)
+            buf = enc(sim.time_usec, sim.state)
             link.send_bytes(buf)
             t_sent = t_wait0 = time.monotonic()
     finally:

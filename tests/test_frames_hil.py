@@ -91,3 +91,31 @@ def test_link_counts_garbage():
         parse_endpoint("tcp:1.2.3.4")
     with pytest.raises(ValueError):
         parse_endpoint("udpout:127.0.0.1:notaport")
+
+
+def test_lean_codec_matches_pymavlink_byte_for_byte():
+    from fc import hilcodec
+    r = random.Random(5)
+    mav, sink = hil.make_mav(1, 25)
+    rx, _ = hil.make_mav(1, 1)
+    codec = hilcodec.Codec(1, 25)
+    for k in range(300):
+        s = _rand_state(r)
+        tu = r.randrange(0, 2 ** 40)
+        a = hil.encode_state(mav, sink, tu, s)
+        b = codec.state(tu, s)
+        assert a == b
+        assert hilcodec.parse_state(b) == hil.decode_state(rx.parse_buffer(a)[0])
+        u = (r.uniform(0, 30), r.uniform(-5, 5), r.uniform(-5, 5), r.uniform(-5, 5))
+        armed = bool(k % 2)
+        a = hil.encode_controls(mav, sink, tu, u, armed)
+        b = codec.controls(tu, u, armed)
+        assert a == b
+        assert hilcodec.parse_controls(b) == hil.decode_controls(rx.parse_buffer(a)[0])
+    zero = codec.controls(0, (0.0, 0.0, 0.0, 0.0), False)     # everything truncated but 1 byte
+    assert zero == hil.encode_controls(mav, sink, 0, (0.0, 0.0, 0.0, 0.0), False)
+    assert hilcodec.parse_controls(zero)[1] == (0.0, 0.0, 0.0, 0.0)
+    assert hilcodec.parse_state(b"\xfe\x09garbage") is None
+    bad = bytearray(codec.state(1, [0.0] * 12))
+    bad[-1] ^= 0xFF                                            # CRC broken
+    assert hilcodec.parse_state(bytes(bad)) is None
