@@ -100,26 +100,7 @@ class UdpLink:
 
     def recv(self):
         """All messages waiting now (non-blocking); bad datagrams are counted and dropped."""
-        out = []
-        while True:
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                return out
-            except ConnectionRefusedError:
-                continue
-            if self.kind == "udpin":
-                self.peer = addr
-            try:
-                msgs = self.mav.parse_buffer(data)
-            except Exception:
-                self.bad_packets += 1
-                continue
-            for m in msgs or ():
-                if m.get_type() == "BAD_DATA":
-                    self.bad_packets += 1
-                else:
-                    out.append(m)
+        return [m for d in self.recv_raw() for m in self.parse(d)]
 
     def close(self):
         try:
