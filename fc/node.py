@@ -120,6 +120,7 @@ class Autopilot:
         self.takeoff_alt = None
         self.intervals = {}
         self.due = {}
+        self.next_due = 0             # earliest due time of any stream (us)
         self._default_intervals()
 
     # ---------------------------------------------------------------- helpers
@@ -302,13 +303,20 @@ class Autopilot:
             self.send(mav.debug_float_array_encode(self.t_us, b"CTRL", CTRL_ARRAY_ID, data))
 
     def streams(self, t_us):
+        """Send the streams that are due; on most 1 kHz steps none is, and one comparison says so."""
+        if t_us < self.next_due:
+            return
         due = self.due
+        nxt = None
         for msgid, iv in self.intervals.items():
             if iv <= 0:
                 continue
             if t_us >= due.get(msgid, 0):
                 due[msgid] = t_us + iv
                 self.send_message(msgid)
+            d = due[msgid]
+            nxt = d if nxt is None or d < nxt else nxt
+        self.next_due = nxt if nxt is not None else t_us + 1_000_000
 
     # ---------------------------------------------------------------- GCS link
     def handle_gcs(self, m, now: float):
@@ -459,6 +467,7 @@ class Autopilot:
             else:
                 self.intervals[msgid] = max(int(iv), 1000)
             self.due[msgid] = 0
+            self.next_due = 0
             return R.MAV_RESULT_ACCEPTED
         if cmd == R.MAV_CMD_GET_MESSAGE_INTERVAL:
             msgid = int(p1)
@@ -627,6 +636,7 @@ class Autopilot:
         # the telemetry of the flight samples the reference's own clock from its t = 0
         for msgid in (*REF_STREAMS, ID["LOCAL_POSITION_NED"], ID["ATTITUDE"]):
             self.due[msgid] = self.src_t0_us
+        self.next_due = 0
         if reset_ctrl:
             self.ctrl.reset(s)
         else:

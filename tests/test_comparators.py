@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from fc.control import ASMC, HINF, ASMCLaw, FlightController, Gains, hinf_torque, hinf_Y
+from fc.control import HINF, ASMCLaw, Gains, hinf_torque, hinf_Y
 from fc.mission import trajectory_from_items
 from gcs.trajectories import Rose, mission_items
 
@@ -115,12 +115,3 @@ def test_rose_reconstructed_within_1mm_and_1pct():
         for i in range(3):
             err = np.abs(got[:, 3 * k + i] - ref[i]).max()
             assert err < (1e-3 if k == 0 else 0.01 * np.abs(ref[i]).max()), (k, i, err)
-
-
-@pytest.mark.parametrize("ctrl", [ASMC, HINF])
-def test_comparators_hold_hover(ctrl):
-    fc = FlightController(Gains(ctrl=ctrl))
-    s = [1, 2, 4, 0, 0, 0, 0, 0, 0, 0, 0, 0]
-    out = fc.update(s, ((1, 2, 4), (0, 0, 0), (0, 0, 0), 0.0, 0.0, 0.0), 1e-3)
-    assert out.u[0] == pytest.approx(1.6 * 9.8)
-    assert out.u[1:] == pytest.approx((0, 0, 0), abs=1e-12)

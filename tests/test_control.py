@@ -3,7 +3,7 @@ import random
 
 import pytest
 
-from fc.control import DSMC, ISMC, PD, DSMCLaw, FlightController, Gains, ISMCLaw, PDLaw, sign
+from fc.control import ASMC, DSMC, HINF, ISMC, PD, DSMCLaw, FlightController, Gains, ISMCLaw, PDLaw, sign
 
 
 def _double_integrator(law, q, zeta, T=5.0, h=1e-3, e0=1.0, ed0=0.0):
@@ -63,7 +63,7 @@ def test_sign():
     assert (sign(2.0), sign(-1e-30), sign(0.0)) == (1.0, -1.0, 0.0)
 
 
-@pytest.mark.parametrize("ctrl", [PD, DSMC, ISMC])
+@pytest.mark.parametrize("ctrl", [PD, DSMC, ISMC, ASMC, HINF])
 def test_hover_hold(ctrl):
     fc = FlightController(Gains(ctrl=ctrl))
     s = [1, 2, 4, 0, 0, 0, 0, 0, 0, 0, 0, 0]
