@@ -51,13 +51,7 @@ MODE_NAMES = {HOLD: "HOLD", AUTO: "AUTO", OFFBOARD: "OFFBOARD", TAKEOFF: "TAKEOF
 FORCE_DISARM = 21196
 R = mavlink
 
-CTRL_FIELDS = ("t_mission", "u_z", "tau_phi", "tau_theta", "tau_psi",
-               "sigma_z", "sigma_phi", "sigma_theta", "sigma_psi",
-               "r_phi", "r_theta", "r_psi", "e_x", "e_y", "e_z", "phi", "theta", "psi",
-               "energy", "ctrl", "u_zz", "phi_cmd", "theta_cmd",
-               "r_x", "r_y", "r_z", "p_x", "p_y", "p_z",
-               "nu_z", "nu_phi", "nu_theta", "nu_psi")
-CTRL_ARRAY_ID = 1
+from .telemetry import CTRL_ARRAY_ID, CTRL_FIELDS  # noqa: E402,F401 (re-exported)
 
 ID = {name: getattr(R, f"MAVLINK_MSG_ID_{name}") for name in (
     "LOCAL_POSITION_NED", "ATTITUDE", "POSITION_TARGET_LOCAL_NED", "ATTITUDE_TARGET",

@@ -73,37 +73,57 @@ def load_tlog(path: str) -> dict:
     """Read a telemetry log into arrays (paper frame, z up). Raises LogError with a reason."""
     if not os.path.exists(path):
         raise LogError(f"{path}: no such file")
+    from . import tlogread
+    try:
+        msgs = tlogread.read(path, TLOG_TYPES)
+    except OSError as e:
+        raise LogError(f"{path}: cannot read: {e}") from None
+    return _from_messages(path, msgs)
+
+
+TLOG_TYPES = ("LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED", "ATTITUDE", "ATTITUDE_TARGET",
+              "DEBUG_FLOAT_ARRAY")
+
+
+def read_tlog_pymavlink(path: str) -> dict:
+    """The same messages as gcs.tlogread.read, through pymavlink's reader (the reference)."""
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil
     try:
         mlog = mavutil.mavlink_connection(path, dialect="common", robust_parsing=True)
     except Exception as e:  # pymavlink raises many kinds on unreadable files
         raise LogError(f"{path}: cannot open as a MAVLink log: {e}") from None
-    lp, pt, att, at, ctrl = {}, {}, {}, {}, []
-    types = ["LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED", "ATTITUDE", "ATTITUDE_TARGET",
-             "DEBUG_FLOAT_ARRAY"]
+    out = {t: [] for t in TLOG_TYPES}
     while True:
         try:
-            m = mlog.recv_match(type=types)
+            m = mlog.recv_match(type=list(TLOG_TYPES))
         except Exception:
             continue
         if m is None:
             break
-        t = m.get_type()
-        if t == "LOCAL_POSITION_NED":
-            lp[m.time_boot_ms] = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
-        elif t == "POSITION_TARGET_LOCAL_NED":
-            pt[m.time_boot_ms] = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
-        elif t == "ATTITUDE":
-            att[m.time_boot_ms] = (m.roll, m.pitch, m.yaw)
-        elif t == "ATTITUDE_TARGET":
-            at[m.time_boot_ms] = tuple(m.q)
-        elif t == "DEBUG_FLOAT_ARRAY" and m.name == "CTRL":
-            ctrl.append((m.time_usec, list(m.data)))
+        d = m.to_dict()
+        d.pop("mavpackettype", None)
+        out[m.get_type()].append((int(round(m._timestamp * 1e6)), d))
+    return out
+
+
+def _from_messages(path: str, msgs: dict) -> dict:
+    lp, pt, att, at, ctrl = {}, {}, {}, {}, []
+    for _, m in msgs["LOCAL_POSITION_NED"]:
+        lp[m["time_boot_ms"]] = (m["x"], m["y"], m["z"], m["vx"], m["vy"], m["vz"])
+    for _, m in msgs["POSITION_TARGET_LOCAL_NED"]:
+        pt[m["time_boot_ms"]] = (m["x"], m["y"], m["z"], m["vx"], m["vy"], m["vz"])
+    for _, m in msgs["ATTITUDE"]:
+        att[m["time_boot_ms"]] = (m["roll"], m["pitch"], m["yaw"])
+    for _, m in msgs["ATTITUDE_TARGET"]:
+        at[m["time_boot_ms"]] = tuple(m["q"])
+    for _, m in msgs["DEBUG_FLOAT_ARRAY"]:
+        if m["name"] == "CTRL":
+            ctrl.append((m["time_usec"], m["data"]))
     if not pt or not lp:
         raise LogError(f"{path}: no LOCAL_POSITION_NED / POSITION_TARGET_LOCAL_NED pairs: "
                        "not a flight log, or no mission was flown")
-    from fc.node import CTRL_FIELDS
+    from fc.telemetry import CTRL_FIELDS
     out = {"path": path}
     # mission clock: from the FC's CTRL array when present, else the first position target
     if ctrl:

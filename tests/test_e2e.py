@@ -127,3 +127,21 @@ def test_in_process_run_equals_the_three_process_run(circle_run, ctrl, cid):
         assert np.array_equal(d[c][:n], r["truth"][c][:n]), c
     # the FC's energy integral, as logged (float32), equals the in-process one
     assert res["controllers"][ctrl]["energy"] == pytest.approx(r["energy"], rel=1e-6)
+
+
+def test_lean_tlog_reader_equals_pymavlink(circle_run, tmp_path):
+    """The struct reader behind `gcs analyze` gives pymavlink's values, also on a damaged log."""
+    from gcs import tlogread
+    from gcs.analysis import TLOG_TYPES, read_tlog_pymavlink
+    out_path = circle_run[0] / "ISMC.tlog"
+    raw = out_path.read_bytes()
+    cut = raw.index(b"\xfd", len(raw) // 2) - 8      # a record boundary near the middle
+    damaged = tmp_path / "damaged.tlog"
+    damaged.write_bytes(raw[:cut] + b"\x00" * 37 + b"\x55" * 11 + raw[cut:-7])
+    for path in (out_path, damaged):
+        fast = tlogread.read(str(path), TLOG_TYPES)
+        ref = read_tlog_pymavlink(str(path))
+        for name in TLOG_TYPES:
+            assert len(fast[name]) > 100
+            canon = lambda rows: repr([(t, sorted(d.items())) for t, d in rows])  # noqa: E731
+            assert canon(fast[name]) == canon(ref[name]), name   # repr: NaN equals NaN
