@@ -37,13 +37,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from .jit import kernel
+
 PD, DSMC, ISMC, ASMC, HINF = 0, 1, 2, 3, 4
 NAMES = {PD: "PD", DSMC: "DSMC", ISMC: "ISMC", ASMC: "ASMC", HINF: "HINF"}
 SUBSYSTEMS = ("z", "phi", "theta", "psi")
 NAN = float("nan")
 
 
-def sign(x: float) -> float:
+@kernel
+def sign(x):
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
@@ -72,6 +77,75 @@ class Gains:
         return 1.0 if sub == "z" else 1.0 / self.J[SUBSYSTEMS.index(sub) - 1]
 
 
+# ---------------------------------------------------------------- the laws, as kernels
+# Each takes its constants, its memory and the error (e, e'), and returns the normalised input
+# v, its continuous part, the sliding variable, and the new memory.
+
+@kernel
+def pd_law(k1, k2, use_ff, e, ed, ff):
+    v = -k1 * e - k2 * ed + (ff if use_ff else 0.0)
+    return v, v, math.nan
+
+
+@kernel
+def dsmc_law(k1, k2, rho, w, e, ed, h):
+    """Eqs. (27)-(28): returns (v, v, sigma, w_next)."""
+    sigma = k1 * e + k2 * ed + w
+    return w, w, sigma, w - h * (k1 * ed + k2 * w + rho * sign(sigma))
+
+
+@kernel
+def ismc_law(k1, k2, g1, g2, amp, z1, z2, e0, ed0, e, ed, h):
+    """Eqs. (54)-(62): returns (v, v1, s, z1_next, z2_next)."""
+    v1 = -k1 * e - k2 * ed
+    s = g1 * (e - e0 - z1) + g2 * (ed - ed0 - z2)
+    v2 = -amp * sign(s)
+    return v1 + v2, v1, s, z1 + h * ed, z2 + h * v1
+
+
+@kernel
+def asmc_law(lam, ks, kap1, kap2, eps1, eps2, nu, e, ed, h):
+    """Eqs. (63)-(66): returns (v, v1, s, nu_next)."""
+    s = ed + lam * e
+    v1 = -ks * s
+    v = v1 - nu * sign(s)
+    a = abs(s)
+    if a >= eps2:
+        if nu > 0.0:
+            if a > eps1:
+                nd = kap1 * a / kap2
+            elif a < eps1:
+                nd = -kap1 * kap2 / a
+            else:
+                nd = 0.0
+        else:
+            nd = kap1 * kap2 / a
+        nu = nu + h * nd
+        nu = nu if nu > 0.0 else 0.0
+    return v, v1, s, nu
+
+
+@kernel
+def hinf_Y(phi, theta, psi):
+    """The vector Y of eq. (68)."""
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
+    return (sp * st * cf - sf * (cp + ct),
+            -st * (1.0 + cp * cf) - sp * sf,
+            cp * st * sf - sp * (cf + ct))
+
+
+@kernel
+def command_filter(w2, c2, r, rd, c, h):
+    """Second-order command filter r'' = w^2 (c - r) - 2 zeta w r' (semi-implicit Euler):
+    returns (r, r', r'') after the step."""
+    rdd = w2 * (c - r) - c2 * rd
+    rd = rd + h * rdd
+    r = r + h * rd
+    return r, rd, rdd
+
+
 class PDLaw:
     __slots__ = ("k1", "k2", "use_ff")
 
@@ -82,8 +156,7 @@ class PDLaw:
         pass
 
     def update(self, e, ed, ff, h):
-        v = -self.k1 * e - self.k2 * ed + (ff if self.use_ff else 0.0)
-        return v, v, NAN
+        return pd_law(self.k1, self.k2, self.use_ff, e, ed, ff)
 
 
 class DSMCLaw:
@@ -98,10 +171,20 @@ class DSMCLaw:
         self.w = 0.0
 
     def update(self, e, ed, ff, h):
-        w = self.w
-        sigma = self.k1 * e + self.k2 * ed + w
-        self.w = w - h * (self.k1 * ed + self.k2 * w + self.rho * sign(sigma))
-        return w, w, sigma
+        v, vc, sigma, self.w = dsmc_law(self.k1, self.k2, self.rho, self.w, e, ed, h)
+        return v, vc, sigma
+
+
+def ismc_amplitude(G, R, q, form):
+    """The switching amplitude of v2 (see the module docstring)."""
+    gg = G[0] * G[0] + G[1] * G[1]
+    if gg <= 0:
+        raise ValueError("ISMC: G must not be zero")
+    if form == 0:
+        return q ** 3 * G[1] * R / gg
+    if G[1] == 0:
+        raise ValueError("ISMC textbook form needs G2 != 0")
+    return R / (gg * G[1])
 
 
 class ISMCLaw:
@@ -111,15 +194,7 @@ class ISMCLaw:
     def __init__(self, k1, k2, G, R, q, form):
         self.k1, self.k2 = k1, k2
         self.g1, self.g2 = G
-        gg = G[0] * G[0] + G[1] * G[1]
-        if gg <= 0:
-            raise ValueError("ISMC: G must not be zero")
-        if form == 0:
-            self.amp = q ** 3 * G[1] * R / gg
-        else:
-            if G[1] == 0:
-                raise ValueError("ISMC textbook form needs G2 != 0")
-            self.amp = R / (gg * G[1])
+        self.amp = ismc_amplitude(G, R, q, form)
         self.reset(0.0, 0.0)
         self.started = False
 
@@ -131,12 +206,14 @@ class ISMCLaw:
     def update(self, e, ed, ff, h):
         if not self.started:
             self.reset(e, ed)
-        v1 = -self.k1 * e - self.k2 * ed
-        s = self.g1 * (e - self.e0 - self.z1) + self.g2 * (ed - self.ed0 - self.z2)
-        v2 = -self.amp * sign(s)
-        self.z1 += h * ed
-        self.z2 += h * v1
-        return v1 + v2, v1, s
+        v, v1, s, self.z1, self.z2 = ismc_law(self.k1, self.k2, self.g1, self.g2, self.amp,
+                                              self.z1, self.z2, self.e0, self.ed0, e, ed, h)
+        return v, v1, s
+
+
+def _check_asmc(lam, ks, kap1, kap2, eps1):
+    if not (lam > 0 and ks >= 0 and kap1 >= 0 and kap2 > 0 and eps1 > 0):
+        raise ValueError("ASMC needs lambda > 0, k_s >= 0, kappa1 >= 0, kappa2 > 0, eps1 > 0")
 
 
 class ASMCLaw:
@@ -144,8 +221,7 @@ class ASMCLaw:
     __slots__ = ("lam", "ks", "kap1", "kap2", "eps1", "eps2", "nu")
 
     def __init__(self, lam, ks, kap1, kap2, eps1):
-        if not (lam > 0 and ks >= 0 and kap1 >= 0 and kap2 > 0 and eps1 > 0):
-            raise ValueError("ASMC needs lambda > 0, k_s >= 0, kappa1 >= 0, kappa2 > 0, eps1 > 0")
+        _check_asmc(lam, ks, kap1, kap2, eps1)
         self.lam, self.ks, self.kap1, self.kap2, self.eps1 = lam, ks, kap1, kap2, eps1
         self.eps2 = eps1 / 10.0
         self.nu = 0.0
@@ -154,33 +230,9 @@ class ASMCLaw:
         self.nu = 0.0
 
     def update(self, e, ed, ff, h):
-        s = ed + self.lam * e
-        v1 = -self.ks * s
-        v = v1 - self.nu * sign(s)
-        a = abs(s)
-        if a >= self.eps2:
-            if self.nu > 0.0:
-                if a > self.eps1:
-                    nd = self.kap1 * a / self.kap2
-                elif a < self.eps1:
-                    nd = -self.kap1 * self.kap2 / a
-                else:
-                    nd = 0.0
-            else:
-                nd = self.kap1 * self.kap2 / a
-            nu = self.nu + h * nd
-            self.nu = nu if nu > 0.0 else 0.0
+        v, v1, s, self.nu = asmc_law(self.lam, self.ks, self.kap1, self.kap2, self.eps1,
+                                     self.eps2, self.nu, e, ed, h)
         return v, v1, s
-
-
-def hinf_Y(phi: float, theta: float, psi: float):
-    """The vector Y of eq. (68)."""
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
-    sp, cp = math.sin(psi), math.cos(psi)
-    return (sp * st * cf - sf * (cp + ct),
-            -st * (1.0 + cp * cf) - sp * sf,
-            cp * st * sf - sp * (cf + ct))
 
 
 def hinf_torque(gains: "Gains", e, ed):
@@ -193,35 +245,146 @@ def hinf_torque(gains: "Gains", e, ed):
     return tuple(out)
 
 
-def make_law(g: Gains, sub: str):
-    k1, k2 = g.k[sub]
-    if g.ctrl == PD or (g.ctrl == HINF and sub == "z"):
-        return PDLaw(k1, k2, use_ff=(sub != "z"))
-    if g.ctrl == ASMC:
-        return ASMCLaw(*g.asmc[sub])
-    if g.ctrl == HINF:
-        return None   # attitude by hinf_torque
-    if g.ctrl == DSMC:
-        return DSMCLaw(k1, k2, g.rho[sub])
-    if g.ctrl == ISMC:
-        return ISMCLaw(k1, k2, g.G[sub], g.R[sub], g.q(sub), g.ismc_form)
-    raise ValueError(f"unknown controller {g.ctrl}")
+# ---------------------------------------------------------------- the whole controller
+# Constants G (float64 vector, built once per gain set by pack_gains) and memory M (float64
+# vector, changed in place by control_step).
+G_CTRL, G_MASS, G_G, G_J, G_KX, G_KY, G_W2, G_C2, G_TMAX = 0, 1, 2, 3, 6, 8, 10, 11, 12
+G_SUB, G_SUB_LEN = 16, 16        # per subsystem: kind k1 k2 rho g1 g2 amp lam ks kap1 kap2 eps1 eps2 ff ha hb
+G_LEN = G_SUB + 4 * G_SUB_LEN
+M_SUB_LEN = 6                    # per subsystem: w or nu, z1, z2, e0, ed0, started
+M_FILT = 4 * M_SUB_LEN           # r_phi, r_phi', r_theta, r_theta'
+M_LEN = M_FILT + 4
+NO_LAW = 4.0                     # kind of an H-infinity angle: no subsystem law, eq. (67)
+OUT_LEN = 24                     # u(4) ref_att(3) ref_att_rate(3) cmd_att(2) sigma(4) u_zz err(3) nu(4)
 
 
-class CommandFilter:
-    """Second-order command filter r'' = w^2 (c - r) - 2 zeta w r' (semi-implicit Euler)."""
-    __slots__ = ("w2", "c2", "r", "rd")
+def law_kind(ctrl: int, sub: str) -> int:
+    if ctrl == PD or (ctrl == HINF and sub == "z"):
+        return PD
+    if ctrl in (DSMC, ISMC, ASMC):
+        return ctrl
+    if ctrl == HINF:
+        return int(NO_LAW)
+    raise ValueError(f"unknown controller {ctrl}")
 
-    def __init__(self, bw, zeta, r0=0.0):
-        self.w2 = bw * bw
-        self.c2 = 2.0 * zeta * bw
-        self.r, self.rd = r0, 0.0
 
-    def step(self, c, h):
-        rdd = self.w2 * (c - self.r) - self.c2 * self.rd
-        self.rd += h * rdd
-        self.r += h * self.rd
-        return self.r, self.rd, rdd
+def pack_gains(g: Gains) -> np.ndarray:
+    """The constants of control_step; raises ValueError for gains a law cannot take."""
+    G = np.zeros(G_LEN)
+    G[G_CTRL] = g.ctrl
+    G[G_MASS], G[G_G] = g.mass, g.g
+    G[G_J:G_J + 3] = g.J
+    G[G_KX:G_KX + 2] = g.kx
+    G[G_KY:G_KY + 2] = g.ky
+    G[G_W2] = g.ref_bw * g.ref_bw
+    G[G_C2] = 2.0 * g.ref_zeta * g.ref_bw
+    G[G_TMAX] = math.tan(g.tilt_max)
+    for i, sub in enumerate(SUBSYSTEMS):
+        o = G_SUB + G_SUB_LEN * i
+        kind = law_kind(g.ctrl, sub)
+        k1, k2 = g.k[sub]
+        G[o:o + 4] = (kind, k1, k2, g.rho[sub])
+        if kind == ISMC:
+            G[o + 4:o + 7] = (g.G[sub][0], g.G[sub][1], ismc_amplitude(g.G[sub], g.R[sub], g.q(sub), g.ismc_form))
+        if kind == ASMC:
+            lam, ks, kap1, kap2, eps1 = g.asmc[sub]
+            _check_asmc(lam, ks, kap1, kap2, eps1)
+            G[o + 7:o + 13] = (lam, ks, kap1, kap2, eps1, eps1 / 10.0)
+        G[o + 13] = 1.0 if sub != "z" else 0.0
+        if sub != "z":
+            G[o + 14:o + 16] = g.hinf[sub]
+    return G
+
+
+@kernel
+def _sub_law(G, M, i, e, ed, ff, h):
+    """Subsystem i's law: (v, continuous part, sliding variable); M updated."""
+    o = G_SUB + G_SUB_LEN * i
+    m = M_SUB_LEN * i
+    kind = G[o]
+    if kind == 0.0:
+        return pd_law(G[o + 1], G[o + 2], G[o + 13] != 0.0, e, ed, ff)
+    if kind == 1.0:
+        v, vc, sig, M[m] = dsmc_law(G[o + 1], G[o + 2], G[o + 3], M[m], e, ed, h)
+        return v, vc, sig
+    if kind == 2.0:
+        if M[m + 5] == 0.0:            # x(t0): the surface starts at the present error
+            M[m + 1] = 0.0
+            M[m + 2] = 0.0
+            M[m + 3] = e
+            M[m + 4] = ed
+            M[m + 5] = 1.0
+        v, v1, sig, M[m + 1], M[m + 2] = ismc_law(G[o + 1], G[o + 2], G[o + 4], G[o + 5], G[o + 6],
+                                                  M[m + 1], M[m + 2], M[m + 3], M[m + 4], e, ed, h)
+        return v, v1, sig
+    v, v1, sig, M[m] = asmc_law(G[o + 7], G[o + 8], G[o + 9], G[o + 10], G[o + 11], G[o + 12],
+                                M[m], e, ed, h)
+    return v, v1, sig
+
+
+@kernel("void(float64[:], float64[:], float64, float64)")
+def control_reset(G, M, phi, theta):
+    """Start of a mission: law memories cleared, attitude filters at the current attitude."""
+    for j in range(M_LEN):
+        M[j] = 0.0
+    M[M_FILT] = phi
+    M[M_FILT + 2] = theta
+
+
+@kernel("UniTuple(float64, 24)(float64[:], float64[:], UniTuple(float64, 12), UniTuple(float64, 12), float64)")
+def control_step(G, M, s, ref, h):
+    """One step of Figure 2. s: paper-frame state (12); ref: (x, y, z, x', y', z', x'', y'', z'',
+    psi, psi', psi''). Returns the OUT_LEN outputs; M is updated in place."""
+    rx, ry, rz, rxd, ryd, rzd, rxdd, rydd, rzdd, rpsi, rpsid, rpsidd = ref
+    phi, theta, psi = s[6], s[7], s[8]
+    ex, ey, ez = s[0] - rx, s[1] - ry, s[2] - rz
+    exd, eyd, ezd = s[3] - rxd, s[4] - ryd, s[5] - rzd
+    # 1. altitude and its pre-control
+    vz, vz_cont, sig_z = _sub_law(G, M, 0, ez, ezd, 0.0, h)
+    gg = G[G_G]
+    cc = math.cos(theta) * math.cos(phi)
+    u_z = G[G_MASS] * (gg + vz) / cc
+    # 2. outer loop: exact inversion of (11), (16) with the continuous part of u_zz
+    ax = rxdd - G[G_KX] * ex - G[G_KX + 1] * exd
+    ay = rydd - G[G_KY] * ey - G[G_KY + 1] * eyd
+    den = gg + vz_cont
+    if den < 0.1 * gg:
+        den = 0.1 * gg
+    A, B = ax / den, ay / den
+    cps, sps = math.cos(psi), math.sin(psi)
+    tmax = G[G_TMAX]
+    tt = A * cps + B * sps
+    tt = tmax if tt > tmax else (-tmax if tt < -tmax else tt)
+    th_c = math.atan(tt)
+    tp = math.cos(th_c) * (A * sps - B * cps)
+    tp = tmax if tp > tmax else (-tmax if tp < -tmax else tp)
+    ph_c = math.atan(tp)
+    # 3. attitude references
+    f = M_FILT
+    rph, rphd, rphdd = command_filter(G[G_W2], G[G_C2], M[f], M[f + 1], ph_c, h)
+    rth, rthd, rthdd = command_filter(G[G_W2], G[G_C2], M[f + 2], M[f + 3], th_c, h)
+    M[f], M[f + 1], M[f + 2], M[f + 3] = rph, rphd, rth, rthd
+    # 4. attitude subsystems (v = q u -> u = v / q = v J)
+    nan = math.nan
+    if G[G_CTRL] == 4.0:
+        Y = hinf_Y(phi - rph, theta - rth, psi - rpsi)
+        o = G_SUB + G_SUB_LEN
+        t1 = G[o + 15] * Y[0] - G[o + 14] * (s[9] - rphd)
+        o += G_SUB_LEN
+        t2 = G[o + 15] * Y[1] - G[o + 14] * (s[10] - rthd)
+        o += G_SUB_LEN
+        t3 = G[o + 15] * Y[2] - G[o + 14] * (s[11] - rpsid)
+        sig_ph = sig_th = sig_ps = nan
+    else:
+        vph, _, sig_ph = _sub_law(G, M, 1, phi - rph, s[9] - rphd, rphdd, h)
+        vth, _, sig_th = _sub_law(G, M, 2, theta - rth, s[10] - rthd, rthdd, h)
+        vps, _, sig_ps = _sub_law(G, M, 3, psi - rpsi, s[11] - rpsid, rpsidd, h)
+        t1, t2, t3 = vph * G[G_J], vth * G[G_J + 1], vps * G[G_J + 2]
+    n0 = n1 = n2 = n3 = nan
+    if G[G_CTRL] == 3.0:
+        n0, n1, n2, n3 = M[0], M[M_SUB_LEN], M[2 * M_SUB_LEN], M[3 * M_SUB_LEN]
+    return (u_z, t1, t2, t3, rph, rth, rpsi, rphd, rthd, rpsid, ph_c, th_c,
+            sig_z, sig_ph, sig_th, sig_ps, vz, ex, ey, ez, n0, n1, n2, n3)
 
 
 @dataclass
@@ -235,94 +398,50 @@ class Output:
     err: tuple          # (e_x, e_y, e_z)
     nu: tuple = (NAN, NAN, NAN, NAN)   # ASMC adaptive gains (z, phi, theta, psi)
 
+    @classmethod
+    def from_kernel(cls, o):
+        return cls(o[0:4], o[4:7], o[7:10], o[10:12], o[12:16], o[16], o[17:20], o[20:24])
+
 
 class FlightController:
-    """Altitude + outer position loop + attitude loops, stepped at the HIL rate."""
+    """Altitude + outer position loop + attitude loops, stepped at the HIL rate (control_step)."""
 
     def __init__(self, gains: Gains):
+        self.G = None
+        self.M = np.zeros(M_LEN)
+        self.started = False
         self.set_gains(gains)
-        self.filters = None
 
     def set_gains(self, gains: Gains):
-        old = getattr(self, "laws", None)
-        self.gains = gains
-        self.laws = {s: make_law(gains, s) for s in SUBSYSTEMS}
-        if old is not None:  # keep controller memory across a gain change of the same type
-            for s in SUBSYSTEMS:
-                a, b = old[s], self.laws[s]
-                if type(a) is type(b):
-                    for slot in ("w", "z1", "z2", "e0", "ed0", "started", "nu"):
-                        if hasattr(a, slot) and slot in type(b).__slots__:
-                            setattr(b, slot, getattr(a, slot))
-        if getattr(self, "filters", None):
-            for f in self.filters:
-                f.w2 = gains.ref_bw ** 2
-                f.c2 = 2.0 * gains.ref_zeta * gains.ref_bw
+        """New gains in flight: a subsystem whose law keeps its kind keeps its memory, so the
+        input stays continuous; one that changes kind starts from zero."""
+        G = pack_gains(gains)
+        if self.G is not None:
+            for i in range(4):
+                o = G_SUB + G_SUB_LEN * i
+                if G[o] != self.G[o]:
+                    self.M[M_SUB_LEN * i:M_SUB_LEN * (i + 1)] = 0.0
+        self.gains, self.G = gains, G
 
     def reanchor(self):
         """A new reference in flight: integral surfaces restart from the present error (ISMC's
         x(t0)); dynamic and adaptive states are kept, so the input stays continuous."""
-        for law in self.laws.values():
-            if isinstance(law, ISMCLaw):
-                law.started = False
+        for i in range(4):
+            self.M[M_SUB_LEN * i + 5] = 0.0
 
     def reset(self, s):
         """Start of a mission: controller memories cleared, filters at the current attitude."""
-        g = self.gains
-        self.laws = {sub: make_law(g, sub) for sub in SUBSYSTEMS}
-        self.filters = (CommandFilter(g.ref_bw, g.ref_zeta, s[6]),
-                        CommandFilter(g.ref_bw, g.ref_zeta, s[7]))
+        control_reset(self.G, self.M, s[6], s[7])
+        self.started = True
+
+    def nu(self):
+        return tuple(float(self.M[M_SUB_LEN * i]) for i in range(4))
 
     def update(self, s, ref, h: float) -> Output:
         """s: paper-frame state; ref: (pos, vel, acc, yaw, yaw_rate, yaw_acc) paper frame."""
-        g = self.gains
-        if self.filters is None:
+        if not self.started:
             self.reset(s)
         (rx, ry, rz), (rxd, ryd, rzd), (rxdd, rydd, rzdd), rpsi, rpsid, rpsidd = ref
-        phi, theta, psi = s[6], s[7], s[8]
-        ex, ey, ez = s[0] - rx, s[1] - ry, s[2] - rz
-        exd, eyd, ezd = s[3] - rxd, s[4] - ryd, s[5] - rzd
-        laws = self.laws
-        # 1. altitude and its pre-control
-        vz, vz_cont, sig_z = laws["z"].update(ez, ezd, 0.0, h)
-        cc = math.cos(theta) * math.cos(phi)
-        u_z = g.mass * (g.g + vz) / cc
-        # 2. outer loop: exact inversion of (11), (16) with the continuous part of u_zz
-        kx1, kx2 = g.kx
-        ky1, ky2 = g.ky
-        ax = rxdd - kx1 * ex - kx2 * exd
-        ay = rydd - ky1 * ey - ky2 * eyd
-        den = g.g + vz_cont
-        if den < 0.1 * g.g:
-            den = 0.1 * g.g
-        A, B = ax / den, ay / den
-        cps, sps = math.cos(psi), math.sin(psi)
-        tmax = math.tan(g.tilt_max)
-        tt = A * cps + B * sps
-        tt = tmax if tt > tmax else (-tmax if tt < -tmax else tt)
-        th_c = math.atan(tt)
-        tp = math.cos(th_c) * (A * sps - B * cps)
-        tp = tmax if tp > tmax else (-tmax if tp < -tmax else tp)
-        ph_c = math.atan(tp)
-        # 3. attitude references
-        fph, fth = self.filters
-        rph, rphd, rphdd = fph.step(ph_c, h)
-        rth, rthd, rthdd = fth.step(th_c, h)
-        # 4. attitude subsystems (v = q u -> u = v / q = v J)
-        J = g.J
-        if g.ctrl == HINF:
-            e = (phi - rph, theta - rth, psi - rpsi)
-            ed = (s[9] - rphd, s[10] - rthd, s[11] - rpsid)
-            tq = hinf_torque(g, e, ed)
-            u = (u_z, tq[0], tq[1], tq[2])
-            sig_ph = sig_th = sig_ps = NAN
-        else:
-            vph, _, sig_ph = laws["phi"].update(phi - rph, s[9] - rphd, rphdd, h)
-            vth, _, sig_th = laws["theta"].update(theta - rth, s[10] - rthd, rthdd, h)
-            vps, _, sig_ps = laws["psi"].update(psi - rpsi, s[11] - rpsid, rpsidd, h)
-            u = (u_z, vph * J[0], vth * J[1], vps * J[2])
-        nu = (NAN, NAN, NAN, NAN)
-        if g.ctrl == ASMC:
-            nu = tuple(laws[k].nu for k in SUBSYSTEMS)
-        return Output(u, (rph, rth, rpsi), (rphd, rthd, rpsid), (ph_c, th_c),
-                      (sig_z, sig_ph, sig_th, sig_ps), vz, (ex, ey, ez), nu)
+        o = control_step(self.G, self.M, tuple(s), (rx, ry, rz, rxd, ryd, rzd, rxdd, rydd, rzdd,
+                                                     rpsi, rpsid, rpsidd), h)
+        return Output.from_kernel(o)

@@ -728,7 +728,8 @@ class Autopilot:
             self.statustext("Mission complete: holding the last waypoint")
 
     def on_state(self, time_usec: int, s):
-        """One control step at simulation time time_usec; returns (u, armed) to send back."""
+        """One control step at simulation time time_usec; returns (u, armed) to send back.
+        The step's bookkeeping and telemetry follow in after_state(), once u is on its way."""
         if self.t_us is not None and time_usec > self.t_us:
             self.h = (time_usec - self.t_us) * 1e-6
         self.t_us = time_usec
@@ -745,12 +746,17 @@ class Autopilot:
             out = self.ctrl.update(s, self.ref, self.h)
             u = out.u
             self.energy += (u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + u[3] * u[3]) * self.h
+        self.u, self.out = u, out
+        return u, self.armed
+
+    def after_state(self, time_usec: int, s):
+        """The rest of a control step, off the lockstep's critical path: mission progress and
+        mode transitions (they act from the next step on), then the telemetry that is due."""
+        if self.out is not None:
             self._transitions(s)
             if self.running and self.traj is not None and self.source is self.traj:
                 self._timed_progress(self.ref_time())
-        self.u, self.out = u, out
         self.streams(time_usec)
-        return u, self.armed
 
     def _timed_progress(self, tm):
         if self.dt_wp <= 0:
@@ -792,6 +798,8 @@ def serve(ap: Autopilot, log=print, spin: float = 0.0003) -> int:
     socks = [hil_link.sock, gcs.sock]
     steps = 0
     bad = 0
+    gcs_busy = 0    # steps left of reading the GCS socket on every step
+    last_tu, last_answer = None, b""
     try:
         ap.tick_wall(time.monotonic())
         while not stop["flag"]:
@@ -803,8 +811,12 @@ def serve(ap: Autopilot, log=print, spin: float = 0.0003) -> int:
                 data = hil_link.recv_raw()
             if data:
                 r = [hil_link.sock]
-                if steps % 32 == 0:
+                # the GCS socket is read every step while a ground station is talking to us
+                # (mission upload: one item per round trip), every 32 steps otherwise
+                if gcs_busy or steps % 32 == 0:
                     r.append(gcs.sock)
+                if gcs_busy:
+                    gcs_busy -= 1
             else:
                 r, _, _ = select.select(socks, [], [], 0.05)
                 if hil_link.sock in r:
@@ -824,13 +836,19 @@ def serve(ap: Autopilot, log=print, spin: float = 0.0003) -> int:
                 if st is None:
                     continue
                 tu, s = st
+                if tu == last_tu:       # the simulator resent a state: our answer was lost or
+                    hil_link.send_bytes(last_answer)    # late; answer again, do not step twice
+                    continue
                 u, armed = ap.on_state(tu, s)
-                hil_link.send_bytes(codec.controls(tu, u, armed))
+                last_tu, last_answer = tu, codec.controls(tu, u, armed)
+                hil_link.send_bytes(last_answer)
+                ap.after_state(tu, s)
                 ap.last_hil_wall = now
                 steps += 1
             if gcs.sock in r:
                 for m in gcs.recv():
                     ap.handle_gcs(m, now)
+                    gcs_busy = 2000
             if now >= ap.next_hb or ap.missions.up is not None:
                 ap.tick_wall(now)
     finally:

@@ -141,15 +141,18 @@ def lockstep(duration, out_dir):
         tf = time.perf_counter()
         rss = {"fc": 0.0, "sitl": 0.0}
         last = 0.0
+        next_rss = 0.0
         while last < duration:
-            m = c.recv(["DEBUG_FLOAT_ARRAY"], timeout=10)
+            m = c.recv(["DEBUG_FLOAT_ARRAY"], timeout=10, linger=0.02)
             if m is None:
                 raise RuntimeError("telemetry stopped")
             last = m.data[0]
-            for name, p in (("fc", fc), ("sitl", sitl)):
-                v = _rss_mb(p.pid)
-                if v:
-                    rss[name] = max(rss[name], v)
+            if last >= next_rss:        # resident memory once a simulated second
+                next_rss = last + 1.0
+                for name, p in (("fc", fc), ("sitl", sitl)):
+                    v = _rss_mb(p.pid)
+                    if v:
+                        rss[name] = max(rss[name], v)
         wall = time.perf_counter() - tf
         res.update({"simulated_seconds": duration, "wall_seconds": wall,
                     "real_time_factor": duration / wall, "step_us": wall / duration * 1e3,

@@ -6,9 +6,13 @@ C-cast when MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST is set), missions use MI
 """
 from __future__ import annotations
 
+import collections
 import os
+import select
 import struct
 import time
+
+from fastcrc import crc16
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
@@ -16,6 +20,9 @@ from pymavlink import mavutil  # noqa: E402
 mavutil.set_dialect("common")
 mavlink = mavutil.mavlink
 import fc.protocol_version  # noqa: E402,F401  (registers PROTOCOL_VERSION with the parser)
+
+_MAP = mavlink.mavlink_map
+_mcrf4xx = crc16.mcrf4xx
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
@@ -52,32 +59,77 @@ class Client:
         self.param_types = {}
         self.texts = []
         self._chunks = {}
-        self.hooks = []
+        self._queue = collections.deque()
+        self.bad_packets = 0
 
     # -------------------------------------------------------------- receiving
-    def recv(self, types=None, timeout=1.0, cond=None):
+    def recv(self, types=None, timeout=1.0, cond=None, linger=0.0):
         """Next message of the given types (and condition) within timeout, else None.
-        Every message received is logged (tlog) and shown to the hooks."""
+        Every packet received is logged (tlog); messages of other types are dropped.
+        linger > 0: when the socket is empty, sleep that long and then take everything that
+        came meanwhile, instead of waking for each datagram (for following a fast flight:
+        fewer wake-ups of this process, more CPU left to the simulator and the FC)."""
         end = time.monotonic() + timeout
+        want = None if types is None else set(types) | {"STATUSTEXT"}
+        q = self._queue
         while True:
+            while q:
+                m = q.popleft()
+                t = m.get_type()
+                if t == "STATUSTEXT":
+                    self._statustext(m)
+                if (types is None or t in types) and (cond is None or cond(m)):
+                    return m
             left = end - time.monotonic()
             if left <= 0:
                 return None
-            m = self.conn.recv_match(blocking=True, timeout=min(left, 0.2))
-            if m is None:
+            data = self.conn.recv()
+            if not data:
+                if linger > 0:
+                    time.sleep(min(left, linger))
+                else:
+                    select.select([self.conn.port], [], [], min(left, 0.2))
                 continue
-            t = m.get_type()
-            if t == "BAD_DATA":
+            self._datagram(data, want)
+
+    def _datagram(self, data: bytes, want):
+        """Split a datagram into MAVLink 2 frames; log each good one, parse only the wanted
+        ones (pymavlink's message objects cost ~30 us each, the telemetry stream is ~300 a
+        simulated second). Anything that is not plain MAVLink 2 goes to pymavlink whole."""
+        p, n = 0, len(data)
+        stamp = struct.pack(">Q", int(time.time() * 1e6))
+        while p < n:
+            if data[p] != 0xFD or p + 12 > n:
+                break
+            ln = data[p + 1]
+            end = p + 12 + ln + (13 if data[p + 2] & 0x01 else 0)
+            if end > n:
+                break
+            msgid = data[p + 7] | data[p + 8] << 8 | data[p + 9] << 16
+            cls = _MAP.get(msgid)
+            if cls is None or _mcrf4xx(data[p + 1:p + 10 + ln] + bytes((cls.crc_extra,)), 0xFFFF) \
+                    != (data[p + 10 + ln] | data[p + 11 + ln] << 8):
+                self.bad_packets += 1
+                p = end
                 continue
+            frame = data[p:end]
+            p = end
             self.received += 1
             if self.tlog_file is not None:   # .tlog: big-endian microseconds, then the packet
-                self.tlog_file.write(struct.pack(">Q", int(time.time() * 1e6)) + m.get_msgbuf())
-            if t == "STATUSTEXT":
-                self._statustext(m)
-            for h in self.hooks:
-                h(m)
-            if (types is None or t in types) and (cond is None or cond(m)):
-                return m
+                self.tlog_file.write(stamp + frame)
+            if want is None or cls.msgname in want:
+                self._queue.extend(m for m in self.conn.mav.parse_buffer(frame) or ()
+                                   if m.get_type() != "BAD_DATA")
+        if p < n:
+            for m in self.conn.mav.parse_buffer(data[p:]) or ():
+                if m.get_type() == "BAD_DATA":
+                    self.bad_packets += 1
+                    continue
+                self.received += 1
+                if self.tlog_file is not None:
+                    self.tlog_file.write(stamp + m.get_msgbuf())
+                if want is None or m.get_type() in want:
+                    self._queue.append(m)
 
     def _statustext(self, m):
         """Collect STATUSTEXT, joining the chunks of a long one (id != 0, chunk_seq)."""

@@ -122,9 +122,9 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                 answered_once = True
                 log(f"sitl: FC answered; lockstep running ({'real time x%g' % speed if realtime else 'as fast as possible'})")
             row = sim.apply(u, armed)
-            if truth is not None:
-                truth.add(row)
             if duration is not None and sim.time_usec >= duration * 1e6:
+                if truth is not None:
+                    truth.add(row)
                 log(f"sitl: reached the requested {duration:g} s of simulation")
                 break
             if realtime:
@@ -138,6 +138,8 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
             buf = enc(sim.time_usec, sim.state)
             link.send_bytes(buf)
             t_sent = t_wait0 = time.monotonic()
+            if truth is not None:       # while the FC computes its answer
+                truth.add(row)
     finally:
         for s, h in old.items():
             signal.signal(s, h)

@@ -135,7 +135,9 @@ def test_lean_tlog_reader_equals_pymavlink(circle_run, tmp_path):
     from gcs.analysis import TLOG_TYPES, read_tlog_pymavlink
     out_path = circle_run[0] / "ISMC.tlog"
     raw = out_path.read_bytes()
-    cut = raw.index(b"\xfd", len(raw) // 2) - 8      # a record boundary near the middle
+    cut = 0                                           # a record boundary near the middle
+    while cut < len(raw) // 2:
+        cut += 8 + 12 + raw[cut + 9]                  # timestamp, MAVLink 2 header + CRC, payload
     damaged = tmp_path / "damaged.tlog"
     damaged.write_bytes(raw[:cut] + b"\x00" * 37 + b"\x55" * 11 + raw[cut:-7])
     for path in (out_path, damaged):

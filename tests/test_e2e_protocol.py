@@ -79,3 +79,36 @@ def test_sitl_stops_when_the_fc_is_lost(pair):
     code = sitl.wait(15)
     out = sitl.stdout.read()
     assert code == 3 and "link lost" in out
+
+
+def test_a_resent_state_is_answered_again_without_a_second_step(tmp_path):
+    """The simulator resends a state when the answer is late or lost: the FC must answer it
+    with the same controls and not step its controller (integrals, filters) twice."""
+    import subprocess
+    import sys
+    from fc import hilcodec
+    from gcs.experiment import free_udp_port
+    from e2e_helpers import env
+    g, h = free_udp_port(), free_udp_port()
+    gs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gs.bind(("127.0.0.1", g))
+    gs.settimeout(20)
+    fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
+                           f"udpout:127.0.0.1:{g}", "--no-storage"], env=env(), stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True)
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.settimeout(15)
+    codec = hilcodec.Codec(1, 200)
+    state = [0.0] * 12
+    try:
+        gs.recv(2048)       # its first heartbeat: the HIL socket is open
+        answers = []
+        for tu in (0, 0, 0, 1000):
+            s.sendto(codec.state(tu, state), ("127.0.0.1", h))
+            answers.append(s.recv(2048))
+        assert answers[0] == answers[1] == answers[2]       # the same datagram, same sequence
+        assert hilcodec.parse_controls(answers[3])[0] == 1000 and answers[3] != answers[0]
+    finally:
+        fc.send_signal(2)
+        out = fc.communicate(timeout=10)[0]
+    assert "stopped after 2 control steps" in out, out
