@@ -26,9 +26,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from . import frames
+from .jit import kernel
 
 NAN = float("nan")
 _COV = [NAN] + [0.0] * 20
@@ -104,16 +106,24 @@ def f32(x: float) -> float:
     return _F32.unpack(_F32.pack(x))[0]
 
 
+@kernel
+def _f32(x):
+    return np.float64(np.float32(x))
+
+
+@kernel("UniTuple(float64, 12)(UniTuple(float64, 12))")
 def roundtrip_state(s):
     """What the FC decodes from the ODOMETRY the simulator sends for state s, without packing:
     the same frame conversions and the same float32 rounding of every field."""
-    st = frames.state_to_ned(s)
-    r = lambda v: tuple(f32(x) for x in v)   # noqa: E731
-    return frames.state_from_ned(r(st["pos"]), r(st["vel"]), r(st["q"]), r(st["rates"]))
+    o = frames.odometry_from_state(s)
+    return frames.state_from_odometry((_f32(o[0]), _f32(o[1]), _f32(o[2]), _f32(o[3]), _f32(o[4]),
+                                       _f32(o[5]), _f32(o[6]), _f32(o[7]), _f32(o[8]), _f32(o[9]),
+                                       _f32(o[10]), _f32(o[11]), _f32(o[12])))
 
 
+@kernel("UniTuple(float64, 4)(UniTuple(float64, 4))")
 def roundtrip_controls(u):
     """What the simulator decodes from HIL_ACTUATOR_CONTROLS carrying u (float32 controls)."""
     tr, tp, ty = frames.torque_to_ned(u[1], u[2], u[3])
-    tphi, ttheta, tpsi = frames.torque_from_ned(f32(tr), f32(tp), f32(ty))
-    return (f32(u[0]), tphi, ttheta, tpsi)
+    tphi, ttheta, tpsi = frames.torque_from_ned(_f32(tr), _f32(tp), _f32(ty))
+    return (_f32(u[0]), tphi, ttheta, tpsi)

@@ -47,9 +47,7 @@ class Codec:
 
     def state(self, time_usec: int, s) -> bytes:
         """Paper-frame state -> ODOMETRY frame (same as fc.hil.encode_state)."""
-        st = frames.state_to_ned(s)
-        q = st["q"]
-        payload = _ODO_S.pack(time_usec, *st["pos"], *q, *st["vel"], *st["rates"], *_COV, *_COV,
+        payload = _ODO_S.pack(time_usec, *frames.odometry_from_state(tuple(s)), *_COV, *_COV,
                               LOCAL_NED, LOCAL_NED, 0, mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
         return self._frame(331, _ODO.crc_extra, payload)
 
@@ -83,7 +81,7 @@ def parse_state(buf: bytes):
     v = _ODO_S.unpack(p)
     if v[56] != LOCAL_NED or v[57] != LOCAL_NED:
         raise ValueError(f"ODOMETRY frames {v[56]}/{v[57]}: expected LOCAL_NED/LOCAL_NED")
-    s = frames.state_from_ned(v[1:4], v[8:11], v[4:8], v[11:14])
+    s = frames.state_from_odometry(v[1:14])
     if not all(x == x and abs(x) != float("inf") for x in s):
         raise ValueError("ODOMETRY carries non-finite values")
     return v[0], s

@@ -19,12 +19,15 @@ The Coriolis term C(eta, eta') of eq. (2) is not given in the paper; this model 
 The disturbance Delta = (Delta_x, Delta_y, Delta_z) is a force (N) held constant over one step
 (zero-order hold of the gust force, computed by sitl/wind.py).
 
-Everything here is plain floats and pure functions: no numpy on the 1 kHz path.
+Everything here is plain floats and pure functions, compiled as kernels (fc/jit.py) that the
+simulator process and the in-process runner share.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from fc.jit import kernel
 
 STATE_NAMES = ("px", "py", "pz", "vx", "vy", "vz",
                "phi", "theta", "psi", "dphi", "dtheta", "dpsi")
@@ -57,47 +60,105 @@ class Vehicle:
             raise ValueError("vehicle.thrust_max must be >= thrust_min")
         return v
 
+    @property
+    def params(self) -> tuple:
+        """(mass, j_phi, j_theta, j_psi, g, thrust_min, thrust_max), as the kernels take them."""
+        return (float(self.mass), float(self.j_phi), float(self.j_theta), float(self.j_psi),
+                float(self.g), float(self.thrust_min), float(self.thrust_max))
 
-def clamp_input(veh: Vehicle, u):
+
+S12 = "UniTuple(float64, 12)"
+S7 = "UniTuple(float64, 7)"
+
+
+@kernel("UniTuple(float64, 4)(" + S7 + ", UniTuple(float64, 4))")
+def clamp_k(vp, u):
     """Actuator model: total thrust limited to [thrust_min, thrust_max]; torques as commanded."""
     uz = u[0]
-    if uz < veh.thrust_min:
-        uz = veh.thrust_min
-    elif uz > veh.thrust_max:
-        uz = veh.thrust_max
+    if uz < vp[5]:
+        uz = vp[5]
+    elif uz > vp[6]:
+        uz = vp[6]
     return (uz, u[1], u[2], u[3])
 
 
-def derivative(veh: Vehicle, s, u, d):
-    """Right-hand side of eqs. (1) and (3). s: state, u: clamped input, d: force Delta (N)."""
+@kernel(S12 + "(" + S7 + ", " + S12 + ", UniTuple(float64, 4), UniTuple(float64, 3))")
+def derivative_k(vp, s, u, d):
+    """Right-hand side of eqs. (1) and (3); vp = Vehicle.params."""
     phi, theta, psi = s[6], s[7], s[8]
     cphi, sphi = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(theta), math.sin(theta)
     cpsi, spsi = math.cos(psi), math.sin(psi)
-    a = u[0] / veh.mass
-    m = veh.mass
+    m = vp[0]
+    a = u[0] / m
     return (
         s[3], s[4], s[5],
         a * (sphi * spsi + cphi * cpsi * sth) + d[0] / m,
         a * (cphi * sth * spsi - cpsi * sphi) + d[1] / m,
-        a * cth * cphi - veh.g + d[2] / m,
+        a * cth * cphi - vp[4] + d[2] / m,
         s[9], s[10], s[11],
-        u[1] / veh.j_phi, u[2] / veh.j_theta, u[3] / veh.j_psi,
+        u[1] / vp[1], u[2] / vp[2], u[3] / vp[3],
     )
+
+
+@kernel
+def _axpy(s, a, k):
+    return (s[0] + a * k[0], s[1] + a * k[1], s[2] + a * k[2], s[3] + a * k[3], s[4] + a * k[4],
+            s[5] + a * k[5], s[6] + a * k[6], s[7] + a * k[7], s[8] + a * k[8], s[9] + a * k[9],
+            s[10] + a * k[10], s[11] + a * k[11])
+
+
+@kernel(S12 + "(" + S7 + ", " + S12 + ", UniTuple(float64, 4), UniTuple(float64, 3), float64)")
+def rk4_k(vp, s, u, d, h):
+    """One classical Runge-Kutta step of length h with u and d held constant."""
+    k1 = derivative_k(vp, s, u, d)
+    h2 = 0.5 * h
+    k2 = derivative_k(vp, _axpy(s, h2, k1), u, d)
+    k3 = derivative_k(vp, _axpy(s, h2, k2), u, d)
+    k4 = derivative_k(vp, _axpy(s, h, k3), u, d)
+    h6 = h / 6.0
+    return (s[0] + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            s[1] + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            s[2] + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            s[3] + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            s[4] + h6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+            s[5] + h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+            s[6] + h6 * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
+            s[7] + h6 * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]),
+            s[8] + h6 * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8]),
+            s[9] + h6 * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9]),
+            s[10] + h6 * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10]),
+            s[11] + h6 * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]))
+
+
+@kernel("Tuple((" + S12 + ", boolean, UniTuple(float64, 4)))(" + S7 + ", " + S12
+        + ", boolean, UniTuple(float64, 4), UniTuple(float64, 3), float64)")
+def airframe_step(vp, s, landed, u, d, h):
+    """One step of the vehicle with its ground contact (see Airframe): (state, landed, input)."""
+    uc = clamp_k(vp, u)
+    if landed:
+        lift = uc[0] * math.cos(s[6]) * math.cos(s[7]) + d[2]
+        if lift <= vp[0] * vp[4]:
+            return s, True, uc
+    s = rk4_k(vp, s, uc, d, h)
+    if s[2] < 0.0 and s[5] < 0.0:
+        return (s[0], s[1], 0.0, 0.0, 0.0, 0.0, s[6], s[7], s[8], 0.0, 0.0, 0.0), True, uc
+    return s, False, uc
+
+
+def clamp_input(veh: Vehicle, u):
+    """Actuator model: total thrust limited to [thrust_min, thrust_max]; torques as commanded."""
+    return clamp_k(veh.params, tuple(u))
+
+
+def derivative(veh: Vehicle, s, u, d):
+    """Right-hand side of eqs. (1) and (3). s: state, u: clamped input, d: force Delta (N)."""
+    return derivative_k(veh.params, tuple(s), tuple(u), tuple(d))
 
 
 def rk4_step(veh: Vehicle, s, u, d, h: float):
     """One classical Runge-Kutta step of length h with u and d held constant."""
-    k1 = derivative(veh, s, u, d)
-    h2 = 0.5 * h
-    s2 = [x + h2 * k for x, k in zip(s, k1)]
-    k2 = derivative(veh, s2, u, d)
-    s3 = [x + h2 * k for x, k in zip(s, k2)]
-    k3 = derivative(veh, s3, u, d)
-    s4 = [x + h * k for x, k in zip(s, k3)]
-    k4 = derivative(veh, s4, u, d)
-    h6 = h / 6.0
-    return [x + h6 * (a + 2.0 * b + 2.0 * c + e) for x, a, b, c, e in zip(s, k1, k2, k3, k4)]
+    return list(rk4_k(veh.params, tuple(s), tuple(u), tuple(d), h))
 
 
 def hover_thrust(veh: Vehicle, phi: float = 0.0, theta: float = 0.0) -> float:
@@ -118,22 +179,10 @@ class Airframe:
         if len(state0) != 12:
             raise ValueError("initial state needs 12 values")
         self.veh = veh
-        self.s = [float(x) for x in state0]
+        self.vp = veh.params
+        self.s = tuple(float(x) for x in state0)
         self.landed = landed and self.s[2] <= 0.0
 
     def step(self, u, d, h: float):
-        veh = self.veh
-        uc = clamp_input(veh, u)
-        if self.landed:
-            lift = uc[0] * math.cos(self.s[6]) * math.cos(self.s[7]) + d[2]
-            if lift <= veh.mass * veh.g:
-                return uc
-            self.landed = False
-        s = rk4_step(veh, self.s, uc, d, h)
-        if s[2] < 0.0 and s[5] < 0.0:
-            s[2] = 0.0
-            for i in (3, 4, 5, 9, 10, 11):
-                s[i] = 0.0
-            self.landed = True
-        self.s = s
+        self.s, self.landed, uc = airframe_step(self.vp, self.s, self.landed, tuple(u), tuple(d), h)
         return uc

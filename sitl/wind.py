@@ -35,6 +35,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
+from fc.jit import kernel
+
 FT = 0.3048
 KT = 0.514444
 
@@ -189,34 +191,53 @@ class DrydenGust:
         # the same matrices as plain floats for the 1 kHz step
         (Pu, Lu, Cu, xu), (Pv, Lv, Cv, xv), (Pw, Lw, Cw, xw) = self._blocks
         flat = lambda M: [float(x) for x in np.asarray(M).ravel()]   # noqa: E731
-        self._f = ((float(Pu[0, 0]), float(Lu[0, 0]), float(Cu[0])),
-                   (flat(Pv), flat(Lv), flat(Cv)), (flat(Pw), flat(Lw), flat(Cw)))
-        self._x = [float(xu[0]), float(xv[0]), float(xv[1]), float(xw[0]), float(xw[1])]
+        self._f = tuple([float(Pu[0, 0]), float(Lu[0, 0]), float(Cu[0])] + flat(Pv) + flat(Lv)
+                        + flat(Cv) + flat(Pw) + flat(Lw) + flat(Cw))
+        self._x = (float(xu[0]), float(xv[0]), float(xv[1]), float(xw[0]), float(xw[1]))
 
     def _noise(self):
         if self._i >= len(self._chunk):
-            self._chunk = self.rng.standard_normal((4096, 5)).tolist()
+            self._chunk = [tuple(r) for r in self.rng.standard_normal((4096, 5)).tolist()]
             self._i = 0
         n = self._chunk[self._i]
         self._i += 1
         return n
 
     def step(self):
-        """Advance one step; returns the gust (u, v, w) before the step. Plain floats: the
-        first-order u filter and the two second-order v, w filters written out."""
-        n0, n1, n2, n3, n4 = self._noise()
-        (pu, lu, cu), (pv, lv, cv), (pw, lw, cw) = self._f
-        xu = self._x[0]
-        xv0, xv1, xw0, xw1 = self._x[1], self._x[2], self._x[3], self._x[4]
-        u = cu * xu
-        v = cv[0] * xv0 + cv[1] * xv1
-        w = cw[0] * xw0 + cw[1] * xw1
-        self._x = [pu * xu + lu * n0,
-                   pv[0] * xv0 + pv[1] * xv1 + lv[0] * n1 + lv[1] * n2,
-                   pv[2] * xv0 + pv[3] * xv1 + lv[2] * n1 + lv[3] * n2,
-                   pw[0] * xw0 + pw[1] * xw1 + lw[0] * n3 + lw[1] * n4,
-                   pw[2] * xw0 + pw[3] * xw1 + lw[2] * n3 + lw[3] * n4]
-        return (u, v, w)
+        """Advance one step; returns the gust (u, v, w) before the step."""
+        self._x, g = dryden_step(self._f, self._x, self._noise())
+        return g
+
+
+@kernel("Tuple((UniTuple(float64, 5), UniTuple(float64, 3)))(UniTuple(float64, 23), "
+        "UniTuple(float64, 5), UniTuple(float64, 5))")
+def dryden_step(f, x, n):
+    """One step of the three shaping filters, written out: the first-order u filter and the two
+    second-order v, w filters. f = (phi_u, l_u, c_u, Phi_v (4), L_v (4), C_v (2), Phi_w (4),
+    L_w (4), C_w (2)); x = (x_u, x_v (2), x_w (2)); n: five unit normal draws.
+    Returns (x after the step, gust (u, v, w) before it)."""
+    pu, lu, cu = f[0], f[1], f[2]
+    xu, xv0, xv1, xw0, xw1 = x
+    u = cu * xu
+    v = f[11] * xv0 + f[12] * xv1
+    w = f[21] * xw0 + f[22] * xw1
+    xn = (pu * xu + lu * n[0],
+          f[3] * xv0 + f[4] * xv1 + f[7] * n[1] + f[8] * n[2],
+          f[5] * xv0 + f[6] * xv1 + f[9] * n[1] + f[10] * n[2],
+          f[13] * xw0 + f[14] * xw1 + f[17] * n[3] + f[18] * n[4],
+          f[15] * xw0 + f[16] * xw1 + f[19] * n[3] + f[20] * n[4])
+    return xn, (u, v, w)
+
+
+@kernel
+def window_active(enabled, windowed, w0, w1, t):
+    return enabled and ((not windowed) or (w0 <= t and t < w1))
+
+
+@kernel
+def gust_force(c, r, g, vel):
+    """Delta = c (gust - r v), per axis, N."""
+    return (c[0] * (g[0] - r * vel[0]), c[1] * (g[1] - r * vel[1]), c[2] * (g[2] - r * vel[2]))
 
 
 class Disturbance:
@@ -225,20 +246,17 @@ class Disturbance:
     def __init__(self, cfg: WindConfig, h: float, seed: int):
         self.cfg = cfg
         self.gust = DrydenGust(cfg, h, seed)
-        self.c = cfg.drag_coeff
-        self.r = cfg.relative
+        self.c = tuple(float(x) for x in cfg.drag_coeff)
+        self.r = float(cfg.relative)
 
     def active(self, t: float) -> bool:
-        if not self.cfg.enabled:
-            return False
         w = self.cfg.window
-        return w is None or (w[0] <= t < w[1])
+        return window_active(bool(self.cfg.enabled), w is not None, float(w[0]) if w else 0.0,
+                             float(w[1]) if w else 0.0, t)
 
     def step(self, t: float, vel):
         """Advance the gust one step; returns (force Delta (N), gust velocity (m/s))."""
         g = self.gust.step()
         if not self.active(t):
             return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-        c, r = self.c, self.r
-        f = (c[0] * (g[0] - r * vel[0]), c[1] * (g[1] - r * vel[1]), c[2] * (g[2] - r * vel[2]))
-        return f, g
+        return gust_force(self.c, self.r, g, vel), g
