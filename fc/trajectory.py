@@ -6,15 +6,15 @@ an interpolating spline would turn that quantisation into acceleration noise of 
 `m` samples (m = 1: the interpolating not-a-knot spline). The mission's timing item carries
 m for the horizontal axes and for z / yaw (fc/mission.py).
 
-Evaluation is plain-float Horner on the piecewise-polynomial form; before the first sample the
+Evaluation is Horner on the piecewise-polynomial form, a compiled kernel (traj_eval); before the first sample the
 reference holds the first point, after the last it holds the last point (zero derivatives).
 """
 from __future__ import annotations
 
-import bisect
-
 import numpy as np
 from scipy.interpolate import CubicSpline, PPoly, make_lsq_spline
+
+from .jit import kernel
 
 
 def _fit(t: np.ndarray, y: np.ndarray, m: int) -> PPoly:
@@ -41,21 +41,37 @@ class _Axis:
         x = np.asarray(pp.x)
         c = np.asarray(pp.c)
         keep = np.nonzero(np.diff(x) > 0)[0]
-        self.x = [float(v) for v in x[keep]] + [float(x[-1])]
-        self.c = [tuple(float(v) for v in c[:, i]) for i in keep]
+        self.x = np.append(x[keep], x[-1]).astype(float)
+        self.c = np.ascontiguousarray(c[:, keep].T, dtype=float)
         self.y0 = float(pp(x[0]))
         self.y1 = float(pp(x[-1]))
 
-    def eval(self, t: float):
-        x = self.x
-        if t < x[0]:
-            return self.y0, 0.0, 0.0
-        if t > x[-1]:
-            return self.y1, 0.0, 0.0
-        i = min(bisect.bisect_right(x, t) - 1, len(self.c) - 1)
-        a, b, c, d = self.c[i]
-        s = t - x[i]
-        return (((a * s + b) * s + c) * s + d, (3.0 * a * s + 2.0 * b) * s + c, 6.0 * a * s + 2.0 * b)
+
+@kernel
+def _axis_eval(X, C, Y, i, xs, nb, t):
+    if t < X[xs]:
+        return Y[2 * i], 0.0, 0.0
+    if t > X[xs + nb - 1]:
+        return Y[2 * i + 1], 0.0, 0.0
+    j = np.searchsorted(X[xs:xs + nb], t, side="right") - 1
+    if j > nb - 2:
+        j = nb - 2
+    r = xs - i + j                    # axis i has nb - 1 polynomial pieces
+    a, b, c, d = C[r, 0], C[r, 1], C[r, 2], C[r, 3]
+    s = t - X[xs + j]
+    return (((a * s + b) * s + c) * s + d, (3.0 * a * s + 2.0 * b) * s + c, 6.0 * a * s + 2.0 * b)
+
+
+@kernel("UniTuple(float64, 12)(float64[:], float64[:, :], int64[:], float64[:], float64)")
+def traj_eval(X, C, off, Y, t):
+    """(x, y, z, x', y', z', x'', y'', z'', psi, psi', psi'') at t from the packed splines:
+    X the breakpoints of the four axes one after the other (axis i from off[i] to off[i+1]),
+    C their cubic pieces (a, b, c, d) in the same order, Y the held values before / after."""
+    x, xd, xdd = _axis_eval(X, C, Y, 0, off[0], off[1] - off[0], t)
+    y, yd, ydd = _axis_eval(X, C, Y, 1, off[1], off[2] - off[1], t)
+    z, zd, zdd = _axis_eval(X, C, Y, 2, off[2], off[3] - off[2], t)
+    p, pd, pdd = _axis_eval(X, C, Y, 3, off[3], off[4] - off[3], t)
+    return (x, y, z, xd, yd, zd, xdd, ydd, zdd, p, pd, pdd)
 
 
 class Trajectory:
@@ -74,13 +90,20 @@ class Trajectory:
             raise ValueError("trajectory: positions must be finite")
         yaw = np.zeros(len(t)) if yaw is None else np.unwrap(np.asarray(yaw, dtype=float))
         self.t0, self.t1 = float(t[0]), float(t[-1])
-        self.axes = [_Axis(_fit(t, xyz[:, 0], m_xy)), _Axis(_fit(t, xyz[:, 1], m_xy)),
-                     _Axis(_fit(t, xyz[:, 2], m_z)), _Axis(_fit(t, yaw, m_z))]
+        axes = [_Axis(_fit(t, xyz[:, 0], m_xy)), _Axis(_fit(t, xyz[:, 1], m_xy)),
+                _Axis(_fit(t, xyz[:, 2], m_z)), _Axis(_fit(t, yaw, m_z))]
+        self.X = np.concatenate([a.x for a in axes])
+        self.C = np.ascontiguousarray(np.concatenate([a.c for a in axes]))
+        self.off = np.cumsum([0] + [len(a.x) for a in axes]).astype(np.int64)
+        self.Y = np.array([v for a in axes for v in (a.y0, a.y1)])
 
     @property
     def duration(self) -> float:
         return self.t1
 
+    def eval_flat(self, t: float):
+        return traj_eval(self.X, self.C, self.off, self.Y, t)
+
     def eval(self, t: float):
-        (x, xd, xdd), (y, yd, ydd), (z, zd, zdd), (p, pd, pdd) = (a.eval(t) for a in self.axes)
-        return (x, y, z), (xd, yd, zd), (xdd, ydd, zdd), p, pd, pdd
+        r = traj_eval(self.X, self.C, self.off, self.Y, t)
+        return r[0:3], r[3:6], r[6:9], r[9], r[10], r[11]

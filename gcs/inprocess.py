@@ -1,24 +1,91 @@
-"""One process, no transport: the same physics and control code as sitl + fc, stepped directly.
+"""One process, no transport: the same physics and control kernels as sitl + fc, in one loop.
 
-Each step does what the lockstep HIL exchange does, minus the sockets and pymavlink: the state
+Each step does what the lockstep HIL exchange does, minus the sockets and the codec: the state
 goes through the ODOMETRY conversions and float32 rounding (fc.hil.roundtrip_state), the FC's
-controller runs on it at the mission time the FC would compute, and the input goes back through
-the HIL_ACTUATOR_CONTROLS rounding (fc.hil.roundtrip_controls). The simulator is armed on the
-first step, which is when the mission starts in `gcs experiment` (AUTO, then arm). So a run here
-reproduces the three-process run's truth log bit for bit (tests/test_inprocess.py).
+control_step runs on it at the mission time the FC would compute, and the input goes back
+through the HIL_ACTUATOR_CONTROLS rounding (fc.hil.roundtrip_controls) into the simulator's
+airframe_step, with the Dryden gust drawn from the same generator in the same order. The
+simulator is armed on the first step, which is when the mission starts in `gcs experiment`
+(AUTO, then arm). So a run here reproduces the three-process run's truth log bit for bit
+(tests/test_e2e.py), and it is the loop `run_kernel` that numba compiles around the very
+kernels the processes call one by one.
+
+`simulate` runs one mission; `campaign` runs many on all cores (the kernels release the GIL, so
+threads run in parallel) and scores each with the error indices of gcs.analysis.
 """
 from __future__ import annotations
 
+import math
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from fc import hil
-from fc.control import FlightController
+from fc.control import FlightController, control_reset, control_step
+from fc.jit import kernel
 from fc.mission import trajectory_from_items
 from fc.params import ParamStore
-from sitl.node import Simulator
+from fc.trajectory import traj_eval
+from sitl.dynamics import airframe_step
 from sitl.truthlog import DTYPE, FIELDS
+from sitl.wind import DrydenGust, dryden_step, gust_force, window_active
+
+CHUNK = 4096        # DrydenGust draws its unit noise 4096 steps at a time
+N_REF = 6           # per step: reference x, y, z and the attitude command phi_c, theta_c, r_psi
+
+
+@kernel
+def run_kernel(n, h_us, h_sim, vp, s, landed, G, M, X, C, off, Y, f, x, noise, enabled, windowed,
+               w0, w1, c, r, rows, refs, keep):
+    """n steps from state s; fills rows (n x 26, the truth log) and refs (n x N_REF) if keep.
+    Returns (energy, final state)."""
+    h = h_us * 1e-6
+    energy = 0.0
+    for k in range(n):
+        tu = k * h_us
+        sr = hil.roundtrip_state(s)
+        if k == 0:
+            control_reset(G, M, sr[6], sr[7])
+        ref = traj_eval(X, C, off, Y, tu * 1e-6)
+        o = control_step(G, M, sr, ref, h)
+        energy += (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] + o[3] * o[3]) * h
+        u = hil.roundtrip_controls((o[0], o[1], o[2], o[3]))
+        # the simulator's step (sitl.node.Simulator.apply, armed from step 0)
+        tf = k * h_sim
+        x, g = dryden_step(f, x, (noise[k, 0], noise[k, 1], noise[k, 2], noise[k, 3], noise[k, 4]))
+        if window_active(enabled, windowed, w0, w1, tf):
+            d = gust_force(c, r, g, (s[3], s[4], s[5]))
+        else:
+            d = (0.0, 0.0, 0.0)
+            g = (0.0, 0.0, 0.0)
+        was_landed = landed
+        s0 = s
+        s, landed, uc = airframe_step(vp, s, landed, u, d, h_sim)
+        if keep:
+            row = rows[k]
+            row[0] = k * h_sim
+            row[1] = tf
+            for i in range(12):
+                row[2 + i] = s0[i]
+            for i in range(4):
+                row[14 + i] = uc[i]
+            for i in range(3):
+                row[18 + i] = g[i]
+                row[21 + i] = d[i]
+            row[24] = 1.0 if was_landed else 0.0
+            row[25] = 1.0
+            rf = refs[k]
+            rf[0], rf[1], rf[2] = ref[0], ref[1], ref[2]
+            rf[3], rf[4], rf[5] = o[10], o[11], o[6]
+    return energy, s
+
+
+def _noise(gust: DrydenGust, n: int) -> np.ndarray:
+    """The unit normals DrydenGust.step would draw over n steps, in the same order."""
+    k = -(-n // CHUNK)
+    return np.concatenate([gust.rng.standard_normal((CHUNK, 5)) for _ in range(k)])[:n]
 
 
 def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = None,
@@ -29,27 +96,65 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
         store.set(k, v)
     ctrl = FlightController(store.gains())
     traj, _, _ = trajectory_from_items(items)
-    sim = Simulator(sitl_cfg, seed=seed)
+    h_us = int(round(sitl_cfg.step * 1e6))
     n = int(round(duration / sitl_cfg.step)) + 1
-    h_us = sim.h_us
-    rows = np.zeros((n, len(FIELDS))) if keep_truth else None
-    energy = 0.0
-    h = h_us * 1e-6
+    wind = sitl_cfg.wind
+    gust = DrydenGust(wind, sitl_cfg.step, sitl_cfg.seed if seed is None else seed)
+    noise = _noise(gust, n)
+    s0 = tuple(float(v) for v in sitl_cfg.initial_state)
+    rows = np.zeros((n if keep_truth else 1, len(FIELDS)))
+    refs = np.zeros((n if keep_truth else 1, N_REF))
+    w = wind.window
     t0 = time.perf_counter()
-    for k in range(n):
-        tu = sim.time_usec
-        s = hil.roundtrip_state(sim.state)
-        if k == 0:
-            ctrl.reset(s)
-        out = ctrl.update(s, traj.eval(tu * 1e-6), h)
-        u = out.u
-        energy += (u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + u[3] * u[3]) * h
-        row = sim.apply(hil.roundtrip_controls(u), True)
-        if keep_truth:
-            rows[k] = row
+    energy, s = run_kernel(n, h_us, float(sitl_cfg.step), sitl_cfg.vehicle.params, s0, s0[2] <= 0.0,
+                           ctrl.G, ctrl.M, traj.X, traj.C, traj.off, traj.Y, gust._f, gust._x, noise,
+                           bool(wind.enabled), w is not None, float(w[0]) if w else 0.0,
+                           float(w[1]) if w else 0.0, tuple(float(v) for v in wind.drag_coeff),
+                           float(wind.relative), rows, refs, keep_truth)
     wall = time.perf_counter() - t0
-    res = {"steps": n, "wall_seconds": wall, "simulated_seconds": n * h,
-           "real_time_factor": n * h / wall, "energy": energy, "final_state": list(sim.state)}
+    res = {"steps": n, "wall_seconds": wall, "simulated_seconds": n * h_us * 1e-6,
+           "real_time_factor": n * h_us * 1e-6 / wall, "energy": energy, "final_state": list(s)}
     if keep_truth:
-        res["truth"] = rows.view(DTYPE).ravel() if rows.flags.c_contiguous else rows
+        res["truth"] = rows.view(DTYPE).ravel()
+        res["reference"] = refs
     return res
+
+
+def score(res: dict, duration: float | None = None) -> dict:
+    """The error indices of gcs.analysis from a kept run, sampled at every step (1 kHz):
+    translation and altitude against the reference, attitude against the outer loop's command
+    (what ATTITUDE_TARGET carries), and the control energy."""
+    from .analysis import indices, wrap
+    d, ref = res["truth"], res["reference"]
+    t = d["t_flight"]
+    sel = t <= duration + 1e-9 if duration else np.ones(len(t), bool)
+    e = np.stack([d["px"] - ref[:, 0], d["py"] - ref[:, 1], d["pz"] - ref[:, 2]], axis=1)[sel]
+    ea = np.stack([d["phi"] - ref[:, 3], d["theta"] - ref[:, 4], wrap(d["psi"] - ref[:, 5])], axis=1)[sel]
+    return {"translation": indices(t[sel], e), "altitude": indices(t[sel], e[:, 2]),
+            "attitude": indices(t[sel], ea), "energy": res["energy"]}
+
+
+def campaign(jobs, workers: int | None = None, progress=None) -> dict:
+    """Run many missions: jobs is a list of dicts with the arguments of simulate (sitl_cfg,
+    params, items, duration, seed) and an optional "name". Threads, as many as cores (the
+    compiled loop releases the GIL). Returns per-run scores and the throughput."""
+    workers = workers or os.cpu_count() or 1
+
+    def one(job):
+        r = simulate(job["sitl_cfg"], job["params"], job["items"], job["duration"],
+                     seed=job.get("seed"), keep_truth=True)
+        out = {"name": job.get("name"), "seed": job.get("seed"), "wall_seconds": r["wall_seconds"],
+               "simulated_seconds": r["simulated_seconds"], **score(r, job["duration"])}
+        if progress:
+            progress(out)
+        return out
+
+    warm = dict(jobs[0], duration=min(0.01, jobs[0]["duration"]))
+    simulate(warm["sitl_cfg"], warm["params"], warm["items"], warm["duration"])   # compile once
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=workers) as ex:
+        runs = list(ex.map(one, jobs))
+    wall = time.perf_counter() - t0
+    sim = sum(r["simulated_seconds"] for r in runs)
+    return {"runs": runs, "workers": workers, "wall_seconds": wall, "simulated_seconds": sim,
+            "simulated_seconds_per_wall_second": sim / wall if wall > 0 else math.inf}
