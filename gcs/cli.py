@@ -4,6 +4,7 @@
     gcs synth --verify K1 K2 --alpha A --eps E [--json]         certify given gains
     gcs experiment CONFIG.yaml --out DIR [--duration S] [--controllers PD,DSMC,ISMC] [--seed N]
     gcs analyze LOG.tlog [--json] [--duration S]
+    gcs campaign CONFIG.yaml --out DIR [--seeds 1-8] [--controllers ...] [--duration S] [--workers N]
 """
 from __future__ import annotations
 
@@ -101,6 +102,46 @@ def cmd_experiment(a) -> int:
         return 1
     except KeyboardInterrupt:
         print("gcs experiment: interrupted; processes stopped", file=sys.stderr)
+        return 130
+    return 0
+
+
+def _seeds(text: str):
+    """'1-8' or '1,4,9' or '5' -> list of ints."""
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        if "-" in part[1:]:
+            a, b = part.split("-", 1) if not part.startswith("-") else (part, part)
+            lo, hi = int(a), int(b)
+            if hi < lo:
+                raise ValueError(f"empty seed range {part}")
+            out.extend(range(lo, hi + 1))
+        else:
+            out.append(int(part))
+    return out
+
+
+def cmd_campaign(a) -> int:
+    from .campaign import run_campaign
+    from .experiment import ExperimentError
+    try:
+        seeds = _seeds(a.seeds)
+    except ValueError as e:
+        print(f"gcs campaign: --seeds {a.seeds!r}: {e}", file=sys.stderr)
+        return 2
+    if a.workers is not None and a.workers < 1:
+        print("gcs campaign: --workers must be >= 1", file=sys.stderr)
+        return 2
+    ctrls = [c.strip().upper() for c in a.controllers.split(",")] if a.controllers else None
+    try:
+        run_campaign(a.config, a.out, seeds, controllers=ctrls, duration=a.duration,
+                     workers=a.workers)
+    except ExperimentError as e:
+        print(f"gcs campaign: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("gcs campaign: interrupted", file=sys.stderr)
         return 130
     return 0
 
@@ -230,6 +271,14 @@ def main(argv=None) -> int:
     e.add_argument("--controllers", default=None, help="comma list, e.g. PD,DSMC,ISMC")
     e.add_argument("--seed", type=int, default=None, help="gust seed (default: config)")
     e.set_defaults(func=cmd_experiment)
+    ca = sub.add_parser("campaign", help="many runs in one process (no transport), scored")
+    ca.add_argument("config", help="experiment YAML (configs/experiments/...)")
+    ca.add_argument("--seeds", default="1-8", help="gust seeds: 1-8, or 1,4,9 (default 1-8)")
+    ca.add_argument("--controllers", default=None, help="comma list (default: the config's)")
+    ca.add_argument("--duration", type=float, default=None, help="mission length, s (default: config)")
+    ca.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
+    ca.add_argument("--out", required=True, help="output directory (campaign.json, campaign.md)")
+    ca.set_defaults(func=cmd_campaign)
     n = sub.add_parser("analyze", help="error indices and energy from a .tlog")
     n.add_argument("log")
     n.add_argument("--duration", type=float, default=None, help="analyse [0, S] of mission time")

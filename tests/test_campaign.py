@@ -1,0 +1,45 @@
+"""gcs campaign: many in-process runs on threads, scored like the telemetry analysis."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from e2e_helpers import ROOT, env
+
+
+def test_campaign_runs_scores_and_summarises(tmp_path):
+    from gcs.campaign import run_campaign
+    from gcs.experiment import load_config
+    from gcs.inprocess import score, simulate
+    from gcs.trajectories import mission_items
+    cfg_path = f"{ROOT}/configs/experiments/paper_circle.yaml"
+    out = run_campaign(cfg_path, str(tmp_path), [3, 4], controllers=["PD", "ISMC"], duration=6.0,
+                       workers=2, log=lambda s: None)
+    d = json.loads((tmp_path / "campaign.json").read_text())
+    assert (tmp_path / "campaign.md").read_text().count("|") > 10
+    assert [(r["name"], r["seed"]) for r in d["runs"]] == [("PD", 3), ("PD", 4), ("ISMC", 3), ("ISMC", 4)]
+    # a run in the pool is the same as the same run alone
+    cfg = load_config(cfg_path)
+    tr = cfg["trajectory"]
+    items = mission_items(cfg["trajectory_obj"], 6.0, tr["sample_dt"], tr["knots_xy"], tr.get("knots_z", 1))
+    alone = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=2), items, 6.0, seed=4)
+    r = d["runs"][3]
+    assert r["energy"] == alone["energy"]
+    assert r["attitude"] == score(alone, 6.0)["attitude"]
+    s = d["summary"]["ISMC"]
+    assert s["runs"] == 2
+    assert s["energy"]["mean"] == pytest.approx(np.mean([x["energy"] for x in d["runs"][2:]]))
+    assert out["simulated_seconds"] == pytest.approx(4 * 6.001)
+
+
+def test_campaign_bad_arguments(tmp_path):
+    cfg = f"{ROOT}/configs/experiments/paper_circle.yaml"
+    for args, code, text in ((["--seeds", "5-2"], 2, "empty seed range"),
+                             (["--seeds", "x"], 2, "--seeds"),
+                             (["--workers", "0"], 2, "--workers"),
+                             (["--controllers", "FOO"], 1, "unknown controller")):
+        p = subprocess.run([sys.executable, "-m", "gcs", "campaign", cfg, "--out", str(tmp_path), *args],
+                           capture_output=True, text=True, env=env(), timeout=120)
+        assert p.returncode == code and text in p.stderr and "Traceback" not in p.stderr, p.stderr
