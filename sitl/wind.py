@@ -33,7 +33,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import expm, solve_continuous_lyapunov
 
 from fc.jit import kernel
 
@@ -54,6 +53,35 @@ def mil8785c_low_altitude(altitude_m: float, w20_mps: float) -> dict:
 
 PAPER = {"L_u": 200.0, "L_v": 200.0, "L_w": 50.0,
          "sigma_u": 1.06, "sigma_v": 1.06, "sigma_w": 0.7}
+
+
+def expm(M) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of the Taylor series (the matrices here are
+    at most 4 x 4 with small norm; numpy only, so that the simulator needs no scipy)."""
+    M = np.asarray(M, dtype=float)
+    nrm = float(np.max(np.sum(np.abs(M), axis=1))) if M.size else 0.0
+    j = max(0, int(math.ceil(math.log2(nrm)))) if nrm > 1.0 else 0
+    X = M / (2.0 ** j)
+    E = np.eye(len(M))
+    term = np.eye(len(M))
+    for k in range(1, 40):
+        term = term @ X / k
+        E = E + term
+        if float(np.max(np.abs(term))) <= 1e-18 * float(np.max(np.abs(E))):
+            break
+    for _ in range(j):
+        E = E @ E
+    return E
+
+
+def solve_continuous_lyapunov(A, Q) -> np.ndarray:
+    """X with A X + X A^T = Q, through the Kronecker form (small A)."""
+    A = np.asarray(A, dtype=float)
+    n = len(A)
+    K = np.kron(np.eye(n), A) + np.kron(A, np.eye(n))
+    x = np.linalg.solve(K, np.asarray(Q, dtype=float).reshape(-1, order="F"))
+    X = x.reshape((n, n), order="F")
+    return 0.5 * (X + X.T)
 
 
 def shaping_filter(kind: str, sigma: float, L: float, V: float):

@@ -131,3 +131,34 @@ def test_infeasible_trajectory_refused():
     bad = [its[0]] + [Item(**{**it.__dict__, "x": it.x * 1000}) for it in its[1:]]
     with pytest.raises(MissionInvalid, match="check the units"):
         trajectory_from_items(bad)
+
+
+@pytest.mark.parametrize("n,natural", [(2, True), (3, True), (4, False), (7, False), (7, True), (2000, False)])
+def test_interpolating_spline_equals_scipys(n, natural):
+    """The FC fits without scipy (it stays out of the FC's memory); the splines are scipy's."""
+    from scipy.interpolate import CubicSpline
+    from fc.trajectory import interpolating_spline
+    rng = np.random.default_rng(n)
+    t = np.cumsum(rng.uniform(0.05, 0.15, n))
+    y = np.sin(t) + rng.normal(0, 1e-3, n)
+    x, pieces = interpolating_spline(t, y, natural=natural)
+    ref = CubicSpline(t, y, bc_type="natural" if natural else "not-a-knot")
+    assert np.array_equal(x, ref.x)
+    assert np.allclose(pieces, ref.c.T, rtol=1e-10, atol=1e-10 * np.abs(ref.c).max())
+
+
+@pytest.mark.parametrize("n,m", [(5000, 10), (5000, 3), (40, 10), (17, 4)])
+def test_lsq_spline_equals_scipys(n, m):
+    from scipy.interpolate import PPoly, make_lsq_spline
+    from fc.trajectory import lsq_spline
+    rng = np.random.default_rng(m)
+    t = np.arange(n) * 0.1
+    y = 5 * np.cos(0.3 * t) + np.round(rng.normal(0, 1e-4, n), 4)
+    knots = np.append(t[::m][:-1], t[-1]) if (n - 1) % m else t[::m]
+    x, pieces = lsq_spline(t, y, knots)
+    pp = PPoly.from_spline(make_lsq_spline(t, y, np.r_[[knots[0]] * 3, knots, [knots[-1]] * 3], k=3))
+    keep = np.nonzero(np.diff(pp.x) > 0)[0]
+    ref = pp.c[:, keep].T
+    assert np.array_equal(x, np.append(pp.x[keep], pp.x[-1]))
+    for col in range(4):       # a s^3, b s^2, c s, d: each within 1e-9 of its own scale
+        assert np.allclose(pieces[:, col], ref[:, col], rtol=0, atol=1e-9 * np.abs(ref[:, col]).max())

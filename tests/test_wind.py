@@ -72,3 +72,20 @@ def test_window_and_force_model():
 def test_wind_config_errors(bad, msg):
     with pytest.raises(ValueError, match=msg):
         WindConfig.from_dict(bad)
+
+
+def test_expm_and_lyapunov_equal_scipys():
+    """The simulator discretises the shaping filters without scipy; the matrices are scipy's."""
+    import scipy.linalg as sl
+    from sitl import wind
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        n = int(rng.integers(1, 5))
+        M = rng.normal(size=(n, n)) * 10 ** rng.uniform(-4, 0)
+        ref = sl.expm(M)
+        assert np.max(np.abs(wind.expm(M) - ref)) <= 1e-13 * np.max(np.abs(ref))
+    for kind, L in (("u", 200.0), ("v", 200.0), ("w", 50.0)):
+        A, B, C, P = wind.shaping_filter(kind, 1.0, L, 10.0)
+        ref = sl.solve_continuous_lyapunov(A, -B @ B.T)
+        assert np.max(np.abs(P - ref)) <= 1e-14 * np.max(np.abs(ref))
+        assert np.max(np.abs(A @ P + P @ A.T + B @ B.T)) <= 1e-13 * np.max(np.abs(P))
