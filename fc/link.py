@@ -5,11 +5,15 @@
 """
 from __future__ import annotations
 
+import os
 import socket
+import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from .hil import make_mav
+
+_yield = getattr(os, "sched_yield", lambda: None)
 
 
 def parse_endpoint(url: str):
@@ -82,6 +86,21 @@ class UdpLink:
             if self.kind == "udpin":
                 self.peer = addr
             out.append(data)
+
+    def poll(self, spin: float):
+        """Datagrams waiting now, or arriving within `spin` seconds of polling (the lockstep's
+        answer comes within ~50 us: polling saves a blocking wait's wake-up latency). Between
+        polls the CPU is offered to any other runnable process (sched_yield), so that two
+        lockstep pairs on two cores do not starve each other. [] if nothing came."""
+        data = self.recv_raw()
+        if data or spin <= 0:
+            return data
+        end = time.perf_counter() + spin
+        while True:
+            _yield()
+            data = self.recv_raw()
+            if data or time.perf_counter() >= end:
+                return data
 
     def parse(self, data: bytes):
         """pymavlink messages in one datagram; bad ones are counted and dropped."""

@@ -805,10 +805,7 @@ def serve(ap: Autopilot, log=print, spin: float = 0.0003) -> int:
         while not stop["flag"]:
             # poll the HIL socket for a short while after each answer (the next state follows
             # within ~100 us in lockstep) before sleeping in select
-            data = hil_link.recv_raw()
-            spin_end = time.perf_counter() + spin
-            while not data and time.perf_counter() < spin_end:
-                data = hil_link.recv_raw()
+            data = hil_link.poll(spin)
             if data:
                 r = [hil_link.sock]
                 # the GCS socket is read every step while a ground station is talking to us

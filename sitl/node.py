@@ -82,10 +82,7 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
         while not stop["flag"]:
             # the FC answers within ~100 us: poll the socket for a short while before sleeping
             # in select, which saves the wake-up latency of a blocking wait on every step
-            data = link.recv_raw()
-            spin_end = time.perf_counter() + spin
-            while not data and time.perf_counter() < spin_end:
-                data = link.recv_raw()
+            data = link.poll(spin)
             if not data:
                 r, _, _ = select.select([link.sock], [], [], resend)
                 data = link.recv_raw() if r else []
