@@ -28,6 +28,20 @@ LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED
 ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
+def frame(seq: int, sysid: int, compid: int, msgid: int, crc_extra: int, payload: bytes) -> bytes:
+    """One unsigned MAVLink 2 frame around a full-length payload, as pymavlink builds it."""
+    n = len(payload)
+    while n > 1 and payload[n - 1] == 0:    # MAVLink 2 truncates trailing zeros (keeps 1)
+        n -= 1
+    payload = payload[:n]
+    hdr = _HDR.pack(0xFD, n, 0, 0, seq, sysid, compid, msgid & 0xFFFF, msgid >> 16)
+    crc = _mcrf4xx(hdr[1:] + payload + bytes((crc_extra,)), 0xFFFF)
+    return hdr + payload + _CRC.pack(crc)
+
+
+_CRC = struct.Struct("<H")
+
+
 class Codec:
     """One endpoint's sender ids and sequence counter."""
     __slots__ = ("sysid", "compid", "seq")
@@ -36,14 +50,9 @@ class Codec:
         self.sysid, self.compid, self.seq = sysid, compid, 0
 
     def _frame(self, msgid: int, crc_extra: int, payload: bytes) -> bytes:
-        n = len(payload)
-        while n > 1 and payload[n - 1] == 0:    # MAVLink 2 truncates trailing zeros (keeps 1)
-            n -= 1
-        payload = payload[:n]
-        hdr = _HDR.pack(0xFD, n, 0, 0, self.seq, self.sysid, self.compid, msgid & 0xFFFF, msgid >> 16)
+        buf = frame(self.seq, self.sysid, self.compid, msgid, crc_extra, payload)
         self.seq = (self.seq + 1) & 0xFF
-        crc = _mcrf4xx(hdr[1:] + payload + bytes((crc_extra,)), 0xFFFF)
-        return hdr + payload + struct.pack("<H", crc)
+        return buf
 
     def state(self, time_usec: int, s) -> bytes:
         """Paper-frame state -> ODOMETRY frame (same as fc.hil.encode_state)."""
@@ -56,6 +65,13 @@ class Codec:
         tr, tp, ty = frames.torque_to_ned(u[1], u[2], u[3])
         payload = _ACT_S.pack(time_usec, 1, u[0], tr, tp, ty, *(0.0,) * 12, ARMED if armed else 0)
         return self._frame(93, _ACT.crc_extra, payload)
+
+
+def _finite(v) -> bool:
+    """All finite: NaN and inf make the sum NaN or inf (as would values near 1e308, which no
+    state or input of this vehicle has), and x - x is 0 only for finite x."""
+    x = sum(v)
+    return x - x == 0.0
 
 
 def _payload(buf: bytes, msgid: int, size: int, crc_extra: int):
@@ -82,7 +98,7 @@ def parse_state(buf: bytes):
     if v[56] != LOCAL_NED or v[57] != LOCAL_NED:
         raise ValueError(f"ODOMETRY frames {v[56]}/{v[57]}: expected LOCAL_NED/LOCAL_NED")
     s = frames.state_from_odometry(v[1:14])
-    if not all(x == x and abs(x) != float("inf") for x in s):
+    if not _finite(s):
         raise ValueError("ODOMETRY carries non-finite values")
     return v[0], s
 
@@ -95,6 +111,6 @@ def parse_controls(buf: bytes):
     v = _ACT_S.unpack(p)
     tphi, ttheta, tpsi = frames.torque_from_ned(v[3], v[4], v[5])
     u = (v[2], tphi, ttheta, tpsi)
-    if not all(x == x and abs(x) != float("inf") for x in u):
+    if not _finite(u):
         raise ValueError("HIL_ACTUATOR_CONTROLS carries non-finite values")
     return v[0], u, bool(v[18] & ARMED)

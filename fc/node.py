@@ -51,7 +51,7 @@ MODE_NAMES = {HOLD: "HOLD", AUTO: "AUTO", OFFBOARD: "OFFBOARD", TAKEOFF: "TAKEOF
 FORCE_DISARM = 21196
 R = mavlink
 
-from .telemetry import CTRL_ARRAY_ID, CTRL_FIELDS  # noqa: E402,F401 (re-exported)
+from .telemetry import CTRL_ARRAY_ID, CTRL_FIELDS, Packer  # noqa: E402,F401 (re-exported)
 
 ID = {name: getattr(R, f"MAVLINK_MSG_ID_{name}") for name in (
     "LOCAL_POSITION_NED", "ATTITUDE", "POSITION_TARGET_LOCAL_NED", "ATTITUDE_TARGET",
@@ -104,6 +104,10 @@ class Autopilot:
         self.next_hb = 0.0
         self.h = 0.001
         self.out = None
+        self.packer = Packer(self.mav, ("LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT",
+                                        "POSITION_TARGET_LOCAL_NED", "ATTITUDE_TARGET",
+                                        "DEBUG_FLOAT_ARRAY"))
+        self._batch = None
         self.u = (0.0, 0.0, 0.0, 0.0)
         self.done = False
         self.offboard = None
@@ -119,7 +123,19 @@ class Autopilot:
 
     # ---------------------------------------------------------------- helpers
     def send(self, msg):
-        self.gcs.send(msg)
+        if self._batch is not None:
+            self.gcs.mav.send(msg)
+            self._batch.append(self.gcs.sink.buf)
+        else:
+            self.gcs.send(msg)
+
+    def emit(self, name: str, *args):
+        """A streamed message through the lean packer (the same frame as mav.<name>_encode)."""
+        buf = self.packer.frame(name, *args)
+        if self._batch is not None:
+            self._batch.append(buf)
+        else:
+            self.gcs.send_bytes(buf)
 
     def statustext(self, text: str, severity=R.MAV_SEVERITY_INFO):
         """STATUSTEXT, split into 50-character chunks with id / chunk_seq when longer."""
@@ -249,20 +265,20 @@ class Autopilot:
         elif msgid == ID["LOCAL_POSITION_NED"]:
             n, e, d = frames.pos_to_ned(s[0], s[1], s[2])
             vn, ve, vd = frames.pos_to_ned(s[3], s[4], s[5])
-            self.send(mav.local_position_ned_encode(ms, n, e, d, vn, ve, vd))
+            self.emit("LOCAL_POSITION_NED", ms, n, e, d, vn, ve, vd)
         elif msgid == ID["ATTITUDE"]:
             roll, pitch, yaw = frames.euler_to_ned(s[6], s[7], s[8])
             p, q, r = frames.euler_rates_to_body(roll, pitch, yaw, *frames.euler_to_ned(s[9], s[10], s[11]))
-            self.send(mav.attitude_encode(ms, roll, pitch, yaw, p, q, r))
+            self.emit("ATTITUDE", ms, roll, pitch, yaw, p, q, r)
         elif msgid == ID["GLOBAL_POSITION_INT"]:
             n, e, d = frames.pos_to_ned(s[0], s[1], s[2])
             vn, ve, vd = frames.pos_to_ned(s[3], s[4], s[5])
             lat, lon, alt = geo.ned_to_global(n, e, d, self.origin())
             hdg = int(round(math.degrees(-s[8]) * 100)) % 36000
-            self.send(mav.global_position_int_encode(
-                ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(alt * 1000),
+            self.emit("GLOBAL_POSITION_INT",
+                      ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(alt * 1000),
                 int((s[2] - self.home_local[2]) * 1000),
-                _i16(vn * 100), _i16(ve * 100), _i16(vd * 100), hdg))
+                      _i16(vn * 100), _i16(ve * 100), _i16(vd * 100), hdg)
         elif msgid in REF_STREAMS:
             self._reference_message(msgid, ms, s, self.out)
         else:
@@ -272,21 +288,20 @@ class Autopilot:
     def _reference_message(self, msgid, ms, s, out):
         if out is None or self.source is None:
             return
-        mav = self.mav
         tm = self.ref_time()
         if msgid == ID["POSITION_TARGET_LOCAL_NED"]:
             rp, rv, ra, rpsi, rpsid, _ = self.ref
             rn, rvn, ran = frames.pos_to_ned(*rp), frames.pos_to_ned(*rv), frames.pos_to_ned(*ra)
-            self.send(mav.position_target_local_ned_encode(
-                ms, R.MAV_FRAME_LOCAL_NED, 0, rn[0], rn[1], rn[2], rvn[0], rvn[1], rvn[2],
-                ran[0], ran[1], ran[2], -rpsi, -rpsid))
+            self.emit("POSITION_TARGET_LOCAL_NED",
+                      ms, R.MAV_FRAME_LOCAL_NED, 0, rn[0], rn[1], rn[2], rvn[0], rvn[1], rvn[2],
+                      ran[0], ran[1], ran[2], -rpsi, -rpsid)
         elif msgid == ID["ATTITUDE_TARGET"]:
             cr, cp, cy = frames.euler_to_ned(out.cmd_att[0], out.cmd_att[1], out.ref_att[2])
             fr, fp, fy = frames.euler_to_ned(*out.ref_att)
             drr, drp, dry = frames.euler_to_ned(*out.ref_att_rate)
             bp, bq, br = frames.euler_rates_to_body(fr, fp, fy, drr, drp, dry)
             thr = out.u[0] / self.params.get("THR_MAX")
-            self.send(mav.attitude_target_encode(ms, 0, frames.euler_to_quat(cr, cp, cy), bp, bq, br, thr))
+            self.emit("ATTITUDE_TARGET", ms, 0, frames.euler_to_quat(cr, cp, cy), bp, bq, br, thr)
         elif msgid == ID["DEBUG_FLOAT_ARRAY"]:
             u = out.u
             rp = self.ref[0]
@@ -294,7 +309,7 @@ class Autopilot:
                     self.energy, float(self.params.get("CTRL_TYPE")), out.u_zz, *out.cmd_att,
                     rp[0], rp[1], rp[2], s[0], s[1], s[2], *out.nu]
             data += [0.0] * (58 - len(data))
-            self.send(mav.debug_float_array_encode(self.t_us, b"CTRL", CTRL_ARRAY_ID, data))
+            self.emit("DEBUG_FLOAT_ARRAY", self.t_us, b"CTRL", CTRL_ARRAY_ID, data)
 
     def streams(self, t_us):
         """Send the streams that are due; on most 1 kHz steps none is, and one comparison says so."""
@@ -302,14 +317,20 @@ class Autopilot:
             return
         due = self.due
         nxt = None
-        for msgid, iv in self.intervals.items():
-            if iv <= 0:
-                continue
-            if t_us >= due.get(msgid, 0):
-                due[msgid] = t_us + iv
-                self.send_message(msgid)
-            d = due[msgid]
-            nxt = d if nxt is None or d < nxt else nxt
+        self._batch = []            # what falls due on one step goes out in one datagram
+        try:
+            for msgid, iv in self.intervals.items():
+                if iv <= 0:
+                    continue
+                if t_us >= due.get(msgid, 0):
+                    due[msgid] = t_us + iv
+                    self.send_message(msgid)
+                d = due[msgid]
+                nxt = d if nxt is None or d < nxt else nxt
+        finally:
+            batch, self._batch = self._batch, None
+            if batch:
+                self.gcs.send_bytes(b"".join(batch))
         self.next_due = nxt if nxt is not None else t_us + 1_000_000
 
     # ---------------------------------------------------------------- GCS link

@@ -1,10 +1,12 @@
 """`gcs bench`: speed figures of this machine, printed as one JSON object.
 
-Measured in the same run: the raw UDP round trip between two processes (the floor of a lockstep
-exchange), pymavlink's pack + parse of the two HIL messages, the per-step costs of the physics,
-wind, controller and trajectory, an in-process run (no transport), a lockstep flight through
-real sitl + fc processes (real-time factor, resident memory), fc start-up, `gcs synth` and
-`gcs analyze` wall times. Targets are the issue's; `meets` says which hold.
+Measured in the same run: the raw UDP round trip between two processes, blocking and polling
+(the floor of a lockstep exchange), pymavlink's and the lean codec's pack + parse of the two HIL
+messages, the per-step costs of the kernels, one in-process run and a campaign on all cores, a
+lockstep flight of the paper's circle through real sitl + fc processes (real-time factor, step
+cost over the floor, start-up, resident memory), a shorter one for the cost per step against
+mission length, two pairs side by side, `gcs synth` and `gcs analyze` (on the long flight's
+log) wall times. Targets are the issue's; `meets` says which hold (None: not measured here).
 """
 from __future__ import annotations
 
@@ -47,31 +49,69 @@ def udp_round_trip(n=20000, size=100):
     return dt * 1e6
 
 
+ECHO_POLL = ("import socket,sys\ns=socket.socket(socket.AF_INET,socket.SOCK_DGRAM)\n"
+             "s.bind(('127.0.0.1',0))\ns.setblocking(False)\nprint(s.getsockname()[1],flush=True)\n"
+             "while True:\n try:\n  d,a=s.recvfrom(2048)\n except BlockingIOError:\n  continue\n"
+             " if d==b'q': break\n s.sendto(d,a)\n")
+
+
+def udp_round_trip_polling(n=20000, size=100):
+    """The same round trip with both ends polling non-blocking sockets, as the lockstep does."""
+    p = subprocess.Popen([sys.executable, "-c", ECHO_POLL], stdout=subprocess.PIPE, text=True)
+    port = int(p.stdout.readline())
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.setblocking(False)
+    msg = b"x" * size
+
+    def rt():
+        s.sendto(msg, ("127.0.0.1", port))
+        while True:
+            try:
+                return s.recvfrom(2048)
+            except BlockingIOError:
+                pass
+    for _ in range(500):
+        rt()
+    t = time.perf_counter()
+    for _ in range(n):
+        rt()
+    dt = (time.perf_counter() - t) / n
+    s.sendto(b"q", ("127.0.0.1", port))
+    p.wait(5)
+    return dt * 1e6
+
+
 def per_step_costs(n=5000):
-    from fc import hil
+    from fc import hil, hilcodec
     from fc.control import FlightController
     from fc.mission import trajectory_from_items
     from fc.params import ParamStore
     from sitl.config import load
-    from sitl.dynamics import rk4_step
+    from sitl.dynamics import rk4_k
     from sitl.wind import DrydenGust
     from gcs.trajectories import Circle, mission_items
     cfg = load(os.path.join(ROOT, "configs", "sitl.yaml"))
     mav, sink = hil.make_mav(1, 25)
     rx, _ = hil.make_mav(1, 1)
+    codec = hilcodec.Codec(1, 25)
     s = [2.0, 3.0, 1.0, 0.1, 0.2, 0.3, 0.05, -0.04, 0.01, 0.1, 0.1, 0.1]
+    u = (15.0, 0.1, 0.2, 0.3)
     out = {}
 
     def timeit(name, fn):
+        fn()
         t = time.perf_counter()
         for _ in range(n):
             fn()
         out[name] = (time.perf_counter() - t) / n * 1e6
 
-    timeit("hil_state_pack_parse", lambda: hil.decode_state(rx.parse_buffer(hil.encode_state(mav, sink, 1, s))[0]))
-    timeit("hil_controls_pack_parse", lambda: hil.decode_controls(
-        rx.parse_buffer(hil.encode_controls(mav, sink, 1, (15.0, 0.1, 0.2, 0.3), True))[0]))
-    timeit("rk4_step", lambda: rk4_step(cfg.vehicle, s, (16.0, 0.1, 0.1, 0.1), (0.1, 0.1, 0.1), 0.001))
+    timeit("hil_state_pack_parse_pymavlink", lambda: hil.decode_state(rx.parse_buffer(hil.encode_state(mav, sink, 1, s))[0]))
+    timeit("hil_controls_pack_parse_pymavlink", lambda: hil.decode_controls(
+        rx.parse_buffer(hil.encode_controls(mav, sink, 1, u, True))[0]))
+    timeit("hil_state_pack_parse", lambda: hilcodec.parse_state(codec.state(1, s)))
+    timeit("hil_controls_pack_parse", lambda: hilcodec.parse_controls(codec.controls(1, u, True)))
+    vp, st, uu, d = cfg.vehicle.params, tuple(s), (16.0, 0.1, 0.1, 0.1), (0.1, 0.1, 0.1)
+    timeit("rk4_step", lambda: rk4_k(vp, st, uu, d, 0.001))
     g = DrydenGust(cfg.wind, 0.001, 1)
     timeit("dryden_step", g.step)
     store = ParamStore()
@@ -84,16 +124,37 @@ def per_step_costs(n=5000):
     return out
 
 
-def inprocess(duration):
-    from gcs.inprocess import simulate
+def _circle():
     from gcs.experiment import load_config
+    return load_config(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"))
+
+
+def inprocess(duration):
+    """One ISMC run of the circle (compiled and warmed up first)."""
+    from gcs.inprocess import simulate
     from gcs.trajectories import mission_items
-    cfg = load_config(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"))
+    cfg = _circle()
     items = mission_items(cfg["trajectory_obj"], duration, 0.1, 10, 1)
-    r = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=2), items, duration, keep_truth=False)
+    params = dict(cfg["params"], CTRL_TYPE=2)
+    simulate(cfg["sitl"], params, items, 0.01, keep_truth=False)      # load the compiled loop
+    r = simulate(cfg["sitl"], params, items, duration, keep_truth=False)
     return {"simulated_seconds": r["simulated_seconds"], "wall_seconds": r["wall_seconds"],
             "real_time_factor": r["real_time_factor"],
             "step_us": r["wall_seconds"] / r["steps"] * 1e6}
+
+
+def campaign_case(runs, duration, workers=None):
+    """`runs` scored ISMC runs of the circle (seeds 1..runs) on all cores."""
+    from gcs.inprocess import campaign
+    from gcs.trajectories import mission_items
+    cfg = _circle()
+    items = mission_items(cfg["trajectory_obj"], duration, 0.1, 10, 1)
+    jobs = [{"name": "ISMC", "seed": k + 1, "sitl_cfg": cfg["sitl"], "items": items,
+             "duration": duration, "params": dict(cfg["params"], CTRL_TYPE=2)} for k in range(runs)]
+    r = campaign(jobs, workers=workers)
+    return {"runs": runs, "workers": r["workers"], "simulated_seconds": r["simulated_seconds"],
+            "wall_seconds": r["wall_seconds"],
+            "simulated_seconds_per_wall_second": r["simulated_seconds_per_wall_second"]}
 
 
 def _rss_mb(pid):
@@ -107,14 +168,16 @@ def _rss_mb(pid):
     return None
 
 
-def lockstep(duration, out_dir):
-    """A flight through real processes: RTF, start-up and memory."""
+def lockstep(duration, out_dir, tag="bench"):
+    """A flight of the circle (ISMC) through real processes: RTF, start-up and memory."""
     from gcs.client import Client
     from gcs.experiment import free_udp_port, load_config
     from gcs.trajectories import mission_items
     cfg = load_config(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"))
     g, h = free_udp_port(), free_udp_port()
-    tlog = os.path.join(out_dir, "bench.tlog")
+    while h == g:
+        h = free_udp_port()
+    tlog = os.path.join(out_dir, f"{tag}.tlog")
     c = Client(f"udpin:127.0.0.1:{g}", tlog=tlog)
     t0 = time.perf_counter()
     fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
@@ -127,7 +190,7 @@ def lockstep(duration, out_dir):
         res["fc_first_heartbeat_s"] = time.perf_counter() - t0
         t1 = time.perf_counter()
         sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--config", cfg["sitl_path"], "--fc",
-                                 f"udpout:127.0.0.1:{h}", "--truth", os.path.join(out_dir, "bench.truth.npy")],
+                                 f"udpout:127.0.0.1:{h}", "--truth", os.path.join(out_dir, f"{tag}.truth.npy")],
                                 env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         c.recv(["LOCAL_POSITION_NED"], timeout=30)
         res["sitl_to_first_state_s"] = time.perf_counter() - t1
@@ -178,45 +241,87 @@ def timed_cmd(args):
     return time.perf_counter() - t, p.returncode
 
 
-def run(duration=20.0, inproc_duration=20.0, out_dir=None, log=print, log_file=None) -> dict:
+def pairs(duration, out_dir):
+    """Two lockstep pairs flying at the same time."""
+    import threading
+    res = {}
+
+    def one(i):
+        try:
+            res[i], _ = lockstep(duration, out_dir, tag=f"pair{i}")
+        except Exception as e:    # noqa: BLE001 - reported in the figures
+            res[i] = {"error": str(e)}
+    ts = [threading.Thread(target=one, args=(i,)) for i in range(2)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    return [res[0], res[1]]
+
+
+def run(duration=500.0, short=50.0, inproc_duration=500.0, campaign_runs=8, out_dir=None,
+        log=print, log_file=None) -> dict:
     import platform
     import tempfile
     out_dir = out_dir or tempfile.mkdtemp(prefix="bench-")
     os.makedirs(out_dir, exist_ok=True)
-    log(f"gcs bench: machine {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}")
+    log(f"gcs bench: machine {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
+        f"logs in {out_dir}")
     r = {"machine": {"arch": platform.machine(), "cores": os.cpu_count(),
                      "python": platform.python_version(), "platform": platform.platform()}}
-    log("gcs bench: raw UDP round trip between two processes ...")
+    log("gcs bench: raw UDP round trip between two processes, blocking and polling ...")
     r["udp_round_trip_us"] = udp_round_trip()
+    r["udp_round_trip_polling_us"] = udp_round_trip_polling()
     log("gcs bench: per-step costs ...")
-    r["per_step_us"] = per_step_costs()
-    floor = r["udp_round_trip_us"] + r["per_step_us"]["hil_state_pack_parse"] + \
-        r["per_step_us"]["hil_controls_pack_parse"]
+    ps = r["per_step_us"] = per_step_costs()
+    # the floor of one exchange: the polling round trip plus packing and parsing both messages
+    floor = r["udp_round_trip_polling_us"] + ps["hil_state_pack_parse"] + ps["hil_controls_pack_parse"]
     r["lockstep_floor_us"] = floor
-    log(f"gcs bench: in-process run, {inproc_duration:g} s ...")
+    r["lockstep_floor_pymavlink_blocking_us"] = (r["udp_round_trip_us"] + ps["hil_state_pack_parse_pymavlink"]
+                                                 + ps["hil_controls_pack_parse_pymavlink"])
+    log(f"gcs bench: in-process runs, {inproc_duration:g} s and {inproc_duration / 10:g} s ...")
     r["inprocess"] = inprocess(inproc_duration)
+    r["inprocess_short"] = inprocess(inproc_duration / 10)
+    r["inprocess"]["step_cost_long_over_short"] = r["inprocess"]["step_us"] / r["inprocess_short"]["step_us"]
+    log(f"gcs bench: campaign, {campaign_runs} runs of {inproc_duration:g} s on all cores ...")
+    r["campaign"] = campaign_case(campaign_runs, inproc_duration)
     log(f"gcs bench: lockstep flight through sitl + fc, {duration:g} s ...")
-    r["lockstep"], tlog = lockstep(duration, out_dir)
+    r["lockstep"], tlog = lockstep(duration, out_dir, tag="long")
     r["lockstep"]["step_over_floor"] = r["lockstep"]["step_us"] / floor
+    log(f"gcs bench: lockstep flight, {short:g} s, alone and two pairs side by side ...")
+    r["lockstep_short"], _ = lockstep(short, out_dir, tag="short")
+    r["lockstep"]["step_cost_long_over_short"] = r["lockstep"]["step_us"] / r["lockstep_short"]["step_us"]
+    two = pairs(short, out_dir)
+    alone = r["lockstep_short"]["real_time_factor"]
+    r["two_pairs"] = {"real_time_factor": [p.get("real_time_factor") for p in two],
+                      "errors": [p["error"] for p in two if "error" in p],
+                      "share_of_one_pair": [p["real_time_factor"] / alone if "real_time_factor" in p else None
+                                            for p in two]}
     log("gcs bench: gcs synth, gcs analyze ...")
     r["synth_cli_s"], _ = timed_cmd(["synth", "--alpha", "0.89", "--eps", "0.05", "--json"])
-    t_an, _ = timed_cmd(["analyze", tlog, "--json"])
-    r["analyze_cli_s"] = t_an
-    if log_file:     # a 500 s log is what the target speaks of
+    r["analyze_cli_s"], _ = timed_cmd(["analyze", tlog, "--json"])
+    r["analyze_log_simulated_seconds"] = duration
+    if log_file:
         r["analyze_cli_s_given_log"], _ = timed_cmd(["analyze", log_file, "--json"])
-    r["targets"] = {"lockstep_rtf": 20, "inprocess_rtf": 200, "synth_s": 1.0, "analyze_500s_s": 5.0,
-                    "fc_ready_s": 2.0, "rss_mb": 200}
+    share = [x for x in r["two_pairs"]["share_of_one_pair"] if x is not None]
+    r["targets"] = {"lockstep_rtf": 20, "inprocess_rtf": 200, "campaign_sim_s_per_wall_s": 1000,
+                    "synth_s": 1.0, "analyze_500s_s": 5.0, "fc_ready_s": 2.0, "rss_mb": 200,
+                    "two_pairs_share": 0.8, "step_cost_long_over_short_max": 1.15}
     r["meets"] = {"lockstep_rtf": r["lockstep"]["real_time_factor"] >= 20,
                   "inprocess_rtf": r["inprocess"]["real_time_factor"] >= 200,
+                  "campaign_sim_s_per_wall_s": r["campaign"]["simulated_seconds_per_wall_second"] >= 1000,
                   "synth_s": r["synth_cli_s"] <= 1.0,
-                  "analyze_500s_s": (r["analyze_cli_s_given_log"] <= 5.0) if log_file else None,
+                  "analyze_500s_s": (r["analyze_cli_s"] <= 5.0) if duration >= 500 else None,
                   "fc_ready_s": r["lockstep"]["fc_first_heartbeat_s"] <= 2.0,
-                  "rss_mb": max(r["lockstep"]["rss_mb"].values()) <= 200}
+                  "rss_mb": max(r["lockstep"]["rss_mb"].values()) <= 200,
+                  "two_pairs_share": (min(share) >= 0.8) if len(share) == 2 else False,
+                  "step_cost_long_over_short_max": max(r["inprocess"]["step_cost_long_over_short"],
+                                                       r["lockstep"]["step_cost_long_over_short"]) <= 1.15}
     return r
 
 
 def main(a) -> int:
-    r = run(a.duration, a.inprocess_duration, a.out, log=lambda s: print(s, file=sys.stderr, flush=True),
-            log_file=a.log)
+    r = run(a.duration, a.short, a.inprocess_duration, a.campaign_runs, a.out,
+            log=lambda s: print(s, file=sys.stderr, flush=True), log_file=a.log)
     print(json.dumps(r, indent=2))
     return 0

@@ -301,10 +301,14 @@ def main(argv=None) -> int:
     la.add_argument("--storage", default=None, help="fc parameter storage file")
     la.set_defaults(func=cmd_launch)
     be = sub.add_parser("bench", help="speed figures of this machine, as one JSON object")
-    be.add_argument("--duration", type=float, default=20.0, help="lockstep flight, s (default 20)")
-    be.add_argument("--inprocess-duration", type=float, default=20.0, help="in-process run, s")
-    be.add_argument("--out", default=None, help="where the bench log goes (default: a temp dir)")
-    be.add_argument("--log", default=None, help="also time `gcs analyze` on this log (e.g. a 500 s one)")
+    be.add_argument("--duration", type=float, default=500.0,
+                    help="the long lockstep flight, s (default 500: the paper's mission)")
+    be.add_argument("--short", type=float, default=50.0,
+                    help="the short lockstep flight and the two-pairs case, s (default 50)")
+    be.add_argument("--inprocess-duration", type=float, default=500.0, help="in-process runs, s")
+    be.add_argument("--campaign-runs", type=int, default=8, help="runs in the campaign case (default 8)")
+    be.add_argument("--out", default=None, help="where the bench logs go (default: a temp dir)")
+    be.add_argument("--log", default=None, help="also time `gcs analyze` on this log")
     be.set_defaults(func=lambda a: __import__("gcs.bench", fromlist=["main"]).main(a))
     a = ap.parse_args(argv)
     if a.cmd == "synth":

@@ -276,11 +276,12 @@ class Disturbance:
         self.gust = DrydenGust(cfg, h, seed)
         self.c = tuple(float(x) for x in cfg.drag_coeff)
         self.r = float(cfg.relative)
+        w = cfg.window
+        self._window = (bool(cfg.enabled), w is not None, float(w[0]) if w else 0.0,
+                        float(w[1]) if w else 0.0)
 
     def active(self, t: float) -> bool:
-        w = self.cfg.window
-        return window_active(bool(self.cfg.enabled), w is not None, float(w[0]) if w else 0.0,
-                             float(w[1]) if w else 0.0, t)
+        return window_active(*self._window, t)
 
     def step(self, t: float, vel):
         """Advance the gust one step; returns (force Delta (N), gust velocity (m/s))."""

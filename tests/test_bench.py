@@ -7,11 +7,15 @@ from e2e_helpers import env
 
 
 def test_bench_prints_its_figures(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "gcs", "bench", "--duration", "3", "--inprocess-duration", "2",
+    p = subprocess.run([sys.executable, "-m", "gcs", "bench", "--duration", "4", "--short", "2", "--inprocess-duration", "2",
+                        "--campaign-runs", "2",
                         "--out", str(tmp_path)], capture_output=True, text=True, env=env(), timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     r = json.loads(p.stdout)
-    for k in ("udp_round_trip_us", "lockstep_floor_us", "synth_cli_s", "analyze_cli_s"):
+    for k in ("udp_round_trip_us", "udp_round_trip_polling_us", "lockstep_floor_us", "synth_cli_s",
+              "analyze_cli_s"):
         assert r[k] > 0
+    assert r["campaign"]["simulated_seconds"] > 0 and len(r["two_pairs"]["real_time_factor"]) == 2
+    assert not r["two_pairs"]["errors"]
     assert r["lockstep"]["real_time_factor"] > 0 and r["inprocess"]["real_time_factor"] > 0
     assert set(r["meets"]) == set(r["targets"])

@@ -119,3 +119,29 @@ def test_lean_codec_matches_pymavlink_byte_for_byte():
     bad = bytearray(codec.state(1, [0.0] * 12))
     bad[-1] ^= 0xFF                                            # CRC broken
     assert hilcodec.parse_state(bytes(bad)) is None
+
+
+def test_telemetry_packer_matches_pymavlink_byte_for_byte():
+    """The FC's lean packer for its streams gives pymavlink's frames and shares its sequence."""
+    from fc.telemetry import Packer
+    mav, sink = hil.make_mav(1, 1)
+    names = ["LOCAL_POSITION_NED", "ATTITUDE", "POSITION_TARGET_LOCAL_NED", "ATTITUDE_TARGET",
+             "DEBUG_FLOAT_ARRAY", "GLOBAL_POSITION_INT"]
+    pk = Packer(mav, names)
+    r = random.Random(1)
+    for k in range(300):
+        f = [r.uniform(-10, 10) for _ in range(60)]
+        if k % 7 == 0:
+            f = [0.0] * 60                      # trailing-zero truncation
+        cases = [("LOCAL_POSITION_NED", (k, *f[:6])), ("ATTITUDE", (k, *f[:6])),
+                 ("POSITION_TARGET_LOCAL_NED", (k, 1, 0, *f[:11])),
+                 ("ATTITUDE_TARGET", (k, 0, f[:4], *f[4:8])),
+                 ("DEBUG_FLOAT_ARRAY", (k * 1000, b"CTRL", 1, f[:58])),
+                 ("GLOBAL_POSITION_INT", (k, 473977420, -85455940, 500000, 1234, -5, 7, 100, 35999))]
+        for name, args in cases:
+            seq = mav.seq
+            a = pk.frame(name, *args)
+            assert mav.seq == (seq + 1) % 256
+            mav.seq = seq
+            mav.send(getattr(mav, name.lower() + "_encode")(*args))
+            assert a == sink.buf, name
