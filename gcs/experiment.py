@@ -242,7 +242,8 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
         t_fly = time.monotonic()
         last_t, next_report = -1.0, 0.1 * duration
         while True:
-            m = client.recv(["DEBUG_FLOAT_ARRAY"], timeout=10.0, cond=lambda m: m.name == "CTRL")
+            m = client.recv(["DEBUG_FLOAT_ARRAY"], timeout=10.0, cond=lambda m: m.name == "CTRL",
+                            linger=0.02)
             if m is None:
                 alive()
                 raise ExperimentError(f"{ctrl}: telemetry stopped at mission time {last_t:.2f} s")

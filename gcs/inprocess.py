@@ -37,13 +37,13 @@ N_REF = 6           # per step: reference x, y, z and the attitude command phi_c
 
 
 @kernel
-def run_kernel(n, h_us, h_sim, vp, s, landed, G, M, X, C, off, Y, f, x, noise, enabled, windowed,
-               w0, w1, c, r, rows, refs, keep):
-    """n steps from state s; fills rows (n x 26, the truth log) and refs (n x N_REF) if keep.
-    Returns (energy, final state)."""
+def run_kernel(k0, n, h_us, h_sim, vp, s, landed, energy, G, M, X, C, off, Y, f, x, noise, enabled,
+               windowed, w0, w1, c, r, rows, refs, keep):
+    """Steps k0 .. k0 + n - 1 from state s (noise: their n x 5 unit draws); fills rows (n x 26,
+    the truth log) and refs (n x N_REF) if keep. Returns (energy, state, landed, gust state)."""
     h = h_us * 1e-6
-    energy = 0.0
-    for k in range(n):
+    for j in range(n):
+        k = k0 + j
         tu = k * h_us
         sr = hil.roundtrip_state(s)
         if k == 0:
@@ -54,7 +54,7 @@ def run_kernel(n, h_us, h_sim, vp, s, landed, G, M, X, C, off, Y, f, x, noise, e
         u = hil.roundtrip_controls((o[0], o[1], o[2], o[3]))
         # the simulator's step (sitl.node.Simulator.apply, armed from step 0)
         tf = k * h_sim
-        x, g = dryden_step(f, x, (noise[k, 0], noise[k, 1], noise[k, 2], noise[k, 3], noise[k, 4]))
+        x, g = dryden_step(f, x, (noise[j, 0], noise[j, 1], noise[j, 2], noise[j, 3], noise[j, 4]))
         if window_active(enabled, windowed, w0, w1, tf):
             d = gust_force(c, r, g, (s[3], s[4], s[5]))
         else:
@@ -64,7 +64,7 @@ def run_kernel(n, h_us, h_sim, vp, s, landed, G, M, X, C, off, Y, f, x, noise, e
         s0 = s
         s, landed, uc = airframe_step(vp, s, landed, u, d, h_sim)
         if keep:
-            row = rows[k]
+            row = rows[j]
             row[0] = k * h_sim
             row[1] = tf
             for i in range(12):
@@ -76,16 +76,10 @@ def run_kernel(n, h_us, h_sim, vp, s, landed, G, M, X, C, off, Y, f, x, noise, e
                 row[21 + i] = d[i]
             row[24] = 1.0 if was_landed else 0.0
             row[25] = 1.0
-            rf = refs[k]
+            rf = refs[j]
             rf[0], rf[1], rf[2] = ref[0], ref[1], ref[2]
             rf[3], rf[4], rf[5] = o[10], o[11], o[6]
-    return energy, s
-
-
-def _noise(gust: DrydenGust, n: int) -> np.ndarray:
-    """The unit normals DrydenGust.step would draw over n steps, in the same order."""
-    k = -(-n // CHUNK)
-    return np.concatenate([gust.rng.standard_normal((CHUNK, 5)) for _ in range(k)])[:n]
+    return energy, s, landed, x
 
 
 def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = None,
@@ -100,17 +94,24 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
     n = int(round(duration / sitl_cfg.step)) + 1
     wind = sitl_cfg.wind
     gust = DrydenGust(wind, sitl_cfg.step, sitl_cfg.seed if seed is None else seed)
-    noise = _noise(gust, n)
-    s0 = tuple(float(v) for v in sitl_cfg.initial_state)
+    s = tuple(float(v) for v in sitl_cfg.initial_state)
+    landed, energy, x = s[2] <= 0.0, 0.0, gust._x
     rows = np.zeros((n if keep_truth else 1, len(FIELDS)))
     refs = np.zeros((n if keep_truth else 1, N_REF))
     w = wind.window
+    win = (bool(wind.enabled), w is not None, float(w[0]) if w else 0.0, float(w[1]) if w else 0.0)
+    c = tuple(float(v) for v in wind.drag_coeff)
     t0 = time.perf_counter()
-    energy, s = run_kernel(n, h_us, float(sitl_cfg.step), sitl_cfg.vehicle.params, s0, s0[2] <= 0.0,
-                           ctrl.G, ctrl.M, traj.X, traj.C, traj.off, traj.Y, gust._f, gust._x, noise,
-                           bool(wind.enabled), w is not None, float(w[0]) if w else 0.0,
-                           float(w[1]) if w else 0.0, tuple(float(v) for v in wind.drag_coeff),
-                           float(wind.relative), rows, refs, keep_truth)
+    # in blocks of CHUNK steps, each with the block of unit draws DrydenGust would take: the
+    # same sequence, and memory that does not grow with the mission
+    for k0 in range(0, n, CHUNK):
+        m = min(CHUNK, n - k0)
+        noise = gust.rng.standard_normal((CHUNK, 5))
+        rw, rf = (rows[k0:k0 + m], refs[k0:k0 + m]) if keep_truth else (rows, refs)
+        energy, s, landed, x = run_kernel(k0, m, h_us, float(sitl_cfg.step), sitl_cfg.vehicle.params, s,
+                                          landed, energy, ctrl.G, ctrl.M, traj.X, traj.C, traj.off,
+                                          traj.Y, gust._f, x, noise, *win, c, float(wind.relative),
+                                          rw, rf, keep_truth)
     wall = time.perf_counter() - t0
     res = {"steps": n, "wall_seconds": wall, "simulated_seconds": n * h_us * 1e-6,
            "real_time_factor": n * h_us * 1e-6 / wall, "energy": energy, "final_state": list(s)}
@@ -158,3 +159,20 @@ def campaign(jobs, workers: int | None = None, progress=None) -> dict:
     sim = sum(r["simulated_seconds"] for r in runs)
     return {"runs": runs, "workers": workers, "wall_seconds": wall, "simulated_seconds": sim,
             "simulated_seconds_per_wall_second": sim / wall if wall > 0 else math.inf}
+
+
+def warm() -> float:
+    """Compile (or load from the cache) every kernel: those the processes use and this loop.
+    Returns the seconds it took (about 15 s after an install or a change, 1-2 s after)."""
+    t = time.perf_counter()
+    from fc import hilcodec  # noqa: F401  (the HIL codec's kernels)
+    from gcs.trajectories import Circle, mission_items
+    from sitl.config import load
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    cfg = load(os.path.join(root, "configs", "sitl.yaml"))
+    simulate(cfg, {}, mission_items(Circle(), 1.0, 0.1, 10, 1), 0.01)
+    return time.perf_counter() - t
+
+
+if __name__ == "__main__":
+    print(f"kernels ready in {warm():.1f} s")

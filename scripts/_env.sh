@@ -15,3 +15,5 @@ if [ ! -f "$STAMP" ]; then
 fi
 export PATH="$VENV/bin:$PATH"
 cd "$ROOT"
+# the compiled kernels: built once after an install or a change (~15 s), then loaded from the cache
+python -m gcs.inprocess
