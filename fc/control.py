@@ -387,20 +387,23 @@ def control_step(G, M, s, ref, h):
             sig_z, sig_ph, sig_th, sig_ps, vz, ex, ey, ez, n0, n1, n2, n3)
 
 
-@dataclass
 class Output:
-    u: tuple            # (u_z, tau_phi, tau_theta, tau_psi), N and N m, paper frame
-    ref_att: tuple      # filtered (r_phi, r_theta, r_psi)
-    ref_att_rate: tuple
-    cmd_att: tuple      # unfiltered outer-loop commands (phi_c, theta_c)
-    sigma: tuple        # sliding variables (z, phi, theta, psi); NaN for PD
-    u_zz: float
-    err: tuple          # (e_x, e_y, e_z)
-    nu: tuple = (NAN, NAN, NAN, NAN)   # ASMC adaptive gains (z, phi, theta, psi)
+    """control_step's outputs, named; the tuple is kept as it came and sliced on demand (the
+    FC reads u on every step, the rest only for telemetry)."""
+    __slots__ = ("o",)
 
-    @classmethod
-    def from_kernel(cls, o):
-        return cls(o[0:4], o[4:7], o[7:10], o[10:12], o[12:16], o[16], o[17:20], o[20:24])
+    def __init__(self, o):
+        self.o = o
+
+    from_kernel = classmethod(lambda cls, o: cls(o))
+    u = property(lambda self: self.o[0:4])              # (u_z, tau_phi, tau_theta, tau_psi), paper frame
+    ref_att = property(lambda self: self.o[4:7])        # filtered (r_phi, r_theta, r_psi)
+    ref_att_rate = property(lambda self: self.o[7:10])
+    cmd_att = property(lambda self: self.o[10:12])      # unfiltered outer-loop commands (phi_c, theta_c)
+    sigma = property(lambda self: self.o[12:16])        # sliding variables (z, phi, theta, psi); NaN for PD
+    u_zz = property(lambda self: self.o[16])
+    err = property(lambda self: self.o[17:20])          # (e_x, e_y, e_z)
+    nu = property(lambda self: self.o[20:24])           # ASMC adaptive gains (z, phi, theta, psi)
 
 
 class FlightController:
@@ -439,9 +442,11 @@ class FlightController:
 
     def update(self, s, ref, h: float) -> Output:
         """s: paper-frame state; ref: (pos, vel, acc, yaw, yaw_rate, yaw_acc) paper frame."""
+        (rx, ry, rz), (rxd, ryd, rzd), (rxdd, rydd, rzdd), rpsi, rpsid, rpsidd = ref
+        return self.update_flat(s, (rx, ry, rz, rxd, ryd, rzd, rxdd, rydd, rzdd, rpsi, rpsid, rpsidd), h)
+
+    def update_flat(self, s, ref, h: float) -> Output:
+        """The same with ref flat: (x, y, z, x', y', z', x'', y'', z'', psi, psi', psi'')."""
         if not self.started:
             self.reset(s)
-        (rx, ry, rz), (rxd, ryd, rzd), (rxdd, rydd, rzdd), rpsi, rpsid, rpsidd = ref
-        o = control_step(self.G, self.M, tuple(s), (rx, ry, rz, rxd, ryd, rzd, rxdd, rydd, rzdd,
-                                                     rpsi, rpsid, rpsidd), h)
-        return Output.from_kernel(o)
+        return Output(control_step(self.G, self.M, tuple(s), ref, h))

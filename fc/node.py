@@ -41,6 +41,7 @@ from .link import UdpLink
 from .mission import MissionServer, plan_plain
 from .params import PARAMS, ParamError, ParamStore
 from .setpoints import Hold, MinJerkPath, Offboard
+from .trajectory import Trajectory
 
 # custom_mode numbers follow ArduCopter's where a mode matches (MAVProxy names a GENERIC
 # autopilot's modes with ArduCopter's table): LOITER 5 = HOLD, AUTO 3, GUIDED 4 = OFFBOARD,
@@ -113,7 +114,7 @@ class Autopilot:
         self.offboard = None
         self.last_sp_wall = None
         self.sp = None
-        self.ref = None
+        self.ref_flat = None
         self.reply = None
         self.takeoff_alt = None
         self.intervals = {}
@@ -171,6 +172,12 @@ class Autopilot:
     @property
     def sim_t(self) -> float:
         return (self.t_us or 0) * 1e-6
+
+    @property
+    def ref(self):
+        """The reference of the last step: (pos, vel, acc, yaw, yaw', yaw''), paper frame."""
+        r = self.ref_flat
+        return None if r is None else (r[0:3], r[3:6], r[6:9], r[9], r[10], r[11])
 
     def ref_time(self) -> float:
         """Seconds since the active reference started (integer microseconds first, so that the
@@ -763,8 +770,14 @@ class Autopilot:
         if self.armed and self.source is not None:
             if self.source is self.offboard:
                 self.offboard.step(self.h)
-            self.ref = self.source.eval(self.ref_time())
-            out = self.ctrl.update(s, self.ref, self.h)
+            src = self.source
+            if type(src) is Trajectory:
+                rf = src.eval_flat(self.ref_time())
+            else:
+                (rx, ry, rz), (rxd, ryd, rzd), (rxdd, rydd, rzdd), rpsi, rpsid, rpsidd = src.eval(self.ref_time())
+                rf = (rx, ry, rz, rxd, ryd, rzd, rxdd, rydd, rzdd, rpsi, rpsid, rpsidd)
+            self.ref_flat = rf
+            out = self.ctrl.update_flat(s, rf, self.h)
             u = out.u
             self.energy += (u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + u[3] * u[3]) * self.h
         self.u, self.out = u, out
