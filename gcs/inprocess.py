@@ -28,17 +28,17 @@ from fc.jit import kernel
 from fc.mission import trajectory_from_items
 from fc.params import ParamStore
 from fc.trajectory import traj_eval
-from sitl.dynamics import airframe_step
+from sitl.node import sim_step
 from sitl.truthlog import DTYPE, FIELDS
-from sitl.wind import DrydenGust, dryden_step, gust_force, window_active
+from sitl.wind import DrydenGust
 
 CHUNK = 4096        # DrydenGust draws its unit noise 4096 steps at a time
 N_REF = 6           # per step: reference x, y, z and the attitude command phi_c, theta_c, r_psi
 
 
 @kernel
-def run_kernel(k0, n, h_us, h_sim, vp, s, landed, energy, G, M, X, C, off, Y, f, x, noise, enabled,
-               windowed, w0, w1, c, r, rows, refs, keep):
+def run_kernel(k0, n, h_us, h_sim, vp, s, landed, energy, G, M, X, C, off, Y, f, x, noise, win, c,
+               r, rows, refs, keep):
     """Steps k0 .. k0 + n - 1 from state s (noise: their n x 5 unit draws); fills rows (n x 26,
     the truth log) and refs (n x N_REF) if keep. Returns (energy, state, landed, gust state)."""
     h = h_us * 1e-6
@@ -54,15 +54,11 @@ def run_kernel(k0, n, h_us, h_sim, vp, s, landed, energy, G, M, X, C, off, Y, f,
         u = hil.roundtrip_controls((o[0], o[1], o[2], o[3]))
         # the simulator's step (sitl.node.Simulator.apply, armed from step 0)
         tf = k * h_sim
-        x, g = dryden_step(f, x, (noise[j, 0], noise[j, 1], noise[j, 2], noise[j, 3], noise[j, 4]))
-        if window_active(enabled, windowed, w0, w1, tf):
-            d = gust_force(c, r, g, (s[3], s[4], s[5]))
-        else:
-            d = (0.0, 0.0, 0.0)
-            g = (0.0, 0.0, 0.0)
         was_landed = landed
         s0 = s
-        s, landed, uc = airframe_step(vp, s, landed, u, d, h_sim)
+        s, landed, x, uc, g, d = sim_step(vp, f, win, c, r, s, landed, x,
+                                          (noise[j, 0], noise[j, 1], noise[j, 2], noise[j, 3],
+                                           noise[j, 4]), u, True, tf, h_sim)
         if keep:
             row = rows[j]
             row[0] = k * h_sim
@@ -110,7 +106,7 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
         rw, rf = (rows[k0:k0 + m], refs[k0:k0 + m]) if keep_truth else (rows, refs)
         energy, s, landed, x = run_kernel(k0, m, h_us, float(sitl_cfg.step), sitl_cfg.vehicle.params, s,
                                           landed, energy, ctrl.G, ctrl.M, traj.X, traj.C, traj.off,
-                                          traj.Y, gust._f, x, noise, *win, c, float(wind.relative),
+                                          traj.Y, gust._f, x, noise, win, c, float(wind.relative),
                                           rw, rf, keep_truth)
     wall = time.perf_counter() - t0
     res = {"steps": n, "wall_seconds": wall, "simulated_seconds": n * h_us * 1e-6,

@@ -13,8 +13,31 @@ import time
 from fc import hil, hilcodec
 from fc.link import UdpLink
 
-from .dynamics import Airframe
-from .wind import Disturbance
+from fc.jit import kernel
+
+from .dynamics import Airframe, airframe_step
+from .wind import WIN, Disturbance, disturbance_step
+
+
+_NO_DRAW = (0.0, 0.0, 0.0, 0.0, 0.0)
+_ZERO_U = (0.0, 0.0, 0.0, 0.0)
+S12, V3, V4, V5 = "UniTuple(float64, 12)", "UniTuple(float64, 3)", "UniTuple(float64, 4)", "UniTuple(float64, 5)"
+
+
+@kernel("Tuple((" + S12 + ", boolean, " + V5 + ", " + V4 + ", " + V3 + ", " + V3 + "))("
+        "UniTuple(float64, 7), UniTuple(float64, 23), " + WIN + ", " + V3 + ", float64, " + S12
+        + ", boolean, " + V5 + ", " + V5 + ", " + V4 + ", boolean, float64, float64)")
+def sim_step(vp, f, win, c, r, s, landed, x, n, u, started, tf, h):
+    """One simulator step (the process's and the in-process runner's): the disturbance, once the
+    flight clock runs (started; tf its time), then the airframe under input u.
+    Returns (state, landed, gust filter state, applied input, gust, Delta)."""
+    if started:
+        x, d, g = disturbance_step(f, win, c, r, x, n, tf, (s[3], s[4], s[5]))
+    else:
+        d = (0.0, 0.0, 0.0)
+        g = (0.0, 0.0, 0.0)
+    s, landed, uc = airframe_step(vp, s, landed, u, d, h)
+    return s, landed, x, uc, g, d
 
 
 class Simulator:
@@ -41,17 +64,16 @@ class Simulator:
         """Apply input u over [t_k, t_k + h]; returns the truth row for t_k; advances k."""
         if armed and self.k_arm is None:
             self.k_arm = self.k
-        s = self.air.s
+        air, dist = self.air, self.dist
+        s, landed = air.s, air.landed
         if self.k_arm is not None:
             tf = (self.k - self.k_arm) * self.h
-            d, g = self.dist.step(tf, (s[3], s[4], s[5]))
+            n = dist.gust._noise()
         else:
-            tf = -1.0
-            d, g = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-        if not armed:
-            u = (0.0, 0.0, 0.0, 0.0)
-        landed = self.air.landed
-        uc = self.air.step(u, d, self.h)
+            tf, n = -1.0, _NO_DRAW
+        air.s, air.landed, dist.gust._x, uc, g, d = sim_step(
+            air.vp, dist.gust._f, dist._window, dist.c, dist.r, s, landed, dist.gust._x, n,
+            tuple(u) if armed else _ZERO_U, self.k_arm is not None, tf, self.h)
         row = [self.k * self.h, tf, *s, *uc, *g, *d, float(landed), float(armed)]
         self.k += 1
         return row

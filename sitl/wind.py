@@ -268,6 +268,23 @@ def gust_force(c, r, g, vel):
     return (c[0] * (g[0] - r * vel[0]), c[1] * (g[1] - r * vel[1]), c[2] * (g[2] - r * vel[2]))
 
 
+WIN = "Tuple((boolean, boolean, float64, float64))"
+V3 = "UniTuple(float64, 3)"
+V5 = "UniTuple(float64, 5)"
+
+
+@kernel("Tuple((" + V5 + ", " + V3 + ", " + V3 + "))(UniTuple(float64, 23), " + WIN + ", " + V3
+        + ", float64, " + V5 + ", " + V5 + ", float64, " + V3 + ")")
+def disturbance_step(f, win, c, r, x, n, t, vel):
+    """One step of the disturbance at flight time t and vehicle velocity vel: the gust filters
+    advance on the draws n; the force acts inside the window. Returns (x, Delta, gust); Delta and
+    gust are zero outside the window."""
+    x, g = dryden_step(f, x, n)
+    if window_active(win[0], win[1], win[2], win[3], t):
+        return x, gust_force(c, r, g, vel), g
+    return x, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+
+
 class Disturbance:
     """Gust generator + force model + window: force(t_flight, v) -> (Delta, gust)."""
 
@@ -285,7 +302,7 @@ class Disturbance:
 
     def step(self, t: float, vel):
         """Advance the gust one step; returns (force Delta (N), gust velocity (m/s))."""
-        g = self.gust.step()
-        if not self.active(t):
-            return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-        return gust_force(self.c, self.r, g, vel), g
+        gu = self.gust
+        gu._x, d, g = disturbance_step(gu._f, self._window, self.c, self.r, gu._x, gu._noise(), t,
+                                       tuple(vel))
+        return d, g
