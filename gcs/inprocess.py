@@ -161,7 +161,7 @@ def warm() -> float:
     """Compile (or load from the cache) every kernel: those the processes use and this loop.
     Returns the seconds it took (about 15 s after an install or a change, 1-2 s after)."""
     t = time.perf_counter()
-    from fc import hilcodec  # noqa: F401  (the HIL codec's kernels)
+    from fc import hilcodec  # noqa: F401  (the HIL codec's kernels, compiled on import)
     from gcs.trajectories import Circle, mission_items
     from sitl.config import load
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -171,4 +171,6 @@ def warm() -> float:
 
 
 if __name__ == "__main__":
-    print(f"kernels ready in {warm():.1f} s")
+    warm()
+    print(f"compiled kernels ready ({time.process_time():.1f} s of CPU with the imports; about 15 s "
+          "when they are compiled, after an install or a change)")
