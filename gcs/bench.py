@@ -27,40 +27,20 @@ def _env():
 
 
 ECHO = ("import socket,sys\ns=socket.socket(socket.AF_INET,socket.SOCK_DGRAM)\n"
-        "s.bind(('127.0.0.1',0))\nprint(s.getsockname()[1],flush=True)\n"
-        "while True:\n d,a=s.recvfrom(2048)\n if d==b'q': break\n s.sendto(d,a)\n")
+        "s.bind(('127.0.0.1',0))\ns.setblocking(sys.argv[1]=='block')\n"
+        "print(s.getsockname()[1],flush=True)\n"
+        "while True:\n try:\n  d,a=s.recvfrom(2048)\n except BlockingIOError:\n  continue\n"
+        " if d==b'q': break\n s.sendto(d,a)\n")
 
 
-def udp_round_trip(n=20000, size=100):
-    p = subprocess.Popen([sys.executable, "-c", ECHO], stdout=subprocess.PIPE, text=True)
+def udp_round_trip(n=20000, size=100, polling=False):
+    """Mean round trip of a datagram to an echo process, us: blocking sockets on both ends, or
+    both polling non-blocking sockets as the lockstep does."""
+    p = subprocess.Popen([sys.executable, "-c", ECHO, "poll" if polling else "block"],
+                         stdout=subprocess.PIPE, text=True)
     port = int(p.stdout.readline())
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    msg = b"x" * size
-    for _ in range(200):
-        s.sendto(msg, ("127.0.0.1", port))
-        s.recvfrom(2048)
-    t = time.perf_counter()
-    for _ in range(n):
-        s.sendto(msg, ("127.0.0.1", port))
-        s.recvfrom(2048)
-    dt = (time.perf_counter() - t) / n
-    s.sendto(b"q", ("127.0.0.1", port))
-    p.wait(5)
-    return dt * 1e6
-
-
-ECHO_POLL = ("import socket,sys\ns=socket.socket(socket.AF_INET,socket.SOCK_DGRAM)\n"
-             "s.bind(('127.0.0.1',0))\ns.setblocking(False)\nprint(s.getsockname()[1],flush=True)\n"
-             "while True:\n try:\n  d,a=s.recvfrom(2048)\n except BlockingIOError:\n  continue\n"
-             " if d==b'q': break\n s.sendto(d,a)\n")
-
-
-def udp_round_trip_polling(n=20000, size=100):
-    """The same round trip with both ends polling non-blocking sockets, as the lockstep does."""
-    p = subprocess.Popen([sys.executable, "-c", ECHO_POLL], stdout=subprocess.PIPE, text=True)
-    port = int(p.stdout.readline())
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.setblocking(False)
+    s.setblocking(not polling)
     msg = b"x" * size
 
     def rt():
@@ -76,6 +56,7 @@ def udp_round_trip_polling(n=20000, size=100):
     for _ in range(n):
         rt()
     dt = (time.perf_counter() - t) / n
+    s.setblocking(True)
     s.sendto(b"q", ("127.0.0.1", port))
     p.wait(5)
     return dt * 1e6
@@ -272,7 +253,7 @@ def run(duration=500.0, short=50.0, inproc_duration=500.0, campaign_runs=8, out_
                      "python": platform.python_version(), "platform": platform.platform()}}
     log("gcs bench: raw UDP round trip between two processes, blocking and polling ...")
     r["udp_round_trip_us"] = udp_round_trip()
-    r["udp_round_trip_polling_us"] = udp_round_trip_polling()
+    r["udp_round_trip_polling_us"] = udp_round_trip(polling=True)
     log("gcs bench: per-step costs ...")
     ps = r["per_step_us"] = per_step_costs()
     # the floor of one exchange: the polling round trip plus packing and parsing both messages

@@ -92,18 +92,29 @@ def cmd_analyze(a) -> int:
     return 0
 
 
-def cmd_experiment(a) -> int:
-    from .experiment import ExperimentError, run_experiment
-    ctrls = [c.strip().upper() for c in a.controllers.split(",")] if a.controllers else None
+def _guarded(name: str, fn, interrupted: str = "interrupted") -> int:
+    """Run fn(); an ExperimentError is a clear message and exit 1, Ctrl-C exit 130."""
+    from .experiment import ExperimentError
     try:
-        run_experiment(a.config, a.out, duration=a.duration, controllers=ctrls, seed=a.seed)
+        fn()
     except ExperimentError as e:
-        print(f"gcs experiment: {e}", file=sys.stderr)
+        print(f"gcs {name}: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("gcs experiment: interrupted; processes stopped", file=sys.stderr)
+        print(f"gcs {name}: {interrupted}", file=sys.stderr)
         return 130
     return 0
+
+
+def _controllers(a):
+    return [c.strip().upper() for c in a.controllers.split(",")] if a.controllers else None
+
+
+def cmd_experiment(a) -> int:
+    from .experiment import run_experiment
+    return _guarded("experiment", lambda: run_experiment(
+        a.config, a.out, duration=a.duration, controllers=_controllers(a), seed=a.seed),
+        "interrupted; processes stopped")
 
 
 def _seeds(text: str):
@@ -124,7 +135,6 @@ def _seeds(text: str):
 
 def cmd_campaign(a) -> int:
     from .campaign import run_campaign
-    from .experiment import ExperimentError
     try:
         seeds = _seeds(a.seeds)
     except ValueError as e:
@@ -133,17 +143,8 @@ def cmd_campaign(a) -> int:
     if a.workers is not None and a.workers < 1:
         print("gcs campaign: --workers must be >= 1", file=sys.stderr)
         return 2
-    ctrls = [c.strip().upper() for c in a.controllers.split(",")] if a.controllers else None
-    try:
-        run_campaign(a.config, a.out, seeds, controllers=ctrls, duration=a.duration,
-                     workers=a.workers)
-    except ExperimentError as e:
-        print(f"gcs campaign: {e}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("gcs campaign: interrupted", file=sys.stderr)
-        return 130
-    return 0
+    return _guarded("campaign", lambda: run_campaign(
+        a.config, a.out, seeds, controllers=_controllers(a), duration=a.duration, workers=a.workers))
 
 
 def _connect(url, log):
