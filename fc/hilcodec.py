@@ -56,7 +56,7 @@ def _crc(buf, a, b, extra):
     """CRC-16/MCRF4XX of buf[a:b] followed by the CRC extra byte (MAVLink's X.25)."""
     crc = 0xFFFF
     for i in range(a, b + 1):
-        c = buf[i] if i < b else extra
+        c = np.int64(buf[i]) if i < b else np.int64(extra)
         t = (c ^ (crc & 0xFF)) & 0xFF
         t = (t ^ (t << 4)) & 0xFF
         crc = ((crc >> 8) ^ (t << 8) ^ (t << 3) ^ (t >> 4)) & 0xFFFF

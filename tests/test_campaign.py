@@ -43,3 +43,32 @@ def test_campaign_bad_arguments(tmp_path):
         p = subprocess.run([sys.executable, "-m", "gcs", "campaign", cfg, "--out", str(tmp_path), *args],
                            capture_output=True, text=True, env=env(), timeout=120)
         assert p.returncode == code and text in p.stderr and "Traceback" not in p.stderr, p.stderr
+
+
+def test_compiled_kernels_equal_the_same_code_interpreted(tmp_path):
+    """QUAD_NO_JIT=1 runs the kernels as plain Python: a run with gusts gives the same truth
+    log, bit for bit, compiled or not (PD, ISMC, ASMC, H-infinity)."""
+    script = (
+        "import sys, numpy as np, dataclasses\n"
+        "from gcs.experiment import load_config\n"
+        "from gcs.inprocess import simulate\n"
+        "from gcs.trajectories import mission_items\n"
+        f"cfg = load_config('{ROOT}/configs/experiments/paper_rose.yaml')\n"
+        "sc = dataclasses.replace(cfg['sitl'], wind=dataclasses.replace(cfg['sitl'].wind, window=(0.5, 2.0)))\n"
+        "items = mission_items(cfg['trajectory_obj'], 2.5, 0.1, 3, 1)\n"
+        "out = {}\n"
+        "for c in (0, 2, 3, 4):\n"
+        "    r = simulate(sc, dict(cfg['params'], CTRL_TYPE=c), items, 2.5, seed=7)\n"
+        "    out[str(c)] = np.asarray(r['truth']).view('<f8').reshape(len(r['truth']), -1)\n"
+        "    out['e' + str(c)] = np.array([r['energy']])\n"
+        "np.savez(sys.argv[1], **out)\n")
+    runs = {}
+    for mode in ("0", "1"):
+        path = tmp_path / f"jit{mode}.npz"
+        p = subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True, text=True,
+                           env=dict(env(), QUAD_NO_JIT=mode), timeout=600)
+        assert p.returncode == 0, p.stderr[-3000:]
+        runs[mode] = np.load(path)
+    for k in runs["0"].files:
+        assert np.array_equal(runs["0"][k], runs["1"][k]), k
+    assert np.abs(runs["0"]["2"][:, 21:24]).max() > 0       # the gusts acted
