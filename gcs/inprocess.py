@@ -3,8 +3,9 @@
 Each step does what the lockstep HIL exchange does, minus the sockets and the codec: the state
 goes through the ODOMETRY conversions and float32 rounding (fc.hil.roundtrip_state), the FC's
 control_step runs on it at the mission time the FC would compute, and the input goes back
-through the HIL_ACTUATOR_CONTROLS rounding (fc.hil.roundtrip_controls) into the simulator's
-airframe_step, with the Dryden gust drawn from the same generator in the same order. The
+through the HIL_ACTUATOR_CONTROLS rounding (fc.hil.roundtrip_controls) into the simulator's own
+step (sitl.node.sim_apply, on the simulator's arrays), with the Dryden gust drawn from the same
+generator in the same order. The
 simulator is armed on the first step, which is when the mission starts in `gcs experiment`
 (AUTO, then arm). So a run here reproduces the three-process run's truth log bit for bit
 (tests/test_e2e.py), and it is the loop `run_kernel` that numba compiles around the very
@@ -28,54 +29,36 @@ from fc.jit import kernel
 from fc.mission import trajectory_from_items
 from fc.params import ParamStore
 from fc.trajectory import traj_eval
-from sitl.node import sim_step
+from sitl.node import NOISE_BLOCK, Simulator, sim_apply
 from sitl.truthlog import DTYPE, FIELDS
-from sitl.wind import DrydenGust
 
-CHUNK = 4096        # DrydenGust draws its unit noise 4096 steps at a time
 N_REF = 6           # per step: reference x, y, z and the attitude command phi_c, theta_c, r_psi
 
 
 @kernel
-def run_kernel(k0, n, h_us, h_sim, vp, s, landed, energy, G, M, X, C, off, Y, f, x, noise, win, c,
-               r, rows, refs, keep):
-    """Steps k0 .. k0 + n - 1 from state s (noise: their n x 5 unit draws); fills rows (n x 26,
-    the truth log) and refs (n x N_REF) if keep. Returns (energy, state, landed, gust state)."""
+def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows, refs, keep):
+    """Steps k0 .. k0 + n - 1 of the simulator (P, X, I: sitl.node.Simulator's arrays; noise:
+    their n unit draws) under the FC's control; fills rows (n x 26, the truth log) and refs
+    (n x N_REF) if keep, else writes every row into rows[0]. Returns the energy."""
     h = h_us * 1e-6
     for j in range(n):
         k = k0 + j
         tu = k * h_us
-        sr = hil.roundtrip_state(s)
+        sr = hil.roundtrip_state((X[0], X[1], X[2], X[3], X[4], X[5], X[6], X[7], X[8], X[9],
+                                  X[10], X[11]))
         if k == 0:
             control_reset(G, M, sr[6], sr[7])
-        ref = traj_eval(X, C, off, Y, tu * 1e-6)
+        ref = traj_eval(TX, TC, off, TY, tu * 1e-6)
         o = control_step(G, M, sr, ref, h)
         energy += (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] + o[3] * o[3]) * h
         u = hil.roundtrip_controls((o[0], o[1], o[2], o[3]))
-        # the simulator's step (sitl.node.Simulator.apply, armed from step 0)
-        tf = k * h_sim
-        was_landed = landed
-        s0 = s
-        s, landed, x, uc, g, d = sim_step(vp, f, win, c, r, s, landed, x,
-                                          (noise[j, 0], noise[j, 1], noise[j, 2], noise[j, 3],
-                                           noise[j, 4]), u, True, tf, h_sim)
+        # the simulator's step, armed from step 0
+        sim_apply(P, X, I, noise, u, True, rows[j] if keep else rows[0])
         if keep:
-            row = rows[j]
-            row[0] = k * h_sim
-            row[1] = tf
-            for i in range(12):
-                row[2 + i] = s0[i]
-            for i in range(4):
-                row[14 + i] = uc[i]
-            for i in range(3):
-                row[18 + i] = g[i]
-                row[21 + i] = d[i]
-            row[24] = 1.0 if was_landed else 0.0
-            row[25] = 1.0
             rf = refs[j]
             rf[0], rf[1], rf[2] = ref[0], ref[1], ref[2]
             rf[3], rf[4], rf[5] = o[10], o[11], o[6]
-    return energy, s, landed, x
+    return energy
 
 
 def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = None,
@@ -86,28 +69,22 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
         store.set(k, v)
     ctrl = FlightController(store.gains())
     traj, _, _ = trajectory_from_items(items)
-    h_us = int(round(sitl_cfg.step * 1e6))
     n = int(round(duration / sitl_cfg.step)) + 1
-    wind = sitl_cfg.wind
-    gust = DrydenGust(wind, sitl_cfg.step, sitl_cfg.seed if seed is None else seed)
-    s = tuple(float(v) for v in sitl_cfg.initial_state)
-    landed, energy, x = s[2] <= 0.0, 0.0, gust._x
+    sim = Simulator(sitl_cfg, seed=seed)
+    h_us = sim.h_us
     rows = np.zeros((n if keep_truth else 1, len(FIELDS)))
     refs = np.zeros((n if keep_truth else 1, N_REF))
-    w = wind.window
-    win = (bool(wind.enabled), w is not None, float(w[0]) if w else 0.0, float(w[1]) if w else 0.0)
-    c = tuple(float(v) for v in wind.drag_coeff)
+    energy = 0.0
     t0 = time.perf_counter()
-    # in blocks of CHUNK steps, each with the block of unit draws DrydenGust would take: the
-    # same sequence, and memory that does not grow with the mission
-    for k0 in range(0, n, CHUNK):
-        m = min(CHUNK, n - k0)
-        noise = gust.rng.standard_normal((CHUNK, 5))
+    # in blocks of NOISE_BLOCK steps, each with the block of unit draws the simulator takes:
+    # the same sequence, and memory that does not grow with the mission
+    for k0 in range(0, n, NOISE_BLOCK):
+        m = min(NOISE_BLOCK, n - k0)
+        sim.refill()
         rw, rf = (rows[k0:k0 + m], refs[k0:k0 + m]) if keep_truth else (rows, refs)
-        energy, s, landed, x = run_kernel(k0, m, h_us, float(sitl_cfg.step), sitl_cfg.vehicle.params, s,
-                                          landed, energy, ctrl.G, ctrl.M, traj.X, traj.C, traj.off,
-                                          traj.Y, gust._f, x, noise, win, c, float(wind.relative),
-                                          rw, rf, keep_truth)
+        energy = run_kernel(k0, m, h_us, sim.P, sim.X, sim.I, sim.noise, energy, ctrl.G, ctrl.M,
+                            traj.X, traj.C, traj.off, traj.Y, rw, rf, keep_truth)
+    s = sim.state
     wall = time.perf_counter() - t0
     res = {"steps": n, "wall_seconds": wall, "simulated_seconds": n * h_us * 1e-6,
            "real_time_factor": n * h_us * 1e-6 / wall, "energy": energy, "final_state": list(s)}
