@@ -33,15 +33,17 @@ import select
 import signal
 import time
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from . import frames, geo, hil, hilcodec, protocol_version
-from .control import NAMES, FlightController
+from .jit import kernel
+from .control import NAMES, FlightController, Output, control_step
 from .link import UdpLink
 from .mission import MissionServer, plan_plain
 from .params import PARAMS, ParamError, ParamStore
 from .setpoints import Hold, MinJerkPath, Offboard
-from .trajectory import Trajectory
+from .trajectory import Trajectory, traj_eval
 
 # custom_mode numbers follow ArduCopter's where a mode matches (MAVProxy names a GENERIC
 # autopilot's modes with ArduCopter's table): LOITER 5 = HOLD, AUTO 3, GUIDED 4 = OFFBOARD,
@@ -758,11 +760,7 @@ class Autopilot:
     def on_state(self, time_usec: int, s):
         """One control step at simulation time time_usec; returns (u, armed) to send back.
         The step's bookkeeping and telemetry follow in after_state(), once u is on its way."""
-        if self.t_us is not None and time_usec > self.t_us:
-            self.h = (time_usec - self.t_us) * 1e-6
-        self.t_us = time_usec
-        self.last_state = s
-        self.landed = s[2] <= 1e-3 and abs(s[5]) < 1e-3
+        self._clock(time_usec, s)
         if self.armed and self.pending is not None:
             self._begin(s)
         out = None
@@ -776,12 +774,38 @@ class Autopilot:
             else:
                 (rx, ry, rz), (rxd, ryd, rzd), (rxdd, rydd, rzdd), rpsi, rpsid, rpsidd = src.eval(self.ref_time())
                 rf = (rx, ry, rz, rxd, ryd, rzd, rxdd, rydd, rzdd, rpsi, rpsid, rpsidd)
-            self.ref_flat = rf
             out = self.ctrl.update_flat(s, rf, self.h)
+            self._controlled(rf, out)
             u = out.u
-            self.energy += (u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + u[3] * u[3]) * self.h
         self.u, self.out = u, out
         return u, self.armed
+
+    def _clock(self, time_usec: int, s):
+        if self.t_us is not None and time_usec > self.t_us:
+            self.h = (time_usec - self.t_us) * 1e-6
+        self.t_us = time_usec
+        self.last_state = s
+        self.landed = s[2] <= 1e-3 and abs(s[5]) < 1e-3
+
+    def _controlled(self, rf, out):
+        self.ref_flat = rf
+        u = out.o
+        self.energy += (u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + u[3] * u[3]) * self.h
+
+    def fast_step(self):
+        """The constants of fc_exchange when the next step is a plain step of a timed mission
+        (armed, flying its trajectory, nothing pending), else None."""
+        src = self.source
+        if not (self.armed and self.pending is None and type(src) is Trajectory and self.ctrl.started):
+            return None
+        return (self.ctrl.G, self.ctrl.M, src.X, src.C, src.off, src.Y, self.src_t0_us)
+
+    def on_fast_state(self, tu: int, s, rf, o):
+        """The bookkeeping of on_state after fc_exchange has computed the step."""
+        self._clock(tu, s)
+        out = Output(o)
+        self._controlled(rf, out)
+        self.u, self.out = out.u, out
 
     def after_state(self, time_usec: int, s):
         """The rest of a control step, off the lockstep's critical path: mission progress and
@@ -819,6 +843,32 @@ def _name(pid) -> str:
     return pid.split("\0")[0]
 
 
+@kernel("Tuple((int64, int64, UniTuple(float64, 12), UniTuple(float64, 12), UniTuple(float64, 24), "
+        "float64, int64))(" + hilcodec.RO + ", uint8[:], float32[:], float64[:], float64[:], float64[:], "
+        "float64[:, :], int64[:], float64[:], int64, int64, float64, uint8[:], uint8[:], float32[:], "
+        "int64, int64, int64)")
+def fc_exchange(buf, rx_pay, rx_f32, G, M, TX, TC, off, TY, src_t0_us, last_tu, h_prev, out, tx_pay,
+                tx_f32, seq, sysid, compid):
+    """One plain step of a timed mission in one call: the simulator's ODOMETRY in buf parsed,
+    the reference at the mission time, control_step, and the HIL_ACTUATOR_CONTROLS packed into
+    out. Returns (kind, time_usec, state, reference, outputs, h, frame length): kind 1 stepped,
+    5 the state already answered (time_usec == last_tu), else unpack_state's code (0 not an
+    ODOMETRY frame, 2 / 3 unusable: the Python path reports those)."""
+    code, tu, s = hilcodec.unpack_state(buf, rx_pay, rx_f32)
+    z12 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    z24 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+           0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if code != 1:
+        return code, tu, s, z12, z24, h_prev, 0
+    if tu == last_tu:
+        return 5, tu, s, z12, z24, h_prev, 0
+    h = (tu - last_tu) * 1e-6 if (last_tu >= 0 and tu > last_tu) else h_prev
+    ref = traj_eval(TX, TC, off, TY, (tu - src_t0_us) * 1e-6)
+    o = control_step(G, M, s, ref, h)
+    n = hilcodec.pack_controls(out, tx_pay, tx_f32, seq, sysid, compid, tu, (o[0], o[1], o[2], o[3]), True)
+    return 1, tu, s, ref, o, h, n
+
+
 def serve(ap: Autopilot, log=print, spin: float = 0.0003) -> int:
     """Main loop: HIL states answered at once, GCS served between steps, until SIGINT/SIGTERM."""
     stop = {"flag": False}
@@ -854,6 +904,25 @@ def serve(ap: Autopilot, log=print, spin: float = 0.0003) -> int:
                     data = hil_link.recv_raw()
             now = time.monotonic()
             for d in data:
+                fast = ap.fast_step()
+                if fast is not None:
+                    r_ = fc_exchange(np.frombuffer(d, np.uint8), *hilcodec._RX_STATE, *fast[:6],
+                                     fast[6], -1 if last_tu is None else last_tu, ap.h,
+                                     codec._out, codec._cp, codec._cf, codec.seq, codec.sysid,
+                                     codec.compid)
+                    kind, tu = r_[0], r_[1]
+                    if kind == 1:
+                        codec.seq = (codec.seq + 1) & 0xFF
+                        last_tu, last_answer = tu, codec._out[:r_[6]].tobytes()
+                        hil_link.send_bytes(last_answer)
+                        ap.on_fast_state(tu, r_[2], r_[3], r_[4])
+                        ap.after_state(tu, r_[2])
+                        ap.last_hil_wall = now
+                        steps += 1
+                        continue
+                    if kind == 5:   # a resent state: answer again, do not step twice
+                        hil_link.send_bytes(last_answer)
+                        continue
                 try:
                     st = hilcodec.parse_state(d)
                     if st is None:          # not our fast path: let pymavlink look at it

@@ -138,7 +138,7 @@ def warm() -> float:
     """Compile (or load from the cache) every kernel: those the processes use and this loop.
     Returns the seconds it took (about 15 s after an install or a change, 1-2 s after)."""
     t = time.perf_counter()
-    from fc import hilcodec  # noqa: F401  (the HIL codec's kernels, compiled on import)
+    from fc import node  # noqa: F401  (the FC's exchange kernel and the HIL codec's, on import)
     from gcs.trajectories import Circle, mission_items
     from sitl.config import load
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
