@@ -110,19 +110,25 @@ def _circle():
     return load_config(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"))
 
 
-def inprocess(duration, repeat=3):
-    """An ISMC run of the circle (compiled and warmed up first); the best of `repeat`."""
+def inprocess(durations, repeat=3):
+    """ISMC runs of the circle for each duration (compiled and warmed up first), the durations
+    taken in turn `repeat` times (so that a drift of the machine's speed hits them alike);
+    the best of each."""
     from gcs.inprocess import simulate
     from gcs.trajectories import mission_items
     cfg = _circle()
-    items = mission_items(cfg["trajectory_obj"], duration, 0.1, 10, 1)
     params = dict(cfg["params"], CTRL_TYPE=2)
-    simulate(cfg["sitl"], params, items, 0.01, keep_truth=False)      # load the compiled loop
-    r = min((simulate(cfg["sitl"], params, items, duration, keep_truth=False) for _ in range(repeat)),
-            key=lambda x: x["wall_seconds"])
-    return {"simulated_seconds": r["simulated_seconds"], "wall_seconds": r["wall_seconds"],
-            "real_time_factor": r["real_time_factor"],
-            "step_us": r["wall_seconds"] / r["steps"] * 1e6}
+    items = {d: mission_items(cfg["trajectory_obj"], d, 0.1, 10, 1) for d in durations}
+    simulate(cfg["sitl"], params, items[durations[0]], 0.01, keep_truth=False)   # load the loop
+    best = {}
+    for _ in range(repeat):
+        for d in durations:
+            r = simulate(cfg["sitl"], params, items[d], d, keep_truth=False)
+            if d not in best or r["wall_seconds"] < best[d]["wall_seconds"]:
+                best[d] = r
+    return [{"simulated_seconds": r["simulated_seconds"], "wall_seconds": r["wall_seconds"],
+             "real_time_factor": r["real_time_factor"], "step_us": r["wall_seconds"] / r["steps"] * 1e6}
+            for r in (best[d] for d in durations)]
 
 
 def campaign_case(runs, duration, workers=None):
@@ -262,8 +268,7 @@ def run(duration=500.0, short=50.0, inproc_duration=500.0, campaign_runs=8, out_
     r["lockstep_floor_pymavlink_blocking_us"] = (r["udp_round_trip_us"] + ps["hil_state_pack_parse_pymavlink"]
                                                  + ps["hil_controls_pack_parse_pymavlink"])
     log(f"gcs bench: in-process runs, {inproc_duration:g} s and {inproc_duration / 10:g} s ...")
-    r["inprocess"] = inprocess(inproc_duration)
-    r["inprocess_short"] = inprocess(inproc_duration / 10)
+    r["inprocess"], r["inprocess_short"] = inprocess([inproc_duration, inproc_duration / 10])
     r["inprocess"]["step_cost_long_over_short"] = r["inprocess"]["step_us"] / r["inprocess_short"]["step_us"]
     log(f"gcs bench: campaign, {campaign_runs} runs of {inproc_duration:g} s on all cores ...")
     r["campaign"] = campaign_case(campaign_runs, inproc_duration)
