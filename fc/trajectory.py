@@ -188,14 +188,24 @@ class _Axis:
 
 
 @kernel
-def _axis_eval(X, C, Y, i, xs, nb, t):
+def _axis_eval(X, C, Y, off, i, t):
+    xs = off[i]
+    nb = off[i + 1] - xs
     if t < X[xs]:
         return Y[2 * i], 0.0, 0.0
     if t > X[xs + nb - 1]:
         return Y[2 * i + 1], 0.0, 0.0
-    j = np.searchsorted(X[xs:xs + nb], t, side="right") - 1
-    if j > nb - 2:
-        j = nb - 2
+    # the piece: the largest j with X[j] <= t (at most the last piece); off[5 + i] remembers the
+    # last one found, and time mostly moves on by a step, so a binary search is rarely needed
+    j = off[5 + i]
+    if not (0 <= j <= nb - 2 and X[xs + j] <= t and t < X[xs + j + 1]):
+        if 0 <= j + 1 <= nb - 2 and X[xs + j + 1] <= t and t < X[xs + j + 2]:
+            j = j + 1
+        else:
+            j = np.searchsorted(X[xs:xs + nb], t, side="right") - 1
+            if j > nb - 2:
+                j = nb - 2
+        off[5 + i] = j
     r = xs - i + j                    # axis i has nb - 1 polynomial pieces
     a, b, c, d = C[r, 0], C[r, 1], C[r, 2], C[r, 3]
     s = t - X[xs + j]
@@ -206,11 +216,12 @@ def _axis_eval(X, C, Y, i, xs, nb, t):
 def traj_eval(X, C, off, Y, t):
     """(x, y, z, x', y', z', x'', y'', z'', psi, psi', psi'') at t from the packed splines:
     X the breakpoints of the four axes one after the other (axis i from off[i] to off[i+1]),
-    C their cubic pieces (a, b, c, d) in the same order, Y the held values before / after."""
-    x, xd, xdd = _axis_eval(X, C, Y, 0, off[0], off[1] - off[0], t)
-    y, yd, ydd = _axis_eval(X, C, Y, 1, off[1], off[2] - off[1], t)
-    z, zd, zdd = _axis_eval(X, C, Y, 2, off[2], off[3] - off[2], t)
-    p, pd, pdd = _axis_eval(X, C, Y, 3, off[3], off[4] - off[3], t)
+    C their cubic pieces (a, b, c, d) in the same order, Y the held values before / after;
+    off[5:9] the piece each axis used last (a search hint: the result does not depend on it)."""
+    x, xd, xdd = _axis_eval(X, C, Y, off, 0, t)
+    y, yd, ydd = _axis_eval(X, C, Y, off, 1, t)
+    z, zd, zdd = _axis_eval(X, C, Y, off, 2, t)
+    p, pd, pdd = _axis_eval(X, C, Y, off, 3, t)
     return (x, y, z, xd, yd, zd, xdd, ydd, zdd, p, pd, pdd)
 
 
@@ -234,7 +245,7 @@ class Trajectory:
                 _Axis(_fit(t, xyz[:, 2], m_z)), _Axis(_fit(t, yaw, m_z))]
         self.X = np.concatenate([a.x for a in axes])
         self.C = np.ascontiguousarray(np.concatenate([a.c for a in axes]))
-        self.off = np.cumsum([0] + [len(a.x) for a in axes]).astype(np.int64)
+        self.off = np.append(np.cumsum([0] + [len(a.x) for a in axes]), [0, 0, 0, 0]).astype(np.int64)
         self.Y = np.array([v for a in axes for v in (a.y0, a.y1)])
 
     @property
