@@ -162,3 +162,17 @@ def test_lsq_spline_equals_scipys(n, m):
     assert np.array_equal(x, np.append(pp.x[keep], pp.x[-1]))
     for col in range(4):       # a s^3, b s^2, c s, d: each within 1e-9 of its own scale
         assert np.allclose(pieces[:, col], ref[:, col], rtol=0, atol=1e-9 * np.abs(ref[:, col]).max())
+
+
+def test_piece_hint_gives_the_binary_searchs_piece():
+    """traj_eval remembers the last piece per axis; any hint gives the same values."""
+    import random
+    from gcs.trajectories import Rose
+    a, _, _ = trajectory_from_items(mission_items(Rose(), 30.0, 0.1, 3, 1))
+    b, _, _ = trajectory_from_items(mission_items(Rose(), 30.0, 0.1, 3, 1))
+    rnd = random.Random(2)
+    ts = [k * 0.001 for k in range(-50, 30100, 7)] + [rnd.uniform(-2, 33) for _ in range(3000)]
+    ts += list(a.X[::5])                  # exactly on breakpoints
+    for t in ts:
+        b.off[5:] = rnd.randrange(-1, 400)  # a wrong hint
+        assert a.eval_flat(t) == b.eval_flat(t), t
