@@ -286,7 +286,7 @@ class Autopilot:
             hdg = int(round(math.degrees(-s[8]) * 100)) % 36000
             self.emit("GLOBAL_POSITION_INT",
                       ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(alt * 1000),
-                int((s[2] - self.home_local[2]) * 1000),
+                      int((s[2] - self.home_local[2]) * 1000),
                       _i16(vn * 100), _i16(ve * 100), _i16(vd * 100), hdg)
         elif msgid in REF_STREAMS:
             self._reference_message(msgid, ms, s, self.out)
@@ -905,24 +905,23 @@ def serve(ap: Autopilot, log=print, spin: float = 0.0003) -> int:
             now = time.monotonic()
             for d in data:
                 fast = ap.fast_step()
-                if fast is not None:
-                    r_ = fc_exchange(np.frombuffer(d, np.uint8), *hilcodec._RX_STATE, *fast[:6],
-                                     fast[6], -1 if last_tu is None else last_tu, ap.h,
-                                     codec._out, codec._cp, codec._cf, codec.seq, codec.sysid,
-                                     codec.compid)
-                    kind, tu = r_[0], r_[1]
+                if fast is not None:    # a plain step of a timed mission: one kernel call
+                    kind, tu, s, rf, o, _, n = fc_exchange(
+                        np.frombuffer(d, np.uint8), *hilcodec._RX_STATE, *fast,
+                        -1 if last_tu is None else last_tu, ap.h, codec._out, codec._cp, codec._cf,
+                        codec.seq, codec.sysid, codec.compid)
                     if kind == 1:
                         codec.seq = (codec.seq + 1) & 0xFF
-                        last_tu, last_answer = tu, codec._out[:r_[6]].tobytes()
+                        last_tu, last_answer = tu, codec._out[:n].tobytes()
                         hil_link.send_bytes(last_answer)
-                        ap.on_fast_state(tu, r_[2], r_[3], r_[4])
-                        ap.after_state(tu, r_[2])
+                        ap.on_fast_state(tu, s, rf, o)
+                        ap.after_state(tu, s)
                         ap.last_hil_wall = now
                         steps += 1
                         continue
-                    if kind == 5:   # a resent state: answer again, do not step twice
+                    if kind == 5:       # a resent state: answer again, do not step twice
                         hil_link.send_bytes(last_answer)
-                        continue
+                        continue        # anything else: the Python path below says what it is
                 try:
                     st = hilcodec.parse_state(d)
                     if st is None:          # not our fast path: let pymavlink look at it
