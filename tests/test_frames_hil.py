@@ -145,3 +145,36 @@ def test_telemetry_packer_matches_pymavlink_byte_for_byte():
             mav.seq = seq
             mav.send(getattr(mav, name.lower() + "_encode")(*args))
             assert a == sink.buf, name
+
+
+def test_codec_kernels_survive_malformed_datagrams():
+    """Truncated, corrupted and random datagrams: None or ValueError, never a crash (the
+    compiled codec does no bounds checks of its own, so every length is checked first)."""
+    from fc import hilcodec
+    from sitl.config import load
+    from sitl.node import Simulator
+    r = random.Random(9)
+    codec = hilcodec.Codec(1, 25)
+    good = [codec.state(123456, [0.1] * 12), codec.controls(0, (15.0, 0.1, 0.2, 0.3), True)]
+    sim = Simulator(load(None), seed=1)
+    for k in range(4000):
+        base = bytearray(good[k % 2])
+        kind = k % 4
+        if kind == 0:
+            d = bytes(base[:r.randrange(len(base))])                    # truncated
+        elif kind == 1:
+            for _ in range(r.randrange(1, 4)):
+                base[r.randrange(len(base))] = r.randrange(256)         # corrupted bytes
+            d = bytes(base)
+        elif kind == 2:
+            base[1] = r.randrange(256)                                   # wrong length byte
+            d = bytes(base)
+        else:
+            d = bytes(r.randrange(256) for _ in range(r.randrange(300)))  # noise
+        for parse in (hilcodec.parse_state, hilcodec.parse_controls):
+            try:
+                parse(d)
+            except ValueError:
+                pass
+        code, frame = sim.exchange(d, codec)
+        assert code in (0, 1, 3, 4)
