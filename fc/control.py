@@ -395,7 +395,6 @@ class Output:
     def __init__(self, o):
         self.o = o
 
-    from_kernel = classmethod(lambda cls, o: cls(o))
     u = property(lambda self: self.o[0:4])              # (u_z, tau_phi, tau_theta, tau_psi), paper frame
     ref_att = property(lambda self: self.o[4:7])        # filtered (r_phi, r_theta, r_psi)
     ref_att_rate = property(lambda self: self.o[7:10])

@@ -25,11 +25,7 @@ _ODO_S = struct.Struct("<Qfff4fffffff21f21fBBBBb")
 _ACT_S = struct.Struct("<QQ16fB")
 assert _ODO_S.format == _ODO.unpacker.format and _ACT_S.format == _ACT.unpacker.format
 _HDR = struct.Struct("<BBBBBBBHB")
-_NAN = float("nan")
-_COV = (_NAN,) + (0.0,) * 20
 _mcrf4xx = crc16.mcrf4xx
-LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED
-ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
 def frame(seq: int, sysid: int, compid: int, msgid: int, crc_extra: int, payload: bytes) -> bytes:
@@ -48,7 +44,6 @@ _CRC = struct.Struct("<H")
 
 ODO_ID, ODO_CRC, ODO_SIZE = 331, _ODO.crc_extra, _ODO_S.size          # 233-byte payload
 ACT_ID, ACT_CRC, ACT_SIZE = 93, _ACT.crc_extra, _ACT_S.size           # 81-byte payload
-_UNKNOWN = mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN
 
 
 @kernel
@@ -120,7 +115,7 @@ def pack_state(out, pay, f32, seq, sysid, compid, time_usec, s):
     pay[230] = 0                      # reset_counter
     pay[231] = 0                      # estimator_type: MAV_ESTIMATOR_TYPE_UNKNOWN
     pay[232] = 100                    # quality
-    return _finish(out, pay, 233, seq, sysid, compid, 331, ODO_CRC)
+    return _finish(out, pay, ODO_SIZE, seq, sysid, compid, ODO_ID, ODO_CRC)
 
 
 @kernel("int64(uint8[:], uint8[:], float32[:], int64, int64, int64, int64, UniTuple(float64, 4), boolean)")
@@ -136,7 +131,7 @@ def pack_controls(out, pay, f32, seq, sysid, compid, time_usec, u, armed):
     for i in range(4, 16):
         f32[i] = 0.0
     pay[80] = 128 if armed else 0     # mode: MAV_MODE_FLAG_SAFETY_ARMED
-    return _finish(out, pay, 81, seq, sysid, compid, 93, ACT_CRC)
+    return _finish(out, pay, ACT_SIZE, seq, sysid, compid, ACT_ID, ACT_CRC)
 
 
 @kernel
@@ -168,7 +163,7 @@ def unpack_state(buf, pay, f32):
     """ODOMETRY datagram -> (code, time_usec, paper-frame state): code 0 not an ODOMETRY frame,
     1 good, 2 frames other than LOCAL_NED / LOCAL_NED, 3 non-finite values."""
     z = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    if not _payload_k(buf, pay, 331, 233, ODO_CRC):
+    if not _payload_k(buf, pay, ODO_ID, ODO_SIZE, ODO_CRC):
         return 0, 0, z
     if pay[228] != 1 or pay[229] != 1:
         return 2, 0, z
@@ -193,7 +188,7 @@ def unpack_controls(buf, pay, f32):
     """HIL_ACTUATOR_CONTROLS datagram -> (code, time_usec, paper-frame input, armed): code 0
     not such a frame, 1 good, 3 non-finite values."""
     z = (0.0, 0.0, 0.0, 0.0)
-    if not _payload_k(buf, pay, 93, 81, ACT_CRC):
+    if not _payload_k(buf, pay, ACT_ID, ACT_SIZE, ACT_CRC):
         return 0, 0, z, False
     tphi, ttheta, tpsi = frames.torque_from_ned(np.float64(f32[1]), np.float64(f32[2]),
                                                 np.float64(f32[3]))
@@ -218,11 +213,6 @@ class Codec:
         self._out = np.zeros(12 + ODO_SIZE, np.uint8)
         self._sp, self._sf = _scratch(ODO_SIZE, 8, 55)
         self._cp, self._cf = _scratch(ACT_SIZE, 16, 16)
-
-    def _frame(self, msgid: int, crc_extra: int, payload: bytes) -> bytes:
-        buf = frame(self.seq, self.sysid, self.compid, msgid, crc_extra, payload)
-        self.seq = (self.seq + 1) & 0xFF
-        return buf
 
     def state(self, time_usec: int, s) -> bytes:
         """Paper-frame state -> ODOMETRY frame (same as fc.hil.encode_state)."""

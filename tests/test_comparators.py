@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 
 from fc.control import HINF, ASMCLaw, Gains, hinf_torque, hinf_Y
-from fc.mission import trajectory_from_items
-from gcs.trajectories import Rose, mission_items
+from gcs.trajectories import Rose
 
 
 def test_asmc_gain_rises_outside_the_band_and_decays_inside():
@@ -103,15 +102,3 @@ def test_rose_derivatives_match_finite_differences():
     # polar form: r = a cos(2 w t) at angle w t
     rad = np.hypot(p0[0], p0[1])
     assert rad == pytest.approx(np.abs(5.0 * np.cos(0.6 * t)), abs=1e-12)
-
-
-def test_rose_reconstructed_within_1mm_and_1pct():
-    c = Rose()
-    traj, _, _ = trajectory_from_items(mission_items(c, 500.0, 0.1, 3, 1))
-    t = np.linspace(0, 500, 25001)
-    pos, vel, acc, _ = c.eval(t)
-    got = np.array([sum((list(v) for v in traj.eval(ti)[:3]), []) for ti in t])
-    for k, ref in enumerate((pos, vel, acc)):
-        for i in range(3):
-            err = np.abs(got[:, 3 * k + i] - ref[i]).max()
-            assert err < (1e-3 if k == 0 else 0.01 * np.abs(ref[i]).max()), (k, i, err)

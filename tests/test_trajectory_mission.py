@@ -7,19 +7,20 @@ from fc.trajectory import Trajectory
 from gcs.trajectories import Circle, mission_items
 
 
-def test_circle_reconstructed_within_1mm_and_1pct():
-    c = Circle()
-    traj, _, _ = trajectory_from_items(mission_items(c, 500.0, 0.1, 10, 1))
-    t = np.linspace(0, 500, 50001)
+@pytest.mark.parametrize("name,knots,samples", [("circle", 10, 50001), ("rose", 3, 25001)])
+def test_reconstructed_within_1mm_and_1pct(name, knots, samples):
+    """The mission's samples (0.1 mm quantised) rebuilt by the FC's splines: position within
+    1 mm, velocity and acceleration within 1 % of their range, over the whole 500 s."""
+    from gcs.trajectories import Rose
+    c = Circle() if name == "circle" else Rose()
+    traj, _, _ = trajectory_from_items(mission_items(c, 500.0, 0.1, knots, 1))
+    t = np.linspace(0, 500, samples)
     pos, vel, acc, _ = c.eval(t)
-    got = np.array([sum((list(v) for v in traj.eval(ti)[:3]), []) for ti in t])
-    for k, (ref, tol_abs) in enumerate(((pos, 1e-3), (vel, None), (acc, None))):
+    got = np.array([traj.eval_flat(ti)[:9] for ti in t])
+    for k, ref in enumerate((pos, vel, acc)):
         for i in range(3):
-            err = np.abs(got[:, 3 * k + i] - ref[i])
-            if k == 0:
-                assert err.max() < 1e-3
-            else:
-                assert err.max() < 0.01 * np.abs(ref[i]).max(), (k, i, err.max())
+            err = np.abs(got[:, 3 * k + i] - ref[i]).max()
+            assert err < (1e-3 if k == 0 else 0.01 * np.abs(ref[i]).max()), (name, k, i, err)
 
 
 def test_trajectory_holds_outside_its_span():
