@@ -1,0 +1,16 @@
+"""A real fc process flown through every microservice by a deterministic script (tests/fc_scenario.py)
+says exactly what it said before the autopilot was split into a commander and services: the
+same GCS messages in the same order, the same HIL answers, the same truth log."""
+import gzip
+import json
+import os
+
+import fc_scenario
+
+
+def test_the_fc_says_what_it_said_before():
+    with gzip.open(os.path.join(os.path.dirname(__file__), "data", "fc_scenario.json.gz"), "rt") as f:
+        old = json.load(f)
+    new = fc_scenario.run()
+    diffs = fc_scenario.compare(old, new)
+    assert not diffs, "\n".join(diffs) + "\n" + new["fc_stdout"][-2000:]
