@@ -21,7 +21,7 @@ def main(argv=None) -> int:
                     "change (default: ~/.local/state/quad-smc-sitl/fc-sysid<N>.json)")
     ap.add_argument("--no-storage", action="store_true", help="keep parameters in memory only")
     a = ap.parse_args(argv)
-    from .link import UdpLink
+    from .common.link import UdpLink
     from .node import Autopilot, serve
     from .params import ParamError, ParamStore
     if not 1 <= a.sysid <= 255:

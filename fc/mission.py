@@ -37,7 +37,8 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from . import frames, geo
+from . import geo
+from .common import frames
 from .setpoints import MinJerkPath
 from .trajectory import Trajectory
 

@@ -36,10 +36,11 @@ import time
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from . import frames, geo, hil, hilcodec, protocol_version
-from .jit import kernel
-from .control import NAMES, FlightController, Output, control_step
-from .link import UdpLink
+from . import geo, protocol_version
+from .common import frames, hil, hilcodec
+from .common.jit import kernel
+from .control import NAMES, FlightController, Output, control_step, energy_step
+from .common.link import UdpLink
 from .mission import MissionServer, plan_plain
 from .params import PARAMS, ParamError, ParamStore
 from .setpoints import Hold, MinJerkPath, Offboard
@@ -316,7 +317,7 @@ class Autopilot:
             rp = self.ref[0]
             data = [tm, u[0], u[1], u[2], u[3], *out.sigma, *out.ref_att, *out.err, s[6], s[7], s[8],
                     self.energy, float(self.params.get("CTRL_TYPE")), out.u_zz, *out.cmd_att,
-                    rp[0], rp[1], rp[2], s[0], s[1], s[2], *out.nu]
+                    rp[0], rp[1], rp[2], s[0], s[1], s[2], *out.aux]
             data += [0.0] * (58 - len(data))
             self.emit("DEBUG_FLOAT_ARRAY", self.t_us, b"CTRL", CTRL_ARRAY_ID, data)
 
@@ -789,8 +790,7 @@ class Autopilot:
 
     def _controlled(self, rf, out):
         self.ref_flat = rf
-        u = out.o
-        self.energy += (u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + u[3] * u[3]) * self.h
+        self.energy = energy_step(self.energy, out.o[0:4], self.h)
 
     def fast_step(self):
         """The constants of fc_exchange when the next step is a plain step of a timed mission

@@ -1,5 +1,10 @@
 """The FC's parameter table: every parameter declared once, with its metadata.
 
+The table is the core declarations below (the controller choice, the nominal gains k1, k2 of
+every subsystem and of the outer loop, the attitude filter, the vehicle, telemetry, missions,
+home), with each controller plug-in's own declarations (fc/laws/) in the registry's order.
+`python -m fc.params` prints it as the Markdown table of the README.
+
 Types: REAL32 values are stored rounded to float32, so that what is read back over MAVLink is
 exactly what the controller uses. INT32 values travel bytewise in PARAM_VALUE.param_value (the
 MAVLink default, MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE).
@@ -8,76 +13,22 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import dataclass
 
-from .control import SUBSYSTEMS, Gains
-
-REAL32 = 9   # MAV_PARAM_TYPE_REAL32
-INT32 = 6    # MAV_PARAM_TYPE_INT32
-
-
-@dataclass(frozen=True)
-class Param:
-    name: str
-    type: int
-    default: float
-    min: float
-    max: float
-    unit: str
-    desc: str
-
-
-def f32(x: float) -> float:
-    return struct.unpack("<f", struct.pack("<f", x))[0]
-
-
-_LONG = {"z": "altitude", "phi": "roll", "theta": "pitch", "psi": "yaw"}
-_PFX = {"z": "Z", "phi": "PHI", "theta": "THE", "psi": "PSI"}
-_RHO = {"z": 30.0, "phi": 40.0, "theta": 40.0, "psi": 40.0}
-_R = {"z": 2.0, "phi": 1.0, "theta": 1.0, "psi": 2.0}
+from . import laws
+from .paramspec import INT32, LONG, PREFIX, REAL32, SUBSYSTEMS, Param, Spec, f32, per_subsystem  # noqa: F401
 
 
 def _declare():
-    P = []
-    P.append(Param("CTRL_TYPE", INT32, 0, 0, 4, "", "Controller: 0 PD, 1 DSMC, 2 ISMC, 3 ASMC, 4 HINF"))
-    for s in SUBSYSTEMS:
-        p, n = _PFX[s], _LONG[s]
-        P.append(Param(f"{p}_K1", REAL32, 11.0762, 0.0, 1e4, "1/s^2",
-                       f"{n}: proportional gain k1 of the normalised double integrator (Table 2)"))
-        P.append(Param(f"{p}_K2", REAL32, 7.9104, 0.0, 1e4, "1/s",
-                       f"{n}: derivative gain k2 of the normalised double integrator (Table 2)"))
+    P = [Param("CTRL_TYPE", INT32, 0, min(laws.NAMES), max(laws.NAMES), "",
+               "Controller: " + ", ".join(f"{k} {v}" for k, v in sorted(laws.NAMES.items())))]
+    P += per_subsystem([
+        Spec("K1", 11.0762, 0.0, 1e4, "1/s^2", "proportional gain k1 of the normalised double integrator (Table 2)"),
+        Spec("K2", 7.9104, 0.0, 1e4, "1/s", "derivative gain k2 of the normalised double integrator (Table 2)")])
     for ax, (k1, k2) in (("X", (2.0, 2.4)), ("Y", (2.0, 5.0))):
         P.append(Param(f"{ax}_K1", REAL32, k1, 0.0, 1e3, "1/s^2", f"outer loop {ax.lower()}: k1"))
         P.append(Param(f"{ax}_K2", REAL32, k2, 0.0, 1e3, "1/s", f"outer loop {ax.lower()}: k2"))
-    for s in SUBSYSTEMS:
-        p, n = _PFX[s], _LONG[s]
-        P.append(Param(f"{p}_RHO", REAL32, _RHO[s], 0.0, 1e5, "",
-                       f"{n}: DSMC switching gain rho (eq. 28, normalised units)"))
-    for s in SUBSYSTEMS:
-        p, n = _PFX[s], _LONG[s]
-        P.append(Param(f"{p}_R", REAL32, _R[s], 0.0, 1e5, "", f"{n}: ISMC gain R (eq. 56)"))
-        P.append(Param(f"{p}_G1", REAL32, 0.1, -1e3, 1e3, "", f"{n}: ISMC surface weight G[0] (eq. 55)"))
-        P.append(Param(f"{p}_G2", REAL32, 0.1, -1e3, 1e3, "", f"{n}: ISMC surface weight G[1] (eq. 55)"))
-    for s in SUBSYSTEMS:
-        p, n = _PFX[s], _LONG[s]
-        P.append(Param(f"{p}_AS_LAM", REAL32, 1.4002, 1e-3, 1e3, "1/s",
-                       f"{n}: ASMC surface slope lambda, s = e' + lambda e (eq. 63)"))
-        P.append(Param(f"{p}_AS_KS", REAL32, 7.9104, 0.0, 1e4, "1/s",
-                       f"{n}: ASMC linear gain k_s, v1 = -k_s s (eq. 64, normalised)"))
-        P.append(Param(f"{p}_AS_KAP1", REAL32, 20.0, 0.0, 1e5, "",
-                       f"{n}: ASMC adaptation rate kappa1 (eq. 66)"))
-        P.append(Param(f"{p}_AS_KAP2", REAL32, 1.0, 1e-6, 1e5, "",
-                       f"{n}: ASMC adaptation scale kappa2 (eq. 66)"))
-        P.append(Param(f"{p}_AS_EPS1", REAL32, 0.05, 1e-6, 1e3, "",
-                       f"{n}: ASMC band eps1 on |s| (eq. 66); eps2 = eps1 / 10"))
-    for s in ("phi", "theta", "psi"):
-        p, n = _PFX[s], _LONG[s]
-        P.append(Param(f"{p}_HI_A", REAL32, 9.49248, 0.0, 1e4, "N m s/rad",
-                       f"{n}: H-infinity rate gain a, tau = b Y - a e' (eq. 67)"))
-        P.append(Param(f"{p}_HI_B", REAL32, 6.64572, 0.0, 1e4, "N m",
-                       f"{n}: H-infinity gain b on Y of eq. (68)"))
-    P.append(Param("ISMC_FORM", INT32, 0, 0, 1, "",
-                   "ISMC switching law: 0 literal eq. (56), 1 textbook -(G B)^-1 rho sign(s)"))
+    P += laws.subsystem_params()
+    P += laws.global_params()
     P.append(Param("REF_BW", REAL32, 20.0, 0.5, 500.0, "rad/s",
                    "attitude command filter natural frequency (gives r, r', r'' of phi, theta)"))
     P.append(Param("REF_ZETA", REAL32, 1.0, 0.1, 5.0, "", "attitude command filter damping"))
@@ -104,13 +55,24 @@ def _declare():
     P.append(Param("HOME_LON", INT32, 85455940, -1800000000, 1800000000, "degE7",
                    "longitude of the local origin (home)"))
     P.append(Param("HOME_ALT", REAL32, 488.0, -500.0, 9000.0, "m", "altitude AMSL of the home"))
-    for p in P:
-        assert len(p.name) <= 16, p.name
     return P
 
 
 PARAMS = _declare()
 BY_NAME = {p.name: i for i, p in enumerate(PARAMS)}
+if len(BY_NAME) != len(PARAMS):
+    raise ImportError("fc.params: a parameter is declared twice: "
+                      + ", ".join(sorted({p.name for p in PARAMS if [q.name for q in PARAMS].count(p.name) > 1})))
+
+
+def defaults(**over) -> dict:
+    """Every parameter's value (default, as stored: float32 for REAL32), with some replaced."""
+    d = dict(zip(BY_NAME, ParamStore().values))
+    for k, v in over.items():
+        if k not in d:
+            raise ParamError(f"unknown parameter {k!r}")
+        d[k] = v
+    return d
 
 
 class ParamError(ValueError):
@@ -204,47 +166,52 @@ class ParamStore:
             return b
         return wire
 
-    def gains(self) -> Gains:
-        g = self.get
-        return Gains(
-            ctrl=g("CTRL_TYPE"),
-            k={s: (g(f"{_PFX[s]}_K1"), g(f"{_PFX[s]}_K2")) for s in SUBSYSTEMS},
-            kx=(g("X_K1"), g("X_K2")), ky=(g("Y_K1"), g("Y_K2")),
-            rho={s: g(f"{_PFX[s]}_RHO") for s in SUBSYSTEMS},
-            R={s: g(f"{_PFX[s]}_R") for s in SUBSYSTEMS},
-            G={s: (g(f"{_PFX[s]}_G1"), g(f"{_PFX[s]}_G2")) for s in SUBSYSTEMS},
-            ismc_form=g("ISMC_FORM"), mass=g("VEH_MASS"),
-            J=(g("VEH_J_PHI"), g("VEH_J_THE"), g("VEH_J_PSI")), g=g("VEH_GRAV"),
-            ref_bw=g("REF_BW"), ref_zeta=g("REF_ZETA"), tilt_max=math.radians(g("TILT_MAX")),
-            asmc={s: tuple(g(f"{_PFX[s]}_AS_{k}") for k in ("LAM", "KS", "KAP1", "KAP2", "EPS1"))
-                  for s in SUBSYSTEMS},
-            hinf={s: (g(f"{_PFX[s]}_HI_A"), g(f"{_PFX[s]}_HI_B")) for s in ("phi", "theta", "psi")})
+    def gains(self) -> dict:
+        """Every parameter's value by name: what the controller is built from."""
+        return dict(zip(BY_NAME, self.values))
 
 
 def gains_to_params(g: dict) -> dict:
-    """Gain file layout (configs/gains/*.yaml) -> parameter names and values."""
+    """Gain file layout (configs/gains/*.yaml) -> parameter names and values. Sections: k (k1, k2
+    per subsystem and for the outer loop x, y) and each controller's own (fc/laws, CONFIG)."""
     out = {}
-    for s in SUBSYSTEMS:
-        if s in g.get("k", {}):
-            out[f"{_PFX[s]}_K1"], out[f"{_PFX[s]}_K2"] = g["k"][s]
-    for ax in ("x", "y"):
-        if ax in g.get("k", {}):
-            out[f"{ax.upper()}_K1"], out[f"{ax.upper()}_K2"] = g["k"][ax]
-    for s, v in (g.get("rho") or {}).items():
-        out[f"{_PFX[s]}_RHO"] = v
-    for s, v in (g.get("R") or {}).items():
-        out[f"{_PFX[s]}_R"] = v
-    for s, v in (g.get("G") or {}).items():
-        out[f"{_PFX[s]}_G1"], out[f"{_PFX[s]}_G2"] = v
-    for s, v in (g.get("asmc") or {}).items():
-        for k in ("lambda", "k_s", "kappa1", "kappa2", "eps1"):
-            if k in v:
-                out[f"{_PFX[s]}_AS_{_ASMC_KEYS[k]}"] = v[k]
-    for s, v in (g.get("hinf") or {}).items():
-        for k in ("a", "b"):
-            if k in v:
-                out[f"{_PFX[s]}_HI_{k.upper()}"] = v[k]
+    sections = {"k": ("K1", "K2")}
+    for L in laws.LAWS:
+        sections.update(L.CONFIG)
+    for key, per_sub in (g or {}).items():
+        if key not in sections:
+            raise ParamError(f"unknown gain section {key!r} (known: {', '.join(sections)})")
+        spec = sections[key]
+        if not isinstance(per_sub, dict):
+            raise ParamError(f"gain section {key!r} must map subsystems to values")
+        for sub, v in per_sub.items():
+            pre = PREFIX.get(sub) or (sub.upper() if key == "k" and sub in ("x", "y") else None)
+            if pre is None:
+                raise ParamError(f"gain section {key!r}: unknown subsystem {sub!r}")
+            if isinstance(spec, str):
+                out[f"{pre}_{spec}"] = v
+            elif isinstance(spec, tuple):
+                if not isinstance(v, (list, tuple)) or len(v) != len(spec):
+                    raise ParamError(f"{key}.{sub}: {len(spec)} numbers expected")
+                out.update({f"{pre}_{s}": x for s, x in zip(spec, v)})
+            else:
+                if not isinstance(v, dict):
+                    raise ParamError(f"{key}.{sub}: a mapping of {', '.join(spec)} expected")
+                for field, x in v.items():
+                    if field not in spec:
+                        raise ParamError(f"{key}.{sub}: unknown field {field!r} (known: {', '.join(spec)})")
+                    out[f"{pre}_{spec[field]}"] = x
     return out
 
 
-_ASMC_KEYS = {"lambda": "LAM", "k_s": "KS", "kappa1": "KAP1", "kappa2": "KAP2", "eps1": "EPS1"}
+def markdown() -> str:
+    """The parameter table of the README, from the declarations."""
+    rows = ["| Name | Type | Default | Range | Unit | Meaning |", "|---|---|---|---|---|---|"]
+    for p in PARAMS:
+        rows.append(f"| `{p.name}` | {'INT32' if p.type == INT32 else 'REAL32'} | {p.default:g} | "
+                    f"{p.min:g} .. {p.max:g} | {p.unit} | {p.desc.replace('|', chr(92) + '|')} |")
+    return "\n".join(rows) + "\n"
+
+
+if __name__ == "__main__":
+    print(markdown(), end="")

@@ -39,7 +39,7 @@ class Packer:
 
     def frame(self, name: str, *args) -> bytes:
         """The frame pymavlink's mav.<name>_encode(*args) would send."""
-        from .hilcodec import frame
+        from .common.hilcodec import frame
         msgid, crc_extra, pack, order, arrays = self.specs[name]
         vals = []
         for i in order:

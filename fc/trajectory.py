@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .jit import kernel
+from .common.jit import kernel
 
 
 def _tridiag(lo, di, up, r):

@@ -63,7 +63,7 @@ def udp_round_trip(n=20000, size=100, polling=False):
 
 
 def per_step_costs(n=5000):
-    from fc import hil, hilcodec
+    from fc.common import hil, hilcodec
     from fc.control import FlightController
     from fc.mission import trajectory_from_items
     from fc.params import ParamStore

@@ -203,7 +203,7 @@ def cmd_launch(a) -> int:
     import signal
     import subprocess
     import time
-    from fc.link import parse_endpoint
+    from fc.common.link import parse_endpoint
     try:
         parse_endpoint(a.gcs)
     except ValueError as e:

@@ -5,16 +5,21 @@ import os
 
 from . import analysis
 
-STYLE = {"PD": dict(ls="-", color="tab:blue"), "DSMC": dict(ls="-.", color="tab:orange"),
-         "ISMC": dict(ls=":", color="tab:green", lw=1.6), "ASMC": dict(ls="-.", color="tab:red"),
-         "HINF": dict(ls="-", color="k")}
+_CYCLE = ("tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
 
 
 def sty(c, **over):
-    """Line style of a controller, with overrides."""
-    d = dict(STYLE.get(c, {}))
+    """Line style of a controller (its plug-in's PLOT, fc/laws), with overrides."""
+    from fc import laws
+    L = laws.BY_NAME.get(c)
+    d = dict(L.PLOT) if L is not None else {"ls": "-", "color": _CYCLE[hash(c) % len(_CYCLE)]}
     d.update(over)
     return d
+
+
+def _laws(c):
+    from fc import laws
+    return laws.laws_of(laws.IDS[c]) if c in laws.IDS else []
 
 
 def _plt():
@@ -151,7 +156,7 @@ def make_all(cfg, summary, out_dir) -> list:
     save(fig, "control_inputs.png")
 
     # sliding variables
-    sl = [c for c in logs if c in ("DSMC", "ISMC", "ASMC") and "ctrl" in logs[c]]
+    sl = [c for c in logs if any(L.SIGMA for L in _laws(c)) and "ctrl" in logs[c]]
     if sl:
         fig, ax = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
         for c in sl:
@@ -163,20 +168,22 @@ def make_all(cfg, summary, out_dir) -> list:
             ax[i].grid(alpha=0.3)
             ax[i].set_xlim(0, min(T, 30))
         ax[0].legend(fontsize=8)
-        ax[0].set_title("Sliding variables, first 30 s (DSMC: sigma, eq. 27; ISMC: s, eq. 55; ASMC: s, eq. 63)")
+        ax[0].set_title("Sliding variables, first 30 s (" + "; ".join(
+            f"{c}: {next(L.SIGMA for L in _laws(c) if L.SIGMA)}" for c in sl) + ")", fontsize=9)
         ax[3].set_xlabel("t (s)")
         save(fig, "sliding_variables.png")
-    # ASMC adaptive gains
-    if "ASMC" in logs and "ctrl" in logs["ASMC"]:
-        k = logs["ASMC"]["ctrl"]
+    # the laws' auxiliary outputs (the ASMC's adaptive gains)
+    for c in [c for c in logs if any(L.AUX for L in _laws(c)) and "ctrl" in logs[c]]:
+        k = logs[c]["ctrl"]
+        what = next(L.AUX for L in _laws(c) if L.AUX)
         fig, ax = plt.subplots(1, 1, figsize=(9, 3.5))
         for n in ("z", "phi", "theta", "psi"):
             ax.plot(k["t"], k[f"nu_{n}"], lw=0.8, label=f"$\\hat\\nu_{{{n}}}$")
         _shade(ax, win)
         ax.set_xlabel("t (s)")
-        ax.set_ylabel("adaptive gain")
-        ax.set_title("ASMC adaptive gains (eq. 66)")
+        ax.set_ylabel(what.split(" (")[0])
+        ax.set_title(f"{c} {what}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-        save(fig, "asmc_gains.png")
+        save(fig, f"{c.lower()}_gains.png")
     return written

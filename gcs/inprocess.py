@@ -1,9 +1,9 @@
 """One process, no transport: the same physics and control kernels as sitl + fc, in one loop.
 
 Each step does what the lockstep HIL exchange does, minus the sockets and the codec: the state
-goes through the ODOMETRY conversions and float32 rounding (fc.hil.roundtrip_state), the FC's
+goes through the ODOMETRY conversions and float32 rounding (fc.common.hil.roundtrip_state), the FC's
 control_step runs on it at the mission time the FC would compute, and the input goes back
-through the HIL_ACTUATOR_CONTROLS rounding (fc.hil.roundtrip_controls) into the simulator's own
+through the HIL_ACTUATOR_CONTROLS rounding (fc.common.hil.roundtrip_controls) into the simulator's own
 step (sitl.node.sim_apply, on the simulator's arrays), with the Dryden gust drawn from the same
 generator in the same order. The
 simulator is armed on the first step, which is when the mission starts in `gcs experiment`
@@ -23,9 +23,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from fc import hil
-from fc.control import FlightController, control_reset, control_step
-from fc.jit import kernel
+from fc.common import hil
+from fc.control import OUT_CMD_ATT, OUT_REF_ATT, FlightController, control_reset, control_step, energy_step
+from fc.common.jit import kernel
 from fc.mission import trajectory_from_items
 from fc.params import ParamStore
 from fc.trajectory import traj_eval
@@ -50,14 +50,14 @@ def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows,
             control_reset(G, M, sr[6], sr[7])
         ref = traj_eval(TX, TC, off, TY, tu * 1e-6)
         o = control_step(G, M, sr, ref, h)
-        energy += (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] + o[3] * o[3]) * h
+        energy = energy_step(energy, o, h)
         u = hil.roundtrip_controls((o[0], o[1], o[2], o[3]))
         # the simulator's step, armed from step 0
         sim_apply(P, X, I, noise, u, True, rows[j] if keep else rows[0])
         if keep:
             rf = refs[j]
             rf[0], rf[1], rf[2] = ref[0], ref[1], ref[2]
-            rf[3], rf[4], rf[5] = o[10], o[11], o[6]
+            rf[3], rf[4], rf[5] = o[OUT_CMD_ATT], o[OUT_CMD_ATT + 1], o[OUT_REF_ATT + 2]
     return energy
 
 

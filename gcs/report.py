@@ -81,6 +81,39 @@ def truth_summary(path, duration, mass, g):
             "disturbance_on_seconds": float(on.sum() * (t[1] - t[0])) if len(t) > 1 else 0.0}
 
 
+def full_params(explicit: dict) -> dict:
+    """Every FC parameter's value in a run: the defaults with the experiment's own."""
+    from fc.params import defaults
+    return defaults(**explicit)
+
+
+def law_checks(c, p, ctrl, duration, h) -> dict:
+    """The sliding variables' bands (laws that declare one) and the auxiliary outputs (laws that
+    have one, such as the ASMC's adaptive gains), from the CTRL telemetry of one run."""
+    from fc import laws
+    from fc.paramspec import SUBSYSTEMS, input_gain
+    cid = laws.IDS[ctrl]
+    sc = c["t"] <= duration + 1e-9
+    tc = c["t"][sc]
+    out, reach, aux = {}, {}, {}
+    for sub in SUBSYSTEMS:
+        L = laws.law_for(cid, sub)
+        if hasattr(L, "band"):
+            sig = c[f"sigma_{sub}"][sc]
+            tol = L.band(p, sub, input_gain(p, sub), h)
+            tr, share = sliding_reach(tc, sig, tol)
+            reach[sub] = {"tolerance": tol, "reached_at": tr, "share_within_after": share,
+                          "max_abs_after_10s": float(np.abs(sig[tc >= 10]).max()) if (tc >= 10).any() else None}
+        if L.AUX is not None:
+            v = c[f"nu_{sub}"][sc]
+            aux[sub] = {"max": float(np.max(v)), "final": float(v[-1]), "mean": float(np.mean(v))}
+    if reach:
+        out["sliding"] = reach
+    if aux:
+        out["adaptive_gain"] = aux
+    return out
+
+
 def checks(log, cfg, res, ctrl, duration):
     """The issue's acceptance figures, computed from the log."""
     t = log["pos_t"]
@@ -102,33 +135,9 @@ def checks(log, cfg, res, ctrl, duration):
         out["max_abs_ez_in_gust_window"] = float(np.abs(e[gust, 2]).max()) if gust.any() else None
     out["max_abs_ez_calm"] = float(np.abs(e[calm, 2]).max()) if calm.any() else None
     out["rms_ez_calm"] = float(np.sqrt(np.mean(e[calm, 2] ** 2))) if calm.any() else None
-    if "ctrl" in log and ctrl in ("DSMC", "ISMC"):
-        c = log["ctrl"]
-        tc = c["t"]
-        sc = tc <= duration + 1e-9
-        h = cfg["sitl"].step
-        p = cfg["params"]
-        reach = {}
-        for sub, pre in (("z", "Z"), ("phi", "PHI"), ("theta", "THE"), ("psi", "PSI")):
-            sig = c[f"sigma_{sub}"][sc]
-            if ctrl == "DSMC":
-                tol = 2.0 * p.get(f"{pre}_RHO", 40.0) * h
-            else:
-                q = 1.0 if sub == "z" else 1.0 / 1.2
-                g1, g2 = p.get(f"{pre}_G1", 0.1), p.get(f"{pre}_G2", 0.1)
-                amp = q ** 3 * g2 * p.get(f"{pre}_R", 1.0) / (g1 * g1 + g2 * g2)
-                tol = 3.0 * abs(g2) * amp * h
-            tr, share = sliding_reach(tc[sc], sig, tol)
-            reach[sub] = {"tolerance": tol, "reached_at": tr, "share_within_after": share,
-                          "max_abs_after_10s": float(np.abs(sig[tc[sc] >= 10]).max()) if (tc[sc] >= 10).any() else None}
-        out["sliding"] = reach
-    if "ctrl" in log and ctrl == "ASMC":
-        c = log["ctrl"]
-        sc = c["t"] <= duration + 1e-9
-        out["adaptive_gain"] = {sub: {"max": float(np.max(c[f"nu_{sub}"][sc])),
-                                      "final": float(c[f"nu_{sub}"][sc][-1]),
-                                      "mean": float(np.mean(c[f"nu_{sub}"][sc]))}
-                                for sub in ("z", "phi", "theta", "psi")}
+    c = log.get("ctrl")
+    if c is not None:
+        out.update(law_checks(c, full_params(cfg["params"]), ctrl, duration, cfg["sitl"].step))
     return out
 
 
@@ -178,29 +187,20 @@ def open_constants(cfg) -> list:
         ("r', r'' of the attitude reference", f"second-order command filter, {p.get('REF_BW', 20.0):g} rad/s, "
                                               f"damping {p.get('REF_ZETA', 1.0):g}"),
         ("Feed-forward", "PD attitude laws carry r'' (eqs. 15, 20); altitude PD, DSMC and ISMC carry none"),
-        ("ISMC switching law (56)", "literal: u2 = -calB^T G^T rho sign(s)" if int(p.get("ISMC_FORM", 0)) == 0
-         else "textbook: u2 = -(G B)^-1 rho sign(s)"),
-        ("DSMC initial input u(0)", "0 (hover thrust at the start)"),
-        ("ISMC x(t0)", "the error state at the mission start"),
         ("Outer-loop inversion", "exact inverse of (11), (16); continuous part of u_zz; tilt limit "
                                  f"{p.get('TILT_MAX', 80.0):g} deg"),
         ("Trajectory transport", f"mission waypoints every {tr.get('sample_dt', 0.1)} s; x/y spline knot "
                                  f"every {tr.get('knots_xy', 10)} samples, z every {tr.get('knots_z', 1)}"),
         ("Telemetry rate", f"{p.get('TLM_RATE', 50.0):g} Hz of simulation time"),
         ("LMI objective (gcs synth)", "smallest gain: min kappa >= ||Y||^2 with X = P^-1 >= I"),
-    ] + ([("ASMC (63)-(66)", "s = e' + lambda e, v = -k_s s - nu sign(s); (66) read literally: "
-           "nu' = kappa1 (|s|/kappa2)^g g, g = sign(|s| - eps1), restart kappa1 kappa2 / |s| at nu = 0, "
-           "frozen for |s| < eps2 = eps1/10; " + "; ".join(
-               f"{sub}: lambda {p.get(pre + '_AS_LAM', 1.4002):g}, k_s {p.get(pre + '_AS_KS', 7.9104):g}, "
-               f"kappa1 {p.get(pre + '_AS_KAP1', 20.0):g}, kappa2 {p.get(pre + '_AS_KAP2', 1.0):g}, "
-               f"eps1 {p.get(pre + '_AS_EPS1', 0.05):g}"
-               for sub, pre in (("z", "Z"), ("phi", "PHI"), ("theta", "THE"), ("psi", "PSI"))))]
-         if "ASMC" in cfg.get("controllers", []) else []) + \
-        ([("H-infinity (67)-(68)", "tau = b Y(e) - a e' with Y of (68) at the attitude errors, "
-           "eta read as the attitude-rate error; altitude by the PD; " + "; ".join(
-               f"{sub}: a {p.get(pre + '_HI_A', 9.49248):g}, b {p.get(pre + '_HI_B', 6.64572):g}"
-               for sub, pre in (("phi", "PHI"), ("theta", "THE"), ("psi", "PSI"))))]
-         if "HINF" in cfg.get("controllers", []) else [])
+    ] + law_constants(cfg.get("controllers", []), full_params(p))
+
+
+def law_constants(controllers, p) -> list:
+    """The rows each controller's laws add to the open constants (fc/laws, open_constants)."""
+    from fc import laws
+    used = dict.fromkeys(L for c in controllers if c in laws.IDS for L in laws.laws_of(laws.IDS[c]))
+    return [row for L in laws.LAWS if L in used for row in L.open_constants(p)]
 
 
 def _fmt(v):
@@ -313,19 +313,10 @@ def write_report(cfg, summary, out_dir, log=print):
 
 def ismc_switching_amplitudes(summary) -> dict:
     """Physical amplitude of the ISMC switching input u2 per channel (N for z, N m for angles)."""
-    p = summary["parameters"]
-    M = p.get("VEH_MASS", 1.6)
-    J = {"phi": p.get("VEH_J_PHI", 1.2), "theta": p.get("VEH_J_THE", 1.2), "psi": p.get("VEH_J_PSI", 1.2)}
-    form = int(p.get("ISMC_FORM", 0))
-    out = {}
-    for sub, pre in (("z", "Z"), ("phi", "PHI"), ("theta", "THE"), ("psi", "PSI")):
-        q = 1.0 if sub == "z" else 1.0 / J[sub]
-        g1, g2 = p.get(f"{pre}_G1", 0.1), p.get(f"{pre}_G2", 0.1)
-        R = p.get(f"{pre}_R", 1.0)
-        gg = g1 * g1 + g2 * g2
-        v = q ** 3 * g2 * R / gg if form == 0 else R / (gg * g2)
-        out[sub] = abs(v) * (M if sub == "z" else J[sub])
-    return out
+    from fc.laws import ismc
+    from fc.paramspec import SUBSYSTEMS
+    p = full_params(summary["parameters"])
+    return {sub: ismc.physical_amplitude(p, sub) for sub in SUBSYSTEMS}
 
 
 def _order(C, key, idx="ISE"):

@@ -41,7 +41,7 @@ def main(argv=None) -> int:
         print(f"sitl: {e}", file=sys.stderr)
         return 2
     # Imported here so that a bad config fails fast and --help stays light.
-    from fc.link import UdpLink
+    from fc.common.link import UdpLink
     from .node import Simulator, run_lockstep
     from .truthlog import TruthLog
     try:

@@ -2,7 +2,7 @@
 
 Frame: the paper's right-handed, z-up world frame (x, y horizontal, z up) with Z-Y-X Euler
 angles eta = (phi, theta, psi). The conversion to MAVLink's NED/FRD happens only at the link
-boundary (fc/frames.py).
+boundary (fc/common/frames.py).
 
 State vector (12 plain floats, a tuple or list):
     0-2   p_x, p_y, p_z        position, m
@@ -19,7 +19,7 @@ The Coriolis term C(eta, eta') of eq. (2) is not given in the paper; this model 
 The disturbance Delta = (Delta_x, Delta_y, Delta_z) is a force (N) held constant over one step
 (zero-order hold of the gust force, computed by sitl/wind.py).
 
-Everything here is plain floats and pure functions, compiled as kernels (fc/jit.py) that the
+Everything here is plain floats and pure functions, compiled as kernels (fc/common/jit.py) that the
 simulator process and the in-process runner share.
 """
 from __future__ import annotations
@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fc.jit import kernel
+from fc.common.jit import kernel
 
 STATE_NAMES = ("px", "py", "pz", "vx", "vy", "vz",
                "phi", "theta", "psi", "dphi", "dtheta", "dpsi")

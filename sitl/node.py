@@ -12,10 +12,10 @@ import time
 
 import numpy as np
 
-from fc import hil, hilcodec
-from fc.link import UdpLink
+from fc.common import hil, hilcodec
+from fc.common.link import UdpLink
 
-from fc.jit import kernel
+from fc.common.jit import kernel
 
 from .dynamics import Airframe, airframe_step
 from .wind import WIN, Disturbance, disturbance_step

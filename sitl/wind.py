@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fc.jit import kernel
+from fc.common.jit import kernel
 
 FT = 0.3048
 KT = 0.514444

@@ -4,7 +4,15 @@ import math
 import numpy as np
 import pytest
 
-from fc.control import HINF, ASMCLaw, Gains, hinf_torque, hinf_Y
+from fc.laws import asmc, hinf
+from fc.laws.base import SubsystemLaw
+from fc.params import defaults
+
+hinf_Y = hinf.Y68
+
+
+def ASMCLaw(lam, ks, kap1, kap2, eps1):
+    return SubsystemLaw(asmc, asmc.gains(lam, ks, kap1, kap2, eps1))
 from gcs.trajectories import Rose
 
 
@@ -78,16 +86,18 @@ def test_hinf_Y_at_hand_computed_points():
 
 
 def test_hinf_torque_is_eq67_and_a_pd_near_zero():
-    g = Gains(ctrl=HINF)
+    g = defaults(CTRL_TYPE=hinf.ID)
     e, ed = (0.3, -0.2, 0.5), (0.1, 0.2, -0.3)
     Y = hinf_Y(*e)
-    tq = hinf_torque(g, e, ed)
-    for i, sub in enumerate(("phi", "theta", "psi")):
-        a, b = g.hinf[sub]
+    tq = hinf.torque(g, e, ed)
+    for i, pre in enumerate(("PHI", "THE", "PSI")):
+        a, b = g[f"{pre}_HI_A"], g[f"{pre}_HI_B"]
         assert tq[i] == pytest.approx(b * Y[i] - a * ed[i])
-    small = hinf_torque(g, (1e-4, -2e-4, 3e-4), (0, 0, 0))
-    assert small == pytest.approx(tuple(-2 * g.hinf[s][1] * x for s, x in
-                                        zip(("phi", "theta", "psi"), (1e-4, -2e-4, 3e-4))), rel=1e-3)
+        law = SubsystemLaw(hinf, hinf.pack(g, ("phi", "theta", "psi")[i], 1.0), attitude_errors=e)
+        assert law.update(e[i], ed[i], 0.0, 1e-3)[0] == tq[i]      # the kernel is eq. (67) too
+    small = hinf.torque(g, (1e-4, -2e-4, 3e-4), (0, 0, 0))
+    assert small == pytest.approx(tuple(-2 * g[f"{pre}_HI_B"] * x for pre, x in
+                                        zip(("PHI", "THE", "PSI"), (1e-4, -2e-4, 3e-4))), rel=1e-3)
 
 
 def test_rose_derivatives_match_finite_differences():

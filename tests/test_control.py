@@ -3,7 +3,24 @@ import random
 
 import pytest
 
-from fc.control import ASMC, DSMC, HINF, ISMC, PD, DSMCLaw, FlightController, Gains, ISMCLaw, PDLaw, sign
+from fc.control import FlightController
+from fc.laws import asmc, dsmc, hinf, ismc, pd
+from fc.laws.base import SubsystemLaw, sign
+from fc.params import defaults
+
+PD, DSMC, ISMC, ASMC, HINF = (L.ID for L in (pd, dsmc, ismc, asmc, hinf))
+
+
+def PDLaw(k1, k2, use_ff):
+    return SubsystemLaw(pd, (k1, k2, 1.0 if use_ff else 0.0))
+
+
+def DSMCLaw(k1, k2, rho):
+    return SubsystemLaw(dsmc, (k1, k2, rho))
+
+
+def ISMCLaw(k1, k2, G, R, q, form):
+    return SubsystemLaw(ismc, (k1, k2, G[0], G[1], ismc.amplitude(G, R, q, form)))
 
 
 def _double_integrator(law, q, zeta, T=5.0, h=1e-3, e0=1.0, ed0=0.0):
@@ -65,7 +82,7 @@ def test_sign():
 
 @pytest.mark.parametrize("ctrl", [PD, DSMC, ISMC, ASMC, HINF])
 def test_hover_hold(ctrl):
-    fc = FlightController(Gains(ctrl=ctrl))
+    fc = FlightController(defaults(CTRL_TYPE=ctrl))
     s = [1, 2, 4, 0, 0, 0, 0, 0, 0, 0, 0, 0]
     out = fc.update(s, ((1, 2, 4), (0, 0, 0), (0, 0, 0), 0.0, 0.0, 0.0), 1e-3)
     assert out.u[0] == pytest.approx(1.6 * 9.8)
@@ -75,7 +92,7 @@ def test_hover_hold(ctrl):
 def test_outer_loop_inversion_is_exact():
     """The commanded angles, reached, produce the desired accelerations of eqs. (11), (16)."""
     r = random.Random(4)
-    g = Gains(ctrl=PD, ref_bw=1e6)
+    g = defaults(CTRL_TYPE=PD, REF_BW=1e6)
     for _ in range(30):
         psi = r.uniform(-3, 3)
         fc = FlightController(g)
@@ -83,9 +100,9 @@ def test_outer_loop_inversion_is_exact():
         fc.reset(s)
         out = fc.update(s, ((0, 0, 4), (0, 0, 0), (0, 0, 0), psi, 0, 0), 1e-3)
         ph, th = out.cmd_att
-        ax = -g.kx[0] * s[0]
-        ay = -g.ky[0] * s[1]
-        G = g.g  # u_zz = 0 at zero altitude error
+        ax = -g["X_K1"] * s[0]
+        ay = -g["Y_K1"] * s[1]
+        G = g["VEH_GRAV"]  # u_zz = 0 at zero altitude error
         px = (math.tan(th) * math.cos(psi) + math.tan(ph) * math.sin(psi) / math.cos(th)) * G
         py = (math.tan(th) * math.sin(psi) - math.tan(ph) * math.cos(psi) / math.cos(th)) * G
         assert (px, py) == pytest.approx((ax, ay), abs=1e-9)

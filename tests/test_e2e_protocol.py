@@ -86,7 +86,7 @@ def test_a_resent_state_is_answered_again_without_a_second_step(tmp_path):
     with the same controls and not step its controller (integrals, filters) twice."""
     import subprocess
     import sys
-    from fc import hilcodec
+    from fc.common import hilcodec
     from gcs.experiment import free_udp_port
     from e2e_helpers import env
     g, h = free_udp_port(), free_udp_port()

@@ -4,7 +4,7 @@ import random
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc import frames, hil
+from fc.common import frames, hil
 
 
 def _rand_state(r):
@@ -79,7 +79,7 @@ def test_hil_rejects_bad_messages():
 
 
 def test_link_counts_garbage():
-    from fc.link import UdpLink, parse_endpoint
+    from fc.common.link import UdpLink, parse_endpoint
     a = UdpLink("udpin:127.0.0.1:0", 1, 1)
     import socket
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -94,7 +94,7 @@ def test_link_counts_garbage():
 
 
 def test_lean_codec_matches_pymavlink_byte_for_byte():
-    from fc import hilcodec
+    from fc.common import hilcodec
     r = random.Random(5)
     mav, sink = hil.make_mav(1, 25)
     rx, _ = hil.make_mav(1, 1)
@@ -150,7 +150,7 @@ def test_telemetry_packer_matches_pymavlink_byte_for_byte():
 def test_codec_kernels_survive_malformed_datagrams():
     """Truncated, corrupted and random datagrams: None or ValueError, never a crash (the
     compiled codec does no bounds checks of its own, so every length is checked first)."""
-    from fc import hilcodec
+    from fc.common import hilcodec
     from sitl.config import load
     from sitl.node import Simulator
     r = random.Random(9)

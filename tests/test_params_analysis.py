@@ -11,11 +11,11 @@ from gcs.analysis import energy, indices
 def test_defaults_are_table2():
     p = ParamStore()
     g = p.gains()
-    assert g.k["z"] == (f32(11.0762), f32(7.9104))
-    assert g.kx == (2.0, f32(2.4)) and g.ky == (2.0, 5.0)
-    assert g.rho == {"z": 30.0, "phi": 40.0, "theta": 40.0, "psi": 40.0}
-    assert g.R == {"z": 2.0, "phi": 1.0, "theta": 1.0, "psi": 2.0}
-    assert all(v == (f32(0.1), f32(0.1)) for v in g.G.values())
+    assert (g["Z_K1"], g["Z_K2"]) == (f32(11.0762), f32(7.9104))
+    assert (g["X_K1"], g["X_K2"], g["Y_K1"], g["Y_K2"]) == (2.0, f32(2.4), 2.0, 5.0)
+    assert [g[f"{s}_RHO"] for s in ("Z", "PHI", "THE", "PSI")] == [30.0, 40.0, 40.0, 40.0]
+    assert [g[f"{s}_R"] for s in ("Z", "PHI", "THE", "PSI")] == [2.0, 1.0, 1.0, 2.0]
+    assert all(g[f"{s}_G{i}"] == f32(0.1) for s in ("Z", "PHI", "THE", "PSI") for i in (1, 2))
 
 
 def test_names_and_metadata():

@@ -10,7 +10,7 @@ and the body frame, so R_ned = T R_zup T and:
     body rates FRD (p, q, r) = (p, -q, -r) of the FLU body rates
     generalized torques: (tau_roll, tau_pitch, tau_yaw) = (tau_phi, -tau_theta, -tau_psi)
 
-All functions are pure and work on plain floats; they are compiled kernels (fc/jit.py), so the
+All functions are pure and work on plain floats; they are compiled kernels (fc/common/jit.py), so the
 HIL codec, the FC and the in-process runner share them.
 """
 from __future__ import annotations

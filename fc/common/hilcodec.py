@@ -1,7 +1,7 @@
 """A lean MAVLink 2 codec for the two HIL messages of the 1 kHz lockstep.
 
 pymavlink builds a message object per packet; on the HIL link that costs ~25 us a message. This
-packs and parses ODOMETRY and HIL_ACTUATOR_CONTROLS in compiled kernels (fc/jit.py) that write
+packs and parses ODOMETRY and HIL_ACTUATOR_CONTROLS in compiled kernels (fc/common/jit.py) that write
 and read the wire bytes directly: wire order, float32 fields, MAVLink 2 trailing-zero
 truncation, CRC-16/MCRF4XX with the message's CRC extra. The frames are byte for byte
 pymavlink's (tests/test_frames_hil.py). Anything else on the link is left to pymavlink.
@@ -215,14 +215,14 @@ class Codec:
         self._cp, self._cf = _scratch(ACT_SIZE, 16, 16)
 
     def state(self, time_usec: int, s) -> bytes:
-        """Paper-frame state -> ODOMETRY frame (same as fc.hil.encode_state)."""
+        """Paper-frame state -> ODOMETRY frame (same as fc.common.hil.encode_state)."""
         n = pack_state(self._out, self._sp, self._sf, self.seq, self.sysid, self.compid,
                        time_usec, tuple(s))
         self.seq = (self.seq + 1) & 0xFF
         return self._out[:n].tobytes()
 
     def controls(self, time_usec: int, u, armed: bool) -> bytes:
-        """Paper-frame input -> HIL_ACTUATOR_CONTROLS frame (same as fc.hil.encode_controls)."""
+        """Paper-frame input -> HIL_ACTUATOR_CONTROLS frame (same as fc.common.hil.encode_controls)."""
         n = pack_controls(self._out, self._cp, self._cf, self.seq, self.sysid, self.compid,
                           time_usec, tuple(u), armed)
         self.seq = (self.seq + 1) & 0xFF
