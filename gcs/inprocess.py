@@ -4,7 +4,7 @@ Each step does what the lockstep HIL exchange does, minus the sockets and the co
 goes through the ODOMETRY conversions and float32 rounding (fc.common.hil.roundtrip_state), the FC's
 control_step runs on it at the mission time the FC would compute, and the input goes back
 through the HIL_ACTUATOR_CONTROLS rounding (fc.common.hil.roundtrip_controls) into the simulator's own
-step (sitl.node.sim_apply, on the simulator's arrays), with the Dryden gust drawn from the same
+step (sitl.simulator.sim_apply, on the simulator's arrays), with the wind model's draws taken from the same
 generator in the same order. The
 simulator is armed on the first step, which is when the mission starts in `gcs experiment`
 (AUTO, then arm). So a run here reproduces the three-process run's truth log bit for bit
@@ -29,7 +29,7 @@ from fc.common.jit import kernel
 from fc.mission import trajectory_from_items
 from fc.params import ParamStore
 from fc.trajectory import traj_eval
-from sitl.node import NOISE_BLOCK, Simulator, sim_apply
+from sitl.simulator import NOISE_BLOCK, Simulator, sim_apply
 from sitl.truthlog import DTYPE, FIELDS
 
 N_REF = 6           # per step: reference x, y, z and the attitude command phi_c, theta_c, r_psi
@@ -37,7 +37,7 @@ N_REF = 6           # per step: reference x, y, z and the attitude command phi_c
 
 @kernel
 def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows, refs, keep):
-    """Steps k0 .. k0 + n - 1 of the simulator (P, X, I: sitl.node.Simulator's arrays; noise:
+    """Steps k0 .. k0 + n - 1 of the simulator (P, X, I: sitl.simulator.Simulator's arrays; noise:
     their n unit draws) under the FC's control; fills rows (n x 26, the truth log) and refs
     (n x N_REF) if keep, else writes every row into rows[0]. Returns the energy."""
     h = h_us * 1e-6

@@ -175,12 +175,6 @@ def open_constants(cfg) -> list:
         ("Coriolis term C(eta, eta') of eq. (2)", "C = 0 (treated as uncertainty by the paper)"),
         ("Ground contact", "vehicle rests at z = 0 until its thrust exceeds its weight"),
         ("Actuator limits", f"thrust in [{s.vehicle.thrust_min:g}, {s.vehicle.thrust_max:g}] N, torques unlimited"),
-        ("Dryden parameter set", f"{w.preset}: L_u = {w.L_u:.4g} m, L_v = {w.L_v:.4g} m, L_w = {w.L_w:.4g} m, "
-                                 f"sigma = ({w.sigma_u:.3g}, {w.sigma_v:.3g}, {w.sigma_w:.3g}) m/s"),
-        ("Dryden airspeed V", f"{w.airspeed:g} m/s"),
-        ("Gust axes", "u, v, w along world x, y, z"),
-        ("Gust-to-force model", f"Delta = c (gust - {w.relative:g} v), c = {list(w.drag_coeff)} N/(m/s)"),
-        ("Disturbance window", f"{list(w.window) if w.window else 'always'} s of flight time"),
         ("Gust seed", f"{cfg['seed']}"),
         ("Trajectory", ", ".join(f"{k} = {v}" for k, v in tr.items())),
         ("Yaw reference", f"{tr.get('yaw', 0.0)} rad"),
@@ -193,7 +187,7 @@ def open_constants(cfg) -> list:
                                  f"every {tr.get('knots_xy', 10)} samples, z every {tr.get('knots_z', 1)}"),
         ("Telemetry rate", f"{p.get('TLM_RATE', 50.0):g} Hz of simulation time"),
         ("LMI objective (gcs synth)", "smallest gain: min kappa >= ||Y||^2 with X = P^-1 >= I"),
-    ] + law_constants(cfg.get("controllers", []), full_params(p))
+    ] + w.describe() + law_constants(cfg.get("controllers", []), full_params(p))
 
 
 def law_constants(controllers, p) -> list:

@@ -42,7 +42,8 @@ def main(argv=None) -> int:
         return 2
     # Imported here so that a bad config fails fast and --help stays light.
     from fc.common.link import UdpLink
-    from .node import Simulator, run_lockstep
+    from .lockstep import run_lockstep
+    from .simulator import Simulator
     from .truthlog import TruthLog
     try:
         link = UdpLink(a.fc, sysid=1, compid=25)

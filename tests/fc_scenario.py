@@ -54,7 +54,7 @@ def _canon(v):
 
 class Driver:
     def __init__(self, fc_cmd, sitl_cfg, seed):
-        from sitl.node import Simulator
+        from sitl.simulator import Simulator
         from fc.common import hilcodec
         self.gs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.gs.bind(("127.0.0.1", 0))

@@ -152,7 +152,7 @@ def test_codec_kernels_survive_malformed_datagrams():
     compiled codec does no bounds checks of its own, so every length is checked first)."""
     from fc.common import hilcodec
     from sitl.config import load
-    from sitl.node import Simulator
+    from sitl.simulator import Simulator
     r = random.Random(9)
     codec = hilcodec.Codec(1, 25)
     good = [codec.state(123456, [0.1] * 12), codec.controls(0, (15.0, 0.1, 0.2, 0.3), True)]

@@ -89,3 +89,23 @@ def test_expm_and_lyapunov_equal_scipys():
         ref = sl.solve_continuous_lyapunov(A, -B @ B.T)
         assert np.max(np.abs(P - ref)) <= 1e-14 * np.max(np.abs(ref))
         assert np.max(np.abs(A @ P + P @ A.T + B @ B.T)) <= 1e-13 * np.max(np.abs(P))
+
+
+def test_a_constant_wind_by_configuration():
+    """The wind model is chosen in the config; the constant one blows its mean in the window."""
+    from sitl.config import from_dict
+    from sitl.simulator import Simulator
+    cfg = from_dict({"wind": {"model": "constant", "mean": [2.0, -1.0, 0.5], "window": [0.01, 0.02],
+                              "drag_coeff": [1.5, 1.5, 1.5]}})
+    assert cfg.wind.as_dict()["mean"] == [2.0, -1.0, 0.5] and cfg.wind.model == "constant"
+    sim = Simulator(cfg, seed=1)
+    rows = np.array([sim.apply((0.0, 0.0, 0.0, 0.0), True) for _ in range(30)])
+    tf, gust, force = rows[:, 1], rows[:, 18:21], rows[:, 21:24]
+    inside = (tf >= 0.01) & (tf < 0.02)
+    assert inside.sum() == 10
+    assert np.all(gust[inside] == (2.0, -1.0, 0.5)) and np.all(force[inside] == (3.0, -1.5, 0.75))
+    assert np.all(force[~inside] == 0.0)
+    with pytest.raises(ValueError, match="unknown wind key"):
+        WindConfig.from_dict({"model": "constant", "L_u": 3.0})
+    with pytest.raises(ValueError, match="wind.model"):
+        WindConfig.from_dict({"model": "vonkarman"})

@@ -1,0 +1,120 @@
+"""The simulator's side of the HIL link, lockstep: the thin I/O edge around sitl.simulator.
+
+It sends the state of step k, waits for the FC's answer stamped with the same time, steps the
+simulator with it (sim_exchange: one kernel call), sends the state of step k + 1, and so on;
+the truth row is written while the FC computes. A state whose answer does not come within
+`resend` s is sent again; no answer for `link_timeout` s ends the run (exit code 3). Real-time
+pacing (`realtime`, `speed`) is a mode of the simulator, not of the FC.
+"""
+from __future__ import annotations
+
+import select
+import signal
+import sys
+import time
+
+from fc.common import hil, hilcodec
+from fc.common.link import UdpLink
+
+from .simulator import Simulator
+
+
+def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = False,
+                 speed: float = 1.0, link_timeout: float = 10.0, resend: float = 0.25,
+                 duration: float | None = None, progress: float = 0.0, log=print,
+                 spin: float = 0.0005) -> int:
+    """Lockstep loop. Returns an exit code: 0 on a clean stop, 3 when the FC link is lost."""
+    stop = {"flag": False}
+
+    def _stop(signum, frame):
+        stop["flag"] = True
+
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    codec = hilcodec.Codec(link.mav.srcSystem, link.mav.srcComponent)
+    enc = codec.state
+    wall0 = time.monotonic()
+    next_progress = progress if progress > 0 else None
+    code = 0
+    answered_once = False
+    try:
+        buf = enc(sim.time_usec, sim.state)
+        link.send_bytes(buf)
+        t_sent = time.monotonic()
+        t_wait0 = t_sent
+        while not stop["flag"]:
+            # the FC answers within ~100 us: poll the socket for a short while before sleeping
+            # in select, which saves the wake-up latency of a blocking wait on every step
+            data = link.poll(spin)
+            if not data:
+                r, _, _ = select.select([link.sock], [], [], resend)
+                data = link.recv_raw() if r else []
+            nxt = None          # the next state's frame, once an answer has stepped the simulator
+            for d in data:
+                if nxt is not None:
+                    break           # the rest answer a step already taken (or are noise)
+                kind, frame = sim.exchange(d, codec)
+                if kind == 1:
+                    nxt = frame
+                    continue
+                if kind == 4:       # an answer to another step (a resend crossed ours)
+                    continue
+                c = None
+                if kind == 3:
+                    log(f"sitl: rejected controls at t = {sim.time_usec / 1e6:.3f} s: non-finite "
+                        "values; holding")
+                    c = (sim.time_usec, (0.0, 0.0, 0.0, 0.0), False)
+                else:               # not our fast path: let pymavlink look at it
+                    for m in link.parse(d):
+                        if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == sim.time_usec:
+                            try:
+                                c = hil.decode_controls(m)
+                            except ValueError as e:
+                                log(f"sitl: rejected controls: {e}; holding")
+                                c = (sim.time_usec, (0.0, 0.0, 0.0, 0.0), False)
+                if c is not None and c[0] == sim.time_usec:
+                    sim.apply(c[1], c[2])
+                    nxt = enc(sim.time_usec, sim.state)
+            now = time.monotonic()
+            if nxt is None:
+                if now - t_wait0 > link_timeout:
+                    log(f"sitl: no answer from the FC at {link.url} for {link_timeout:.0f} s "
+                        f"(t = {sim.time_usec / 1e6:.3f} s): link lost, stopping")
+                    code = 3
+                    break
+                if now - t_sent >= resend:
+                    link.send_bytes(buf)
+                    t_sent = now
+                continue
+            if not answered_once:
+                answered_once = True
+                log(f"sitl: FC answered; lockstep running ({'real time x%g' % speed if realtime else 'as fast as possible'})")
+            row = sim.row
+            if duration is not None and sim.time_usec >= duration * 1e6:
+                if truth is not None:
+                    truth.add(row)
+                log(f"sitl: reached the requested {duration:g} s of simulation")
+                break
+            if realtime:
+                lag = sim.time_usec / 1e6 / speed - (time.monotonic() - wall0)
+                if lag > 0:
+                    time.sleep(lag)
+            if next_progress is not None and sim.time_usec / 1e6 >= next_progress:
+                wall = time.monotonic() - wall0
+                log(f"sitl: t = {sim.time_usec / 1e6:.0f} s, {sim.time_usec / 1e6 / max(wall, 1e-9):.1f}x real time")
+                next_progress += progress
+            buf = nxt
+            link.send_bytes(buf)
+            t_sent = t_wait0 = time.monotonic()
+            if truth is not None:       # while the FC computes its answer
+                truth.add(row)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        if truth is not None:
+            truth.close()
+    wall = time.monotonic() - wall0
+    t = sim.time_usec / 1e6
+    log(f"sitl: stopped at t = {t:.3f} s after {wall:.1f} s wall ({t / max(wall, 1e-9):.2f}x real time)"
+        + (f"; truth log {truth.path} ({truth.rows} rows)" if truth is not None else ""))
+    sys.stdout.flush()
+    return code

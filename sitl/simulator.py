@@ -1,0 +1,161 @@
+"""The simulator: the airframe and the disturbance stepped one HIL exchange at a time, pure (no I/O).
+
+`Simulator.apply(u, armed)` integrates one step and returns the truth-log row; `exchange` is the
+lockstep's fast path (one kernel: parse the FC's answer, step, pack the next state). The I/O edge
+that drives it over the HIL link is sitl/lockstep.py; the in-process runner (gcs/inprocess.py)
+calls sim_apply in its own compiled loop.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from fc.common import hilcodec
+from fc.common.jit import kernel
+
+from . import wind
+from .dynamics import Airframe, airframe_step
+
+
+S12 = "UniTuple(float64, 12)"
+# the simulator's arrays: constants P (vehicle, h, the disturbance's section), state X (the 12
+# states, landed, the wind model's state), counters I (step, armed step, h in us, next draw)
+P_VP, P_H, P_WIND = 0, 7, 8
+P_LEN = P_WIND + wind.W_LEN
+X_S, X_LANDED, X_WIND = 0, 12, 13
+X_LEN = X_WIND + wind.WX_LEN
+I_K, I_KARM, I_HUS, I_NOISE, I_LEN = 0, 1, 2, 3, 4
+NOISE_BLOCK = 4096          # unit draws are taken in blocks; the sequence is one draw a step
+
+
+@kernel("void(float64[:], float64[:], int64[:], float64[:, :], UniTuple(float64, 4), boolean, float64[:])")
+def sim_apply(P, X, I, noise, u, armed, row):
+    """One simulator step on the arrays: input u over [t_k, t_k + h] (zero unless armed), with
+    the disturbance once the flight clock runs (from the first armed step); the truth row for
+    t_k written into row (26 values, sitl/truthlog.py), k advanced. The wind's unit draws come
+    from noise, I[I_NOISE] the next row of it (the caller refills the block when it is used up)."""
+    k = I[I_K]
+    if armed and I[I_KARM] < 0:
+        I[I_KARM] = k
+    started = I[I_KARM] >= 0
+    h = P[P_H]
+    s = (X[X_S], X[X_S + 1], X[X_S + 2], X[X_S + 3], X[X_S + 4], X[X_S + 5], X[X_S + 6], X[X_S + 7],
+         X[X_S + 8], X[X_S + 9], X[X_S + 10], X[X_S + 11])
+    landed = X[X_LANDED] != 0.0
+    vp = (P[P_VP], P[P_VP + 1], P[P_VP + 2], P[P_VP + 3], P[P_VP + 4], P[P_VP + 5], P[P_VP + 6])
+    if not armed:
+        u = (0.0, 0.0, 0.0, 0.0)
+    if started:
+        tf = (k - I[I_KARM]) * h
+        j = I[I_NOISE]
+        I[I_NOISE] = j + 1
+        d, g = wind.disturbance_step(P, P_WIND, X, X_WIND, noise, j, tf, (s[3], s[4], s[5]))
+    else:
+        tf = -1.0
+        d = (0.0, 0.0, 0.0)
+        g = (0.0, 0.0, 0.0)
+    s1, landed1, uc = airframe_step(vp, s, landed, u, d, h)
+    row[0] = k * h
+    row[1] = tf
+    for i in range(12):
+        row[2 + i] = s[i]
+        X[X_S + i] = s1[i]
+    for i in range(4):
+        row[14 + i] = uc[i]
+    for i in range(3):
+        row[18 + i] = g[i]
+        row[21 + i] = d[i]
+    row[24] = 1.0 if landed else 0.0
+    row[25] = 1.0 if armed else 0.0
+    X[X_LANDED] = 1.0 if landed1 else 0.0
+    I[I_K] = k + 1
+
+
+@kernel("UniTuple(int64, 2)(float64[:], float64[:], int64[:], float64[:, :], "
+        + hilcodec.RO + ", uint8[:], float32[:], uint8[:], uint8[:], float32[:], float64[:], "
+        "int64, int64, int64)")
+def sim_exchange(P, X, I, noise, buf, rx_pay, rx_f32, out, tx_pay, tx_f32, row, seq, sysid, compid):
+    """One lockstep exchange in one call: the FC's HIL_ACTUATOR_CONTROLS in buf, if it answers
+    the present step, applied (sim_apply), and the next ODOMETRY packed into out.
+    Returns (code, frame length): code 1 stepped, 0 not such a frame, 3 non-finite values,
+    4 a frame for another step (stale)."""
+    code, tu, u, armed = hilcodec.unpack_controls(buf, rx_pay, rx_f32)
+    if code != 1:
+        return code, 0
+    if tu != I[I_K] * I[I_HUS]:
+        return 4, 0
+    sim_apply(P, X, I, noise, u, armed, row)
+    s = (X[X_S], X[X_S + 1], X[X_S + 2], X[X_S + 3], X[X_S + 4], X[X_S + 5], X[X_S + 6], X[X_S + 7],
+         X[X_S + 8], X[X_S + 9], X[X_S + 10], X[X_S + 11])
+    n = hilcodec.pack_state(out, tx_pay, tx_f32, seq, sysid, compid, I[I_K] * I[I_HUS], s)
+    return 1, n
+
+
+class Simulator:
+    """Vehicle + disturbance. The flight clock (gust clock) starts at the first armed step.
+
+    Its state lives in three arrays that the kernels step: P the constants (vehicle, h, the
+    disturbance's section: window, force model, wind model and its constants), X the state (12
+    states, landed, the wind model's state), I the counters (step k, the armed step or -1, h in
+    us, the next unit draw); the layouts are P_*, X_*, I_* above and sitl.wind's W_*."""
+
+    def __init__(self, cfg, seed: int | None = None):
+        self.cfg = cfg
+        self.h = cfg.step
+        self.h_us = int(round(cfg.step * 1e6))
+        air = Airframe(cfg.vehicle, cfg.initial_state, landed=True)
+        Pw, Xw, self.rng, draws = wind.pack(cfg.wind, cfg.step, cfg.seed if seed is None else seed)
+        self.P = np.zeros(P_LEN)
+        self.P[P_VP:P_VP + 7] = air.vp
+        self.P[P_H] = float(cfg.step)
+        self.P[P_WIND:] = Pw
+        self.X = np.zeros(X_LEN)
+        self.X[X_S:X_S + 12] = air.s
+        self.X[X_LANDED] = 1.0 if air.landed else 0.0
+        self.X[X_WIND:] = Xw
+        self.I = np.array([0, -1, self.h_us, NOISE_BLOCK], dtype=np.int64)
+        self.noise = np.zeros((NOISE_BLOCK, draws))
+        self.row = np.zeros(26)
+
+    def refill(self):
+        """A new block of unit draws once the last is used up (drawn early, the same sequence)."""
+        if self.I[I_NOISE] >= NOISE_BLOCK:
+            self.noise[:] = self.rng.standard_normal(self.noise.shape)
+            self.I[I_NOISE] = 0
+
+    @property
+    def k(self) -> int:
+        return int(self.I[I_K])
+
+    @property
+    def k_arm(self):
+        return None if self.I[I_KARM] < 0 else int(self.I[I_KARM])
+
+    @property
+    def time_usec(self) -> int:
+        return int(self.I[I_K]) * self.h_us
+
+    @property
+    def state(self):
+        return tuple(float(v) for v in self.X[X_S:X_S + 12])
+
+    @property
+    def landed(self) -> bool:
+        return bool(self.X[X_LANDED])
+
+    def apply(self, u, armed: bool):
+        """Apply input u over [t_k, t_k + h]; returns the truth row for t_k; advances k."""
+        self.refill()
+        sim_apply(self.P, self.X, self.I, self.noise, tuple(u), bool(armed), self.row)
+        return self.row.tolist()
+
+    def exchange(self, buf: bytes, codec):
+        """The fast lockstep path (sim_exchange): (code, next ODOMETRY frame or None)."""
+        self.refill()
+        rx_pay, rx_f32 = hilcodec._RX_CONTROLS
+        code, n = sim_exchange(self.P, self.X, self.I, self.noise, np.frombuffer(buf, np.uint8),
+                               rx_pay, rx_f32, codec._out, codec._sp, codec._sf, self.row,
+                               codec.seq, codec.sysid, codec.compid)
+        if code != 1:
+            return code, None
+        codec.seq = (codec.seq + 1) & 0xFF
+        return code, codec._out[:n].tobytes()
