@@ -22,7 +22,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-storage", action="store_true", help="keep parameters in memory only")
     a = ap.parse_args(argv)
     from .common.link import UdpLink
-    from .node import Autopilot, serve
+    from .node import Node, serve
     from .params import ParamError, ParamStore
     if not 1 <= a.sysid <= 255:
         print("fc: --sysid must be in 1..255", file=sys.stderr)
@@ -60,8 +60,8 @@ def main(argv=None) -> int:
         return 2
     print(f"fc: autopilot sysid {a.sysid}; GCS link {a.gcs} (local port {gcs.local_port}); "
           f"HIL link {a.hil} (port {hil.local_port})", flush=True)
-    pilot = Autopilot(gcs, hil, params, log=lambda s: print(s, flush=True), storage=storage)
-    return serve(pilot, log=lambda s: print(s, flush=True))
+    node = Node(gcs, hil, params, log=lambda s: print(s, flush=True), storage=storage)
+    return serve(node, log=lambda s: print(s, flush=True))
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ import math
 import struct
 
 from . import laws
-from .paramspec import INT32, LONG, PREFIX, REAL32, SUBSYSTEMS, Param, Spec, f32, per_subsystem  # noqa: F401
+from .paramspec import INT32, PREFIX, REAL32, Param, Spec, f32, per_subsystem  # noqa: F401 (INT32, f32: re-exported)
 
 
 def _declare():

@@ -17,13 +17,12 @@ import subprocess
 import sys
 import time
 
+from fc.commander import AUTO
 from fc.laws import IDS as CTRL_IDS
 from fc.params import gains_to_params
 
 from . import analysis
 from .client import Client, GcsError
-
-AUTO = 3          # fc custom_mode of AUTO (fc/node.py)
 
 
 class ExperimentError(RuntimeError):

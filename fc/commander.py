@@ -1,0 +1,318 @@
+"""The commander: it alone decides arming and flight modes, and runs the flight step by step.
+
+Pure: no pymavlink, no sockets. Requests (arm, set a mode, start a mission, take off, a new
+mission, a setpoint) return a MAV_RESULT and say why they refuse; what happens as it flies
+(a text, a leg of the mission reached, a new reference) goes out as events through `emit`,
+which the router hands to the services (fc/router.py). The wall clock is `clock`; the
+simulation clock is the HIL state's time.
+
+Flight modes (HEARTBEAT.custom_mode; the numbers are ArduCopter's where the mode matches, so that
+MAVProxy names them):
+  5   HOLD      on the ground: motors idle; in the air: hold the position where HOLD began
+  3   AUTO      fly the uploaded mission; arming in AUTO starts it on the same step (as PX4's
+                mission mode does); MAV_CMD_MISSION_START starts it when armed
+  4   OFFBOARD  ("GUIDED") follow streamed SET_POSITION_TARGET_LOCAL_NED; entered only while
+                setpoints arrive; after OFB_LOSS_T s without one, HOLD (PX4's offboard loss)
+  100 TAKEOFF   climb to the takeoff altitude, then HOLD (entered by MAV_CMD_NAV_TAKEOFF)
+  9   LAND      descend at LAND_SPEED, disarm on touch-down
+  6   RTL       fly over the home position (where the vehicle was armed), then land
+
+The step (on_state; the node's one-kernel fast path for plain timed steps, then Flight.fast_in): the clock, a
+pending action begun (a mission, a mode's reference), the reference of the active source, the
+controller (fc/control.py); after the answer is sent, after_state: ends of legs, missions,
+takeoff and landing, the offboard loss.
+
+Events: ("text", text, severity), ("home",) the home was set, ("reference", t0_us) a new
+reference started at t0_us, ("mission_started",), ("leg", seq) a plain mission flies item seq,
+("path_done",) its last leg is flown, ("mission_landed",) it ended in a landing, ("timed", t)
+a timed mission is at mission time t.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+from .control import NAMES
+from .flight import Flight
+from .mission import plan_plain
+from .setpoints import Hold, MinJerkPath, Offboard
+
+# custom_mode numbers follow ArduCopter's where a mode matches (MAVProxy names a GENERIC
+# autopilot's modes with ArduCopter's table): LOITER 5 = HOLD, AUTO 3, GUIDED 4 = OFFBOARD,
+# RTL 6, LAND 9; TAKEOFF (100) has no ArduCopter counterpart.
+HOLD, AUTO, OFFBOARD, TAKEOFF, LAND, RTL = 5, 3, 4, 100, 9, 6
+MODE_NAMES = {HOLD: "HOLD", AUTO: "AUTO", OFFBOARD: "OFFBOARD", TAKEOFF: "TAKEOFF", LAND: "LAND",
+              RTL: "RTL"}
+FORCE_DISARM = 21196
+CUSTOM_MODE_ENABLED = 1                      # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+# MAV_RESULT and MAV_SEVERITY values
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+ERROR, WARNING, INFO = 3, 4, 6
+
+
+class Commander:
+    def __init__(self, params, emit=lambda ev: None, clock=time.monotonic):
+        self.params = params
+        self.emit = emit
+        self.clock = clock
+        self.flight = Flight(params, emit, clock)
+        self.items = []               # the mission: its items, and if timed its trajectory
+        self.traj = None
+        self.t_first = 0.0
+        self.dt_wp = 0.0
+        self.mode = HOLD
+        self.armed = False
+        self.running = False          # a mission is being flown
+        self.land_at_end = False
+        self.pending = None           # action to start on the next HIL step
+        self.t0_us = 0
+        self.home_local = (0.0, 0.0, 0.0)
+        self.offboard = None
+        self.last_sp_wall = None
+        self.sp = None
+        self.takeoff_alt = None
+
+    def text(self, text: str, severity=INFO):
+        self.emit(("text", text, severity))
+
+    # ---------------------------------------------------------------- what it knows
+    def origin(self):
+        g = self.params.get
+        return (g("HOME_LAT") * 1e-7, g("HOME_LON") * 1e-7, g("HOME_ALT"))
+
+    def setpoints_fresh(self) -> bool:
+        return self.last_sp_wall is not None and self.clock() - self.last_sp_wall < 1.0
+
+    def landed_state(self) -> str:
+        if self.flight.landed:
+            return "on_ground"
+        if self.mode in (LAND, RTL) and self.flight.source is not None:
+            return "landing"
+        return "takeoff" if self.mode == TAKEOFF else "in_air"
+
+    # ---------------------------------------------------------------- requests
+    def set_gains(self, params):
+        """New parameter values (ValueError if the controller cannot take them)."""
+        self.flight.ctrl.set_gains(params.gains())
+
+    def can_change_mission(self):
+        if self.running:
+            return False, "a mission is being flown"
+        return True, ""
+
+    def mission_changed(self, items, traj, t_first, dt):
+        self.items = list(items)
+        self.traj = traj
+        self.t_first, self.dt_wp = t_first, dt
+        if not items and self.mode == AUTO and not self.armed:
+            self.mode = HOLD
+
+    def setpoint(self, sp, now: float):
+        """An offboard setpoint (pos, vel, acc, yaw, yaw_rate; None where not given), at wall time now."""
+        self.last_sp_wall = now
+        self.sp = sp
+        if self.offboard is not None and self.mode == OFFBOARD:
+            self.offboard.update(self.flight.sim_t, *sp)
+
+    def arm(self, arm: bool, force: bool = False):
+        if arm:
+            if self.armed:
+                return ACCEPTED
+            if not self.flight.sim_alive():
+                self.text("Arming denied: no simulator on the HIL link", WARNING)
+                return TEMPORARILY_REJECTED
+            if self.mode == AUTO and not self.items:
+                self.text("Arming denied: AUTO mode without a mission", WARNING)
+                return DENIED
+            if self.mode == OFFBOARD and not self.setpoints_fresh():
+                self.text("Arming denied: no offboard setpoints", WARNING)
+                return DENIED
+            self.armed = True
+            st = self.flight.last_state
+            if st is not None:
+                self.home_local = (st[0], st[1], st[2])
+            self.text(f"Armed ({NAMES.get(self.params.get('CTRL_TYPE'), '?')}, {MODE_NAMES[self.mode]})")
+            self.emit(("home",))
+            if self.mode == AUTO:
+                self.pending = ("mission", 0)
+            elif self.mode in (OFFBOARD, TAKEOFF, LAND, RTL):
+                self.pending = ("mode", self.mode)
+            return ACCEPTED
+        if not self.armed:
+            return ACCEPTED
+        if not self.flight.landed and not force:
+            self.text("Disarm denied: in the air (use force)", WARNING)
+            return DENIED
+        self._disarm("Disarmed")
+        return ACCEPTED
+
+    def _disarm(self, why):
+        self.armed = False
+        self.running = False
+        self.pending = None
+        self.flight.source = None
+        if self.mode != AUTO:
+            self.mode = HOLD
+        self.text(why)
+
+    def set_mode(self, base: int, custom: int):
+        if not base & CUSTOM_MODE_ENABLED:
+            return UNSUPPORTED
+        if custom not in MODE_NAMES:
+            return DENIED
+        if custom == AUTO and not self.items:
+            self.text("AUTO refused: no mission", WARNING)
+            return DENIED
+        if custom == OFFBOARD and not self.setpoints_fresh():
+            self.text("OFFBOARD refused: stream setpoints first", WARNING)
+            return DENIED
+        if custom == TAKEOFF:
+            return self.takeoff(float("nan"))
+        if custom in (LAND, RTL) and not self.armed:
+            self.text(f"{MODE_NAMES[custom]} refused: not armed", WARNING)
+            return DENIED
+        if custom == self.mode and (custom != AUTO or self.running or not self.armed):
+            return ACCEPTED
+        self.mode = custom
+        self.text(f"Mode {MODE_NAMES[custom]}")
+        if self.armed:
+            self.pending = ("mission", 0) if custom == AUTO else ("mode", custom)
+        return ACCEPTED
+
+    def mission_start(self, first=0):
+        if not self.items:
+            self.text("Mission start denied: no mission", WARNING)
+            return DENIED
+        if not self.armed:
+            self.text("Mission start denied: not armed", WARNING)
+            return DENIED
+        self.mode = AUTO
+        self.pending = ("mission", first)
+        return ACCEPTED
+
+    def restart_mission(self, seq: int):
+        """The mission's current item was set to seq: a mission in flight starts again there."""
+        if self.running:
+            self.pending = ("mission", seq)
+
+    def takeoff(self, alt_amsl):
+        if not self.armed:
+            self.text("Takeoff denied: not armed", WARNING)
+            return DENIED
+        alt = alt_amsl - self.params.get("HOME_ALT") if math.isfinite(alt_amsl) else float("nan")
+        self.takeoff_alt = alt if math.isfinite(alt) and alt > 0.2 else self.params.get("TKO_ALT")
+        self.mode = TAKEOFF
+        self.pending = ("mode", TAKEOFF)
+        return ACCEPTED
+
+    # ---------------------------------------------------------------- the flight, step by step
+    def _begin(self, s):
+        kind, arg = self.pending
+        self.pending = None
+        f = self.flight
+        on_ground = f.landed
+        here = (s[0], s[1], s[2])
+        g = self.params.get
+        if kind == "mission":
+            self.running = True
+            self.t0_us = f.t_us
+            f.energy = 0.0
+            self.emit(("mission_started",))
+            self.land_at_end = False
+            if self.traj is not None:
+                first = arg
+                if first > 1:   # MISSION_SET_CURRENT / start from item: jump in time
+                    self.t0_us -= int((self.t_first + (first - 1) * self.dt_wp) * 1e6)
+                f.start(s, self.traj, reset_ctrl=on_ground)
+                f.src_t0_us = self.t0_us
+                self.text(f"Mission started ({NAMES[g('CTRL_TYPE')]})")
+            else:
+                path, land = plan_plain(self.items, here, s[8], self.origin(),
+                                        g("MIS_SPEED"), g("LAND_SPEED"), start_seq=arg)
+                self.land_at_end = land
+                self.flight.start(s, path, reset_ctrl=on_ground)
+                self.text(f"Mission started: {path.duration:.0f} s of legs")
+            return
+        self.running = False
+        mode = arg
+        if mode == HOLD:
+            if on_ground:
+                f.source = None         # idle on the ground
+            else:
+                self.flight.start(s, Hold(here, s[8]), reset_ctrl=False)
+        elif mode == TAKEOFF:
+            alt = self.takeoff_alt or g("TKO_ALT")
+            path = MinJerkPath(here, s[8]).add((s[0], s[1], self.home_local[2] + alt), g("MIS_SPEED"))
+            self.flight.start(s, path, reset_ctrl=on_ground)
+            self.takeoff_alt = None
+        elif mode == LAND:
+            path = MinJerkPath(here, s[8]).add((s[0], s[1], -0.3), g("LAND_SPEED"))
+            self.flight.start(s, path, reset_ctrl=on_ground)
+        elif mode == RTL:
+            hx, hy, _ = self.home_local
+            up = max(s[2], self.home_local[2] + 1.0)
+            path = MinJerkPath(here, s[8]).add((s[0], s[1], up), g("MIS_SPEED")) \
+                .add((hx, hy, up), g("MIS_SPEED")).add((hx, hy, -0.3), g("LAND_SPEED"))
+            self.flight.start(s, path, reset_ctrl=on_ground)
+        elif mode == OFFBOARD:
+            ob = Offboard(here, s[8])
+            if self.sp:
+                ob.update(f.sim_t, *self.sp)
+            self.offboard = ob
+            self.flight.start(s, ob, reset_ctrl=on_ground)
+
+    def _transitions(self, s):
+        """Ends of legs, missions, takeoff and landing; the offboard loss failsafe."""
+        f = self.flight
+        src = f.source
+        t = f.ref_time()
+        if self.mode == OFFBOARD and src is self.offboard and src is not None:
+            if src.last_t is not None and f.sim_t - src.last_t > self.params.get("OFB_LOSS_T"):
+                self.text("Offboard setpoints lost: HOLD", WARNING)
+                self.mode = HOLD
+                self.flight.start(s, Hold((s[0], s[1], s[2]), s[8]), reset_ctrl=False)
+            return
+        dur = getattr(src, "duration", 0.0)
+        if self.running and isinstance(src, MinJerkPath):
+            leg = src.leg_at(t)
+            if leg is not None and leg.seq >= 0:
+                self.emit(("leg", leg.seq))
+        if t < dur:
+            return
+        if self.mode in (LAND, RTL) or (self.running and self.land_at_end):
+            if f.landed:
+                if self.running:
+                    self.emit(("mission_landed",))
+                    self.running = False
+                self._disarm("Landed: disarmed")
+            return
+        if self.mode == TAKEOFF:
+            self.mode = HOLD
+            self.text("Takeoff complete: HOLD")
+            self.flight.start(s, Hold(src.end, src.end_yaw), reset_ctrl=False)
+        elif self.running and isinstance(src, MinJerkPath):
+            self.emit(("path_done",))
+
+    def on_state(self, time_usec: int, s):
+        """One control step at simulation time time_usec; returns (u, armed) to send back.
+        The step's bookkeeping follows in after_state(), once u is on its way."""
+        self.flight.clock_in(time_usec, s)
+        if self.armed and self.pending is not None:
+            self._begin(s)
+        return self.flight.control(s, self.armed), self.armed
+
+    def fast_step(self):
+        """The constants of the node's fast path (fc.node.fc_exchange) when the next step is a
+        plain step of a timed mission (armed, flying its trajectory, nothing pending), else None."""
+        if not (self.armed and self.pending is None):
+            return None
+        return self.flight.fast_constants()
+
+    def after_state(self, time_usec: int, s):
+        """The rest of a control step, off the lockstep's critical path: mission progress and
+        mode transitions (they act from the next step on)."""
+        f = self.flight
+        if f.out is not None:
+            self._transitions(s)
+            if self.running and self.traj is not None and f.source is self.traj:
+                self.emit(("timed", f.ref_time()))

@@ -1,0 +1,109 @@
+"""The flight as it runs: the control loop on the simulator's clock. Pure (no I/O).
+
+It holds what the FC knows of the vehicle (the last HIL state, its time, whether it rests on the
+ground), the active reference source (a timed trajectory, minimum-jerk legs, a hold, offboard
+setpoints: fc/trajectory.py, fc/setpoints.py), the controller (fc/control.py) and its energy
+integral (eq. 71). The commander (fc/commander.py) decides which source flies and when.
+"""
+from __future__ import annotations
+
+import time
+
+from .control import FlightController, Output, energy_step
+from .setpoints import Offboard
+from .trajectory import Trajectory
+
+_energy = getattr(energy_step, "py_func", energy_step)     # eq. (71), one step (plain Python here)
+
+
+class Flight:
+    def __init__(self, params, emit=lambda ev: None, clock=time.monotonic):
+        self.emit = emit
+        self.clock = clock
+        self.ctrl = FlightController(params.gains())
+        self.t_us = None              # last simulation time seen
+        self.last_state = None
+        self.landed = True
+        self.h = 0.001
+        self.last_hil_wall = None     # wall time of the last HIL state (the node sets it)
+        self.source = None            # the active reference generator
+        self.src_t0_us = 0            # simulation time (us) at which it started
+        self.out = None               # the controller's outputs of the last step (fc.control.Output)
+        self.u = (0.0, 0.0, 0.0, 0.0)
+        self.ref_flat = None
+        self.energy = 0.0
+
+    @property
+    def sim_t(self) -> float:
+        return (self.t_us or 0) * 1e-6
+
+    @property
+    def ref(self):
+        """The reference of the last step: (pos, vel, acc, yaw, yaw', yaw''), paper frame."""
+        r = self.ref_flat
+        return None if r is None else (r[0:3], r[3:6], r[6:9], r[9], r[10], r[11])
+
+    def ref_time(self) -> float:
+        """Seconds since the active reference started (integer microseconds first, so that the
+        in-process runner, gcs/inprocess.py, reproduces it bit for bit)."""
+        return ((self.t_us or 0) - self.src_t0_us) * 1e-6
+
+    def sim_alive(self) -> bool:
+        return self.t_us is not None and self.clock() - (self.last_hil_wall or -1e9) <= 2.0
+
+    def clock_in(self, time_usec: int, s):
+        """A new HIL state: the simulation clock, the step h, the state, ground contact."""
+        if self.t_us is not None and time_usec > self.t_us:
+            self.h = (time_usec - self.t_us) * 1e-6
+        self.t_us = time_usec
+        self.last_state = s
+        self.landed = s[2] <= 1e-3 and abs(s[5]) < 1e-3
+
+    def start(self, s, source, reset_ctrl: bool):
+        """Fly source from now on: the controller starts afresh (on the ground) or keeps its
+        memories and restarts its integral surfaces (in the air)."""
+        self.source = source
+        self.src_t0_us = self.t_us or 0
+        self.emit(("reference", self.src_t0_us))   # the streams sample the reference's clock from its t = 0
+        if reset_ctrl:
+            self.ctrl.reset(s)
+        else:
+            self.ctrl.reanchor()
+
+    def control(self, s, armed: bool):
+        """The controller on the active source's reference; u (zero when idle)."""
+        out = None
+        u = (0.0, 0.0, 0.0, 0.0)
+        if armed and self.source is not None:
+            src = self.source
+            if type(src) is Offboard:
+                src.step(self.h)
+            if type(src) is Trajectory:
+                rf = src.eval_flat(self.ref_time())
+            else:
+                (rx, ry, rz), (rxd, ryd, rzd), (rxdd, rydd, rzdd), rpsi, rpsid, rpsidd = src.eval(self.ref_time())
+                rf = (rx, ry, rz, rxd, ryd, rzd, rxdd, rydd, rzdd, rpsi, rpsid, rpsidd)
+            out = self.ctrl.update_flat(s, rf, self.h)
+            self._controlled(rf, out)
+            u = out.u
+        self.u, self.out = u, out
+        return u
+
+    def _controlled(self, rf, out):
+        self.ref_flat = rf
+        self.energy = _energy(self.energy, out.o, self.h)
+
+    def fast_constants(self):
+        """The constants of the node's fast path (fc.node.fc_exchange) when the active source is
+        a timed trajectory the controller is flying, else None."""
+        src = self.source
+        if not (type(src) is Trajectory and self.ctrl.started):
+            return None
+        return (self.ctrl.G, self.ctrl.M, src.X, src.C, src.off, src.Y, self.src_t0_us)
+
+    def fast_in(self, tu: int, s, rf, o):
+        """The bookkeeping of a step that the fast path computed."""
+        self.clock_in(tu, s)
+        out = Output(o)
+        self._controlled(rf, out)
+        self.u, self.out = out.u, out

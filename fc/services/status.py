@@ -1,0 +1,98 @@
+"""The vehicle's identity and health: HEARTBEAT (1 Hz of wall time), AUTOPILOT_VERSION,
+PROTOCOL_VERSION, SYS_STATUS, EXTENDED_SYS_STATE, HOME_POSITION, GPS_GLOBAL_ORIGIN, and
+MAV_CMD_GET_HOME_POSITION. While the simulator is away (no HIL state for 2 s) SYS_STATUS goes
+out with each heartbeat, and reports the sensors unhealthy."""
+from __future__ import annotations
+
+import time
+
+from .. import geo, protocol_version
+from ..commander import ACCEPTED, AUTO, HOLD, LAND, OFFBOARD, RTL, TAKEOFF
+from ..common import frames
+from .base import R, Service
+
+# simulated sensors (the simulator's truth stands for all of them); battery: a full 4S pack
+SENSORS = (R.MAV_SYS_STATUS_SENSOR_3D_GYRO | R.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+           | R.MAV_SYS_STATUS_SENSOR_3D_MAG | R.MAV_SYS_STATUS_SENSOR_GPS
+           | R.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | R.MAV_SYS_STATUS_GEOFENCE
+           | R.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | R.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+           | R.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL | R.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+           | R.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+LANDED = {"on_ground": R.MAV_LANDED_STATE_ON_GROUND, "landing": R.MAV_LANDED_STATE_LANDING,
+          "takeoff": R.MAV_LANDED_STATE_TAKEOFF, "in_air": R.MAV_LANDED_STATE_IN_AIR}
+VERSION = (0 << 24) | (2 << 16) | (0 << 8) | 255          # flight software 0.2.0, release
+
+
+class Status(Service):
+    NAME = "status"
+    PROVIDES = {R.MAVLINK_MSG_ID_HEARTBEAT: "heartbeat", R.MAVLINK_MSG_ID_AUTOPILOT_VERSION: "autopilot_version",
+                protocol_version.MSG_ID: "protocol_version", R.MAVLINK_MSG_ID_SYS_STATUS: "sys_status",
+                R.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: "extended_sys_state",
+                R.MAVLINK_MSG_ID_HOME_POSITION: "home_position",
+                R.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: "gps_global_origin"}
+    COMMANDS = {R.MAV_CMD_GET_HOME_POSITION: "get_home_position"}
+    EVENTS = {"home": "home_position"}
+    CAPABILITIES = R.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+
+    def __init__(self, ctx):
+        super().__init__(ctx)
+        self.next_hb = 0.0
+
+    def tick(self, now):
+        if now >= self.next_hb:
+            self.heartbeat()
+            self.next_hb = now + 1.0
+            f = self.ctx.commander.flight
+            if f.t_us is None or (f.last_hil_wall is not None and now - f.last_hil_wall > 2.0):
+                self.sys_status()       # still report while the simulator is away
+        return self.next_hb
+
+    def heartbeat(self):
+        c = self.ctx.commander
+        base = R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | R.MAV_MODE_FLAG_HIL_ENABLED | \
+            R.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if c.armed:
+            base |= R.MAV_MODE_FLAG_SAFETY_ARMED
+        if c.mode in (AUTO, TAKEOFF, LAND, RTL):
+            base |= R.MAV_MODE_FLAG_AUTO_ENABLED | R.MAV_MODE_FLAG_GUIDED_ENABLED
+        elif c.mode in (HOLD, OFFBOARD):
+            base |= R.MAV_MODE_FLAG_GUIDED_ENABLED
+        status = R.MAV_STATE_ACTIVE if c.armed else R.MAV_STATE_STANDBY
+        self.out.send(self.mav.heartbeat_encode(R.MAV_TYPE_QUADROTOR, R.MAV_AUTOPILOT_GENERIC,
+                                                base, c.mode, status))
+
+    def autopilot_version(self):
+        caps = self.ctx.router.capabilities
+        self.out.send(self.mav.autopilot_version_encode(caps, VERSION, 0, 0, 0, b"\0" * 8, b"\0" * 8,
+                                                        b"\0" * 8, 0, 0, 1, b"\0" * 18))
+
+    def protocol_version(self):
+        self.out.send(protocol_version.message())
+
+    def sys_status(self):
+        alive = self.ctx.commander.flight.sim_alive()
+        healthy = SENSORS | R.MAV_SYS_STATUS_PREARM_CHECK if alive else 0
+        self.out.send(self.mav.sys_status_encode(SENSORS | R.MAV_SYS_STATUS_PREARM_CHECK,
+                                                 SENSORS | R.MAV_SYS_STATUS_PREARM_CHECK, healthy,
+                                                 0, 16800, -1, 100, 0, 0, 0, 0, 0, 0))
+
+    def extended_sys_state(self):
+        self.out.send(self.mav.extended_sys_state_encode(R.MAV_VTOL_STATE_UNDEFINED,
+                                                         LANDED[self.ctx.commander.landed_state()]))
+
+    def home_position(self):
+        c = self.ctx.commander
+        n, e, d = frames.pos_to_ned(*c.home_local)
+        lat, lon, alt = geo.ned_to_global(n, e, d, c.origin())
+        self.out.send(self.mav.home_position_encode(int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                                    int(alt * 1000), n, e, d, [1, 0, 0, 0], 0, 0, 0,
+                                                    int(time.time() * 1e6)))
+
+    def gps_global_origin(self):
+        lat, lon, alt = self.ctx.commander.origin()
+        self.out.send(self.mav.gps_global_origin_encode(int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                                        int(alt * 1000), int(time.time() * 1e6)))
+
+    def get_home_position(self, cmd, p, m, now):
+        return ACCEPTED, self.home_position     # HOME_POSITION follows the COMMAND_ACK
+
