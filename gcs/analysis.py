@@ -47,8 +47,15 @@ def indices(t, e) -> dict:
 
 
 def energy(t, u) -> float:
+    """Eq. (71) from samples u (N x 4) at times t, by the trapezoid rule (the FC's own integral,
+    over every 1 kHz step, is fc.control.energy_step)."""
     u = np.asarray(u, dtype=float)
     return _trapz(np.sum(u * u, axis=1), t)
+
+
+def hover_energy_floor(mass: float, g: float, T: float) -> float:
+    """Eq. (71) for hover thrust alone over T seconds: (M g)^2 T."""
+    return (mass * g) ** 2 * T
 
 
 def wrap(a):

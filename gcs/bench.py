@@ -21,9 +21,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = ROOT + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    return env
+    from gcs.launcher import env
+    return env()
 
 
 ECHO = ("import socket,sys\ns=socket.socket(socket.AF_INET,socket.SOCK_DGRAM)\n"
@@ -159,27 +158,21 @@ def _rss_mb(pid):
 def lockstep(duration, out_dir, tag="bench"):
     """A flight of the circle (ISMC) through real processes: RTF, start-up and memory."""
     from gcs.client import Client
-    from gcs.experiment import free_udp_port, load_config
+    from gcs.experiment import load_config
+    from gcs.launcher import Pair
     from gcs.trajectories import mission_items
     cfg = load_config(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"))
-    g, h = free_udp_port(), free_udp_port()
-    while h == g:
-        h = free_udp_port()
     tlog = os.path.join(out_dir, f"{tag}.tlog")
-    c = Client(f"udpin:127.0.0.1:{g}", tlog=tlog)
+    pair = Pair(sitl_config=cfg["sitl_path"], truth=os.path.join(out_dir, f"{tag}.truth.npy"))
+    c = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=tlog)
     t0 = time.perf_counter()
-    fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
-                           f"udpout:127.0.0.1:{g}", "--no-storage"], env=_env(),
-                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    pair.start_fc()
     res = {}
-    sitl = None
     try:
         c.wait_heartbeat(timeout=30)
         res["fc_first_heartbeat_s"] = time.perf_counter() - t0
         t1 = time.perf_counter()
-        sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--config", cfg["sitl_path"], "--fc",
-                                 f"udpout:127.0.0.1:{h}", "--truth", os.path.join(out_dir, f"{tag}.truth.npy")],
-                                env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        pair.start_sitl()
         c.recv(["LOCAL_POSITION_NED"], timeout=30)
         res["sitl_to_first_state_s"] = time.perf_counter() - t1
         c.capabilities()
@@ -203,7 +196,7 @@ def lockstep(duration, out_dir, tag="bench"):
                 marks.append((last, time.perf_counter()))
             if last >= next_rss:        # resident memory once a simulated second
                 next_rss = last + 1.0
-                for name, p in (("fc", fc), ("sitl", sitl)):
+                for name, p in (("fc", pair.fc), ("sitl", pair.sitl)):
                     v = _rss_mb(p.pid)
                     if v:
                         rss[name] = max(rss[name], v)
@@ -216,15 +209,7 @@ def lockstep(duration, out_dir, tag="bench"):
             res["step_cost_last_over_first_tenths"] = (sum(tenths[-2:]) / sum(tenths[:2]))
         c.arm(False, force=True)
     finally:
-        for p in (sitl, fc):
-            if p is not None and p.poll() is None:
-                p.send_signal(2)
-        for p in (sitl, fc):
-            if p is not None:
-                try:
-                    p.wait(10)
-                except subprocess.TimeoutExpired:
-                    p.kill()
+        pair.stop()
         c.close()
     return res, tlog
 

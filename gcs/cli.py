@@ -23,7 +23,7 @@ def _clean(x):
 
 
 def cmd_synth(a) -> int:
-    from .lmi import LmiError, synthesize, verify
+    from .lmi import LmiError, synthesize, ultimate_bound_sq, verify
     warnings.filterwarnings("ignore")
     J = {"z": None, "theta": a.inertia[1], "phi": a.inertia[0], "psi": a.inertia[2]}
     out = {"alpha": a.alpha, "eps": a.eps, "delta": a.delta,
@@ -40,7 +40,7 @@ def cmd_synth(a) -> int:
                     cache[q] = synthesize(a.alpha, a.eps, q)
             r = dict(cache[q])
             if "min_eig_P" in r and r.get("min_eig_P", 0) > 0:
-                r["ultimate_bound_sq"] = a.eps * a.delta / (r["min_eig_P"] * a.alpha)
+                r["ultimate_bound_sq"] = ultimate_bound_sq(a.eps, a.delta, r["min_eig_P"], a.alpha)
             out["subsystems"][s] = r
     except LmiError as e:
         print(f"gcs synth: {e}", file=sys.stderr)
@@ -199,53 +199,31 @@ def cmd_params(a) -> int:
 
 
 def cmd_launch(a) -> int:
-    import os
-    import signal
-    import subprocess
     import time
     from fc.common.link import parse_endpoint
+    from .launcher import Pair
     try:
         parse_endpoint(a.gcs)
     except ValueError as e:
         print(f"gcs launch: --gcs: {e}", file=sys.stderr)
         return 2
-    hil = f"udpin:127.0.0.1:{a.hil_port}"
-    fc_cmd = [sys.executable, "-m", "fc", "--hil", hil, "--gcs", a.gcs]
-    if a.storage:
-        fc_cmd += ["--storage", a.storage]
-    sitl_cmd = [sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{a.hil_port}",
-                "--link-timeout", "30"]
-    if a.realtime:
-        sitl_cmd += ["--realtime", "--speed", str(a.speed)]
-    if a.config:
-        sitl_cmd += ["--config", a.config]
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    pair = Pair(gcs=a.gcs, hil_port=a.hil_port, storage=a.storage or "default", sitl_config=a.config,
+                link_timeout=30, realtime=a.realtime, speed=a.speed, fc_out=None, sitl_out=None)
     print(f"gcs launch: fc sends its GCS link to {a.gcs} (point QGroundControl or "
-          f"`mavproxy.py --master udpin:0.0.0.0:{a.gcs.rsplit(':', 1)[1]}` there); HIL link on {hil}; "
-          f"{'real time' if a.realtime else 'lockstep, as fast as possible'}. Ctrl-C stops both.",
-          flush=True)
-    procs = [subprocess.Popen(fc_cmd, env=env)]
-    time.sleep(0.3)
-    procs.append(subprocess.Popen(sitl_cmd, env=env))
+          f"`mavproxy.py --master udpin:0.0.0.0:{a.gcs.rsplit(':', 1)[1]}` there); HIL link on "
+          f"udpin:127.0.0.1:{a.hil_port}; {'real time' if a.realtime else 'lockstep, as fast as possible'}. "
+          "Ctrl-C stops both.", flush=True)
+    pair.start(delay=0.3)
     code = 0
     try:
-        while all(p.poll() is None for p in procs):
+        while pair.exited() is None:
             time.sleep(0.2)
-        code = next(p.returncode for p in procs if p.poll() is not None)
+        code = pair.exited()[1]
         print(f"gcs launch: a process exited (code {code}); stopping the other", file=sys.stderr)
     except KeyboardInterrupt:
         pass
     finally:
-        for p in reversed(procs):
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        pair.stop()
     print("gcs launch: stopped", flush=True)
     return code
 

@@ -11,10 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
-import socket
-import subprocess
-import sys
 import time
 
 from fc.commander import AUTO
@@ -23,18 +19,11 @@ from fc.params import gains_to_params
 
 from . import analysis
 from .client import Client, GcsError
+from .launcher import LaunchError, Pair
 
 
 class ExperimentError(RuntimeError):
     pass
-
-
-def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def _load_yaml(path):
@@ -146,26 +135,6 @@ def _gains_certificates(cfg, log):
     return res
 
 
-def _stop(proc, name, log, timeout=10.0):
-    if proc is None or proc.poll() is not None:
-        return None if proc is None else proc.returncode
-    proc.send_signal(signal.SIGINT)
-    try:
-        return proc.wait(timeout)
-    except subprocess.TimeoutExpired:
-        log(f"gcs: {name} did not stop within {timeout:g} s; killing it")
-        proc.kill()
-        return proc.wait()
-
-
-def _tail(path, n=8):
-    try:
-        with open(path) as f:
-            return "".join(f.readlines()[-n:])
-    except OSError:
-        return ""
-
-
 def write_params_file(path, values: dict, sysid=1, compid=1):
     """QGroundControl / MAVProxy-loadable parameter file (tab separated, with types)."""
     from fc.params import BY_NAME, PARAMS
@@ -184,31 +153,19 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
                               int(tr.get("knots_xy", 10)), int(tr.get("knots_z", 1)))
     tlog = os.path.join(out_dir, f"{ctrl}.tlog")
     truth = os.path.join(out_dir, f"{ctrl}.truth.npy")
-    gport, hport = free_udp_port(), free_udp_port()
-    while hport == gport:
-        hport = free_udp_port()
-    client = Client(f"udpin:127.0.0.1:{gport}", tlog=tlog, log=log)
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    fc_log = open(os.path.join(out_dir, f"{ctrl}.fc.log"), "w")
-    sitl_log = open(os.path.join(out_dir, f"{ctrl}.sitl.log"), "w")
-    fc_p = sitl_p = None
+    pair = Pair(sitl_config=cfg["sitl_path"], seed=seed, truth=truth, link_timeout=20,
+                fc_out=os.path.join(out_dir, f"{ctrl}.fc.log"),
+                sitl_out=os.path.join(out_dir, f"{ctrl}.sitl.log"), log=log)
+    client = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=tlog, log=log)
     wall0 = time.monotonic()
     try:
-        fc_p = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{hport}",
-                                 "--gcs", f"udpout:127.0.0.1:{gport}", "--no-storage"],
-                                stdout=fc_log, stderr=subprocess.STDOUT, env=env)
-        sitl_p = subprocess.Popen([sys.executable, "-m", "sitl", "--config", cfg["sitl_path"],
-                                   "--fc", f"udpout:127.0.0.1:{hport}", "--seed", str(seed),
-                                   "--truth", truth, "--link-timeout", "20"],
-                                  stdout=sitl_log, stderr=subprocess.STDOUT, env=env)
+        pair.start()
 
         def alive():
-            for p, name, lp in ((fc_p, "fc", fc_log), (sitl_p, "sitl", sitl_log)):
-                if p.poll() is not None:
-                    lp.flush()
-                    raise ExperimentError(f"{name} exited with code {p.returncode}:\n{_tail(lp.name)}")
+            try:
+                pair.alive()
+            except LaunchError as e:
+                raise ExperimentError(str(e)) from None
 
         client.wait_heartbeat(timeout=20.0, alive=alive)
         if client.recv(["LOCAL_POSITION_NED"], timeout=15.0) is None:
@@ -258,10 +215,8 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
         except GcsError as e:
             log(f"gcs: {ctrl}: disarm: {e}")
     finally:
-        codes = {"sitl": _stop(sitl_p, "sitl", log), "fc": _stop(fc_p, "fc", log)}
+        codes = pair.stop()
         client.close()
-        fc_log.close()
-        sitl_log.close()
     wall = time.monotonic() - wall0
     res = analysis.analyze(analysis.load_tlog(tlog), duration)
     res["wall_seconds"] = wall

@@ -55,6 +55,11 @@ def w_matrix(P, K, alpha, eps, q=1.0):
     return np.block([[top, P], [P, -eps * np.eye(2)]])
 
 
+def ultimate_bound_sq(eps: float, delta: float, min_eig_P: float, alpha: float) -> float:
+    """Eq. (35): ||x||^2 <= eps delta / (lambda_min(P) alpha) for ||zeta||^2 <= delta."""
+    return eps * delta / (min_eig_P * alpha) if min_eig_P > 0 else math.inf
+
+
 def certificate(P, K, alpha, eps, q=1.0, delta=1.0) -> dict:
     """Numbers that certify (34) for P, K: eigenvalues, ultimate bound per delta, reach time."""
     W = w_matrix(P, K, alpha, eps, q)
@@ -63,8 +68,8 @@ def certificate(P, K, alpha, eps, q=1.0, delta=1.0) -> dict:
     Acl = A - _B(q) @ np.asarray(K, float).reshape(1, 2)
     return {"max_eig_W": lw, "min_eig_P": lp, "holds": bool(lw < 0 and lp > 0),
             "closed_loop_poles": [complex(z) for z in np.linalg.eigvals(Acl)],
-            "ultimate_bound_sq_per_delta": eps / (lp * alpha) if lp > 0 else math.inf,
-            "ultimate_bound_sq": eps * delta / (lp * alpha) if lp > 0 else math.inf}
+            "ultimate_bound_sq_per_delta": ultimate_bound_sq(eps, 1.0, lp, alpha),
+            "ultimate_bound_sq": ultimate_bound_sq(eps, delta, lp, alpha)}
 
 
 def _solve(prob):

@@ -74,7 +74,7 @@ def truth_summary(path, duration, mass, g):
     F = np.stack([d["delta_x"], d["delta_y"], d["delta_z"]], axis=1)
     on = np.any(F != 0, axis=1)
     return {"rows": int(len(d)), "energy_applied": analysis.energy(t, u),
-            "hover_floor": (mass * g) ** 2 * duration,
+            "hover_floor": analysis.hover_energy_floor(mass, g, duration),
             "thrust_saturated_share": float(np.mean(d["u_z"] <= 0.0)) if len(d) else 0.0,
             "disturbance_rms": np.sqrt(np.mean(F[on] ** 2, axis=0)).tolist() if on.any() else [0, 0, 0],
             "disturbance_max": np.abs(F).max(axis=0).tolist() if len(F) else [0, 0, 0],
@@ -160,7 +160,7 @@ def build_results(cfg, results, certs, duration, seed, out_dir):
         "gain_certificates": certs,
         "parameters": cfg["params"],
         "wind": wind.as_dict(),
-        "hover_energy_floor": (veh.mass * veh.g) ** 2 * duration,
+        "hover_energy_floor": analysis.hover_energy_floor(veh.mass, veh.g, duration),
         "paper": {"tables": {k: v for k, v in PAPER.items()}, "energy": PAPER_ENERGY},
         "open_constants": open_constants(cfg),
     })

@@ -10,9 +10,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def env():
-    e = dict(os.environ)
-    e["PYTHONPATH"] = ROOT + (os.pathsep + e["PYTHONPATH"] if e.get("PYTHONPATH") else "")
-    return e
+    from gcs.launcher import env
+    return env()
 
 
 def fly(tmp, experiment, controllers, duration, window, seed=4):
@@ -46,37 +45,24 @@ def fly(tmp, experiment, controllers, duration, window, seed=4):
 
 def start_pair(storage=None, sitl_args=(), capture_sitl=False, link_timeout=5):
     """A live sitl + fc pair on free ports with a gcs Client on the GCS link, parameters fetched.
-    Returns (client, fc_process, sitl_process, gcs_port, hil_port)."""
+    Returns (client, pair): pair.fc, pair.sitl are the processes, pair.gcs_port, pair.hil_port."""
     from gcs.client import Client
-    from gcs.experiment import free_udp_port
-    g, h = free_udp_port(), free_udp_port()
-    c = Client(f"udpin:127.0.0.1:{g}")
-    fc_args = ["--storage", str(storage)] if storage else ["--no-storage"]
-    fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
-                           f"udpout:127.0.0.1:{g}", *fc_args], env=env(), stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, text=True)
-    out = subprocess.PIPE if capture_sitl else subprocess.DEVNULL
-    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{h}",
-                             "--link-timeout", str(link_timeout), *sitl_args], env=env(), stdout=out,
-                            stderr=subprocess.STDOUT if capture_sitl else subprocess.DEVNULL, text=True)
+    from gcs.launcher import Pair
+    pair = Pair(storage=storage, link_timeout=link_timeout, sitl_args=sitl_args, fc_out="pipe",
+                sitl_out="pipe" if capture_sitl else "devnull")
+    c = Client(f"udpin:127.0.0.1:{pair.gcs_port}")
+    pair.start()
     try:
         c.wait_heartbeat(timeout=20)
         assert c.recv(["LOCAL_POSITION_NED"], timeout=10) is not None
         c.capabilities()
         c.fetch_params()
     except BaseException:
-        stop_pair(c, fc, sitl)
+        stop_pair(c, pair)
         raise
-    return c, fc, sitl, g, h
+    return c, pair
 
 
-def stop_pair(c, fc, sitl):
-    for p in (sitl, fc):
-        if p.poll() is None:
-            p.send_signal(2)
-    for p in (sitl, fc):
-        try:
-            p.wait(10)
-        except subprocess.TimeoutExpired:
-            p.kill()
+def stop_pair(c, pair):
+    pair.stop()
     c.close()

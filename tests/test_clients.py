@@ -12,9 +12,9 @@ import time
 
 import pytest
 
-from e2e_helpers import ROOT, env
+from e2e_helpers import ROOT
 from gcs.client import Client
-from gcs.experiment import free_udp_port
+from gcs.launcher import Pair, free_udp_port
 
 HERE = os.path.join(ROOT, "tests", "clients")
 
@@ -22,21 +22,9 @@ HERE = os.path.join(ROOT, "tests", "clients")
 @pytest.fixture()
 def fc_pair():
     # the GCS link goes to a port the client under test will listen on
-    g, h = free_udp_port(), free_udp_port()
-    fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
-                           f"udpout:127.0.0.1:{g}", "--no-storage"], env=env(),
-                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{h}",
-                             "--realtime", "--link-timeout", "5", "--no-wind"], env=env(),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    yield g
-    for p in (sitl, fc):
-        p.send_signal(signal.SIGINT)
-    for p in (sitl, fc):
-        try:
-            p.wait(10)
-        except subprocess.TimeoutExpired:
-            p.kill()
+    pair = Pair(realtime=True, link_timeout=5, sitl_args=("--no-wind",)).start()
+    yield pair.gcs_port
+    pair.stop()
 
 
 def test_mavsdk_python_4(fc_pair):

@@ -8,22 +8,21 @@ import pytest
 
 from e2e_helpers import env, start_pair as _start, stop_pair
 from gcs.client import Client, GcsError, mavlink
-from gcs.experiment import free_udp_port
+from gcs.launcher import free_udp_port
 from fc.mission import Item
 
 R = mavlink
 
 
 def start_pair(storage):
-    c, fc, sitl, g, _ = _start(storage, sitl_args=("--no-wind",))
-    return c, fc, sitl, g
+    return _start(storage, sitl_args=("--no-wind",))
 
 
 @pytest.fixture()
 def pair(tmp_path):
-    c, fc, sitl, g = start_pair(tmp_path / "params.json")
-    yield c, fc, sitl, g, tmp_path
-    stop_pair(c, fc, sitl)
+    c, pair = start_pair(tmp_path / "params.json")
+    yield c, pair.fc, pair.sitl, pair.gcs_port, tmp_path
+    stop_pair(c, pair)
 
 
 def wait_for(c, pred, types, timeout=60.0):
@@ -76,13 +75,13 @@ def test_message_interval(pair):
 
 def test_parameters_persist_across_a_restart(tmp_path):
     store = tmp_path / "p.json"
-    c, fc, sitl, _ = start_pair(store)
+    c, pair = start_pair(store)
     try:
         assert c.set_param("Z_K1", 12.5) == 12.5
         assert c.set_param("CTRL_TYPE", 2) == 2
     finally:
-        stop_pair(c, fc, sitl)
-    c, fc, sitl, _ = start_pair(store)
+        stop_pair(c, pair)
+    c, pair = start_pair(store)
     try:
         p = c.fetch_params()
         assert p["Z_K1"] == 12.5 and p["CTRL_TYPE"] == 2
@@ -90,7 +89,7 @@ def test_parameters_persist_across_a_restart(tmp_path):
         p = c.fetch_params()
         assert p["CTRL_TYPE"] == 0 and abs(p["Z_K1"] - 11.0762) < 1e-5
     finally:
-        stop_pair(c, fc, sitl)
+        stop_pair(c, pair)
 
 
 def test_gcs_params_save_and_load(pair):

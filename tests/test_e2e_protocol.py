@@ -13,9 +13,9 @@ from e2e_helpers import start_pair, stop_pair
 
 @pytest.fixture()
 def pair():
-    c, fc, sitl, g, h = start_pair(capture_sitl=True, link_timeout=3)
-    yield c, fc, sitl, h, g
-    stop_pair(c, fc, sitl)
+    c, pair = start_pair(capture_sitl=True, link_timeout=3)
+    yield c, pair.fc, pair.sitl, pair.hil_port, pair.gcs_port
+    stop_pair(c, pair)
 
 
 def test_heartbeat_says_quadrotor_and_state(pair):
@@ -84,18 +84,14 @@ def test_sitl_stops_when_the_fc_is_lost(pair):
 def test_a_resent_state_is_answered_again_without_a_second_step(tmp_path):
     """The simulator resends a state when the answer is late or lost: the FC must answer it
     with the same controls and not step its controller (integrals, filters) twice."""
-    import subprocess
-    import sys
     from fc.common import hilcodec
-    from gcs.experiment import free_udp_port
-    from e2e_helpers import env
-    g, h = free_udp_port(), free_udp_port()
+    from gcs.launcher import Pair
+    pair = Pair(fc_out="pipe")
+    h = pair.hil_port
     gs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    gs.bind(("127.0.0.1", g))
+    gs.bind(("127.0.0.1", pair.gcs_port))
     gs.settimeout(20)
-    fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
-                           f"udpout:127.0.0.1:{g}", "--no-storage"], env=env(), stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, text=True)
+    fc = pair.start_fc().fc
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.settimeout(15)
     codec = hilcodec.Codec(1, 200)

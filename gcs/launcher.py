@@ -1,0 +1,153 @@
+"""Starting and stopping a `sitl` + `fc` pair as two processes, for every caller: `gcs experiment`,
+`gcs launch`, `gcs bench` and the tests. Ports are free UDP ports unless given; the processes
+run this checkout's code (its root first on PYTHONPATH), unbuffered; they stop with SIGINT
+(the simulator first), and are killed if they do not stop within the timeout."""
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+class LaunchError(RuntimeError):
+    pass
+
+
+def env() -> dict:
+    e = dict(os.environ, PYTHONUNBUFFERED="1")
+    e["PYTHONPATH"] = ROOT + (os.pathsep + e["PYTHONPATH"] if e.get("PYTHONPATH") else "")
+    return e
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def free_udp_ports(n: int) -> list:
+    ports = []
+    while len(ports) < n:
+        p = free_udp_port()
+        if p not in ports:
+            ports.append(p)
+    return ports
+
+
+def _tail(path, n=8):
+    try:
+        with open(path) as f:
+            return "".join(f.readlines()[-n:])
+    except OSError:
+        return ""
+
+
+class Pair:
+    """fc and sitl on one HIL link; the FC's GCS link goes to `gcs` (default
+    udpout:127.0.0.1:<gcs_port>). storage: None (--no-storage), a path (--storage), or
+    "default" (the FC's own default file). fc_out / sitl_out: None (inherit), "devnull",
+    "pipe" (text), or a file path (written, and quoted when a process dies)."""
+
+    def __init__(self, gcs_port=None, hil_port=None, gcs=None, storage=None, sitl_config=None,
+                 seed=None, truth=None, link_timeout=None, realtime=False, speed=1.0, sitl_args=(),
+                 fc_out="devnull", sitl_out="devnull", log=print):
+        if gcs_port is None and gcs is None:
+            gcs_port = free_udp_port()
+        if hil_port is None:
+            hil_port = next(p for p in iter(free_udp_port, None) if p != gcs_port)
+        self.gcs_port, self.hil_port = gcs_port, hil_port
+        self.gcs = gcs or f"udpout:127.0.0.1:{gcs_port}"
+        self.fc_cmd = [sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{hil_port}", "--gcs", self.gcs]
+        if storage is None:
+            self.fc_cmd.append("--no-storage")
+        elif storage != "default":
+            self.fc_cmd += ["--storage", str(storage)]
+        self.sitl_cmd = [sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{hil_port}"]
+        for flag, v in (("--config", sitl_config), ("--seed", seed), ("--truth", truth),
+                        ("--link-timeout", link_timeout)):
+            if v is not None:
+                self.sitl_cmd += [flag, str(v)]
+        if realtime:
+            self.sitl_cmd += ["--realtime", "--speed", str(speed)]
+        self.sitl_cmd += [str(a) for a in sitl_args]
+        self.outs = {"fc": fc_out, "sitl": sitl_out}
+        self.files = {}
+        self.fc = self.sitl = None
+        self.log = log
+
+    def _popen(self, name, cmd):
+        out = self.outs[name]
+        kw = {}
+        if out == "devnull":
+            kw = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+        elif out == "pipe":
+            kw = {"stdout": subprocess.PIPE, "stderr": subprocess.STDOUT, "text": True}
+        elif out is not None:
+            self.files[name] = open(out, "w")
+            kw = {"stdout": self.files[name], "stderr": subprocess.STDOUT}
+        return subprocess.Popen(cmd, env=env(), **kw)
+
+    def start_fc(self):
+        self.fc = self._popen("fc", self.fc_cmd)
+        return self
+
+    def start_sitl(self):
+        self.sitl = self._popen("sitl", self.sitl_cmd)
+        return self
+
+    def start(self, delay: float = 0.0):
+        """Both processes, the FC first (delay s before the simulator)."""
+        self.start_fc()
+        if delay:
+            time.sleep(delay)
+        return self.start_sitl()
+
+    def procs(self):
+        return [(n, p) for n, p in (("sitl", self.sitl), ("fc", self.fc)) if p is not None]
+
+    def exited(self):
+        """(name, exit code) of a process that has ended, else None."""
+        for name, p in self.procs():
+            if p.poll() is not None:
+                return name, p.returncode
+        return None
+
+    def alive(self):
+        """Raise LaunchError, with the end of its output, if a process has ended."""
+        e = self.exited()
+        if e is not None:
+            name, code = e
+            f = self.files.get(name)
+            if f is not None:
+                f.flush()
+            raise LaunchError(f"{name} exited with code {code}:\n{_tail(f.name) if f else ''}")
+
+    def stop(self, timeout: float = 10.0) -> dict:
+        """SIGINT to both (the simulator first); wait; kill what does not stop. Exit codes."""
+        for _, p in self.procs():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        codes = {}
+        for name, p in self.procs():
+            try:
+                codes[name] = p.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.log(f"gcs: {name} did not stop within {timeout:g} s; killing it")
+                p.kill()
+                codes[name] = p.wait()
+        for f in self.files.values():
+            f.close()
+        return codes
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
