@@ -14,6 +14,7 @@ from fc.common.jit import kernel
 
 from . import wind
 from .dynamics import Airframe, airframe_step
+from .truthlog import ROW_ARMED, ROW_DELTA, ROW_GUST, ROW_LANDED, ROW_LEN, ROW_S, ROW_T, ROW_TF, ROW_U
 
 
 S12 = "UniTuple(float64, 12)"
@@ -31,7 +32,7 @@ NOISE_BLOCK = 4096          # unit draws are taken in blocks; the sequence is on
 def sim_apply(P, X, I, noise, u, armed, row):
     """One simulator step on the arrays: input u over [t_k, t_k + h] (zero unless armed), with
     the disturbance once the flight clock runs (from the first armed step); the truth row for
-    t_k written into row (26 values, sitl/truthlog.py), k advanced. The wind's unit draws come
+    t_k written into row (sitl/truthlog.py: ROW_*), k advanced. The wind's unit draws come
     from noise, I[I_NOISE] the next row of it (the caller refills the block when it is used up)."""
     k = I[I_K]
     if armed and I[I_KARM] < 0:
@@ -54,18 +55,18 @@ def sim_apply(P, X, I, noise, u, armed, row):
         d = (0.0, 0.0, 0.0)
         g = (0.0, 0.0, 0.0)
     s1, landed1, uc = airframe_step(vp, s, landed, u, d, h)
-    row[0] = k * h
-    row[1] = tf
+    row[ROW_T] = k * h
+    row[ROW_TF] = tf
     for i in range(12):
-        row[2 + i] = s[i]
+        row[ROW_S + i] = s[i]
         X[X_S + i] = s1[i]
     for i in range(4):
-        row[14 + i] = uc[i]
+        row[ROW_U + i] = uc[i]
     for i in range(3):
-        row[18 + i] = g[i]
-        row[21 + i] = d[i]
-    row[24] = 1.0 if landed else 0.0
-    row[25] = 1.0 if armed else 0.0
+        row[ROW_GUST + i] = g[i]
+        row[ROW_DELTA + i] = d[i]
+    row[ROW_LANDED] = 1.0 if landed else 0.0
+    row[ROW_ARMED] = 1.0 if armed else 0.0
     X[X_LANDED] = 1.0 if landed1 else 0.0
     I[I_K] = k + 1
 
@@ -114,7 +115,7 @@ class Simulator:
         self.X[X_WIND:] = Xw
         self.I = np.array([0, -1, self.h_us, NOISE_BLOCK], dtype=np.int64)
         self.noise = np.zeros((NOISE_BLOCK, draws))
-        self.row = np.zeros(26)
+        self.row = np.zeros(ROW_LEN)
 
     def refill(self):
         """A new block of unit draws once the last is used up (drawn early, the same sequence)."""

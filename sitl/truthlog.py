@@ -16,6 +16,10 @@ FIELDS = (["t", "t_flight"]
           + ["gust_u", "gust_v", "gust_w", "delta_x", "delta_y", "delta_z"]
           + ["landed", "armed"])
 DTYPE = np.dtype([(f, "<f8") for f in FIELDS])
+# where each group starts in a row (the simulator's kernel writes rows by these names)
+ROW_T, ROW_TF, ROW_S, ROW_U, ROW_GUST, ROW_DELTA, ROW_LANDED, ROW_ARMED = (
+    FIELDS.index(f) for f in ("t", "t_flight", "px", "u_z", "gust_u", "delta_x", "landed", "armed"))
+ROW_LEN = len(FIELDS)
 _HEADER_LEN = 2048  # bytes reserved for the .npy header (magic included)
 
 

@@ -54,7 +54,7 @@ def test_the_kernel_cache_is_named_by_every_kernel_source(tmp_path):
                               cwd=str(tmp_path), check=True).stdout.strip()
     a = fp()
     law = tmp_path / "fc" / "laws" / "dsmc.py"
-    law.write_text(law.read_text().replace("M[m] = w - h *", "M[m] = w - 1.0 * h *"))
+    law.write_text(law.read_text().replace("sigma = k1 * e + k2 * ed + w", "sigma = k1 * e + (k2 * ed + w)"))
     b = fp()
     (tmp_path / "gcs" / "params_file.py").write_text("# a comment\n" + (tmp_path / "gcs" / "params_file.py").read_text())
     assert a != b and fp() == b and len(a) == 16

@@ -105,16 +105,24 @@ else:
     numba.config.CACHE_DIR = CACHE_DIR     # read by numba when each kernel's cache is set up
 
 
-def kernel(arg):
+def kernel(arg=None, inline: bool = False):
     """@kernel: compile as a cached nopython kernel, lazily for the types it is called with.
     @kernel("signature"): compile eagerly (at import, from the cache after the first time) for
     that signature; callers' ints and int tuples are converted to it, so no call in flight
-    ever waits for a compilation. Without numba both leave the function as Python."""
-    if isinstance(arg, str):
-        def deco(fn):
-            return fn if _njit is None else _njit(arg, cache=True, nogil=True)(fn)
-        return deco
-    return arg if _njit is None else _njit(cache=True, nogil=True)(arg)
+    ever waits for a compilation. @kernel(inline=True): numba inlines it into every kernel
+    that calls it (a dispatch over plug-ins, whose branches LLVM alone would leave as a call).
+    Without numba all leave the function as Python."""
+    if callable(arg):
+        return arg if _njit is None else _njit(cache=True, nogil=True)(arg)
+    opts = {"cache": True, "nogil": True}
+    if inline:
+        opts["inline"] = "always"
+
+    def deco(fn):
+        if _njit is None:
+            return fn
+        return _njit(arg, **opts)(fn) if isinstance(arg, str) else _njit(**opts)(fn)
+    return deco
 
 
 JIT = _njit is not None

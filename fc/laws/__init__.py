@@ -17,10 +17,12 @@ A controller is a module with (see pd.py, the smallest):
                        name -> value) and the input gain q; ValueError for unusable values
     band(p, sub, q, h) optional: the band its sliding variable settles in (report checks)
     open_constants(p)  rows (what, value) for the report's table of choices the paper leaves open
-    step(G, o, M, m, e, ed, ff, h, ea)
-                       the kernel: gains at G[o:], memory at M[m:], the error e, e', the
-                       feed-forward ff, the step h and the three attitude errors ea; returns
-                       (v, continuous part of v, sliding variable, auxiliary output)
+    step(g, m, e, ed, ff, h, ea)
+                       the kernel, a pure function: g its gains (a tuple of MAX_GAINS, its
+                       GAINS first), m its memory (a tuple of MAX_MEMORY, its MEMORY first), the
+                       error e, e', the feed-forward ff, the step h and the three attitude
+                       errors ea; returns (v, continuous part of v, sliding variable, auxiliary
+                       output, the memory after the step: m with its own slots replaced)
 
 Adding a controller: write the module here and add it to LAWS below; or, from outside the
 source tree, name its module in the environment variable QUAD_LAWS (comma separated) and it
@@ -34,6 +36,7 @@ import importlib
 from ..common.jit import kernel, plugin_modules
 from ..paramspec import SUBSYSTEMS
 from . import asmc, dsmc, hinf, ismc, pd
+from .base import MAX_GAINS, MAX_MEMORY
 
 LAWS = [pd, dsmc, ismc, asmc, hinf]                      # the registration: one line each
 LAWS += [importlib.import_module(m) for m in plugin_modules("QUAD_LAWS")]
@@ -56,6 +59,9 @@ def _check(laws):
             raise ImportError(f"controller {L.NAME}: ID {L.ID!r} must be a new whole number >= 0")
         if L.NAME in by_name or not L.NAME.isidentifier():
             raise ImportError(f"controller {L.NAME!r}: the name must be new and one word")
+        if len(L.GAINS) > MAX_GAINS or len(L.MEMORY) > MAX_MEMORY:
+            raise ImportError(f"controller {L.NAME}: at most {MAX_GAINS} gains and {MAX_MEMORY} "
+                              "memory slots (fc/laws/base.py)")
         if L.ANCHOR is not None and L.ANCHOR not in L.MEMORY:
             raise ImportError(f"controller {L.NAME}: ANCHOR {L.ANCHOR!r} is not one of its MEMORY")
         by_id[L.ID], by_name[L.NAME] = L, L
@@ -68,8 +74,8 @@ IDS = {L.NAME: L.ID for L in LAWS}
 
 # the layout of one subsystem's block in the controller constants G and memory M (fc/control.py)
 B_KIND, B_PHYSICAL, B_GAINS = 0, 1, 2
-G_BLOCK = B_GAINS + max(len(L.GAINS) for L in LAWS)
-M_BLOCK = max(1, max(len(L.MEMORY) for L in LAWS))
+G_BLOCK = B_GAINS + MAX_GAINS
+M_BLOCK = MAX_MEMORY
 
 
 def law_for(ctrl: int, sub: str):
@@ -113,24 +119,30 @@ _SLOTS = (LAWS + [LAWS[0]] * MAX_LAWS)[:MAX_LAWS]
 L0, L1, L2, L3, L4, L5, L6, L7 = _SLOTS         # module globals: numba folds them into law_step
 
 
-@kernel
+@kernel(inline=True)
 def law_step(kind, G, o, M, m, e, ed, ff, h, ea):
-    """The law of the block's kind: (v, continuous part, sliding variable, auxiliary output)."""
+    """The law of the block's kind on its gains G[o:] and memory M[m:] (written back):
+    (v, continuous part, sliding variable, auxiliary output)."""
+    g = (G[o], G[o + 1], G[o + 2], G[o + 3], G[o + 4], G[o + 5], G[o + 6], G[o + 7])
+    mem = (M[m], M[m + 1], M[m + 2], M[m + 3], M[m + 4], M[m + 5])
     if kind == L0.ID:
-        return L0.step(G, o, M, m, e, ed, ff, h, ea)
-    if kind == L1.ID:
-        return L1.step(G, o, M, m, e, ed, ff, h, ea)
-    if kind == L2.ID:
-        return L2.step(G, o, M, m, e, ed, ff, h, ea)
-    if kind == L3.ID:
-        return L3.step(G, o, M, m, e, ed, ff, h, ea)
-    if kind == L4.ID:
-        return L4.step(G, o, M, m, e, ed, ff, h, ea)
-    if kind == L5.ID:
-        return L5.step(G, o, M, m, e, ed, ff, h, ea)
-    if kind == L6.ID:
-        return L6.step(G, o, M, m, e, ed, ff, h, ea)
-    return L7.step(G, o, M, m, e, ed, ff, h, ea)
+        v, vc, s, a, mem = L0.step(g, mem, e, ed, ff, h, ea)
+    elif kind == L1.ID:
+        v, vc, s, a, mem = L1.step(g, mem, e, ed, ff, h, ea)
+    elif kind == L2.ID:
+        v, vc, s, a, mem = L2.step(g, mem, e, ed, ff, h, ea)
+    elif kind == L3.ID:
+        v, vc, s, a, mem = L3.step(g, mem, e, ed, ff, h, ea)
+    elif kind == L4.ID:
+        v, vc, s, a, mem = L4.step(g, mem, e, ed, ff, h, ea)
+    elif kind == L5.ID:
+        v, vc, s, a, mem = L5.step(g, mem, e, ed, ff, h, ea)
+    elif kind == L6.ID:
+        v, vc, s, a, mem = L6.step(g, mem, e, ed, ff, h, ea)
+    else:
+        v, vc, s, a, mem = L7.step(g, mem, e, ed, ff, h, ea)
+    M[m], M[m + 1], M[m + 2], M[m + 3], M[m + 4], M[m + 5] = mem
+    return v, vc, s, a
 
 
 __all__ = ["LAWS", "BY_ID", "BY_NAME", "NAMES", "IDS", "SUBSYSTEMS", "law_for", "laws_of", "law_step"]

@@ -68,10 +68,10 @@ def open_constants(p):
 
 
 @kernel
-def step(G, o, M, m, e, ed, ff, h, ea):
-    """(v, v1, s, nu after the step); nu in M[m]."""
-    lam, ks, kap1, kap2, eps1, eps2 = G[o], G[o + 1], G[o + 2], G[o + 3], G[o + 4], G[o + 5]
-    nu = M[m]
+def step(g, m, e, ed, ff, h, ea):
+    """(v, v1, s, nu after the step, memory with nu)."""
+    lam, ks, kap1, kap2, eps1, eps2 = g[0], g[1], g[2], g[3], g[4], g[5]
+    nu = m[0]
     s = ed + lam * e
     v1 = -ks * s
     v = v1 - nu * sign(s)
@@ -88,5 +88,4 @@ def step(G, o, M, m, e, ed, ff, h, ea):
             nd = kap1 * kap2 / a
         nu = nu + h * nd
         nu = nu if nu > 0.0 else 0.0
-    M[m] = nu
-    return v, v1, s, nu
+    return v, v1, s, nu, (nu,) + m[1:]

@@ -1,5 +1,5 @@
-"""What every controller plug-in uses: the sign function, NaN, and a Python wrapper that steps one
-law on one subsystem (for tests, tools and the double-integrator studies of the docs)."""
+"""What every controller plug-in uses: the sign function, NaN, the sizes of a law's gain and memory
+tuples, and a Python wrapper that steps one law on one subsystem (for tests and tools)."""
 from __future__ import annotations
 
 import math
@@ -9,6 +9,8 @@ import numpy as np
 from ..common.jit import kernel
 
 NAN = math.nan
+MAX_GAINS = 8            # a law's gain block and memory, at most (the dispatch passes tuples of
+MAX_MEMORY = 6           # these sizes: fc/laws/__init__.py:law_step)
 
 
 @kernel
@@ -27,15 +29,18 @@ class SubsystemLaw:
         if len(gains) != len(law.GAINS):
             raise ValueError(f"{law.NAME}: {len(law.GAINS)} gains {law.GAINS}, got {len(gains)}")
         object.__setattr__(self, "law", law)
-        object.__setattr__(self, "G", np.array(gains))
-        object.__setattr__(self, "M", np.zeros(max(1, len(law.MEMORY))))
+        object.__setattr__(self, "G", np.zeros(MAX_GAINS))
+        object.__setattr__(self, "M", np.zeros(MAX_MEMORY))
+        self.G[:len(gains)] = gains
         object.__setattr__(self, "ea", tuple(float(x) for x in attitude_errors))
 
     def reset(self, e=0.0, ed=0.0):
         self.M[:] = 0.0
 
     def update(self, e, ed, ff, h):
-        v, vc, s, _ = self.law.step(self.G, 0, self.M, 0, float(e), float(ed), float(ff), float(h), self.ea)
+        v, vc, s, _, m = self.law.step(tuple(float(x) for x in self.G), tuple(float(x) for x in self.M),
+                                       float(e), float(ed), float(ff), float(h), self.ea)
+        self.M[:] = m
         return v, vc, s
 
     def __getattr__(self, key):

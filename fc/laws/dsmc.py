@@ -47,10 +47,9 @@ def open_constants(p):
 
 
 @kernel
-def step(G, o, M, m, e, ed, ff, h, ea):
-    """(w, w, sigma, NaN); w advanced in M[m]."""
-    k1, k2, rho = G[o], G[o + 1], G[o + 2]
-    w = M[m]
+def step(g, m, e, ed, ff, h, ea):
+    """(w, w, sigma, NaN, memory with w advanced)."""
+    k1, k2, rho = g[0], g[1], g[2]
+    w = m[0]
     sigma = k1 * e + k2 * ed + w
-    M[m] = w - h * (k1 * ed + k2 * w + rho * sign(sigma))
-    return w, w, sigma, NAN
+    return w, w, sigma, NAN, (w - h * (k1 * ed + k2 * w + rho * sign(sigma)),) + m[1:]

@@ -65,10 +65,10 @@ def Y68(phi, theta, psi):
 
 
 @kernel
-def step(G, o, M, m, e, ed, ff, h, ea):
-    """(tau, tau, NaN, NaN) of the axis G[o + 2] (0 roll, 1 pitch, 2 yaw); ea: the three errors."""
+def step(g, m, e, ed, ff, h, ea):
+    """(tau, tau, NaN, NaN, m) of the axis g[2] (0 roll, 1 pitch, 2 yaw); ea: the three errors."""
     Y = Y68(ea[0], ea[1], ea[2])
-    axis = G[o + 2]
+    axis = g[2]
     y = Y[0] if axis == 0.0 else (Y[1] if axis == 1.0 else Y[2])
-    tau = G[o + 1] * y - G[o] * ed
-    return tau, tau, NAN, NAN
+    tau = g[1] * y - g[0] * ed
+    return tau, tau, NAN, NAN, m

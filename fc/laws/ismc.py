@@ -79,19 +79,14 @@ def open_constants(p):
 
 
 @kernel
-def step(G, o, M, m, e, ed, ff, h, ea):
-    """(v1 + v2, v1, s, NaN); the integrals in M[m], M[m + 1], x(t0) in M[m + 2], M[m + 3]."""
-    if M[m + 4] == 0.0:            # x(t0): the surface starts at the present error
-        M[m] = 0.0
-        M[m + 1] = 0.0
-        M[m + 2] = e
-        M[m + 3] = ed
-        M[m + 4] = 1.0
-    k1, k2, g1, g2, amp = G[o], G[o + 1], G[o + 2], G[o + 3], G[o + 4]
-    z1, z2 = M[m], M[m + 1]
+def step(g, m, e, ed, ff, h, ea):
+    """(v1 + v2, v1, s, NaN, memory): the integrals z1, z2, x(t0) = (e0, ed0), started."""
+    k1, k2, g1, g2, amp = g[0], g[1], g[2], g[3], g[4]
+    if m[4] == 0.0:                # x(t0): the surface starts at the present error
+        z1, z2, e0, ed0 = 0.0, 0.0, e, ed
+    else:
+        z1, z2, e0, ed0 = m[0], m[1], m[2], m[3]
     v1 = -k1 * e - k2 * ed
-    s = g1 * (e - M[m + 2] - z1) + g2 * (ed - M[m + 3] - z2)
+    s = g1 * (e - e0 - z1) + g2 * (ed - ed0 - z2)
     v2 = -amp * sign(s)
-    M[m] = z1 + h * ed
-    M[m + 1] = z2 + h * v1
-    return v1 + v2, v1, s, NAN
+    return v1 + v2, v1, s, NAN, (z1 + h * ed, z2 + h * v1, e0, ed0, 1.0) + m[5:]

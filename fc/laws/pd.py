@@ -40,7 +40,7 @@ def open_constants(p):
 
 
 @kernel
-def step(G, o, M, m, e, ed, ff, h, ea):
-    """(v, v, NaN, NaN): the law has no switching part, no sliding variable, no memory."""
-    v = -G[o] * e - G[o + 1] * ed + (ff if G[o + 2] != 0.0 else 0.0)
-    return v, v, NAN, NAN
+def step(g, m, e, ed, ff, h, ea):
+    """(v, v, NaN, NaN, m): no switching part, no sliding variable, no memory."""
+    v = -g[0] * e - g[1] * ed + (ff if g[2] != 0.0 else 0.0)
+    return v, v, NAN, NAN, m

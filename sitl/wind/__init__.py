@@ -139,7 +139,7 @@ _SLOTS = (MODELS + [MODELS[0]] * MAX_MODELS)[:MAX_MODELS]
 M0, M1, M2, M3 = _SLOTS             # module globals: numba folds them into wind_step
 
 
-@kernel
+@kernel(inline=True)
 def wind_step(model, P, p, X, x, noise, j):
     """The gust of the wind model `model` (its constants at P[p:], state at X[x:])."""
     if model == M0.ID:
@@ -162,7 +162,7 @@ def gust_force(c, r, g, vel):
     return (c[0] * (g[0] - r * vel[0]), c[1] * (g[1] - r * vel[1]), c[2] * (g[2] - r * vel[2]))
 
 
-@kernel
+@kernel(inline=True)
 def disturbance_step(P, p, X, x, noise, j, t, vel):
     """One step of the disturbance (its section of the constants at P[p:], of the state at X[x:])
     at flight time t and vehicle velocity vel: the wind model advances on the draws noise[j];

@@ -181,7 +181,7 @@ def setup(cfg, h: float, rng):
     return f, [float(xu[0]), float(xv[0]), float(xv[1]), float(xw[0]), float(xw[1])]
 
 
-@kernel
+@kernel(inline=True)
 def step(P, p, X, x, noise, j):
     """One step of the three filters: constants at P[p:], state at X[x:] (advanced in place) on
     the unit draws noise[j]; returns the gust (u, v, w) before the step."""

@@ -34,6 +34,6 @@ def open_constants(p):
 
 
 @kernel
-def step(G, o, M, m, e, ed, ff, h, ea):
-    v = -G[o] * e - G[o + 1] * ed + (ff if G[o + 2] != 0.0 else 0.0)
-    return v, v, NAN, NAN
+def step(g, m, e, ed, ff, h, ea):
+    v = -g[0] * e - g[1] * ed + (ff if g[2] != 0.0 else 0.0)
+    return v, v, NAN, NAN, m
