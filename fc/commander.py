@@ -36,6 +36,7 @@ from .control import NAMES
 from .flight import Flight
 from .mission import plan_plain
 from .setpoints import Hold, MinJerkPath, Offboard
+from .trajectory import Trajectory
 
 # custom_mode numbers follow ArduCopter's where a mode matches (MAVProxy names a GENERIC
 # autopilot's modes with ArduCopter's table): LOITER 5 = HOLD, AUTO 3, GUIDED 4 = OFFBOARD,
@@ -304,9 +305,11 @@ class Commander:
     def fast_step(self):
         """The constants of the node's fast path (fc.node.fc_exchange) when the next step is a
         plain step of a timed mission (armed, flying its trajectory, nothing pending), else None."""
-        if not (self.armed and self.pending is None):
+        f = self.flight
+        src = f.source
+        if not (self.armed and self.pending is None and type(src) is Trajectory and f.ctrl.started):
             return None
-        return self.flight.fast_constants()
+        return (f.ctrl.G, f.ctrl.M, src.X, src.C, src.off, src.Y, f.src_t0_us)
 
     def after_state(self, time_usec: int, s):
         """The rest of a control step, off the lockstep's critical path: mission progress and

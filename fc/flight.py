@@ -93,17 +93,10 @@ class Flight:
         self.ref_flat = rf
         self.energy = _energy(self.energy, out.o, self.h)
 
-    def fast_constants(self):
-        """The constants of the node's fast path (fc.node.fc_exchange) when the active source is
-        a timed trajectory the controller is flying, else None."""
-        src = self.source
-        if not (type(src) is Trajectory and self.ctrl.started):
-            return None
-        return (self.ctrl.G, self.ctrl.M, src.X, src.C, src.off, src.Y, self.src_t0_us)
-
-    def fast_in(self, tu: int, s, rf, o):
-        """The bookkeeping of a step that the fast path computed."""
+    def fast_in(self, tu: int, s, rf, o, energy):
+        """The bookkeeping of a step that the fast path computed (its energy integral too)."""
         self.clock_in(tu, s)
-        out = Output(o)
-        self._controlled(rf, out)
-        self.u, self.out = out.u, out
+        self.ref_flat = rf
+        self.energy = energy
+        out = self.out = Output(o)
+        self.u = out.u

@@ -23,7 +23,7 @@ from .commander import Commander
 from .common import hil, hilcodec
 from .common.jit import kernel
 from .common.link import UdpLink
-from .control import control_step
+from .control import control_step, energy_step
 from .params import ParamStore
 from .router import Router
 from .services import SERVICES
@@ -43,15 +43,13 @@ class Node:
         frames = tuple(n for S in SERVICES for n in S.FRAMES)
         self.out = Outbox(gcs.mav, gcs.sink, gcs.send_bytes, Packer(gcs.mav, frames), log)
         self.params = params or ParamStore()
-        self.commander = Commander(self.params, emit=self._event, clock=clock)
+        self.commander = Commander(self.params, clock=clock)
         ctx = Context(self.params, self.commander, self.out, clock, log, storage)
         self.services = [S(ctx) for S in SERVICES]
         ctx.services.update({s.NAME: s for s in self.services})
         self.router = ctx.router = Router(self.services, gcs.mav.srcSystem, self.out)
+        self.commander.emit = self.commander.flight.emit = self.router.event   # events to the services
         self.streams = ctx.services["streams"]
-
-    def _event(self, ev):
-        self.router.event(ev)
 
     def after_state(self, time_usec: int, s):
         """The rest of a control step, off the lockstep's critical path: the commander's
@@ -61,29 +59,30 @@ class Node:
 
 
 @kernel("Tuple((int64, int64, UniTuple(float64, 12), UniTuple(float64, 12), UniTuple(float64, 24), "
-        "float64, int64))(" + hilcodec.RO + ", uint8[:], float32[:], float64[:], float64[:], float64[:], "
-        "float64[:, :], int64[:], float64[:], int64, int64, float64, uint8[:], uint8[:], float32[:], "
+        "float64, int64, float64))(" + hilcodec.RO + ", uint8[:], float32[:], float64[:], float64[:], float64[:], "
+        "float64[:, :], int64[:], float64[:], int64, int64, float64, float64, uint8[:], uint8[:], float32[:], "
         "int64, int64, int64)")
-def fc_exchange(buf, rx_pay, rx_f32, G, M, TX, TC, off, TY, src_t0_us, last_tu, h_prev, out, tx_pay,
+def fc_exchange(buf, rx_pay, rx_f32, G, M, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
                 tx_f32, seq, sysid, compid):
     """One plain step of a timed mission in one call: the simulator's ODOMETRY in buf parsed,
-    the reference at the mission time, control_step, and the HIL_ACTUATOR_CONTROLS packed into
-    out. Returns (kind, time_usec, state, reference, outputs, h, frame length): kind 1 stepped,
-    5 the state already answered (time_usec == last_tu), else unpack_state's code (0 not an
-    ODOMETRY frame, 2 / 3 unusable: the Python path reports those)."""
+    the reference at the mission time, control_step, the energy E of eq. (71) advanced, and the
+    HIL_ACTUATOR_CONTROLS packed into out. Returns (kind, time_usec, state, reference, outputs,
+    h, frame length, energy): kind 1 stepped, 5 the state already answered (time_usec ==
+    last_tu), else unpack_state's code (0 not an ODOMETRY frame, 2 / 3 unusable: the Python
+    path reports those)."""
     code, tu, s = hilcodec.unpack_state(buf, rx_pay, rx_f32)
     z12 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     z24 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if code != 1:
-        return code, tu, s, z12, z24, h_prev, 0
+        return code, tu, s, z12, z24, h_prev, 0, E
     if tu == last_tu:
-        return 5, tu, s, z12, z24, h_prev, 0
+        return 5, tu, s, z12, z24, h_prev, 0, E
     h = (tu - last_tu) * 1e-6 if (last_tu >= 0 and tu > last_tu) else h_prev
     ref = traj_eval(TX, TC, off, TY, (tu - src_t0_us) * 1e-6)
     o = control_step(G, M, s, ref, h)
     n = hilcodec.pack_controls(out, tx_pay, tx_f32, seq, sysid, compid, tu, (o[0], o[1], o[2], o[3]), True)
-    return 1, tu, s, ref, o, h, n
+    return 1, tu, s, ref, o, h, n, energy_step(E, o, h)
 
 
 def serve(node: Node, log=print, spin: float = 0.0003) -> int:
@@ -124,15 +123,15 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
             for d in data:
                 fast = cmdr.fast_step()
                 if fast is not None:    # a plain step of a timed mission: one kernel call
-                    kind, tu, s, rf, o, _, n = fc_exchange(
+                    kind, tu, s, rf, o, _, n, energy = fc_exchange(
                         np.frombuffer(d, np.uint8), *hilcodec._RX_STATE, *fast,
-                        -1 if last_tu is None else last_tu, flight.h, codec._out, codec._cp, codec._cf,
-                        codec.seq, codec.sysid, codec.compid)
+                        -1 if last_tu is None else last_tu, flight.h, flight.energy, codec._out,
+                        codec._cp, codec._cf, codec.seq, codec.sysid, codec.compid)
                     if kind == 1:
                         codec.seq = (codec.seq + 1) & 0xFF
                         last_tu, last_answer = tu, codec._out[:n].tobytes()
                         hil_link.send_bytes(last_answer)
-                        flight.fast_in(tu, s, rf, o)
+                        flight.fast_in(tu, s, rf, o, energy)
                         node.after_state(tu, s)
                         flight.last_hil_wall = now
                         steps += 1

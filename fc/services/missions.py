@@ -103,7 +103,7 @@ class Missions(Service):
     def timed(self, tm):
         if self.dt <= 0:
             return
-        n_items = len(self.items)
+        n_items = len(self.server.items)
         wp = int(math.floor((tm - self.t_first) / self.dt + 1e-9)) + 1
         wp = max(1, min(wp, n_items - 1))
         if wp != self.cur_wp:
