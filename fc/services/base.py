@@ -3,8 +3,9 @@ declarations the router reads.
 
 A service is a class with
     MESSAGES   {MAVLink message type: method name}  the method is called as m(msg, now)
-    COMMANDS   {MAV_CMD value: method name}          called as m(cmd, p1..p7, msg, now); returns a
-               MAV_RESULT, or (result, then) where then() runs after the COMMAND_ACK went out
+    COMMANDS   {MAV_CMD value: method name}          called as m(cmd, p, msg, now), p the params
+               1-7 (1-4 with NaN read as 0); returns a MAV_RESULT, or (result, then) where
+               then() runs after the COMMAND_ACK went out
     PROVIDES   {message id: method name}             builds and sends that message (streams and
                MAV_CMD_REQUEST_MESSAGE use it); returns False if it cannot now
     EVENTS     {event name: method name}             the commander's events (fc/commander.py)
