@@ -114,13 +114,14 @@ class Simulator:
         self.X[X_LANDED] = 1.0 if air.landed else 0.0
         self.X[X_WIND:] = Xw
         self.I = np.array([0, -1, self.h_us, NOISE_BLOCK], dtype=np.int64)
-        self.noise = np.zeros((NOISE_BLOCK, draws))
+        self.draws = draws       # the wind model's draws fill the first columns of a block
+        self.noise = np.zeros((NOISE_BLOCK, wind.MAX_DRAWS))
         self.row = np.zeros(ROW_LEN)
 
     def refill(self):
         """A new block of unit draws once the last is used up (drawn early, the same sequence)."""
         if self.I[I_NOISE] >= NOISE_BLOCK:
-            self.noise[:] = self.rng.standard_normal(self.noise.shape)
+            self.noise[:, :self.draws] = self.rng.standard_normal((NOISE_BLOCK, self.draws))
             self.I[I_NOISE] = 0
 
     @property

@@ -12,9 +12,10 @@ Wind models, chosen by `wind.model` in the config: dryden (default, dryden.py), 
 (constant.py). A model is a module with ID, NAME, KEYS (its config keys), N_PARAMS, N_STATE,
 N_DRAWS (its constants, state and unit normal draws per step, with named offsets inside),
 configure(cfg, d), as_dict(cfg), describe(cfg), setup(cfg, h, rng) -> (constants, state), and
-the kernel step(P, p, X, x, noise, j) -> gust (u, v, w), its constants at P[p:], its state at X[x:]
-(advanced in place), its draws in noise[j]. Adding one: the module, and a line in MODELS below
-(or its name in the environment variable QUAD_WIND_MODELS).
+the kernel step(f, x, n) -> (state after the step, gust (u, v, w)), a pure function of its
+constants f, state x and draws n (tuples of MAX_PARAMS, MAX_STATE, MAX_DRAWS, its own first; the
+state it returns keeps x's length). Adding one: the module, and a line in MODELS below (or its
+name in the environment variable QUAD_WIND_MODELS).
 
 The disturbance's constants are a section of the simulator's array P (layout W_* below) and its
 state a section of X; `Disturbance` steps the same kernel on arrays of its own.
@@ -35,16 +36,21 @@ from .dryden import (KT, PAPER, DrydenGust, discretise, expm, mil8785c_low_altit
 MODELS = [dryden, constant]                         # the registration: one line each
 MODELS += [importlib.import_module(m) for m in plugin_modules("QUAD_WIND_MODELS")]
 MAX_MODELS = 4
+MAX_PARAMS, MAX_STATE, MAX_DRAWS = 24, 6, 6      # a model's constants, state and draws, at most
 BY_NAME = {m.NAME: m for m in MODELS}
 if len(MODELS) > MAX_MODELS or len(BY_NAME) != len(MODELS) or len({m.ID for m in MODELS}) != len(MODELS):
     raise ImportError("sitl.wind: wind models need unique names and IDs, at most "
                       f"{MAX_MODELS} (the dispatch's slots)")
+for _m in MODELS:
+    if _m.N_PARAMS > MAX_PARAMS or _m.N_STATE > MAX_STATE or _m.N_DRAWS > MAX_DRAWS:
+        raise ImportError(f"wind model {_m.NAME}: at most {MAX_PARAMS} constants, {MAX_STATE} states, "
+                          f"{MAX_DRAWS} draws a step")
 
 # the disturbance's section of the simulator's constants P: window (enabled, windowed, t_on,
 # t_off), force model c (3) and r, the model's ID, then the model's own constants
 W_ENABLED, W_WINDOWED, W_T_ON, W_T_OFF, W_C, W_R, W_MODEL, W_PARAMS = 0, 1, 2, 3, 4, 7, 8, 9
-W_LEN = W_PARAMS + max(m.N_PARAMS for m in MODELS)
-WX_LEN = max(1, max(m.N_STATE for m in MODELS))     # its section of the state X
+W_LEN = W_PARAMS + MAX_PARAMS
+WX_LEN = MAX_STATE                                   # its section of the state X
 
 
 @dataclass
@@ -135,20 +141,22 @@ def pack(cfg: WindConfig, h: float, seed: int):
     return P, X, rng, model.N_DRAWS
 
 
+
+
 _SLOTS = (MODELS + [MODELS[0]] * MAX_MODELS)[:MAX_MODELS]
 M0, M1, M2, M3 = _SLOTS             # module globals: numba folds them into wind_step
 
 
 @kernel(inline=True)
-def wind_step(model, P, p, X, x, noise, j):
-    """The gust of the wind model `model` (its constants at P[p:], state at X[x:])."""
+def wind_step(model, f, x, n):
+    """The wind model `model` on its constants f, state x, draws n: (state, gust)."""
     if model == M0.ID:
-        return M0.step(P, p, X, x, noise, j)
+        return M0.step(f, x, n)
     if model == M1.ID:
-        return M1.step(P, p, X, x, noise, j)
+        return M1.step(f, x, n)
     if model == M2.ID:
-        return M2.step(P, p, X, x, noise, j)
-    return M3.step(P, p, X, x, noise, j)
+        return M2.step(f, x, n)
+    return M3.step(f, x, n)
 
 
 @kernel
@@ -167,7 +175,14 @@ def disturbance_step(P, p, X, x, noise, j, t, vel):
     """One step of the disturbance (its section of the constants at P[p:], of the state at X[x:])
     at flight time t and vehicle velocity vel: the wind model advances on the draws noise[j];
     the force acts inside the window. Returns (Delta, gust), both zero outside the window."""
-    g = wind_step(P[p + W_MODEL], P, p + W_PARAMS, X, x, noise, j)
+    q = p + W_PARAMS
+    f = (P[q], P[q + 1], P[q + 2], P[q + 3], P[q + 4], P[q + 5], P[q + 6], P[q + 7], P[q + 8], P[q + 9],
+         P[q + 10], P[q + 11], P[q + 12], P[q + 13], P[q + 14], P[q + 15], P[q + 16], P[q + 17],
+         P[q + 18], P[q + 19], P[q + 20], P[q + 21], P[q + 22], P[q + 23])
+    xs = (X[x], X[x + 1], X[x + 2], X[x + 3], X[x + 4], X[x + 5])
+    n = (noise[j, 0], noise[j, 1], noise[j, 2], noise[j, 3], noise[j, 4], noise[j, 5])
+    xs, g = wind_step(P[p + W_MODEL], f, xs, n)
+    X[x], X[x + 1], X[x + 2], X[x + 3], X[x + 4], X[x + 5] = xs
     if window_active(P[p + W_ENABLED] != 0.0, P[p + W_WINDOWED] != 0.0, P[p + W_T_ON], P[p + W_T_OFF], t):
         c = (P[p + W_C], P[p + W_C + 1], P[p + W_C + 2])
         return gust_force(c, P[p + W_R], g, vel), g
@@ -182,7 +197,7 @@ class Disturbance:
     def __init__(self, cfg: WindConfig, h: float, seed: int):
         self.cfg = cfg
         self.P, self.X, self.rng, self.draws = pack(cfg, h, seed)
-        self.noise = np.zeros((self.BLOCK, self.draws))
+        self.noise = np.zeros((self.BLOCK, MAX_DRAWS))
         self.j = self.BLOCK
 
     def active(self, t: float) -> bool:
@@ -192,7 +207,7 @@ class Disturbance:
     def step(self, t: float, vel):
         """Advance the wind one step; returns (force Delta (N), gust velocity (m/s))."""
         if self.j >= self.BLOCK:
-            self.noise[:] = self.rng.standard_normal((self.BLOCK, self.draws))
+            self.noise[:, :self.draws] = self.rng.standard_normal((self.BLOCK, self.draws))
             self.j = 0
         d, g = disturbance_step(self.P, 0, self.X, 0, self.noise, self.j, float(t),
                                 tuple(float(v) for v in vel))

@@ -34,6 +34,6 @@ def setup(cfg, h: float, rng):
     return list(cfg.extra["mean"]), []
 
 
-@kernel(inline=True)
-def step(P, p, X, x, noise, j):
-    return P[p + F_MEAN], P[p + F_MEAN + 1], P[p + F_MEAN + 2]
+@kernel
+def step(f, x, n):
+    return x, (f[F_MEAN], f[F_MEAN + 1], f[F_MEAN + 2])

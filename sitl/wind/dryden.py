@@ -181,23 +181,20 @@ def setup(cfg, h: float, rng):
     return f, [float(xu[0]), float(xv[0]), float(xv[1]), float(xw[0]), float(xw[1])]
 
 
-@kernel(inline=True)
-def step(P, p, X, x, noise, j):
-    """One step of the three filters: constants at P[p:], state at X[x:] (advanced in place) on
-    the unit draws noise[j]; returns the gust (u, v, w) before the step."""
-    xu, xv0, xv1, xw0, xw1 = X[x + S_U], X[x + S_V], X[x + S_V + 1], X[x + S_W], X[x + S_W + 1]
-    u = P[p + F_CU] * xu
-    v = P[p + F_CV] * xv0 + P[p + F_CV + 1] * xv1
-    w = P[p + F_CW] * xw0 + P[p + F_CW + 1] * xw1
-    n0, n1, n2, n3, n4 = noise[j, 0], noise[j, 1], noise[j, 2], noise[j, 3], noise[j, 4]
-    X[x + S_U] = P[p + F_PU] * xu + P[p + F_LU] * n0
-    X[x + S_V] = P[p + F_PHIV] * xv0 + P[p + F_PHIV + 1] * xv1 + P[p + F_LV] * n1 + P[p + F_LV + 1] * n2
-    X[x + S_V + 1] = (P[p + F_PHIV + 2] * xv0 + P[p + F_PHIV + 3] * xv1 + P[p + F_LV + 2] * n1
-                      + P[p + F_LV + 3] * n2)
-    X[x + S_W] = P[p + F_PHIW] * xw0 + P[p + F_PHIW + 1] * xw1 + P[p + F_LW] * n3 + P[p + F_LW + 1] * n4
-    X[x + S_W + 1] = (P[p + F_PHIW + 2] * xw0 + P[p + F_PHIW + 3] * xw1 + P[p + F_LW + 2] * n3
-                      + P[p + F_LW + 3] * n4)
-    return u, v, w
+@kernel
+def step(f, x, n):
+    """One step of the three filters on the unit draws n: constants f, state x (tuples, the
+    layouts above first); returns (the state after the step, the gust (u, v, w) before it)."""
+    xu, xv0, xv1, xw0, xw1 = x[S_U], x[S_V], x[S_V + 1], x[S_W], x[S_W + 1]
+    u = f[F_CU] * xu
+    v = f[F_CV] * xv0 + f[F_CV + 1] * xv1
+    w = f[F_CW] * xw0 + f[F_CW + 1] * xw1
+    xn = (f[F_PU] * xu + f[F_LU] * n[0],
+          f[F_PHIV] * xv0 + f[F_PHIV + 1] * xv1 + f[F_LV] * n[1] + f[F_LV + 1] * n[2],
+          f[F_PHIV + 2] * xv0 + f[F_PHIV + 3] * xv1 + f[F_LV + 2] * n[1] + f[F_LV + 3] * n[2],
+          f[F_PHIW] * xw0 + f[F_PHIW + 1] * xw1 + f[F_LW] * n[3] + f[F_LW + 1] * n[4],
+          f[F_PHIW + 2] * xw0 + f[F_PHIW + 3] * xw1 + f[F_LW + 2] * n[3] + f[F_LW + 3] * n[4])
+    return xn + x[N_STATE:], (u, v, w)
 
 
 class DrydenGust:
@@ -209,15 +206,15 @@ class DrydenGust:
         self.h = h
         self.rng = np.random.default_rng(seed)
         f, x = setup(cfg, h, self.rng)
-        self.P, self.X = np.array(f), np.array(x)
-        self.noise = np.zeros((self.BLOCK, N_DRAWS))
+        self.f, self.x = tuple(f), tuple(x)
+        self.noise = []
         self.j = self.BLOCK
 
     def step(self):
         """Advance one step; returns the gust (u, v, w) before the step."""
         if self.j >= self.BLOCK:
-            self.noise[:] = self.rng.standard_normal((self.BLOCK, N_DRAWS))
+            self.noise = [tuple(r) for r in self.rng.standard_normal((self.BLOCK, N_DRAWS)).tolist()]
             self.j = 0
-        g = step(self.P, 0, self.X, 0, self.noise, self.j)
+        self.x, g = step(self.f, self.x, self.noise[self.j])
         self.j += 1
         return g
