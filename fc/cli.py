@@ -1,4 +1,5 @@
-"""`fc`: the flight-controller process."""
+"""`fcu` (or `python -m fc`): the flight-controller process. The command is not called `fc`: that
+is a bash and zsh builtin (the history editor)."""
 from __future__ import annotations
 
 import argparse
@@ -7,7 +8,7 @@ import sys
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
-        prog="fc", description="Flight controller: the paper's PD / DSMC / ISMC behind a MAVLink "
+        prog="fcu", description="Flight controller: the paper's PD / DSMC / ISMC behind a MAVLink "
         "autopilot (GCS link), stepped by the simulator's clock (HIL link).")
     ap.add_argument("--hil", default="udpin:127.0.0.1:4560",
                     help="HIL link endpoint, where the simulator connects (default udpin:127.0.0.1:4560)")
@@ -48,9 +49,13 @@ def main(argv=None) -> int:
         try:
             if not sep:
                 raise ParamError(f"--param {kv!r}: expected NAME=VALUE")
-            params.set(name.strip(), float(val))
-        except (ParamError, ValueError) as e:
-            print(f"fc: {e}", file=sys.stderr)
+            try:
+                v = float(val)
+            except ValueError:
+                raise ParamError(f"--param {kv!r}: {val.strip()!r} is not a number") from None
+            params.set(name.strip(), v)
+        except ParamError as e:
+            print(f"fcu: {e}", file=sys.stderr)
             return 2
     try:
         gcs = UdpLink(a.gcs, sysid=a.sysid, compid=1)

@@ -14,7 +14,10 @@ CTRL_FIELDS = ("t_mission", "u_z", "tau_phi", "tau_theta", "tau_psi",
                "r_phi", "r_theta", "r_psi", "e_x", "e_y", "e_z", "phi", "theta", "psi",
                "energy", "ctrl", "u_zz", "phi_cmd", "theta_cmd",
                "r_x", "r_y", "r_z", "p_x", "p_y", "p_z",
-               "nu_z", "nu_phi", "nu_theta", "nu_psi")
+               "nu_z", "nu_phi", "nu_theta", "nu_psi", "t_end")
+# nu_*: the laws' auxiliary outputs (the ASMC's adaptive gains; NaN for the others); t_end: the
+# active reference's own length in s (a timed mission's last waypoint, a path's legs; 0 for a
+# hold or offboard setpoints), so that a log says where its mission ends
 CTRL_ARRAY_ID = 1
 
 

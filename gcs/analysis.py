@@ -46,6 +46,11 @@ def indices(t, e) -> dict:
             "ITSE": _trapz(t * n2, t)}
 
 
+# E_u = int (u_z^2 + tau_phi^2 + tau_theta^2 + tau_psi^2) dt sums N^2 s (thrust, N) and (N m)^2 s
+# (torques, N m), as eq. (71) does: the one way its unit is written.
+ENERGY_UNIT = "N^2 s + (N m)^2 s"
+
+
 def energy(t, u) -> float:
     """Eq. (71) from samples u (N x 4) at times t, by the trapezoid rule (the FC's own integral,
     over every 1 kHz step, is fc.control.energy_step)."""
@@ -163,6 +168,16 @@ def _from_messages(path: str, msgs: dict) -> dict:
         out["att"] = A[sa] * flip          # (phi, theta, psi) = (roll, -pitch, -yaw)
         out["att_ref"] = Q[sa] * flip
     return out
+
+
+def mission_end(log: dict):
+    """The mission's own length (s) as the FC reported it (CTRL t_end), or None if the log does
+    not say (a log of an older FC, or no timed reference)."""
+    c = log.get("ctrl")
+    if c is None or "t_end" not in c:
+        return None
+    v = c["t_end"][np.isfinite(c["t_end"]) & (c["t_end"] > 0)]
+    return float(v[-1]) if len(v) else None
 
 
 def analyze(log: dict, duration: float | None = None) -> dict:

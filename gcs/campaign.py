@@ -48,7 +48,7 @@ def _table(summary) -> str:
 
 def run_campaign(config_path: str, out_dir: str, seeds, controllers=None, duration=None,
                  workers=None, log=print) -> dict:
-    from .experiment import CTRL_IDS, ExperimentError, _gains_certificates, load_config
+    from .experiment import CTRL_IDS, ConfigError, _gains_certificates, load_config, make_out_dir
     from .inprocess import campaign
     from .report import json_safe
     from .trajectories import mission_items
@@ -56,19 +56,19 @@ def run_campaign(config_path: str, out_dir: str, seeds, controllers=None, durati
     ctrls = controllers or cfg["controllers"]
     for c in ctrls:
         if c not in CTRL_IDS:
-            raise ExperimentError(f"unknown controller {c!r}; known: {', '.join(CTRL_IDS)}")
+            raise ConfigError(f"unknown controller {c!r}; known: {', '.join(CTRL_IDS)}")
     if not seeds:
-        raise ExperimentError("no seeds")
+        raise ConfigError("no seeds")
     duration = float(duration if duration is not None else cfg["duration"])
-    if not duration > 0:
-        raise ExperimentError(f"duration must be > 0, got {duration}")
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration must be > 0, got {duration}")
     _gains_certificates(cfg, lambda s: None)
     tr = cfg["trajectory"]
     items = mission_items(cfg["trajectory_obj"], duration, float(tr.get("sample_dt", 0.1)),
                           int(tr.get("knots_xy", 10)), int(tr.get("knots_z", 1)))
     jobs = [{"name": c, "seed": int(sd), "sitl_cfg": cfg["sitl"], "items": items, "duration": duration,
              "params": dict(cfg["params"], CTRL_TYPE=CTRL_IDS[c])} for c in ctrls for sd in seeds]
-    os.makedirs(out_dir, exist_ok=True)
+    make_out_dir(out_dir)
     log(f"gcs campaign: {cfg['name']}: {', '.join(ctrls)} x {len(seeds)} seeds = {len(jobs)} runs "
         f"of {duration:g} s, {workers or os.cpu_count()} at a time")
     done = [0]

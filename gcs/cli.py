@@ -71,35 +71,45 @@ def cmd_synth(a) -> int:
 
 def cmd_analyze(a) -> int:
     from .analysis import LogError, analyze, load_tlog
+    if a.duration is not None and not (math.isfinite(a.duration) and a.duration > 0):
+        print(f"gcs analyze: --duration must be a number of seconds > 0, got {a.duration}", file=sys.stderr)
+        return 2
     try:
         log = load_tlog(a.log)
-        res = analyze(log, a.duration)
     except LogError as e:
         print(f"gcs analyze: {e}", file=sys.stderr)
-        return 1
-    res = {"log": a.log, **res}
+        return 2
+    from .analysis import mission_end
+    duration, source = a.duration, "--duration"
+    if duration is None:
+        duration, source = mission_end(log), "the mission's end, from the log"
+        if duration is None:
+            source = "the whole log (it does not say where its mission ends)"
+    res = {"log": a.log, "duration": duration, "duration_from": source, **analyze(log, duration)}
     if a.json:
         print(json.dumps(_clean(res), indent=2))
     else:
-        print(f"{a.log}: {res['samples']} samples, {res['mission_time']:.2f} s of mission")
+        print(f"{a.log}: {res['samples']} samples, [0, {res['mission_time']:.2f}] s of mission time ({source})")
         for grp in ("attitude", "altitude", "translation"):
             r = res.get(grp)
             if r:
                 print(f"  {grp:12s} " + "  ".join(f"{k} {r[k]:.5g}" for k in ("IAE", "ISE", "ITAE", "ITSE")))
         if res.get("energy") is not None:
-            print(f"  energy       {res['energy']:.5g} N^2 m^2 s (FC 1 kHz integral), "
+            from .analysis import ENERGY_UNIT
+            print(f"  energy       {res['energy']:.5g} {ENERGY_UNIT} (eq. 71: the FC's 1 kHz integral), "
                   f"{res['energy_sampled']:.5g} from the telemetry samples")
     return 0
 
 
 def _guarded(name: str, fn, interrupted: str = "interrupted") -> int:
-    """Run fn(); an ExperimentError is a clear message and exit 1, Ctrl-C exit 130."""
+    """Run fn(); an ExperimentError is a clear message and its exit status (1 the work failed or
+    was refused, 2 bad input: ConfigError), Ctrl-C exit 130."""
     from .experiment import ExperimentError
     try:
         fn()
     except ExperimentError as e:
         print(f"gcs {name}: {e}", file=sys.stderr)
-        return 1
+        return e.code
     except KeyboardInterrupt:
         print(f"gcs {name}: {interrupted}", file=sys.stderr)
         return 130
@@ -165,8 +175,12 @@ def cmd_params(a) -> int:
     try:
         if a.action == "load":
             values = read(a.file)
+    except ParamFileError as e:
+        print(f"gcs params: {e}", file=sys.stderr)
+        return 2
+    try:
         c = _connect(a.connect, print)
-    except (GcsError, ParamFileError) as e:
+    except GcsError as e:
         print(f"gcs params: {e}", file=sys.stderr)
         return 1
     try:
@@ -207,11 +221,15 @@ def cmd_launch(a) -> int:
     except ValueError as e:
         print(f"gcs launch: --gcs: {e}", file=sys.stderr)
         return 2
+    if not (math.isfinite(a.speed) and a.speed > 0):
+        print(f"gcs launch: --speed must be a number > 0, got {a.speed}", file=sys.stderr)
+        return 2
     pair = Pair(gcs=a.gcs, hil_port=a.hil_port, storage=a.storage or "default", sitl_config=a.config,
-                link_timeout=30, realtime=a.realtime, speed=a.speed, fc_out=None, sitl_out=None)
+                link_timeout=30, realtime=not a.fast, speed=a.speed, fc_out=None, sitl_out=None)
     print(f"gcs launch: fc sends its GCS link to {a.gcs} (point QGroundControl or "
           f"`mavproxy.py --master udpin:0.0.0.0:{a.gcs.rsplit(':', 1)[1]}` there); HIL link on "
-          f"udpin:127.0.0.1:{a.hil_port}; {'real time' if a.realtime else 'lockstep, as fast as possible'}. "
+          f"udpin:127.0.0.1:{a.hil_port}; "
+          f"{'lockstep, as fast as possible' if a.fast else ('real time' if a.speed == 1 else f'{a.speed:g}x real time')}. "
           "Ctrl-C stops both.", flush=True)
     pair.start(delay=0.3)
     code = 0
@@ -271,8 +289,10 @@ def main(argv=None) -> int:
     pp.add_argument("--format", choices=("qgc", "mavproxy"), default="qgc", help="for save")
     pp.set_defaults(func=cmd_params)
     la = sub.add_parser("launch", help="start a sitl + fc pair in the foreground")
-    la.add_argument("--realtime", action="store_true", help="pace the simulation to wall time")
-    la.add_argument("--speed", type=float, default=1.0, help="real-time factor with --realtime")
+    la.add_argument("--speed", type=float, default=1.0,
+                    help="simulated seconds per wall second (default 1: real time, as PX4 and ArduPilot SITL)")
+    la.add_argument("--fast", action="store_true", help="lockstep as fast as the two processes go")
+    la.add_argument("--realtime", action="store_true", help="real time (the default; kept for old scripts)")
     la.add_argument("--gcs", default="udpout:127.0.0.1:14550",
                     help="the FC's GCS link (default udpout:127.0.0.1:14550)")
     la.add_argument("--hil-port", type=int, default=4560, help="HIL link port (default 4560)")

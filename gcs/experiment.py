@@ -10,6 +10,7 @@ and the figures.
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 
@@ -23,12 +24,28 @@ from .launcher import LaunchError, Pair
 
 
 class ExperimentError(RuntimeError):
-    pass
+    """The work failed or was refused (exit status 1)."""
+    code = 1
+
+
+class ConfigError(ExperimentError):
+    """Bad input: arguments, config files (exit status 2)."""
+    code = 2
+
+
+def make_out_dir(path: str):
+    """--out: created if need be; a clear error if it cannot be a directory."""
+    try:
+        os.makedirs(path, exist_ok=True)
+    except FileExistsError:
+        raise ConfigError(f"--out {path}: exists and is not a directory") from None
+    except OSError as e:
+        raise ConfigError(f"--out {path}: {e.strerror}") from None
 
 
 def _load_yaml(path):
     from sitl.config import load_yaml_mapping
-    return load_yaml_mapping(path, "file", ExperimentError)
+    return load_yaml_mapping(path, "file", ConfigError)
 
 
 def load_config(path: str) -> dict:
@@ -43,7 +60,7 @@ def load_config(path: str) -> dict:
              "params", "tables", "figures"}
     unknown = set(cfg) - known
     if unknown:
-        raise ExperimentError(f"{path}: unknown key(s) {sorted(unknown)}")
+        raise ConfigError(f"{path}: unknown key(s) {sorted(unknown)}")
     out = {"path": os.path.abspath(path), "name": cfg.get("name") or os.path.splitext(os.path.basename(path))[0],
            "title": cfg.get("title", ""), "tables": cfg.get("tables") or {},
            "figures": cfg.get("figures") or {}}
@@ -51,31 +68,31 @@ def load_config(path: str) -> dict:
         out["duration"] = float(cfg.get("duration", 500.0))
         out["seed"] = int(cfg.get("seed", 1))
     except (TypeError, ValueError):
-        raise ExperimentError(f"{path}: duration and seed must be numbers") from None
+        raise ConfigError(f"{path}: duration and seed must be numbers") from None
     ctrls = [str(c).upper() for c in cfg.get("controllers", ["PD", "DSMC", "ISMC"])]
     for c in ctrls:
         if c not in CTRL_IDS:
-            raise ExperimentError(f"{path}: unknown controller {c!r}; known: {', '.join(CTRL_IDS)}")
+            raise ConfigError(f"{path}: unknown controller {c!r}; known: {', '.join(CTRL_IDS)}")
     out["controllers"] = ctrls
     if "sitl" not in cfg:
-        raise ExperimentError(f"{path}: 'sitl' (the simulator config) is required")
+        raise ConfigError(f"{path}: 'sitl' (the simulator config) is required")
     out["sitl_path"] = rel(cfg["sitl"])
-    from sitl.config import ConfigError, load as load_sitl
+    from sitl.config import ConfigError as SitlConfigError, load as load_sitl
     try:
         out["sitl"] = load_sitl(out["sitl_path"])
-    except ConfigError as e:
-        raise ExperimentError(str(e)) from None
+    except SitlConfigError as e:
+        raise ConfigError(str(e)) from None
     tr = cfg.get("trajectory")
     if isinstance(tr, str):
         out["trajectory_path"] = rel(tr)
         tr = _load_yaml(rel(tr))
     if not isinstance(tr, dict):
-        raise ExperimentError(f"{path}: 'trajectory' must be a file name or a mapping")
+        raise ConfigError(f"{path}: 'trajectory' must be a file name or a mapping")
     from .trajectories import from_dict
     try:
         out["trajectory_obj"] = from_dict(tr)
     except (TypeError, ValueError) as e:
-        raise ExperimentError(f"{path}: trajectory: {e}") from None
+        raise ConfigError(f"{path}: trajectory: {e}") from None
     out["trajectory"] = tr
     g = cfg.get("gains") or {}
     gains = {}
@@ -95,14 +112,14 @@ def load_config(path: str) -> dict:
     try:
         out["params"] = {**gains_to_params(gains), **{str(k): float(v) for k, v in params.items()}}
     except (TypeError, ValueError, KeyError) as e:
-        raise ExperimentError(f"{path}: bad gains or params: {e}") from None
+        raise ConfigError(f"{path}: bad gains or params: {e}") from None
     from fc.params import ParamError, ParamStore
     store = ParamStore()
     for k, v in out["params"].items():
         try:
             store.set(k, v)
         except ParamError as e:
-            raise ExperimentError(f"{path}: {e}") from None
+            raise ConfigError(f"{path}: {e}") from None
     return out
 
 
@@ -236,15 +253,15 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
                    log=lambda s: print(s, flush=True)) -> dict:
     cfg = load_config(config_path)
     duration = float(duration if duration is not None else cfg["duration"])
-    if not duration > 0:
-        raise ExperimentError("--duration must be > 0")
+    if not (math.isfinite(duration) and duration > 0):
+        raise ConfigError(f"--duration must be a number of seconds > 0, got {duration}")
     seed = int(seed if seed is not None else cfg["seed"])
     ctrls = controllers or cfg["controllers"]
     for c in ctrls:
         if c not in CTRL_IDS:
-            raise ExperimentError(f"unknown controller {c!r}; known: {', '.join(CTRL_IDS)}")
+            raise ConfigError(f"unknown controller {c!r}; known: {', '.join(CTRL_IDS)}")
     cfg["controllers"] = list(ctrls)
-    os.makedirs(out_dir, exist_ok=True)
+    make_out_dir(out_dir)
     log(f"gcs: experiment {cfg['name']}: {', '.join(ctrls)}; {duration:g} s each, seed {seed}; "
         f"output in {out_dir}")
     certs = _gains_certificates(cfg, log)

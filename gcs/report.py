@@ -248,7 +248,8 @@ def write_report(cfg, summary, out_dir, log=print):
         lines.append("")
     ek = tables.get("energy")
     lines += ["## Control energy (eq. 71), u = (u_z, tau_phi, tau_theta, tau_psi)", "",
-              f"Hover floor (M g)^2 T = {_fmt(summary['hover_energy_floor'])} N^2 s.", "",
+              f"E_u in {analysis.ENERGY_UNIT}: thrust in N and torques in N m, squared and summed as "
+              f"eq. (71) does. Hover floor (M g)^2 T = {_fmt(summary['hover_energy_floor'])} N^2 s.", "",
               "| Controller | E_u (FC, 1 kHz) | E_u (telemetry samples) | E_u applied (truth log) | paper |",
               "|---|---|---|---|---|"]
     for c, r in C.items():

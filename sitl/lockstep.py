@@ -23,7 +23,7 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                  speed: float = 1.0, link_timeout: float = 10.0, resend: float = 0.25,
                  duration: float | None = None, progress: float = 0.0, log=print,
                  spin: float = 0.0005) -> int:
-    """Lockstep loop. Returns an exit code: 0 on a clean stop, 3 when the FC link is lost."""
+    """Lockstep loop. Returns an exit code: 0 on a clean stop, 1 when the FC link is lost."""
     stop = {"flag": False}
 
     def _stop(signum, frame):
@@ -79,7 +79,7 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                 if now - t_wait0 > link_timeout:
                     log(f"sitl: no answer from the FC at {link.url} for {link_timeout:.0f} s "
                         f"(t = {sim.time_usec / 1e6:.3f} s): link lost, stopping")
-                    code = 3
+                    code = 1        # the work failed: the FC went away
                     break
                 if now - t_sent >= resend:
                     link.send_bytes(buf)

@@ -39,7 +39,7 @@ def test_campaign_bad_arguments(tmp_path):
     for args, code, text in ((["--seeds", "5-2"], 2, "empty seed range"),
                              (["--seeds", "x"], 2, "--seeds"),
                              (["--workers", "0"], 2, "--workers"),
-                             (["--controllers", "FOO"], 1, "unknown controller")):
+                             (["--controllers", "FOO"], 2, "unknown controller")):
         p = subprocess.run([sys.executable, "-m", "gcs", "campaign", cfg, "--out", str(tmp_path), *args],
                            capture_output=True, text=True, env=env(), timeout=120)
         assert p.returncode == code and text in p.stderr and "Traceback" not in p.stderr, p.stderr

@@ -1,4 +1,5 @@
-"""Bad input to the three commands: a clear message and a non-zero exit, never a traceback."""
+"""Bad input to the three commands: a clear message and exit status 2, never a traceback (the
+convention of every command: 0 done, 1 the work failed or was refused, 2 bad usage or input)."""
 import os
 import subprocess
 import sys
@@ -20,22 +21,22 @@ def _bad(p, code, text):
 
 
 def test_experiment_bad_configs(tmp_path):
-    _bad(run("gcs", "experiment", str(tmp_path / "nope.yaml"), "--out", str(tmp_path / "o")), 1, "cannot read")
+    _bad(run("gcs", "experiment", str(tmp_path / "nope.yaml"), "--out", str(tmp_path / "o")), 2, "cannot read")
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: [unclosed\n")
-    _bad(run("gcs", "experiment", str(bad), "--out", str(tmp_path / "o")), 1, "not valid YAML")
+    _bad(run("gcs", "experiment", str(bad), "--out", str(tmp_path / "o")), 2, "not valid YAML")
     bad.write_text(open(EXP).read().replace("controllers: [PD, DSMC, ISMC]", "controllers: [PD, LQR]"))
-    _bad(run("gcs", "experiment", str(bad), "--out", str(tmp_path / "o")), 1, "unknown controller")
+    _bad(run("gcs", "experiment", str(bad), "--out", str(tmp_path / "o")), 2, "unknown controller")
     bad.write_text(open(EXP).read().replace("sitl: ../sitl.yaml", f"sitl: {ROOT}/configs/missing.yaml"))
-    _bad(run("gcs", "experiment", str(bad), "--out", str(tmp_path / "o")), 1, "cannot read sitl config")
+    _bad(run("gcs", "experiment", str(bad), "--out", str(tmp_path / "o")), 2, "cannot read sitl config")
     bad.write_text(open(EXP).read().replace("TLM_RATE: 50.0", "TLM_RATE: -3"))
     bad.write_text(bad.read_text().replace("sitl: ../sitl.yaml", f"sitl: {ROOT}/configs/sitl.yaml")
                    .replace("trajectory: ../", f"trajectory: {ROOT}/configs/")
                    .replace("file: ../gains", f"file: {ROOT}/configs/gains"))
-    _bad(run("gcs", "experiment", str(bad), "--out", str(tmp_path / "o")), 1, "TLM_RATE")
-    _bad(run("gcs", "experiment", EXP, "--out", str(tmp_path / "o"), "--controllers", "PD,XX"), 1,
+    _bad(run("gcs", "experiment", str(bad), "--out", str(tmp_path / "o")), 2, "TLM_RATE")
+    _bad(run("gcs", "experiment", EXP, "--out", str(tmp_path / "o"), "--controllers", "PD,XX"), 2,
          "unknown controller")
-    _bad(run("gcs", "experiment", EXP, "--out", str(tmp_path / "o"), "--duration", "-5"), 1, "duration")
+    _bad(run("gcs", "experiment", EXP, "--out", str(tmp_path / "o"), "--duration", "-5"), 2, "duration")
 
 
 def test_sitl_and_fc_bad_arguments(tmp_path):
@@ -50,3 +51,19 @@ def test_sitl_and_fc_bad_arguments(tmp_path):
     _bad(run("fc", "--no-storage", "--param", "Z_K1=-1"), 2, "Z_K1")
     _bad(run("fc", "--no-storage", "--param", "NOPE=1"), 2, "unknown parameter")
     _bad(run("fc", "--no-storage", "--gcs", "udpout:127.0.0.1:0"), 2, "port")
+
+
+def test_bad_input_is_status_2_everywhere(tmp_path):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    _bad(run("gcs", "experiment", EXP, "--out", str(f)), 2, "exists and is not a directory")
+    _bad(run("gcs", "campaign", EXP, "--out", str(f), "--seeds", "1", "--duration", "1"), 2,
+         "exists and is not a directory")
+    _bad(run("gcs", "experiment", EXP, "--out", str(tmp_path / "o"), "--duration", "nan"), 2, "duration")
+    for d in ("-1", "nan", "0"):
+        _bad(run("gcs", "analyze", str(f), "--duration", d), 2, "--duration")
+    _bad(run("gcs", "analyze", str(tmp_path / "missing.tlog")), 2, "no such file")
+    _bad(run("fc", "--no-storage", "--param", "Z_K1=abc"), 2, "'abc' is not a number")
+    _bad(run("gcs", "launch", "--speed", "0"), 2, "--speed")
+    _bad(run("gcs", "synth", "--alpha", "-1", "--eps", "0.05"), 2, "--alpha")
+    _bad(run("gcs", "params", "load", str(tmp_path / "missing.params")), 2, "missing.params")

@@ -86,6 +86,19 @@ def test_tlog_readable_by_mavlogdump_and_analyze_agrees(circle_run):
             assert v == pytest.approx(res["controllers"]["DSMC"][grp][k], rel=1e-9)
 
 
+def test_analyze_defaults_to_the_missions_own_end(circle_run):
+    """A log says where its mission ends (CTRL t_end): without --duration, gcs analyze stops there,
+    as report.md does, and leaves out the hold after the mission."""
+    out, res, _, _ = circle_run
+    p = subprocess.run([sys.executable, "-m", "gcs", "analyze", str(out / "ISMC.tlog"), "--json"],
+                       capture_output=True, text=True, env=_env(), timeout=120)
+    assert p.returncode == 0, p.stderr
+    a = json.loads(p.stdout)
+    assert a["duration"] == DURATION and a["duration_from"] == "the mission's end, from the log"
+    for grp in ("attitude", "altitude", "translation"):
+        assert a[grp] == pytest.approx(res["controllers"]["ISMC"][grp], rel=1e-12)
+
+
 def test_params_file_written(circle_run):
     out, _, _, _ = circle_run
     lines = [l for l in (out / "ISMC.params").read_text().splitlines() if not l.startswith("#")]
@@ -99,10 +112,10 @@ def test_analyze_rejects_non_logs(tmp_path):
     bad.write_bytes(b"\x00" * 100)
     p = subprocess.run([sys.executable, "-m", "gcs", "analyze", str(bad)], capture_output=True,
                        text=True, env=_env(), timeout=60)
-    assert p.returncode == 1 and "Traceback" not in p.stderr
+    assert p.returncode == 2 and "Traceback" not in p.stderr
     p = subprocess.run([sys.executable, "-m", "gcs", "analyze", str(tmp_path / "missing.tlog")],
                        capture_output=True, text=True, env=_env(), timeout=60)
-    assert p.returncode == 1 and "no such file" in p.stderr
+    assert p.returncode == 2 and "no such file" in p.stderr
 
 
 @pytest.mark.parametrize("ctrl,cid", [("PD", 0), ("ISMC", 2)])

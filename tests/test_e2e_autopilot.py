@@ -226,7 +226,7 @@ def test_gcs_launch_runs_a_pair_and_stops_it(tmp_path):
     import signal
     g, h = free_udp_port(), free_udp_port()
     c = Client(f"udpin:127.0.0.1:{g}")
-    p = subprocess.Popen([sys.executable, "-m", "gcs", "launch", "--realtime", "--gcs",
+    p = subprocess.Popen([sys.executable, "-m", "gcs", "launch", "--gcs",              # real time by default
                           f"udpout:127.0.0.1:{g}", "--hil-port", str(h), "--storage",
                           str(tmp_path / "p.json")], env=env(), stdout=subprocess.PIPE,
                          stderr=subprocess.STDOUT, text=True)

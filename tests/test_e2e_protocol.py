@@ -78,7 +78,7 @@ def test_sitl_stops_when_the_fc_is_lost(pair):
     fc.wait()
     code = sitl.wait(15)
     out = sitl.stdout.read()
-    assert code == 3 and "link lost" in out
+    assert code == 1 and "link lost" in out
 
 
 def test_a_resent_state_is_answered_again_without_a_second_step(tmp_path):

@@ -1,6 +1,9 @@
 """A real fc process flown through every microservice by a deterministic script (tests/fc_scenario.py)
-says exactly what it said before the autopilot was split into a commander and services: the
-same GCS messages in the same order, the same HIL answers, the same truth log."""
+says exactly what it said when the trace was recorded (tests/data/fc_scenario.json.gz): the same
+GCS messages in the same order, the same HIL answers, the same truth log. Recorded before the
+autopilot was split into a commander and services (which it passed unchanged), then again when
+CTRL gained its t_end field (the only difference: that field). Record it again only for a change
+meant to change what the FC says, and say so in the commit."""
 import gzip
 import json
 import os

@@ -1,0 +1,38 @@
+"""Every command the README documents runs when typed in bash (and would in zsh): none is a shell
+builtin or keyword, and each answers --help under its own name."""
+import os
+import re
+import subprocess
+import sys
+
+from e2e_helpers import ROOT
+
+# zsh's builtins and reserved words (zshbuiltins(1), zshmisc(1)) that bash's `type` cannot tell us
+ZSH = set("""- . : [ alias autoload bg bindkey break builtin bye cd chdir command compadd compgen
+compset continue declare dirs disable disown echo emulate enable eval exec exit export false fc fg
+float functions getln getopts hash history integer jobs kill let limit local log logout noglob popd
+print printf pushd pushln pwd r read readonly rehash return sched set setopt shift source suspend test
+times trap true ttyctl type typeset ulimit umask unalias unfunction unhash unlimit unset unsetopt vared
+wait whence where which zcompile zformat zle zmodload zparseopts zstyle do done esac then elif else fi
+for case if while function repeat time until select coproc nocorrect foreach end""".split())
+
+
+def _scripts():
+    text = open(os.path.join(ROOT, "pyproject.toml")).read()
+    block = text.split("[project.scripts]", 1)[1].split("\n[", 1)[0]
+    return [m.group(1) for m in re.finditer(r"^(\w[\w-]*)\s*=", block, re.M)]
+
+
+def test_the_commands_are_no_shell_builtins_and_answer_help():
+    names = _scripts()
+    assert set(names) == {"sitl", "fcu", "gcs"}
+    env = dict(os.environ, PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
+    for name in names:
+        assert name not in ZSH, name
+        kind = subprocess.run(["bash", "-c", f"type -t {name}"], capture_output=True, text=True, env=env)
+        assert kind.stdout.strip() == "file", (name, kind.stdout)
+        h = subprocess.run(["bash", "-c", f"{name} --help"], capture_output=True, text=True, env=env, timeout=60)
+        assert h.returncode == 0 and f"usage: {name}" in h.stdout, (name, h.stdout[:300], h.stderr[-300:])
+    readme = open(os.path.join(ROOT, "README.md")).read()
+    documented = set(re.findall(r"^\| `([a-z][\w-]*)[ `]", readme, re.M))   # the command table
+    assert documented <= set(names), documented
