@@ -47,12 +47,14 @@ def _table(summary) -> str:
 
 
 def run_campaign(config_path: str, out_dir: str, seeds, controllers=None, duration=None,
-                 workers=None, log=print) -> dict:
-    from .experiment import CTRL_IDS, ConfigError, _gains_certificates, load_config, make_out_dir
+                 workers=None, log=print, wind_window=None) -> dict:
+    from .experiment import (CTRL_IDS, ConfigError, _gains_certificates, gust_coverage, load_config,
+                             make_out_dir, set_wind_window)
     from .inprocess import campaign
     from .report import json_safe
     from .trajectories import mission_items
     cfg = load_config(config_path)
+    set_wind_window(cfg, wind_window)
     ctrls = controllers or cfg["controllers"]
     for c in ctrls:
         if c not in CTRL_IDS:
@@ -71,6 +73,9 @@ def run_campaign(config_path: str, out_dir: str, seeds, controllers=None, durati
     make_out_dir(out_dir)
     log(f"gcs campaign: {cfg['name']}: {', '.join(ctrls)} x {len(seeds)} seeds = {len(jobs)} runs "
         f"of {duration:g} s, {workers or os.cpu_count()} at a time")
+    gust_s, gust_note = gust_coverage(cfg, duration)
+    if gust_note:
+        log(f"gcs campaign: note: {gust_note}")
     done = [0]
     t0 = time.monotonic()
 
@@ -87,6 +92,8 @@ def run_campaign(config_path: str, out_dir: str, seeds, controllers=None, durati
            "simulated_seconds": res["simulated_seconds"],
            "simulated_seconds_per_wall_second": res["simulated_seconds_per_wall_second"],
            "indices": "gcs.analysis.indices on every 1 kHz step (the .tlog analysis samples at TLM_RATE)",
+           "gusts": {"seconds_in_mission": gust_s, "window": list(cfg["sitl"].wind.window or []),
+                     "note": gust_note},
            "summary": summary, "runs": res["runs"]}
     path = os.path.join(out_dir, "campaign.json")
     with open(path, "w") as f:
@@ -97,6 +104,7 @@ def run_campaign(config_path: str, out_dir: str, seeds, controllers=None, durati
                 f"{seeds[0]}..{seeds[-1]}, in {res['wall_seconds']:.1f} s wall "
                 f"({res['simulated_seconds_per_wall_second']:.0f} simulated s per wall s on "
                 f"{res['workers']} threads). Mean ± standard deviation over the seeds.\n\n"
+                + (f"**Note: {gust_note}.**\n\n" if gust_note else "")
                 + _table(summary) + "\n")
     log(_table(summary))
     log(f"gcs campaign: {res['simulated_seconds']:.0f} simulated s in {time.monotonic() - t0:.1f} s wall "

@@ -123,7 +123,8 @@ def _controllers(a):
 def cmd_experiment(a) -> int:
     from .experiment import run_experiment
     return _guarded("experiment", lambda: run_experiment(
-        a.config, a.out, duration=a.duration, controllers=_controllers(a), seed=a.seed),
+        a.config, a.out, duration=a.duration, controllers=_controllers(a), seed=a.seed,
+        wind_window=a.wind_window),
         "interrupted; processes stopped")
 
 
@@ -154,7 +155,8 @@ def cmd_campaign(a) -> int:
         print("gcs campaign: --workers must be >= 1", file=sys.stderr)
         return 2
     return _guarded("campaign", lambda: run_campaign(
-        a.config, a.out, seeds, controllers=_controllers(a), duration=a.duration, workers=a.workers))
+        a.config, a.out, seeds, controllers=_controllers(a), duration=a.duration, workers=a.workers,
+        wind_window=a.wind_window))
 
 
 def _connect(url, log):
@@ -267,6 +269,8 @@ def main(argv=None) -> int:
     e.add_argument("--duration", type=float, default=None, help="mission length, s (default: config)")
     e.add_argument("--controllers", default=None, help="comma list, e.g. PD,DSMC,ISMC")
     e.add_argument("--seed", type=int, default=None, help="gust seed (default: config)")
+    e.add_argument("--wind-window", type=float, nargs=2, metavar=("T_ON", "T_OFF"), default=None,
+                   help="move the gust window (s of flight time), e.g. 20 40 for a 60 s mission")
     e.set_defaults(func=cmd_experiment)
     ca = sub.add_parser("campaign", help="many runs in one process (no transport), scored")
     ca.add_argument("config", help="experiment YAML (configs/experiments/...)")
@@ -274,6 +278,8 @@ def main(argv=None) -> int:
     ca.add_argument("--controllers", default=None, help="comma list (default: the config's)")
     ca.add_argument("--duration", type=float, default=None, help="mission length, s (default: config)")
     ca.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
+    ca.add_argument("--wind-window", type=float, nargs=2, metavar=("T_ON", "T_OFF"), default=None,
+                    help="move the gust window (s of flight time)")
     ca.add_argument("--out", required=True, help="output directory (campaign.json, campaign.md)")
     ca.set_defaults(func=cmd_campaign)
     n = sub.add_parser("analyze", help="error indices and energy from a .tlog")

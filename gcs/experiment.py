@@ -123,6 +123,38 @@ def load_config(path: str) -> dict:
     return out
 
 
+def set_wind_window(cfg, window):
+    """--wind-window T_ON T_OFF: the gust window moved (s of flight time), for this run only."""
+    import dataclasses
+    if window is None:
+        return
+    on, off = (float(x) for x in window)
+    if not (math.isfinite(on) and math.isfinite(off) and 0 <= on <= off):
+        raise ConfigError(f"--wind-window {on:g} {off:g}: needs 0 <= T_ON <= T_OFF")
+    s = cfg["sitl"]
+    cfg["sitl"] = dataclasses.replace(s, wind=dataclasses.replace(s.wind, window=(on, off)))
+    cfg["wind_window_arg"] = (on, off)
+
+
+def gust_coverage(cfg, duration: float):
+    """(seconds of the mission in which the gusts act, a sentence for the user, or None when the
+    whole window lies inside the mission)."""
+    w = cfg["sitl"].wind
+    if not w.enabled:
+        return 0.0, "the wind is disabled in the sitl config: no disturbance acts"
+    if w.window is None:
+        return duration, None
+    on, off = w.window
+    inside = max(0.0, min(off, duration) - on)
+    if inside <= 0:
+        return 0.0, (f"the gust window {on:g}-{off:g} s lies beyond this {duration:g} s mission: no "
+                     "disturbance acts, every seed flies the same run (move it with --wind-window)")
+    if off > duration:
+        return inside, (f"only {inside:g} s of the gust window {on:g}-{off:g} s fall inside this "
+                        f"{duration:g} s mission")
+    return inside, None
+
+
 def _gains_certificates(cfg, log):
     """Check (or synthesise) the LMI gains before flying; returns the certificates."""
     from .lmi import synthesize, verify
@@ -170,7 +202,9 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
                               int(tr.get("knots_xy", 10)), int(tr.get("knots_z", 1)))
     tlog = os.path.join(out_dir, f"{ctrl}.tlog")
     truth = os.path.join(out_dir, f"{ctrl}.truth.npy")
+    win = cfg.get("wind_window_arg")
     pair = Pair(sitl_config=cfg["sitl_path"], seed=seed, truth=truth, link_timeout=20,
+                sitl_args=("--wind-window", *win) if win else (),
                 fc_out=os.path.join(out_dir, f"{ctrl}.fc.log"),
                 sitl_out=os.path.join(out_dir, f"{ctrl}.sitl.log"), log=log)
     client = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=tlog, log=log)
@@ -250,8 +284,9 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
 
 
 def run_experiment(config_path: str, out_dir: str, duration=None, controllers=None, seed=None,
-                   log=lambda s: print(s, flush=True)) -> dict:
+                   log=lambda s: print(s, flush=True), wind_window=None) -> dict:
     cfg = load_config(config_path)
+    set_wind_window(cfg, wind_window)
     duration = float(duration if duration is not None else cfg["duration"])
     if not (math.isfinite(duration) and duration > 0):
         raise ConfigError(f"--duration must be a number of seconds > 0, got {duration}")
@@ -264,6 +299,9 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
     make_out_dir(out_dir)
     log(f"gcs: experiment {cfg['name']}: {', '.join(ctrls)}; {duration:g} s each, seed {seed}; "
         f"output in {out_dir}")
+    _, note = gust_coverage(cfg, duration)
+    if note:
+        log(f"gcs: note: {note}")
     certs = _gains_certificates(cfg, log)
     results = {}
     for c in ctrls:

@@ -153,7 +153,10 @@ def build_results(cfg, results, certs, duration, seed, out_dir):
             r["truth_log"] = truth_summary(tp, duration, veh.mass, veh.g)
         ctrls[c] = r
     wind = cfg["sitl"].wind
+    from .experiment import gust_coverage
+    gust_s, gust_note = gust_coverage(cfg, duration)
     return _clean({
+        "gusts": {"seconds_in_mission": gust_s, "note": gust_note},
         "experiment": cfg["name"], "title": cfg["title"], "config": cfg["path"],
         "duration": duration, "seed": seed, "step": cfg["sitl"].step,
         "controllers": ctrls,
@@ -222,6 +225,13 @@ def write_report(cfg, summary, out_dir, log=print):
               f"gust seed {summary['seed']}. Each run is three processes (`sitl`, `fc`, `gcs`) over "
               "MAVLink 2 / UDP; indices are computed from the telemetry logs (`gcs analyze`), "
               "t counted from the mission start.", ""]
+    g = summary.get("gusts") or {}
+    if g.get("note"):
+        lines += [f"**Note: {g['note']}.**", ""]
+    if abs(summary["duration"] - 500.0) > 1e-9:
+        lines += [f"The paper's numbers are for 500 s missions; these runs are {summary['duration']:g} s. "
+                  "The indices integrate over the mission (ITAE and ITSE weigh late errors by t), so "
+                  "only 500 s runs compare with the paper's digits; shorter ones, orders at most.", ""]
     tables = cfg.get("tables") or {}
     for key in ("attitude", "altitude", "translation"):
         pk = tables.get(key)
@@ -350,11 +360,13 @@ def comparison_notes(summary, tables) -> list:
         others = [C[c]["altitude"]["ISE"] for c in C if c != "ISMC" and C[c].get("altitude")]
         if others:
             ratio = C["ISMC"]["altitude"]["ISE"] / max(min(others), 1e-300)
+            gusts = (summary.get("gusts") or {}).get("seconds_in_mission", 1.0) > 0
             out.append(f"- ISMC altitude ISE is {ratio:.3g} times the best of the others (paper: the "
                        "ISMC's altitude error is large, Table 4). With the literal reading of (56) its "
                        "altitude switching amplitude is M * 10 m/s^2 = 16 N, larger than the gust "
-                       "forces, so the integral surface holds e_z at the nominal response and rejects "
-                       "the gusts; the price is energy.")
+                       "forces, so the integral surface holds e_z at the nominal response "
+                       + ("and rejects the gusts; the price is energy." if gusts else
+                          "(no gust acted in this run: it says nothing here about rejecting them)."))
         if C["ISMC"].get("energy") is not None:
             amps = ismc_switching_amplitudes(summary)
             sq = sum(a * a for a in amps.values())

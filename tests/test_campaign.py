@@ -72,3 +72,23 @@ def test_compiled_kernels_equal_the_same_code_interpreted(tmp_path):
     for k in runs["0"].files:
         assert np.array_equal(runs["0"][k], runs["1"][k]), k
     assert np.abs(runs["0"]["2"][:, 21:24]).max() > 0       # the gusts acted
+
+
+def test_a_campaign_shorter_than_the_gust_window_says_so_and_the_window_can_move(tmp_path):
+    cfg = f"{ROOT}/configs/experiments/paper_circle.yaml"
+    base = [sys.executable, "-m", "gcs", "campaign", cfg, "--controllers", "PD", "--seeds", "1-2",
+            "--duration", "3"]
+    p = subprocess.run(base + ["--out", str(tmp_path / "a")], capture_output=True, text=True, env=env(), timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "lies beyond this 3 s mission: no disturbance acts" in p.stdout
+    d = json.loads((tmp_path / "a" / "campaign.json").read_text())
+    assert d["gusts"]["seconds_in_mission"] == 0 and "lies beyond" in (tmp_path / "a" / "campaign.md").read_text()
+    assert d["runs"][0]["energy"] == d["runs"][1]["energy"]                  # every seed the same
+    p = subprocess.run(base + ["--out", str(tmp_path / "b"), "--wind-window", "0.5", "2.5"],
+                       capture_output=True, text=True, env=env(), timeout=300)
+    assert p.returncode == 0 and "note:" not in p.stdout, p.stdout + p.stderr
+    d = json.loads((tmp_path / "b" / "campaign.json").read_text())
+    assert d["gusts"]["seconds_in_mission"] == 2.0 and d["runs"][0]["energy"] != d["runs"][1]["energy"]
+    p = subprocess.run(base + ["--out", str(tmp_path / "c"), "--wind-window", "5", "2"],
+                       capture_output=True, text=True, env=env(), timeout=300)
+    assert p.returncode == 2 and "--wind-window" in p.stderr

@@ -162,3 +162,21 @@ def test_lean_tlog_reader_equals_pymavlink(circle_run, tmp_path):
             assert len(fast[name]) > 100
             canon = lambda rows: repr([(t, sorted(d.items())) for t, d in rows])  # noqa: E731
             assert canon(fast[name]) == canon(ref[name]), name   # repr: NaN equals NaN
+
+
+def test_experiment_moves_the_gust_window_into_a_short_mission(tmp_path):
+    from sitl.truthlog import load
+    exp = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs",
+                       "experiments", "paper_circle.yaml")
+    run = lambda out, *extra: subprocess.run(   # noqa: E731
+        [sys.executable, "-m", "gcs", "experiment", exp, "--out", str(tmp_path / out), "--duration", "3",
+         "--controllers", "PD", *extra], capture_output=True, text=True, env=_env(), timeout=600)
+    p = run("plain")
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "no disturbance acts" in p.stdout and "no disturbance acts" in (tmp_path / "plain" / "report.md").read_text()
+    p = run("moved", "--wind-window", "1", "2")
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "note:" not in p.stdout and "no disturbance acts" not in (tmp_path / "moved" / "report.md").read_text()
+    d = load(str(tmp_path / "moved" / "PD.truth.npy"))
+    tf, F = d["t_flight"], np.abs(np.stack([d["delta_x"], d["delta_y"], d["delta_z"]], 1)).sum(1)
+    assert np.all(F[(tf >= 1.0) & (tf < 2.0)] > 0) and np.all(F[(tf >= 0) & (tf < 1.0)] == 0)
