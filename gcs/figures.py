@@ -1,11 +1,27 @@
-"""PNG figures of an experiment, the equivalents of the paper's Figures 3 to 6."""
+"""PNG figures of an experiment: the equivalents of the paper's Figures 3 to 6, the control inputs
+and the sliding variables.
+
+Every figure covers the mission, [0, T] of mission time, not the hold after it. The signals that
+switch at 1 kHz (the inputs and the sliding variables of the sliding-mode laws) are drawn from
+1 kHz data, because 50 Hz telemetry aliases them (an input alternating +-7 N m every millisecond
+shows as a constant): the inputs from the truth log, the sliding variables from an in-process
+replay of the flight (the same kernels; used only if it reproduces the truth log bit for bit, else
+the telemetry samples, and the figure says which). They are drawn as the mean over each plotted
+interval with its min-max band, beside a 40 ms window at full rate.
+"""
 from __future__ import annotations
 
 import os
 
+import numpy as np
+
 from . import analysis
 
 _CYCLE = ("tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+INPUTS = (("u_z", "$u_z$ (N)"), ("tau_phi", "$\\tau_\\phi$ (N m)"), ("tau_theta", "$\\tau_\\theta$ (N m)"),
+          ("tau_psi", "$\\tau_\\psi$ (N m)"))
+SUBS = (("z", "z"), ("phi", "\\phi"), ("theta", "\\theta"), ("psi", "\\psi"))
+ZOOM = 0.040            # s of full-rate data in the right-hand panels
 
 
 def sty(c, **over):
@@ -34,17 +50,64 @@ def _shade(ax, win):
         ax.axvspan(win[0], win[1], color="0.9", zorder=0)
 
 
-def make_all(cfg, summary, out_dir) -> list:
+def envelope(t, y, bins: int = 1200) -> dict:
+    """The mean of y over each of about `bins` equal intervals, with its min and max."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    k = max(1, len(t) // bins)
+    n = len(t) // k * k
+    T, Y = t[:n].reshape(-1, k), y[:n].reshape(-1, k)
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    return {"t": T.mean(1), "mean": Y.mean(1), "min": Y.min(1), "max": Y.max(1), "every_s": k * dt}
+
+
+def zoom_start(T: float, win) -> float:
+    """Where the full-rate window sits: 1 s into the gusts if they act, else mid-mission."""
+    if win and win[0] + 1.0 + ZOOM <= T:
+        return win[0] + 1.0
+    return max(0.0, T / 2.0)
+
+
+def _truth(out_dir, r, T):
+    from sitl.truthlog import load
+    p = os.path.join(out_dir, r["truth"])
+    if not os.path.exists(p):
+        return None
+    d = load(p)
+    return d[(d["t_flight"] >= 0) & (d["t_flight"] <= T + 1e-9)]
+
+
+def replay_sliding(cfg, summary, ctrl, truth):
+    """The sliding variables of ctrl's flight at 1 kHz (t, n x 4), from an in-process replay that
+    reproduces the truth log bit for bit; None if it does not (then the telemetry is used)."""
+    from fc.laws import IDS
+    from .inprocess import simulate
+    from .trajectories import mission_items
+    tr, T = cfg["trajectory"], summary["duration"]
+    items = mission_items(cfg["trajectory_obj"], T, float(tr.get("sample_dt", 0.1)),
+                          int(tr.get("knots_xy", 10)), int(tr.get("knots_z", 1)))
+    r = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=IDS[ctrl]), items, T, seed=summary["seed"])
+    rep = r["truth"]
+    n = min(len(rep), len(truth))
+    cols = ("px", "py", "pz", "vx", "vy", "vz", "phi", "theta", "psi", "u_z", "tau_phi", "tau_theta", "tau_psi")
+    if n < 2 or not all(np.array_equal(rep[k][:n], truth[k][:n]) for k in cols):
+        return None
+    return rep["t_flight"][:n], r["reference"][:n, 6:10]
+
+
+def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
+    """Write every figure into out_dir; `plotted`, if given, receives the data drawn (for tests)."""
     plt = _plt()
+    P = plotted if plotted is not None else {}
     C = summary["controllers"]
     T = summary["duration"]
     win = summary["wind"]["window"] if summary["wind"]["enabled"] else None
     if win and win[0] >= T:
         win = None      # the gust window lies beyond this (short) mission
     logs = {c: analysis.load_tlog(os.path.join(out_dir, r["tlog"])) for c, r in C.items()}
+    truths = {c: _truth(out_dir, r, T) for c, r in C.items()}
     written = []
-
     labels = cfg.get("figures") or {}
+    z0 = zoom_start(T, win)
 
     def title(key, text):
         return f"{text} ({labels[key]})" if key in labels else text
@@ -59,13 +122,13 @@ def make_all(cfg, summary, out_dir) -> list:
         plt.close(fig)
         written.append(p)
 
+    def mission(t):
+        return (t >= -1e-9) & (t <= T + 1e-9)
+
     # Fig. 3: disturbances (truth log of the first run; the same seed gives the same gusts)
-    first = next(iter(C.values()))
-    tp = os.path.join(out_dir, first["truth"])
-    if os.path.exists(tp):
-        from sitl.truthlog import load
-        d = load(tp)
-        d = d[(d["t_flight"] >= 0) & (d["t_flight"] <= T)][::20]
+    d = next((v for v in truths.values() if v is not None), None)
+    if d is not None:
+        d = d[::20]
         fig, ax = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
         for k, lab in (("delta_x", "$\\Delta_x$"), ("delta_y", "$\\Delta_y$"), ("delta_z", "$\\Delta_z$")):
             ax[0].plot(d["t_flight"], d[k], label=lab, lw=0.9)
@@ -74,50 +137,57 @@ def make_all(cfg, summary, out_dir) -> list:
         ax[0].set_ylabel("force (N)")
         ax[1].set_ylabel("gust (m/s)")
         ax[1].set_xlabel("t (s)")
-        ax[0].set_title(title("disturbances", "Disturbances applied to the vehicle"))
+        note = (summary.get("gusts") or {}).get("note")
+        ax[0].set_title(title("disturbances", "Disturbances applied to the vehicle")
+                        + ("\n(" + note.split(":")[0] + ")" if note else ""), fontsize=10)
         for a in ax:
             a.legend(loc="upper left", fontsize=8)
             a.grid(alpha=0.3)
+            a.set_xlim(0, T)
         save(fig, "disturbances.png")
 
     # Fig. 4: translation errors
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for c, L in logs.items():
-        e = L["pos"] - L["ref"]
+        m = mission(L["pos_t"])
+        e = L["pos"][m] - L["ref"][m]
         for i in range(3):
-            ax[i].plot(L["pos_t"], e[:, i], **sty(c, label=c, lw=1.0))
+            ax[i].plot(L["pos_t"][m], e[:, i], **sty(c, label=c, lw=1.0))
     for i, n in enumerate(("x", "y", "z")):
         ax[i].set_ylabel(f"$e_{n}$ (m)")
         _shade(ax[i], win)
         ax[i].grid(alpha=0.3)
     ax[0].legend(fontsize=8)
-    ax[0].set_title(title("translation_errors", "Translational errors") + "; grey: gust window")
+    ax[0].set_title(title("translation_errors", "Translational errors") + ("; grey: gust window" if win else ""))
     ax[2].set_xlabel("t (s)")
+    ax[2].set_xlim(0, T)
     save(fig, "translation_errors.png")
 
-    # Fig. 5: attitude with references, full run and a close-up in the gust window
+    # Fig. 5: attitude with references, full run and a close-up (one colour per controller)
     fig, ax = plt.subplots(3, 2, figsize=(11, 7), sharex="col", gridspec_kw={"width_ratios": [2, 1]})
-    z0, z1 = (win[0], min(win[0] + 10, win[1])) if win else (0, min(10, T))
+    a0, a1 = (win[0], min(win[0] + 10, win[1])) if win else (0, min(10, T))
     for c, L in logs.items():
         if "att_t" not in L:
             continue
         ta = L["att_t"]
-        m = (ta >= z0) & (ta <= z1)
+        m, mz = mission(ta), (ta >= a0) & (ta <= a1)
+        col = sty(c)["color"]
         for i in range(3):
-            ax[i, 0].plot(ta, L["att"][:, i], **sty(c, lw=0.9, label=c))
-            ax[i, 0].plot(ta, L["att_ref"][:, i], **sty(c, lw=0.7, ls="--", alpha=0.6))
-            ax[i, 1].plot(ta[m], L["att"][m, i], **sty(c, lw=0.9))
-            ax[i, 1].plot(ta[m], L["att_ref"][m, i], **sty(c, lw=0.7, ls="--", alpha=0.6))
+            for j, sel in ((0, m), (1, mz)):
+                ax[i, j].plot(ta[sel], L["att"][sel, i], color=col, ls="-", lw=0.9, label=c if (i, j) == (0, 0) else None)
+                ax[i, j].plot(ta[sel], L["att_ref"][sel, i], color=col, ls="--", lw=0.7, alpha=0.7)
     for i, n in enumerate(("\\phi", "\\theta", "\\psi")):
         ax[i, 0].set_ylabel(f"${n}$ (rad)")
         for j in range(2):
             ax[i, j].grid(alpha=0.3)
         _shade(ax[i, 0], win)
     ax[0, 0].legend(fontsize=8)
-    ax[0, 0].set_title(title("attitude", "Attitude (solid) and its reference (dashed)"))
-    ax[0, 1].set_title(f"close-up {z0:g}-{z1:g} s")
-    ax[2, 0].set_xlabel("t (s)")
-    ax[2, 1].set_xlabel("t (s)")
+    ax[0, 0].set_title(title("attitude", "Attitude (solid) and the outer loop's command (dashed); "
+                                         "one colour per controller"), fontsize=10)
+    ax[0, 1].set_title(f"close-up {a0:g}-{a1:g} s", fontsize=10)
+    for j in range(2):
+        ax[2, j].set_xlabel("t (s)")
+    ax[2, 0].set_xlim(0, T)
     save(fig, "attitude.png")
 
     # Fig. 6: 3D paths
@@ -125,10 +195,11 @@ def make_all(cfg, summary, out_dir) -> list:
     ax = fig.add_subplot(111, projection="3d")
     ref_done = False
     for c, L in logs.items():
-        p = L["pos"]
+        m = mission(L["pos_t"])
+        p = L["pos"][m]
         ax.plot(p[:, 0], p[:, 1], p[:, 2], **sty(c, lw=1.0, label=c))
         if not ref_done:
-            r = L["ref"]
+            r = L["ref"][m]
             ax.plot(r[:, 0], r[:, 1], r[:, 2], "k--", lw=0.8, label="reference")
             ref_done = True
     ax.set_xlabel("x (m)")
@@ -138,52 +209,120 @@ def make_all(cfg, summary, out_dir) -> list:
     ax.set_title(title("paths_3d", "3D paths"))
     save(fig, "paths_3d.png")
 
-    # control inputs
-    fig, ax = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
-    for c, L in logs.items():
-        if "ctrl" not in L:
-            continue
-        k = L["ctrl"]
-        for i, n in enumerate(("u_z", "tau_phi", "tau_theta", "tau_psi")):
-            ax[i].plot(k["t"], k[n], **sty(c, lw=0.6, label=c, ls="-", alpha=0.8))
-    for i, n in enumerate(("$u_z$ (N)", "$\\tau_\\phi$ (N m)", "$\\tau_\\theta$ (N m)", "$\\tau_\\psi$ (N m)")):
-        ax[i].set_ylabel(n)
-        ax[i].grid(alpha=0.3)
-        _shade(ax[i], win)
-    ax[0].legend(fontsize=8)
-    ax[0].set_title("Control inputs (telemetry samples)")
-    ax[3].set_xlabel("t (s)")
-    save(fig, "control_inputs.png")
-
-    # sliding variables
-    sl = [c for c in logs if any(L.SIGMA for L in _laws(c)) and "ctrl" in logs[c]]
-    if sl:
-        fig, ax = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
-        for c in sl:
-            k = logs[c]["ctrl"]
-            for i, n in enumerate(("z", "phi", "theta", "psi")):
-                ax[i].plot(k["t"], k[f"sigma_{n}"], **sty(c, lw=0.6, label=c, ls="-"))
-        for i, n in enumerate(("z", "\\phi", "\\theta", "\\psi")):
-            ax[i].set_ylabel(f"$\\sigma_{{{n}}}$")
-            ax[i].grid(alpha=0.3)
-            ax[i].set_xlim(0, min(T, 30))
-        ax[0].legend(fontsize=8)
-        ax[0].set_title("Sliding variables, first 30 s (" + "; ".join(
-            f"{c}: {next(L.SIGMA for L in _laws(c) if L.SIGMA)}" for c in sl) + ")", fontsize=9)
-        ax[3].set_xlabel("t (s)")
-        save(fig, "sliding_variables.png")
-    # the laws' auxiliary outputs (the ASMC's adaptive gains)
+    _fast_figure(plt, save, "control_inputs.png", INPUTS,
+                 {c: (d["t_flight"], {k: d[k] for k, _ in INPUTS}) for c, d in truths.items() if d is not None},
+                 T, win, z0, "Control inputs applied (truth log, 1 kHz)", P.setdefault("control_inputs", {}))
+    sliding(plt, save, cfg, summary, logs, truths, T, win, z0, P.setdefault("sliding_variables", {}))
+    # the laws' auxiliary outputs (the ASMC's adaptive gains): smooth, telemetry samples suffice
     for c in [c for c in logs if any(L.AUX for L in _laws(c)) and "ctrl" in logs[c]]:
         k = logs[c]["ctrl"]
+        m = mission(k["t"])
         what = next(L.AUX for L in _laws(c) if L.AUX)
         fig, ax = plt.subplots(1, 1, figsize=(9, 3.5))
         for n in ("z", "phi", "theta", "psi"):
-            ax.plot(k["t"], k[f"nu_{n}"], lw=0.8, label=f"$\\hat\\nu_{{{n}}}$")
+            ax.plot(k["t"][m], k[f"nu_{n}"][m], lw=0.8, label=f"$\\hat\\nu_{{{n}}}$")
         _shade(ax, win)
         ax.set_xlabel("t (s)")
-        ax.set_ylabel(what.split(" (")[0])
+        ax.set_ylabel(what.split(" (")[0] + " (normalised, 1/s^2 units of v)")
         ax.set_title(f"{c} {what}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
+        ax.set_xlim(0, T)
         save(fig, f"{c.lower()}_gains.png")
     return written
+
+
+def _fast_figure(plt, save, name, rows, series, T, win, z0, what, out):
+    """rows: ((key, label), ...); series: {controller: (t, {key: y})} at full rate. Left: the
+    envelope over the mission; right: ZOOM s at full rate. out receives what is drawn."""
+    fig, ax = plt.subplots(len(rows), 2, figsize=(12, 2.1 * len(rows) + 0.8), sharex="col",
+                           gridspec_kw={"width_ratios": [3, 1]})
+    ax = np.atleast_2d(ax)
+    every = None
+    for c, (t, ys) in series.items():
+        st = sty(c)
+        zm = (t >= z0) & (t < z0 + ZOOM)
+        for i, (key, label) in enumerate(rows):
+            y = ys[key]
+            if y is None or not np.isfinite(y).any():
+                continue
+            ev = envelope(t, y)
+            every = ev["every_s"]
+            ax[i, 0].fill_between(ev["t"], ev["min"], ev["max"], color=st["color"], alpha=0.18, lw=0)
+            ax[i, 0].plot(ev["t"], ev["mean"], color=st["color"], ls=st.get("ls", "-"), lw=0.9,
+                          label=c if i == 0 else None)
+            ax[i, 1].step(t[zm], y[zm], where="post", color=st["color"], lw=0.9)
+            out.setdefault(c, {})[key] = {"envelope": ev, "zoom_t": t[zm], "zoom": y[zm]}
+    for i, (key, label) in enumerate(rows):
+        ax[i, 0].set_ylabel(label)
+        _shade(ax[i, 0], win)
+        for j in range(2):
+            ax[i, j].grid(alpha=0.3)
+    ax[0, 0].legend(fontsize=8, loc="upper right")
+    ms = f"{every * 1e3:.0f} ms" if every else "each interval"
+    ax[0, 0].set_title(f"{what}: the mean over every {ms} (line) and its min-max (band)", fontsize=10)
+    ax[0, 1].set_title(f"{z0:g} s to {z0 + ZOOM:g} s at full rate", fontsize=10)
+    ax[-1, 0].set_xlabel("t (s)")
+    ax[-1, 1].set_xlabel("t (s)")
+    ax[-1, 0].set_xlim(0, T)
+    save(fig, name)
+
+
+def sliding(plt, save, cfg, summary, logs, truths, T, win, z0, out):
+    """The sliding variables of the laws that have one, one column pair per controller (their
+    units differ), with the band each law settles in."""
+    from fc.paramspec import input_gain
+    from .report import full_params
+    ctrls = [c for c in logs if any(L.SIGMA for L in _laws(c)) and "ctrl" in logs[c]]
+    if not ctrls:
+        return
+    fig, ax = plt.subplots(4, 2 * len(ctrls), figsize=(6.5 * len(ctrls), 9), sharex="col",
+                           gridspec_kw={"width_ratios": [3, 1] * len(ctrls)})
+    ax = np.atleast_2d(ax)
+    p = full_params(cfg["params"])
+    from fc import laws
+    for j, c in enumerate(ctrls):
+        rep = replay_sliding(cfg, summary, c, truths[c]) if truths.get(c) is not None else None
+        if rep is not None:
+            t, S = rep
+            src = "1 kHz, in-process replay identical to the flight"
+        else:
+            k = logs[c]["ctrl"]
+            m = (k["t"] >= 0) & (k["t"] <= T + 1e-9)
+            t, S = k["t"][m], np.stack([k[f"sigma_{s}"][m] for s, _ in SUBS], 1)
+            src = "telemetry samples (replay not identical)"
+        out[c] = {"source": src}
+        col = sty(c)["color"]
+        for i, (sub, tex) in enumerate(SUBS):
+            L = laws.law_for(laws.IDS[c], sub)
+            y = S[:, i]
+            a, b = ax[i, 2 * j], ax[i, 2 * j + 1]
+            if L.SIGMA is None or not np.isfinite(y).any():
+                a.text(0.5, 0.5, f"{L.NAME}: no sliding variable", ha="center", transform=a.transAxes)
+                continue
+            ev = envelope(t, y)
+            a.fill_between(ev["t"], ev["min"], ev["max"], color=col, alpha=0.25, lw=0)
+            a.plot(ev["t"], ev["mean"], color=col, lw=0.9)
+            band = L.band(p, sub, input_gain(p, sub), cfg["sitl"].step) if hasattr(L, "band") else None
+            after = t >= min(2.0, T / 4)
+            lim = np.nanmax(np.abs(y[after])) if after.any() else np.nanmax(np.abs(y))
+            lim = max(lim, band or 0.0) * 1.3 or 1.0
+            a.set_ylim(-lim, lim)       # the band's scale; the reaching phase may leave the plot
+            zm = (t >= z0) & (t < z0 + ZOOM)
+            b.step(t[zm], y[zm], where="post", color=col, lw=0.9)
+            for x in (a, b):
+                if band:
+                    x.axhspan(-band, band, color="0.85", zorder=0)
+                x.grid(alpha=0.3)
+            unit = getattr(L, "SIGMA_UNIT", {}).get("z" if sub == "z" else "angle", "")
+            a.set_ylabel(f"${tex}$: {L.SIGMA.split(' (')[0].split(' =')[0]} ({unit})", fontsize=9)
+            out[c][sub] = {"envelope": ev, "band": band, "ylim": lim, "zoom": y[zm]}
+        ax[0, 2 * j].set_title(f"{c} ({'1 kHz replay' if rep is not None else 'telemetry samples'})", fontsize=10)
+        ax[0, 2 * j + 1].set_title(f"{c}, {z0:g}-{z0 + ZOOM:g} s", fontsize=10)
+        ax[-1, 2 * j].set_xlabel("t (s)")
+        ax[-1, 2 * j + 1].set_xlabel("t (s)")
+        ax[-1, 2 * j].set_xlim(0, T)
+    fig.suptitle("Sliding variables at 1 kHz (an in-process replay identical to the flight, or the "
+                 "telemetry's samples where it is not): mean over each interval (line), min-max (band), "
+                 "the band the law settles in (grey); right: 40 ms at full rate", fontsize=10)
+    save(fig, "sliding_variables.png")

@@ -29,7 +29,9 @@ def fly(exp, knots, ctrl):
     items = mission_items(cfg["trajectory_obj"], DURATION, 0.1, knots, 1)
     r = simulate(sc, dict(cfg["params"], CTRL_TYPE=ctrl), items, DURATION, seed=SEED)
     truth = np.ascontiguousarray(np.asarray(r["truth"]).view("<f8").reshape(len(r["truth"]), -1))
-    return truth, np.ascontiguousarray(r["reference"]), float(r["energy"])
+    # the reference's first six columns (x, y, z, phi_c, theta_c, r_psi) are what was recorded;
+    # later columns (the sliding variables) were added afterwards
+    return truth, np.ascontiguousarray(r["reference"][:, :6]), float(r["energy"])
 
 
 def digest(truth, ref, energy):

@@ -180,3 +180,27 @@ def test_experiment_moves_the_gust_window_into_a_short_mission(tmp_path):
     d = load(str(tmp_path / "moved" / "PD.truth.npy"))
     tf, F = d["t_flight"], np.abs(np.stack([d["delta_x"], d["delta_y"], d["delta_z"]], 1)).sum(1)
     assert np.all(F[(tf >= 1.0) & (tf < 2.0)] > 0) and np.all(F[(tf >= 0) & (tf < 1.0)] == 0)
+
+
+def test_figures_draw_what_really_happened(circle_run):
+    """The ISMC's yaw torque alternates +-7 N m every millisecond with a mean near 0: the control
+    inputs figure must show that (its 50 Hz telemetry showed a constant), from the truth log, only
+    over the mission; the sliding variables come from a replay identical to the flight."""
+    import dataclasses
+    from gcs import figures
+    from gcs.experiment import load_config
+    out, res, _, _ = circle_run
+    cfg = load_config(str(out.parent / "exp.yaml"))
+    cfg["controllers"] = list(res["controllers"])
+    P = {}
+    figures.make_all(cfg, res, str(out), plotted=P)
+    ev = P["control_inputs"]["ISMC"]["tau_psi"]["envelope"]
+    assert np.abs(ev["mean"][len(ev["mean"]) // 4:]).max() < 1.5
+    assert ev["min"].min() < -6.5 and ev["max"].max() > 6.5
+    zoom = P["control_inputs"]["ISMC"]["tau_psi"]["zoom"]
+    assert len(zoom) == 40 and (np.abs(np.diff(zoom)) > 10).sum() > 10          # full rate: it switches
+    assert ev["t"].max() <= DURATION and ev["every_s"] <= 0.05
+    for c in ("DSMC", "ISMC"):
+        s = P["sliding_variables"][c]
+        assert s["source"].startswith("1 kHz"), s["source"]
+        assert s["z"]["band"] > 0 and s["z"]["ylim"] < 20 * s["z"]["band"]      # the band's scale

@@ -7,7 +7,8 @@ A controller is a module with (see pd.py, the smallest):
     MEMORY             the names of its memory slots per subsystem (integrators, adaptive gains)
     ANCHOR             the memory slot that a new reference in flight clears (or None)
     PHYSICAL           True if step() returns the physical input (a torque), else v = q u
-    SIGMA, AUX         what its sliding variable and its auxiliary output are (or None)
+    SIGMA, AUX         what its sliding variable and its auxiliary output are (or None);
+                       SIGMA_UNIT {"z": unit, "angle": unit} of the sliding variable (figures)
     PARAMS             its per-subsystem parameter declarations (fc.paramspec)
     GLOBAL_PARAMS      its other parameter declarations
     SUBSYSTEM_LAWS     {subsystem: law module} where another law flies a subsystem (HINF: z by PD)

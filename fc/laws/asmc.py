@@ -28,6 +28,7 @@ MEMORY = ("nu",)
 ANCHOR = None
 PHYSICAL = False
 SIGMA = "s = e' + lambda e (eq. 63)"
+SIGMA_UNIT = {"z": "m/s", "angle": "rad/s"}
 AUX = "adaptive gain nu_hat (eq. 66)"
 _KEYS = ("lambda", "k_s", "kappa1", "kappa2", "eps1")
 _SUFFIX = ("AS_LAM", "AS_KS", "AS_KAP1", "AS_KAP2", "AS_EPS1")

@@ -23,6 +23,7 @@ MEMORY = ("w",)
 ANCHOR = None
 PHYSICAL = False
 SIGMA = "sigma = k1 e + k2 e' + w (eq. 27)"
+SIGMA_UNIT = {"z": "m/s^2", "angle": "rad/s^2"}
 AUX = None
 PARAMS = tuple(per_subsystem([
     Spec("RHO", {"z": 30.0, "phi": 40.0, "theta": 40.0, "psi": 40.0}, 0.0, 1e5, "",

@@ -26,6 +26,7 @@ MEMORY = ("z1", "z2", "e0", "ed0", "started")
 ANCHOR = "started"
 PHYSICAL = False
 SIGMA = "s = G (x - x0 - integral [e', v1] dt) (eq. 55)"
+SIGMA_UNIT = {"z": "m", "angle": "rad"}         # G2 taken in s
 AUX = None
 PARAMS = tuple(per_subsystem([
     Spec("R", {"z": 2.0, "phi": 1.0, "theta": 1.0, "psi": 2.0}, 0.0, 1e5, "", "ISMC gain R (eq. 56)"),
