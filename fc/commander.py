@@ -35,15 +35,9 @@ import time
 from .control import NAMES
 from .flight import Flight
 from .mission import plan_plain
+from .modes import AUTO, HOLD, LAND, MODE_NAMES, OFFBOARD, RTL, TAKEOFF  # noqa: F401 (re-exported)
 from .setpoints import Hold, MinJerkPath, Offboard
 from .trajectory import Trajectory
-
-# custom_mode numbers follow ArduCopter's where a mode matches (MAVProxy names a GENERIC
-# autopilot's modes with ArduCopter's table): LOITER 5 = HOLD, AUTO 3, GUIDED 4 = OFFBOARD,
-# RTL 6, LAND 9; TAKEOFF (100) has no ArduCopter counterpart.
-HOLD, AUTO, OFFBOARD, TAKEOFF, LAND, RTL = 5, 3, 4, 100, 9, 6
-MODE_NAMES = {HOLD: "HOLD", AUTO: "AUTO", OFFBOARD: "OFFBOARD", TAKEOFF: "TAKEOFF", LAND: "LAND",
-              RTL: "RTL"}
 FORCE_DISARM = 21196
 CUSTOM_MODE_ENABLED = 1                      # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 # MAV_RESULT and MAV_SEVERITY values

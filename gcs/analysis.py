@@ -16,6 +16,7 @@ and the FC's 1 kHz energy integral when present.
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 
@@ -82,9 +83,17 @@ class LogError(ValueError):
 
 
 def load_tlog(path: str) -> dict:
-    """Read a telemetry log into arrays (paper frame, z up). Raises LogError with a reason."""
+    """Read a telemetry log into arrays (paper frame, z up). Raises LogError with a reason. A file
+    is parsed once per version (its size and modification time): the experiment's summary, its
+    checks and its figures all read the same arrays."""
     if not os.path.exists(path):
         raise LogError(f"{path}: no such file")
+    st = os.stat(path)
+    return _load_tlog(os.path.abspath(path), st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=8)
+def _load_tlog(path: str, size: int, mtime_ns: int) -> dict:
     from . import tlogread
     try:
         msgs = tlogread.read(path, TLOG_TYPES)

@@ -12,7 +12,10 @@ import argparse
 import json
 import math
 import sys
+import time
 import warnings
+
+T0 = time.monotonic()           # the command's start, for the wall-time breakdowns
 
 SUBS = ("z", "theta", "phi", "psi")
 
@@ -124,7 +127,7 @@ def cmd_experiment(a) -> int:
     from .experiment import run_experiment
     return _guarded("experiment", lambda: run_experiment(
         a.config, a.out, duration=a.duration, controllers=_controllers(a), seed=a.seed,
-        wind_window=a.wind_window),
+        wind_window=a.wind_window, t0=T0),
         "interrupted; processes stopped")
 
 

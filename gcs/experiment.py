@@ -14,13 +14,32 @@ import math
 import os
 import time
 
-from fc.commander import AUTO
+from fc.modes import AUTO
 from fc.laws import IDS as CTRL_IDS
 from fc.params import gains_to_params
 
 from . import analysis
 from .client import Client, GcsError
 from .launcher import LaunchError, Pair
+
+
+class Phases:
+    """Wall time per phase of a run, for the breakdown printed at its end."""
+
+    def __init__(self, t0=None):
+        self.t0 = self.last = t0 if t0 is not None else time.monotonic()
+        self.rows = []
+
+    def done(self, name: str):
+        now = time.monotonic()
+        self.rows.append((name, now - self.last))
+        self.last = now
+
+    def total(self) -> float:
+        return self.last - self.t0
+
+    def line(self) -> str:
+        return ", ".join(f"{n} {s:.1f} s" for n, s in self.rows)
 
 
 class ExperimentError(RuntimeError):
@@ -172,10 +191,13 @@ def _gains_certificates(cfg, log):
         res["synth"] = r
     if cfg["gains_check"]:
         a, e = float(cfg["gains_check"]["alpha"]), float(cfg["gains_check"]["eps"])
+        done = {}
         for sub, p in (("z", "Z"), ("phi", "PHI"), ("theta", "THE"), ("psi", "PSI")):
             k1 = cfg["params"].get(f"{p}_K1", 11.0762)
             k2 = cfg["params"].get(f"{p}_K2", 7.9104)
-            r = verify(k1, k2, a, e)
+            if (k1, k2) not in done:            # the same gains need one certificate
+                done[(k1, k2)] = verify(k1, k2, a, e)
+            r = done[(k1, k2)]
             if not r.get("certified"):
                 raise ExperimentError(f"gains of {sub} ({k1}, {k2}) are not certified by (34) at "
                                       f"alpha = {a}, eps = {e}")
@@ -192,8 +214,25 @@ def write_params_file(path, values: dict, sysid=1, compid=1):
     write(path, values, types, "qgc", sysid, compid)
 
 
+def start_run(cfg, ctrl: str, out_dir: str, seed: int, log=print):
+    """The client listening on the GCS link, then sitl + fc started: (pair, client)."""
+    win = cfg.get("wind_window_arg")
+    pair = Pair(sitl_config=cfg["sitl_path"], seed=seed, truth=os.path.join(out_dir, f"{ctrl}.truth.npy"),
+                link_timeout=20, sitl_args=("--wind-window", *win) if win else (),
+                fc_out=os.path.join(out_dir, f"{ctrl}.fc.log"),
+                sitl_out=os.path.join(out_dir, f"{ctrl}.sitl.log"), log=log)
+    client = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=os.path.join(out_dir, f"{ctrl}.tlog"), log=log)
+    try:
+        pair.start()
+    except BaseException:
+        client.close()
+        pair.stop()
+        raise
+    return pair, client
+
+
 def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
-            items=None) -> dict:
+            items=None, phases=None, started=None) -> dict:
     """One controller's run through three processes. Returns its summary dict."""
     from .trajectories import mission_items
     tr = cfg["trajectory"]
@@ -202,15 +241,10 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
                               int(tr.get("knots_xy", 10)), int(tr.get("knots_z", 1)))
     tlog = os.path.join(out_dir, f"{ctrl}.tlog")
     truth = os.path.join(out_dir, f"{ctrl}.truth.npy")
-    win = cfg.get("wind_window_arg")
-    pair = Pair(sitl_config=cfg["sitl_path"], seed=seed, truth=truth, link_timeout=20,
-                sitl_args=("--wind-window", *win) if win else (),
-                fc_out=os.path.join(out_dir, f"{ctrl}.fc.log"),
-                sitl_out=os.path.join(out_dir, f"{ctrl}.sitl.log"), log=log)
-    client = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=tlog, log=log)
+    pair, client = started if started is not None else start_run(cfg, ctrl, out_dir, seed, log)
+    phases = phases or Phases()
     wall0 = time.monotonic()
     try:
-        pair.start()
 
         def alive():
             try:
@@ -222,6 +256,7 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
         if client.recv(["LOCAL_POSITION_NED"], timeout=15.0) is None:
             alive()
             raise ExperimentError("the FC sends no telemetry: the HIL link to sitl is not running")
+        phases.done(f"{ctrl}: processes up")
         client.capabilities()
         params = client.fetch_params()
         values = dict(cfg["params"])
@@ -240,11 +275,13 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
         write_params_file(os.path.join(out_dir, f"{ctrl}.params"), final)
         log(f"gcs: {ctrl}: {len(values)} parameters set and read back; uploading "
             f"{len(items)} mission items")
+        phases.done("parameters")
         t_up = time.monotonic()
         client.upload_mission(items)
         log(f"gcs: {ctrl}: mission accepted in {time.monotonic() - t_up:.1f} s; AUTO, arming")
         client.set_mode(AUTO)
         client.arm(True)
+        phases.done("mission upload")
         t_fly = time.monotonic()
         last_t, next_report = -1.0, 0.1 * duration
         while True:
@@ -261,6 +298,7 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
             if last_t >= duration - 1e-6:
                 break
         fly_wall = time.monotonic() - t_fly
+        phases.done("flight")
         try:
             client.arm(False, force=True)
         except GcsError as e:
@@ -268,8 +306,10 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
     finally:
         codes = pair.stop()
         client.close()
+    phases.done("stop")
     wall = time.monotonic() - wall0
     res = analysis.analyze(analysis.load_tlog(tlog), duration)
+    phases.done("log analysis")
     res["wall_seconds"] = wall
     res["flight_wall_seconds"] = fly_wall
     res["simulated_seconds"] = duration
@@ -284,7 +324,8 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
 
 
 def run_experiment(config_path: str, out_dir: str, duration=None, controllers=None, seed=None,
-                   log=lambda s: print(s, flush=True), wind_window=None) -> dict:
+                   log=lambda s: print(s, flush=True), wind_window=None, t0=None) -> dict:
+    phases = Phases(t0)
     cfg = load_config(config_path)
     set_wind_window(cfg, wind_window)
     duration = float(duration if duration is not None else cfg["duration"])
@@ -302,21 +343,36 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
     _, note = gust_coverage(cfg, duration)
     if note:
         log(f"gcs: note: {note}")
-    certs = _gains_certificates(cfg, log)
+    phases.done("start-up and config")
+    first = start_run(cfg, ctrls[0], out_dir, seed, log)     # it boots while the gains are checked
+    try:
+        certs = _gains_certificates(cfg, log)
+    except BaseException:
+        first[0].stop()
+        first[1].close()
+        raise
+    phases.done("gain certificates (the first processes booting)")
     results = {}
-    for c in ctrls:
+    for i, c in enumerate(ctrls):
         try:
-            results[c] = fly_one(cfg, c, out_dir, duration, seed, log)
+            results[c] = fly_one(cfg, c, out_dir, duration, seed, log, phases=phases,
+                                 started=first if i == 0 else None)
         except GcsError as e:
             raise ExperimentError(f"{c}: {e}") from None
     from . import report
     summary = report.build_results(cfg, results, certs, duration, seed, out_dir)
+    phases.done("results")
+    written = report.write_report(cfg, summary, out_dir, log)
+    phases.done("figures and report")
+    total = phases.total()
+    summary["wall_time"] = {"seconds": total, "real_time_factor": duration * len(ctrls) / total,
+                            "phases": [{"phase": n, "seconds": s} for n, s in phases.rows]}
     path = os.path.join(out_dir, "results.json")
     with open(path + ".tmp", "w") as f:
         json.dump(summary, f, indent=2, default=report.json_default)
     os.replace(path + ".tmp", path)
-    log(f"gcs: wrote {path}")
-    written = report.write_report(cfg, summary, out_dir, log)
-    for p in written:
+    for p in [path] + written:
         log(f"gcs: wrote {p}")
+    log(f"gcs: {total:.1f} s in all for {duration * len(ctrls):g} s of flight "
+        f"({duration * len(ctrls) / total:.1f}x real time): {phases.line()}")
     return summary

@@ -72,7 +72,7 @@ def _truth(out_dir, r, T):
     p = os.path.join(out_dir, r["truth"])
     if not os.path.exists(p):
         return None
-    d = load(p)
+    d = load(p, mmap=True)
     return d[(d["t_flight"] >= 0) & (d["t_flight"] <= T + 1e-9)]
 
 
@@ -112,13 +112,16 @@ def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
     def title(key, text):
         return f"{text} ({labels[key]})" if key in labels else text
 
-    def save(fig, name):
+    def save(fig, name, **margins):
+        """Fixed margins (a computed tight layout costs a quarter of the figures' time) and a
+        light PNG compression."""
         key = name.split(".")[0]
         if key in labels:   # "Fig. 7" -> fig7_paths_3d.png
             name = labels[key].lower().replace(".", "").replace(" ", "") + "_" + name
         p = os.path.join(out_dir, name)
-        fig.tight_layout()
-        fig.savefig(p, dpi=110)
+        fig.subplots_adjust(**{"left": 0.08, "right": 0.98, "top": 0.93, "bottom": 0.08, "hspace": 0.25,
+                               "wspace": 0.22, **margins})
+        fig.savefig(p, dpi=110, pil_kwargs={"compress_level": 1})
         plt.close(fig)
         written.append(p)
 
@@ -144,7 +147,7 @@ def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
             a.legend(loc="upper left", fontsize=8)
             a.grid(alpha=0.3)
             a.set_xlim(0, T)
-        save(fig, "disturbances.png")
+        save(fig, "disturbances.png", top=0.88, bottom=0.1)
 
     # Fig. 4: translation errors
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
@@ -188,7 +191,7 @@ def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
     for j in range(2):
         ax[2, j].set_xlabel("t (s)")
     ax[2, 0].set_xlim(0, T)
-    save(fig, "attitude.png")
+    save(fig, "attitude.png", left=0.07, wspace=0.15)
 
     # Fig. 6: 3D paths
     fig = plt.figure(figsize=(7, 6))
@@ -207,7 +210,7 @@ def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
     ax.set_zlabel("z (m)")
     ax.legend(fontsize=8)
     ax.set_title(title("paths_3d", "3D paths"))
-    save(fig, "paths_3d.png")
+    save(fig, "paths_3d.png", left=0.02, right=0.95, top=0.92, bottom=0.05)
 
     _fast_figure(plt, save, "control_inputs.png", INPUTS,
                  {c: (d["t_flight"], {k: d[k] for k, _ in INPUTS}) for c, d in truths.items() if d is not None},
@@ -228,7 +231,7 @@ def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         ax.set_xlim(0, T)
-        save(fig, f"{c.lower()}_gains.png")
+        save(fig, f"{c.lower()}_gains.png", top=0.88, bottom=0.15)
     return written
 
 
@@ -265,7 +268,7 @@ def _fast_figure(plt, save, name, rows, series, T, win, z0, what, out):
     ax[-1, 0].set_xlabel("t (s)")
     ax[-1, 1].set_xlabel("t (s)")
     ax[-1, 0].set_xlim(0, T)
-    save(fig, name)
+    save(fig, name, left=0.07, wspace=0.12, top=0.94)
 
 
 def sliding(plt, save, cfg, summary, logs, truths, T, win, z0, out):
@@ -276,7 +279,8 @@ def sliding(plt, save, cfg, summary, logs, truths, T, win, z0, out):
     ctrls = [c for c in logs if any(L.SIGMA for L in _laws(c)) and "ctrl" in logs[c]]
     if not ctrls:
         return
-    fig, ax = plt.subplots(4, 2 * len(ctrls), figsize=(6.5 * len(ctrls), 9), sharex="col",
+    width = max(10.0, 6.5 * len(ctrls))
+    fig, ax = plt.subplots(4, 2 * len(ctrls), figsize=(width, 9), sharex="col",
                            gridspec_kw={"width_ratios": [3, 1] * len(ctrls)})
     ax = np.atleast_2d(ax)
     p = full_params(cfg["params"])
@@ -323,6 +327,7 @@ def sliding(plt, save, cfg, summary, logs, truths, T, win, z0, out):
         ax[-1, 2 * j + 1].set_xlabel("t (s)")
         ax[-1, 2 * j].set_xlim(0, T)
     fig.suptitle("Sliding variables at 1 kHz (an in-process replay identical to the flight, or the "
-                 "telemetry's samples where it is not): mean over each interval (line), min-max (band), "
+                 "telemetry's samples where it is not):\nmean over each interval (line), min-max (band), "
                  "the band the law settles in (grey); right: 40 ms at full rate", fontsize=10)
-    save(fig, "sliding_variables.png")
+    save(fig, "sliding_variables.png", left=0.9 / width, right=1 - 0.15 / width, top=0.89, bottom=0.07,
+         wspace=0.35)

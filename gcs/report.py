@@ -65,7 +65,7 @@ def sliding_reach(t, sigma, tol):
 def truth_summary(path, duration, mass, g):
     """Energy of the applied input and the disturbance statistics from the truth log."""
     from sitl.truthlog import load
-    d = load(path)
+    d = load(path, mmap=True)
     tf = d["t_flight"]
     sel = (tf >= 0) & (tf <= duration + 1e-9)
     d = d[sel]

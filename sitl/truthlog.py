@@ -17,6 +17,7 @@ FIELDS = (["t", "t_flight"]
           + ["landed", "armed"])
 DTYPE = np.dtype([(f, "<f8") for f in FIELDS])
 # where each group starts in a row (the simulator's kernel writes rows by these names)
+# kernel-constants: so fc/common/jit.py's cache fingerprint follows this file
 ROW_T, ROW_TF, ROW_S, ROW_U, ROW_GUST, ROW_DELTA, ROW_LANDED, ROW_ARMED = (
     FIELDS.index(f) for f in ("t", "t_flight", "px", "u_z", "gust_u", "delta_x", "landed", "armed"))
 ROW_LEN = len(FIELDS)
@@ -75,5 +76,6 @@ class TruthLog:
             self.f = None
 
 
-def load(path: str) -> np.ndarray:
-    return np.load(path)
+def load(path: str, mmap: bool = False) -> np.ndarray:
+    """The log's rows; mmap: mapped from the file, read as they are used (large logs)."""
+    return np.load(path, mmap_mode="r" if mmap else None)

@@ -8,7 +8,8 @@ arithmetic in the order written, the results equal plain Python's.
 The cache. numba caches each compiled kernel keyed by its own source file only: a kernel that
 calls a kernel of another file (control_step calls the laws, fc_exchange calls control_step)
 is not recompiled when that other file changes, and would silently run the old code. So the
-cache lives in a directory named by a fingerprint of every kernel source of the project (and
+cache lives in a directory named by a fingerprint of every kernel source of the project (the
+modules that define kernels, @kernel, or mark themselves as holding constants kernels read, and
 of the plug-in modules named in QUAD_LAWS / QUAD_WIND_MODELS): any change to any of them
 starts a fresh cache, compiled once (about 15 s), then loaded in a second. The directory is
 $NUMBA_CACHE_DIR/<fingerprint> when that variable is set, else
@@ -27,6 +28,7 @@ import shutil
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PACKAGES = ("fc", "sitl", "gcs")
 PLUGIN_VARS = ("QUAD_LAWS", "QUAD_WIND_MODELS")
+MARK = b"kernel" + b"-constants"     # in a module whose constants kernels read (sitl/truthlog.py)
 KEEP = 3
 
 
@@ -64,7 +66,7 @@ def fingerprint() -> str:
                 data = f.read()
         except OSError:
             continue
-        if path.startswith(ROOT) and b"kernel" not in data:
+        if path.startswith(ROOT) and b"@kernel" not in data and MARK not in data:
             continue            # no kernel here: its changes cannot make a compiled one stale
         h.update(data)
     return h.hexdigest()[:16]
