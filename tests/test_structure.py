@@ -8,12 +8,12 @@ import sys
 from e2e_helpers import ROOT, env
 
 
-def test_the_readme_parameter_table_is_the_declarations():
+def test_the_documented_parameter_table_is_the_declarations():
     from fc.params import markdown
-    readme = pathlib.Path(ROOT, "README.md").read_text()
+    readme = pathlib.Path(ROOT, "docs", "PROTOCOL.md").read_text()
     start = readme.index("| Name | Type | Default | Range | Unit | Meaning |")
     end = readme.index("\n\n", start)
-    assert readme[start:end + 1] == markdown(), "README table out of date: python -m fc.params prints it"
+    assert readme[start:end + 1] == markdown(), "docs/PROTOCOL.md's table out of date: python -m fc.params prints it"
 
 
 def _imports(pkg):
