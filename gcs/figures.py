@@ -191,7 +191,7 @@ def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
     for j in range(2):
         ax[2, j].set_xlabel("t (s)")
     ax[2, 0].set_xlim(0, T)
-    save(fig, "attitude.png", left=0.07, wspace=0.15)
+    save(fig, "attitude.png", left=0.085, wspace=0.15)
 
     # Fig. 6: 3D paths
     fig = plt.figure(figsize=(7, 6))
@@ -330,4 +330,4 @@ def sliding(plt, save, cfg, summary, logs, truths, T, win, z0, out):
                  "telemetry's samples where it is not):\nmean over each interval (line), min-max (band), "
                  "the band the law settles in (grey); right: 40 ms at full rate", fontsize=10)
     save(fig, "sliding_variables.png", left=0.9 / width, right=1 - 0.15 / width, top=0.89, bottom=0.07,
-         wspace=0.35)
+         wspace=0.5)
