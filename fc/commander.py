@@ -67,6 +67,10 @@ class Commander:
         self.sp = None
         self.takeoff_alt = None
 
+    def connect(self, emit):
+        """Where the events go (the router, once the services exist): the flight's too."""
+        self.emit = self.flight.emit = emit
+
     def text(self, text: str, severity=INFO):
         self.emit(("text", text, severity))
 

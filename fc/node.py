@@ -48,7 +48,7 @@ class Node:
         self.services = [S(ctx) for S in SERVICES]
         ctx.services.update({s.NAME: s for s in self.services})
         self.router = ctx.router = Router(self.services, gcs.mav.srcSystem, self.out)
-        self.commander.emit = self.commander.flight.emit = self.router.event   # events to the services
+        self.commander.connect(self.router.event)          # its events go to the services
         self.streams = ctx.services["streams"]
 
     def after_state(self, time_usec: int, s):

@@ -218,7 +218,6 @@ def cmd_params(a) -> int:
 
 
 def cmd_launch(a) -> int:
-    import time
     from fc.common.link import parse_endpoint
     from .launcher import Pair
     try:

@@ -186,7 +186,6 @@ def test_figures_draw_what_really_happened(circle_run):
     """The ISMC's yaw torque alternates +-7 N m every millisecond with a mean near 0: the control
     inputs figure must show that (its 50 Hz telemetry showed a constant), from the truth log, only
     over the mission; the sliding variables come from a replay identical to the flight."""
-    import dataclasses
     from gcs import figures
     from gcs.experiment import load_config
     out, res, _, _ = circle_run
