@@ -34,6 +34,7 @@ G_LEN = G_SUB + 4 * G_BLOCK
 # M: the four law blocks, then r_phi, r_phi', r_theta, r_theta'
 M_FILT = 4 * M_BLOCK
 M_LEN = M_FILT + 4
+TWO_PI = 2.0 * math.pi
 # the outputs of control_step, in order
 OUT_U, OUT_REF_ATT, OUT_REF_ATT_RATE, OUT_CMD_ATT, OUT_SIGMA, OUT_UZZ, OUT_ERR, OUT_AUX, OUT_LEN = \
     0, 4, 7, 10, 12, 16, 17, 20, 24
@@ -124,7 +125,11 @@ def control_step(G, M, s, ref, h):
     rth, rthd, rthdd = command_filter(G[G_W2], G[G_C2], M[f + 2], M[f + 3], th_c, h)
     M[f], M[f + 1], M[f + 2], M[f + 3] = rph, rphd, rth, rthd
     # 4. attitude subsystems (v = q u -> u = v / q = v J, unless the law gives the torque)
-    ea = (phi - rph, theta - rth, psi - rpsi)
+    # the yaw error the short way round: psi comes from a quaternion, within (-pi, pi], while the
+    # reference may be anywhere (an unwrapped trajectory, an offboard setpoint at +-pi)
+    eps = psi - rpsi
+    eps -= TWO_PI * math.floor((eps + math.pi) / TWO_PI)
+    ea = (phi - rph, theta - rth, eps)
     vph, _, sig_ph, aux_ph = _law(G, M, 1, ea[0], s[9] - rphd, rphdd, h, ea)
     vth, _, sig_th, aux_th = _law(G, M, 2, ea[1], s[10] - rthd, rthdd, h, ea)
     vps, _, sig_ps, aux_ps = _law(G, M, 3, ea[2], s[11] - rpsid, rpsidd, h, ea)

@@ -9,17 +9,25 @@ Encoding of a timed trajectory as a standard mission (MISSION_ITEM_INT, mission_
   items 1..N MAV_CMD_NAV_WAYPOINT (16), frame MAV_FRAME_LOCAL_NED: x, y = north, east in
              metres * 1e4, z = down in metres, param4 = yaw in degrees (NED; NaN = 0);
              waypoint i is reached at t = param4(item 0) + (i - 1) * dt.
-A mission without the timing item is a plain waypoint mission (as made in QGroundControl or
-MAVProxy), flown from wherever the vehicle is when the mission starts, in minimum-jerk legs at
-the cruise speed MIS_SPEED (fc/setpoints.py), stopping at each waypoint:
+A mission without the timing item is a plain waypoint mission (as made in QGroundControl,
+MAVProxy or MAVSDK), flown from wherever the vehicle is when the mission starts, in minimum-jerk
+legs at the cruise speed MIS_SPEED (fc/setpoints.py), stopping at each waypoint; started on the
+ground without a takeoff item, it first climbs straight up to the first waypoint's altitude (at
+least MIS_TAKEOFF_ALT), as PX4 does:
   NAV_WAYPOINT (16)            fly to x, y, z; hold param1 s; param4 yaw (deg, NaN: keep)
   NAV_LOITER_TIME (19)         fly there, hold param1 s
   NAV_LOITER_UNLIM (17)        fly there and hold (the mission ends there)
-  NAV_TAKEOFF (22)             climb to z above the current position
+  NAV_TAKEOFF (22)             climb to z straight above the current position
   NAV_LAND (21)                (fly over x, y if given, then) descend at LAND_SPEED and disarm
-  NAV_RETURN_TO_LAUNCH (20)    fly back over the home position, then land
-  DO_CHANGE_SPEED (178)        param2 = new cruise speed (m/s)
-  other DO_ / CONDITION_ items are accepted and skipped; other NAV items are refused.
+  NAV_RETURN_TO_LAUNCH (20)    climb to RTL_RETURN_ALT above home, fly over home, land, disarm
+  NAV_DELAY (93)               hold where it is for param1 s (a time of day, param1 = -1: refused)
+  DO_CHANGE_SPEED (178)        param2 = new cruise speed (m/s; -1: unchanged)
+  payload items (camera, gimbal, servo, relay: PAYLOAD) are accepted with a warning at upload and
+  skipped (this vehicle carries none); every other item is refused at upload
+  (MAV_MISSION_UNSUPPORTED), so that a mission is never flown other than it says (DO_JUMP,
+  DO_SET_HOME, CONDITION_* would change the path or the home).
+Every item, DO items included, is reported reached (MISSION_ITEM_REACHED) as the mission passes
+it, the last one when the mission ends (fc/services/missions.py).
 Frames: MAV_FRAME_LOCAL_NED (x, y in m * 1e4), MAV_FRAME_GLOBAL(_INT) (AMSL altitude) and
 MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT) (altitude above home), converted around the home position
 (parameters HOME_LAT, HOME_LON, HOME_ALT), MAV_FRAME_MISSION for items without a position.
@@ -146,7 +154,18 @@ GLOBAL_FRAMES = {mavlink.MAV_FRAME_GLOBAL: "amsl", mavlink.MAV_FRAME_GLOBAL_INT:
 NAV_POSITIONAL = {mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME,
                   mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_CMD_NAV_TAKEOFF,
                   mavlink.MAV_CMD_NAV_LAND}
-NAV_OTHER = {mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH}
+NAV_OTHER = {mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_NAV_DELAY}
+# items that act on a payload only: accepted and skipped (no camera, gimbal, servo or relay here)
+PAYLOAD = {mavlink.MAV_CMD_DO_MOUNT_CONTROL, mavlink.MAV_CMD_DO_MOUNT_CONFIGURE,
+           mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+           mavlink.MAV_CMD_IMAGE_START_CAPTURE, mavlink.MAV_CMD_IMAGE_STOP_CAPTURE,
+           mavlink.MAV_CMD_VIDEO_START_CAPTURE, mavlink.MAV_CMD_VIDEO_STOP_CAPTURE,
+           mavlink.MAV_CMD_DO_SET_CAM_TRIGG_DIST, mavlink.MAV_CMD_DO_DIGICAM_CONTROL,
+           mavlink.MAV_CMD_DO_DIGICAM_CONFIGURE, mavlink.MAV_CMD_DO_SET_SERVO,
+           mavlink.MAV_CMD_DO_SET_RELAY, mavlink.MAV_CMD_DO_REPEAT_SERVO,
+           mavlink.MAV_CMD_DO_REPEAT_RELAY, mavlink.MAV_CMD_SET_CAMERA_ZOOM,
+           mavlink.MAV_CMD_SET_CAMERA_FOCUS, mavlink.MAV_CMD_DO_TRIGGER_CONTROL,
+           mavlink.MAV_CMD_SET_CAMERA_MODE, mavlink.MAV_CMD_DO_SET_ROI_NONE}
 
 
 def item_position(it, home):
@@ -167,7 +186,7 @@ def item_position(it, home):
 
 def validate_plain(items, home=(0.0, 0.0, 0.0)):
     """Check a plain waypoint mission; returns the list of warnings (skipped items)."""
-    warnings = []
+    warnings, skipped = [], []
     if not items:
         raise MissionInvalid(mavlink.MAV_MISSION_INVALID, "empty mission")
     for it in items:
@@ -187,25 +206,47 @@ def validate_plain(items, home=(0.0, 0.0, 0.0)):
             if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) and \
                     not (math.isfinite(it.param1) and it.param1 >= 0):
                 raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: hold time must be >= 0")
+            if c == mavlink.MAV_CMD_NAV_DELAY and not (math.isfinite(it.param1) and 0 <= it.param1 <= 86400):
+                raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM1,
+                                     f"item {it.seq}: NAV_DELAY needs a delay in s (0 to 86400) in param1; "
+                                     "a time of day is not supported")
         elif c == mavlink.MAV_CMD_DO_CHANGE_SPEED:
-            if not (math.isfinite(it.param2) and (it.param2 > 0 or it.param2 == -1)):
-                raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM2, f"item {it.seq}: speed must be > 0")
+            if not (math.isfinite(it.param2) and (0 < it.param2 <= 20.0 or it.param2 == -1)):
+                raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM2,
+                                     f"item {it.seq}: speed {it.param2} m/s must be in (0, 20] or -1")
         elif c == CMD_TRAJ_TIMING:
             raise MissionInvalid(mavlink.MAV_MISSION_INVALID_SEQUENCE,
                                  f"item {it.seq}: the trajectory timing item must be item 0")
-        elif 176 <= c <= 299 or 112 <= c <= 159:     # DO_ and CONDITION_ commands
-            warnings.append(f"item {it.seq}: command {c} is skipped")
+        elif c in PAYLOAD:
+            skipped.append(it.seq)
         else:
-            raise MissionInvalid(mavlink.MAV_MISSION_UNSUPPORTED, f"item {it.seq}: command {c} not supported")
+            name = mavlink.enums["MAV_CMD"][c].name if c in mavlink.enums["MAV_CMD"] else str(c)
+            raise MissionInvalid(mavlink.MAV_MISSION_UNSUPPORTED,
+                                 f"item {it.seq}: {name} is not supported in a mission on this vehicle")
+    if skipped:
+        warnings.append(f"items {', '.join(map(str, skipped[:10]))}{' ...' if len(skipped) > 10 else ''}: "
+                        "camera / gimbal / servo commands skipped (no payload on this vehicle)")
     return warnings
 
 
-def plan_plain(items, start, yaw, home, speed, land_speed, start_seq=0):
-    """Build the legs of a plain mission from the vehicle's position (paper frame).
+def plan_plain(items, start, yaw, home, speed, land_speed, start_seq=0, takeoff_alt=None,
+               home_local=(0.0, 0.0, 0.0), rtl_alt=1.0):
+    """Build the legs of a plain mission from the vehicle's position (paper frame); home is the
+    origin (lat, lon, alt AMSL) the item frames refer to, home_local where RTL returns to.
+    takeoff_alt (on the ground only): climb straight up first unless the mission takes off.
     Returns (path, ends_with_landing)."""
     path = MinJerkPath(start, yaw)
     cur = list(start)
     land = False
+    if takeoff_alt is not None:
+        first = next((it for it in items if it.seq >= start_seq and
+                      (it.command in NAV_POSITIONAL or it.command in NAV_OTHER)), None)
+        if first is not None and first.command in (mavlink.MAV_CMD_NAV_WAYPOINT,
+                                                   mavlink.MAV_CMD_NAV_LOITER_TIME,
+                                                   mavlink.MAV_CMD_NAV_LOITER_UNLIM):
+            z = max(item_position(first, home)[2], start[2] + takeoff_alt)
+            path.add((cur[0], cur[1], z), speed, seq=first.seq)
+            cur = list(path.end)
     for it in items:
         if it.seq < start_seq:
             continue
@@ -216,9 +257,15 @@ def plan_plain(items, start, yaw, home, speed, land_speed, start_seq=0):
         if c not in NAV_POSITIONAL and c not in NAV_OTHER:
             continue
         yaw_i = -math.radians(it.param4) if math.isfinite(it.param4) and c != mavlink.MAV_CMD_NAV_TAKEOFF else None
+        if c == mavlink.MAV_CMD_NAV_DELAY:
+            path.add(tuple(cur), speed, seq=it.seq, hold=it.param1)
+            continue
         if c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            path.add((0.0, 0.0, cur[2]), speed, seq=it.seq)
-            path.add((0.0, 0.0, -0.3), land_speed, seq=it.seq)
+            hx, hy, hz = home_local
+            up = max(cur[2], hz + rtl_alt)
+            path.add((cur[0], cur[1], up), speed, seq=it.seq)
+            path.add((hx, hy, up), speed, seq=it.seq)
+            path.add((hx, hy, -0.3), land_speed, seq=it.seq)
             land = True
             break
         p = item_position(it, home)

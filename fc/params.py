@@ -46,15 +46,18 @@ def _declare():
     P.append(Param("MIS_SPEED", REAL32, 2.0, 0.1, 20.0, "m/s",
                    "cruise speed of plain waypoint missions, takeoff and return"))
     P.append(Param("LAND_SPEED", REAL32, 0.7, 0.1, 5.0, "m/s", "descent speed when landing"))
-    P.append(Param("TKO_ALT", REAL32, 2.5, 0.2, 100.0, "m",
-                   "takeoff altitude when MAV_CMD_NAV_TAKEOFF gives none"))
+    P.append(Param("MIS_TAKEOFF_ALT", REAL32, 2.5, 0.2, 100.0, "m",
+                   "takeoff altitude above home (TAKEOFF mode, NAV_TAKEOFF without one, missions "
+                   "started on the ground); PX4's name, which MAVSDK and QGC set"))
+    P.append(Param("RTL_RETURN_ALT", REAL32, 1.0, 0.0, 150.0, "m",
+                   "RTL climbs to at least this height above home before it flies home (PX4's name)"))
     P.append(Param("OFB_LOSS_T", REAL32, 1.0, 0.1, 60.0, "s",
                    "offboard setpoint loss timeout (simulation time): then HOLD"))
     P.append(Param("HOME_LAT", INT32, 473977420, -900000000, 900000000, "degE7",
-                   "latitude of the local origin (home) for global frames"))
+                   "latitude of the local origin (GPS_GLOBAL_ORIGIN) for global frames"))
     P.append(Param("HOME_LON", INT32, 85455940, -1800000000, 1800000000, "degE7",
-                   "longitude of the local origin (home)"))
-    P.append(Param("HOME_ALT", REAL32, 488.0, -500.0, 9000.0, "m", "altitude AMSL of the home"))
+                   "longitude of the local origin"))
+    P.append(Param("HOME_ALT", REAL32, 488.0, -500.0, 9000.0, "m", "altitude AMSL of the local origin"))
     return P
 
 

@@ -157,6 +157,7 @@ def _rss_mb(pid):
 
 def lockstep(duration, out_dir, tag="bench"):
     """A flight of the circle (ISMC) through real processes: RTF, start-up and memory."""
+    from fc.modes import MISSION
     from gcs.client import Client
     from gcs.experiment import load_config
     from gcs.launcher import Pair
@@ -180,7 +181,7 @@ def lockstep(duration, out_dir, tag="bench"):
         for k, v in dict(cfg["params"], CTRL_TYPE=2).items():
             c.set_param(k, v)
         c.upload_mission(mission_items(cfg["trajectory_obj"], duration, 0.1, 10, 1))
-        c.set_mode(3)
+        c.set_mode(MISSION)
         c.arm(True)
         tf = time.perf_counter()
         rss = {"fc": 0.0, "sitl": 0.0}

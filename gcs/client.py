@@ -20,6 +20,7 @@ from pymavlink import mavutil  # noqa: E402
 mavutil.set_dialect("common")
 mavlink = mavutil.mavlink
 import fc.protocol_version  # noqa: E402,F401  (registers PROTOCOL_VERSION with the parser)
+from fc.modes import split  # noqa: E402
 
 _MAP = mavlink.mavlink_map
 _mcrf4xx = crc16.mcrf4xx
@@ -183,9 +184,11 @@ class Client:
             raise GcsError(f"command {mavlink.enums['MAV_CMD'][cmd].name}: no COMMAND_ACK after {retries} tries")
         return None
 
-    def set_mode(self, custom_mode: int):
+    def set_mode(self, mode: int):
+        """A flight mode of fc/modes.py (PX4's custom-mode layout): DO_SET_MODE (base, main, sub)."""
+        main, sub = split(mode)
         return self.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                            custom_mode)
+                            main, sub)
 
     def arm(self, arm=True, force=False):
         return self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1 if arm else 0,

@@ -106,3 +106,20 @@ def test_outer_loop_inversion_is_exact():
         px = (math.tan(th) * math.cos(psi) + math.tan(ph) * math.sin(psi) / math.cos(th)) * G
         py = (math.tan(th) * math.sin(psi) - math.tan(ph) * math.cos(psi) / math.cos(th)) * G
         assert (px, py) == pytest.approx((ax, ay), abs=1e-9)
+
+
+@pytest.mark.parametrize("ctrl", [PD, DSMC, ISMC, ASMC, HINF])
+def test_yaw_error_is_taken_the_short_way_round(ctrl):
+    """psi arrives from a quaternion, in (-pi, pi]: at the seam the yaw torque must be the one a
+    small error gives, not a turn of 2 pi the other way (an offboard setpoint of 180 deg)."""
+    def torque(psi, rpsi):
+        fc = FlightController(defaults(CTRL_TYPE=ctrl))
+        s = [1, 2, 4, 0, 0, 0, 0, 0, psi, 0, 0, 0]
+        fc.reset(s)
+        for _ in range(5):
+            out = fc.update(s, ((1, 2, 4), (0, 0, 0), (0, 0, 0), rpsi, 0.0, 0.0), 1e-3)
+        return out.u[3]
+    near = torque(0.0, 0.02)                         # 0.02 rad to turn
+    assert near != 0.0
+    assert torque(math.pi - 0.01, -math.pi + 0.01) == pytest.approx(near, rel=1e-6)
+    assert torque(0.3, 0.3 + 6 * math.pi) == pytest.approx(0.0, abs=1e-6)     # unwrapped reference

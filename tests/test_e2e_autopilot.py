@@ -10,6 +10,7 @@ from e2e_helpers import env, start_pair as _start, stop_pair
 from gcs.client import Client, GcsError, mavlink
 from gcs.launcher import free_udp_port
 from fc.mission import Item
+from fc.modes import HOLD, MISSION, OFFBOARD
 
 R = mavlink
 
@@ -120,8 +121,8 @@ def test_takeoff_hold_and_land(pair):
     c, *_ = pair
     c.arm(True)
     c.command(R.MAV_CMD_NAV_TAKEOFF, p7=float("nan"))
-    wait_for(c, lambda m: m.custom_mode == 5 and _armed(m), ["HEARTBEAT"], timeout=60)  # HOLD after
-    # settles at TKO_ALT = 2.5 m and holds there
+    wait_for(c, lambda m: m.custom_mode == HOLD and _armed(m), ["HEARTBEAT"], timeout=60)  # HOLD after
+    # settles at MIS_TAKEOFF_ALT = 2.5 m and holds there
     wait_for(c, lambda m: abs(m.z + 2.5) < 0.03 and abs(m.vz) < 0.05, ["LOCAL_POSITION_NED"], timeout=30)
     c.command(R.MAV_CMD_NAV_LAND)
     wait_for(c, lambda m: not _armed(m), ["HEARTBEAT"], timeout=90)
@@ -140,7 +141,7 @@ def test_plain_waypoint_mission_in_global_frames(pair):
              Item(3, F, R.MAV_CMD_NAV_WAYPOINT, 0, 1, 1.0, 0, 0, float("nan"), lat0 + 300, lon0 + 400, 4.0),
              Item(4, F, R.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, float("nan"), 0, 0, 0.0)]
     c.upload_mission(items)
-    c.set_mode(3)
+    c.set_mode(MISSION)
     c.arm(True)
     reached = set()
     north_max = 0.0
@@ -179,11 +180,11 @@ def test_offboard_and_its_loss_failsafe(pair):
         c.conn.mav.set_position_target_local_ned_send(0, ts, tc, R.MAV_FRAME_LOCAL_NED, mask_pos,
                                                       n, e, d, 0, 0, 0, 0, 0, 0, 0, 0)
     with pytest.raises(GcsError, match="DENIED"):
-        c.set_mode(4)                  # no setpoints yet
+        c.set_mode(OFFBOARD)           # no setpoints yet
     for _ in range(5):
         sp(2.0, -3.0, -2.0)
         time.sleep(0.05)
-    c.set_mode(4)
+    c.set_mode(OFFBOARD)
     c.arm(True)
     end = time.monotonic() + 60
     lp = None
@@ -194,7 +195,7 @@ def test_offboard_and_its_loss_failsafe(pair):
             break
     assert lp is not None and abs(lp.z + 2.0) < 0.02
     # stop streaming: after OFB_LOSS_T of simulation time the FC falls back to HOLD
-    hb = wait_for(c, lambda m: m.custom_mode == 5, ["HEARTBEAT"], timeout=30)
+    hb = wait_for(c, lambda m: m.custom_mode == HOLD, ["HEARTBEAT"], timeout=30)
     assert _armed(hb)
     assert any("lost" in t for t in c.texts)
 

@@ -5,6 +5,7 @@ import time
 
 import pytest
 
+from fc.modes import MISSION
 from gcs.client import GcsError, mavlink
 from gcs.trajectories import Circle, mission_items
 
@@ -54,7 +55,7 @@ def test_commands_refused_cleanly(pair):
     c, *_ = pair
     c.upload_mission([])          # clear
     with pytest.raises(GcsError, match="DENIED"):
-        c.set_mode(3)             # AUTO without a mission
+        c.set_mode(MISSION)       # MISSION without a mission
     with pytest.raises(GcsError, match="DENIED"):
         c.command(mavlink.MAV_CMD_MISSION_START)
     m = c.command(mavlink.MAV_CMD_NAV_LOITER_UNLIM, check=False)

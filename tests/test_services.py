@@ -1,13 +1,18 @@
 """Each MAVLink microservice of the FC on its own, through the router, with fake messages and a fake
 clock (tests/fake_fc.py): no sockets, no simulator process."""
+import math
 import struct
 
 import pytest
 
 from fake_fc import HOVER, R, FakeFC
+from fc.modes import HOLD, TAKEOFF
 from fc.mission import Item
 from fc.params import PARAMS, ParamStore, f32
 from gcs.trajectories import Circle, mission_items
+
+
+GROUND = tuple(HOVER)          # the fake vehicle starts on the ground
 
 
 @pytest.fixture()
@@ -210,14 +215,82 @@ def test_a_bad_mission_keeps_the_old_one_and_says_why_first(fc):
 def test_timed_mission_progress(fc):
     items = mission_items(Circle(), 1.0, 0.25, 1, 1)           # 5 waypoints every 0.25 s
     _upload(fc, items)
-    fc.command(R.MAV_CMD_DO_SET_MODE, 1, 3)
+    fc.step(1, HOVER)
+    fc.node.services[3].mission_current()
+    cur = fc.new("MISSION_CURRENT")[-1]
+    assert (cur.seq, cur.total, cur.mission_state, cur.mission_mode) == \
+        (0, 6, R.MISSION_STATE_NOT_STARTED, 2)
+    assert fc.command(R.MAV_CMD_DO_SET_MODE, 1, 4, 4) == R.MAV_RESULT_ACCEPTED   # PX4 AUTO.MISSION
     fc.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     fc.new()
     fc.step(1100, HOVER)
     out = fc.new("MISSION_ITEM_REACHED", "MISSION_CURRENT", "STATUSTEXT")
     reached = [m.seq for m in out if m.get_type() == "MISSION_ITEM_REACHED"]
-    assert reached == [1, 2, 3, 4, 5]
+    assert reached == [0, 1, 2, 3, 4, 5]           # the timing item too, and the last
     assert "Mission complete: holding the last waypoint" in fc.texts(out)
+    cur = [m for m in out if m.get_type() == "MISSION_CURRENT"][-1]
+    assert (cur.seq, cur.total, cur.mission_state, cur.mission_mode) == \
+        (5, 6, R.MISSION_STATE_COMPLETE, 1)
+
+
+def test_plain_mission_reports_every_item_do_items_and_the_last(fc):
+    F = R.MAV_FRAME_LOCAL_NED
+    # as MAVSDK's Mission plugin makes them: each waypoint followed by DO_CHANGE_SPEED
+    items = [Item(0, F, 16, 0, 1, 0, 0, 0, math.nan, 0, 0, -1.0),
+             Item(1, 2, 178, 0, 1, 1, 3.0, -1, 0, 0, 0, 0.0),
+             Item(2, F, 16, 0, 1, 0, 0, 0, math.nan, 10000, 0, -1.0),
+             Item(3, 2, 178, 0, 1, 1, 3.0, -1, 0, 0, 0, 0.0)]
+    assert _upload(fc, items) == R.MAV_MISSION_ACCEPTED
+    fc.step(1, GROUND)
+    assert fc.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1) == R.MAV_RESULT_ACCEPTED
+    assert fc.command(R.MAV_CMD_MISSION_START, 0, 0) == R.MAV_RESULT_ACCEPTED
+    fc.new()
+    state = GROUND
+    for _ in range(100):                # the vehicle at the reference, as if flown perfectly
+        fc.step(100, state)
+        state = tuple(fc.node.commander.flight.ref[0]) + (0.0,) * 9
+        if fc.node.commander.finished:
+            break
+    out = fc.new("MISSION_ITEM_REACHED", "MISSION_CURRENT")
+    assert [m.seq for m in out if m.get_type() == "MISSION_ITEM_REACHED"] == [0, 1, 2, 3]
+    last = [m for m in out if m.get_type() == "MISSION_CURRENT"][-1]
+    assert last.mission_state == R.MISSION_STATE_COMPLETE and last.total == 4
+
+
+def test_mode_requests_in_px4s_layout_and_set_mode_message(fc):
+    fc.step(1, GROUND)
+    assert fc.command(R.MAV_CMD_DO_SET_MODE, 1, 4, 2) == R.MAV_RESULT_ACCEPTED       # AUTO.TAKEOFF
+    assert fc.node.commander.mode == TAKEOFF
+    fc.send(fc.gs.set_mode_encode(1, 1, HOLD))      # SET_MODE, as QGroundControl sends it
+    ack = fc.new("COMMAND_ACK")[-1]
+    assert ack.command == R.MAV_CMD_DO_SET_MODE and ack.result == R.MAV_RESULT_ACCEPTED
+    assert fc.node.commander.mode == HOLD
+    assert fc.command(R.MAV_CMD_DO_SET_MODE, 1, 6, 0) == R.MAV_RESULT_DENIED        # no setpoints
+    assert fc.node.commander.mode == HOLD
+    assert fc.command(R.MAV_CMD_DO_SET_MODE, 1, 2, 0) == R.MAV_RESULT_DENIED        # ALTCTL
+    assert "ALTCTL needs manual control input" in "".join(fc.texts(fc.new("STATUSTEXT")))
+
+
+def test_takeoff_altitudes_as_the_clients_send_them(fc):
+    fc.step(1, GROUND)
+    assert fc.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1) == R.MAV_RESULT_ACCEPTED
+    c = fc.node.commander
+    nan = math.nan
+    # COMMAND_LONG param7 is AMSL (PX4, QGroundControl); NaN: MIS_TAKEOFF_ALT (MAVSDK)
+    assert fc.command(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, nan, nan, nan, 5.0) == R.MAV_RESULT_DENIED
+    assert "Takeoff refused: 5.0 m AMSL" in "".join(fc.texts(fc.new("STATUSTEXT")))
+    assert c.mode == HOLD
+    assert fc.command(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, nan, nan, nan, 488.0 + 4.0) == R.MAV_RESULT_ACCEPTED
+    assert c.takeoff_alt == pytest.approx(4.0)
+    assert fc.command(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, nan, nan, nan, nan) == R.MAV_RESULT_ACCEPTED
+    assert c.takeoff_alt == pytest.approx(2.5)
+    # COMMAND_INT: its frame says
+    fc.send(fc.gs.command_int_encode(1, 1, R.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, R.MAV_CMD_NAV_TAKEOFF,
+                                     0, 0, 0, 0, 0, nan, 0, 0, 3.0))
+    assert fc.new("COMMAND_ACK")[-1].result == R.MAV_RESULT_ACCEPTED and c.takeoff_alt == pytest.approx(3.0)
+    fc.send(fc.gs.command_int_encode(1, 1, R.MAV_FRAME_LOCAL_NED, R.MAV_CMD_NAV_TAKEOFF,
+                                     0, 0, 0, 0, 0, nan, 0, 0, 3.0))
+    assert fc.new("COMMAND_ACK")[-1].result == R.MAV_RESULT_DENIED
 
 
 def test_upload_retries_on_the_wall_clock_then_gives_up(fc):
@@ -236,7 +309,8 @@ def test_upload_retries_on_the_wall_clock_then_gives_up(fc):
 def test_heartbeat_says_mode_and_arming(fc):
     fc.node.services[0].heartbeat()
     hb = fc.new("HEARTBEAT")[-1]
-    assert hb.custom_mode == 5 and not hb.base_mode & R.MAV_MODE_FLAG_SAFETY_ARMED
+    assert hb.custom_mode == HOLD == (4 << 16 | 3 << 24) and hb.autopilot == R.MAV_AUTOPILOT_PX4
+    assert not hb.base_mode & R.MAV_MODE_FLAG_SAFETY_ARMED
     assert hb.system_status == R.MAV_STATE_STANDBY and hb.type == R.MAV_TYPE_QUADROTOR
     fc.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     fc.node.services[0].heartbeat()

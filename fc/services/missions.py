@@ -2,15 +2,23 @@
 retries, error codes, the previous mission kept on failure), the current item
 (MISSION_SET_CURRENT, MAV_CMD_DO_SET_MISSION_CURRENT, the MISSION_CURRENT stream) and the
 progress of the mission being flown: MISSION_ITEM_REACHED and MISSION_CURRENT as its legs are
-flown (plain missions) or as its clock passes the waypoints' times (timed trajectories)."""
+flown (plain missions) or as its clock passes the waypoints' times (timed trajectories).
+
+As MAVSDK and QGroundControl read it: MISSION_CURRENT carries the current item, the number of
+items (`total`), the mission state (no mission, not started, active, paused, complete) and
+whether the vehicle is in mission mode; every item is reported reached once, DO items included
+(when the mission moves past them), the last one when the mission ends."""
 from __future__ import annotations
 
 import math
 
-from ..commander import ACCEPTED, DENIED
+from ..commander import ACCEPTED, AUTO, DENIED
 from ..mission import MissionServer
 from .base import R, Service
 
+STATES = {"none": R.MISSION_STATE_NO_MISSION, "not_started": R.MISSION_STATE_NOT_STARTED,
+          "active": R.MISSION_STATE_ACTIVE, "paused": R.MISSION_STATE_PAUSED,
+          "complete": R.MISSION_STATE_COMPLETE}
 PROTOCOL = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
             "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_ACK")
 
@@ -39,6 +47,7 @@ class Missions(Service):
 
     def _new_mission(self, items, traj, t_first, dt):
         self.traj, self.t_first, self.dt = traj, t_first, dt
+        self.cur_wp, self.done = -1, False
         self.ctx.commander.mission_changed(items, traj, t_first, dt)
 
     def _texts(self):
@@ -58,47 +67,68 @@ class Missions(Service):
         return now if self.server.up is not None else math.inf
 
     def mission_current(self):
-        if self.items:
-            self.out.send(self.mav.mission_current_encode(max(self.cur_wp, 0)))
+        c = self.ctx.commander
+        n = len(self.items)
+        seq = min(max(self.cur_wp if self.cur_wp >= 0 else c.cur_seq, 0), max(n - 1, 0))
+        state = STATES[c.mission_state()]
+        self.out.send(self.mav.mission_current_encode(seq, n, state, 1 if c.mode == AUTO else 2))
 
     # ---------------------------------------------------------------- the current item
-    def set_current(self, seq: int):
-        if not 0 <= seq < len(self.items):
+    def set_current(self, seq):
+        if not (0 <= seq < len(self.items) and seq == int(seq)):
+            self.out.text(f"Current item {seq:g} refused: the mission has items 0..{len(self.items) - 1}",
+                          R.MAV_SEVERITY_WARNING)
             return DENIED
+        seq = int(seq)
         self.cur_wp = seq
-        self.ctx.commander.restart_mission(seq)
-        self.out.send(self.mav.mission_current_encode(seq))
+        self.done = False
+        self.ctx.commander.set_current(seq)
+        self.mission_current()
         return ACCEPTED
 
     def set_current_msg(self, m, now):
         self.set_current(m.seq)
 
     def set_current_cmd(self, cmd, p, m, now):
-        return self.set_current(int(p[0]))
+        return self.set_current(p[0])
 
     # ---------------------------------------------------------------- progress (commander events)
-    def started(self):
-        self.cur_wp = -1
+    def started(self, first=0):
+        self.cur_wp = first
         self.done = False
+        self.mission_current()
 
     def _reached(self, seq):
         self.out.send(self.mav.mission_item_reached_encode(seq))
 
+    def _advance(self, seq):
+        """The mission moved on to item seq: the items before it (from the current one) were reached."""
+        for k in range(max(self.cur_wp, 0), seq):
+            self._reached(k)
+        self.cur_wp = seq
+        self.mission_current()
+
     def leg(self, seq):
-        if seq != self.cur_wp:
-            if self.cur_wp >= 0:
-                self._reached(self.cur_wp)
-            self.cur_wp = seq
-            self.out.send(self.mav.mission_current_encode(seq))
+        if seq > self.cur_wp:
+            self._advance(seq)
+
+    def _end(self, text=None):
+        if self.done:
+            return
+        self.done = True
+        n = len(self.items)
+        for k in range(max(self.cur_wp, 0), n):
+            self._reached(k)
+        self.cur_wp = n - 1
+        self.mission_current()
+        if text:
+            self.out.text(text)
 
     def landed(self):
-        self._reached(max(self.cur_wp, 0))
+        self._end("Mission complete: landed")
 
     def path_done(self):
-        if not self.done:
-            self.done = True
-            self._reached(max(self.cur_wp, 0))
-            self.out.text("Mission complete: holding the last waypoint")
+        self._end("Mission complete: holding the last waypoint")
 
     def timed(self, tm):
         if self.dt <= 0:
@@ -106,12 +136,7 @@ class Missions(Service):
         n_items = len(self.server.items)
         wp = int(math.floor((tm - self.t_first) / self.dt + 1e-9)) + 1
         wp = max(1, min(wp, n_items - 1))
-        if wp != self.cur_wp:
-            for k in range(max(self.cur_wp, 1), wp):
-                self._reached(k)
-            self.cur_wp = wp
-            self.out.send(self.mav.mission_current_encode(wp))
-        if tm >= self.traj.duration and self.cur_wp == n_items - 1 and not self.done:
-            self.done = True
-            self._reached(n_items - 1)
-            self.out.text("Mission complete: holding the last waypoint")
+        if wp > self.cur_wp:
+            self._advance(wp)
+        if tm >= self.traj.duration and self.cur_wp == n_items - 1:
+            self._end("Mission complete: holding the last waypoint")

@@ -1,4 +1,5 @@
-"""The vehicle's identity and health: HEARTBEAT (1 Hz of wall time), AUTOPILOT_VERSION,
+"""The vehicle's identity and health: HEARTBEAT (1 Hz of wall time; PX4's autopilot identity and
+mode layout, fc/modes.py), AUTOPILOT_VERSION,
 PROTOCOL_VERSION, SYS_STATUS, EXTENDED_SYS_STATE, HOME_POSITION, GPS_GLOBAL_ORIGIN, and
 MAV_CMD_GET_HOME_POSITION. While the simulator is away (no HIL state for 2 s) SYS_STATUS goes
 out with each heartbeat, and reports the sensors unhealthy."""
@@ -7,7 +8,7 @@ from __future__ import annotations
 import time
 
 from .. import geo, protocol_version
-from ..commander import ACCEPTED, AUTO, HOLD, LAND, OFFBOARD, RTL, TAKEOFF
+from ..commander import ACCEPTED, TEMPORARILY_REJECTED
 from ..common import frames
 from .base import R, Service
 
@@ -53,12 +54,10 @@ class Status(Service):
             R.MAV_MODE_FLAG_STABILIZE_ENABLED
         if c.armed:
             base |= R.MAV_MODE_FLAG_SAFETY_ARMED
-        if c.mode in (AUTO, TAKEOFF, LAND, RTL):
-            base |= R.MAV_MODE_FLAG_AUTO_ENABLED | R.MAV_MODE_FLAG_GUIDED_ENABLED
-        elif c.mode in (HOLD, OFFBOARD):
-            base |= R.MAV_MODE_FLAG_GUIDED_ENABLED
+        base |= R.MAV_MODE_FLAG_AUTO_ENABLED | R.MAV_MODE_FLAG_GUIDED_ENABLED   # every mode here is (as PX4's)
         status = R.MAV_STATE_ACTIVE if c.armed else R.MAV_STATE_STANDBY
-        self.out.send(self.mav.heartbeat_encode(R.MAV_TYPE_QUADROTOR, R.MAV_AUTOPILOT_GENERIC,
+        # PX4's identity and custom-mode layout (fc/modes.py): the one every common client decodes
+        self.out.send(self.mav.heartbeat_encode(R.MAV_TYPE_QUADROTOR, R.MAV_AUTOPILOT_PX4,
                                                 base, c.mode, status))
 
     def autopilot_version(self):
@@ -82,6 +81,8 @@ class Status(Service):
 
     def home_position(self):
         c = self.ctx.commander
+        if not c.home_set:              # no position yet: no home (as PX4, until its first fix)
+            return
         n, e, d = frames.pos_to_ned(*c.home_local)
         lat, lon, alt = geo.ned_to_global(n, e, d, c.origin())
         self.out.send(self.mav.home_position_encode(int(round(lat * 1e7)), int(round(lon * 1e7)),
@@ -94,5 +95,7 @@ class Status(Service):
                                                         int(alt * 1000), int(time.time() * 1e6)))
 
     def get_home_position(self, cmd, p, m, now):
+        if not self.ctx.commander.home_set:
+            return TEMPORARILY_REJECTED
         return ACCEPTED, self.home_position     # HOME_POSITION follows the COMMAND_ACK
 
