@@ -2,7 +2,7 @@
 
 For each controller: pick free ports, start `fc` and `sitl` as separate processes, wait for the
 autopilot's heartbeat and for the HIL link, upload the gains with PARAM_SET (each read back),
-upload the trajectory with the mission protocol, select AUTO and arm (the mission starts on the
+upload the trajectory with the mission protocol, select MISSION mode and arm (the mission starts on the
 arming step), log every message to DIR/<controller>.tlog until the mission time reaches the
 duration, disarm, stop both processes, then analyse. Finally DIR/results.json, DIR/report.md
 and the figures.
@@ -14,7 +14,7 @@ import math
 import os
 import time
 
-from fc.modes import AUTO
+from fc.modes import MISSION
 from fc.laws import IDS as CTRL_IDS
 from fc.params import gains_to_params
 
@@ -278,8 +278,8 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
         phases.done("parameters")
         t_up = time.monotonic()
         client.upload_mission(items)
-        log(f"gcs: {ctrl}: mission accepted in {time.monotonic() - t_up:.1f} s; AUTO, arming")
-        client.set_mode(AUTO)
+        log(f"gcs: {ctrl}: mission accepted in {time.monotonic() - t_up:.1f} s; MISSION mode, arming")
+        client.set_mode(MISSION)
         client.arm(True)
         phases.done("mission upload")
         t_fly = time.monotonic()

@@ -7,7 +7,7 @@ through the HIL_ACTUATOR_CONTROLS rounding (fc.common.hil.roundtrip_controls) in
 step (sitl.simulator.sim_apply, on the simulator's arrays), with the wind model's draws taken from the same
 generator in the same order. The
 simulator is armed on the first step, which is when the mission starts in `gcs experiment`
-(AUTO, then arm). So a run here reproduces the three-process run's truth log bit for bit
+(MISSION mode, then arm). So a run here reproduces the three-process run's truth log bit for bit
 (tests/test_e2e.py), and it is the loop `run_kernel` that numba compiles around the very
 kernels the processes call one by one.
 

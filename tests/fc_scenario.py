@@ -142,7 +142,7 @@ class Driver:
         if kind == "LONG":
             self.send(self.mav.command_long_encode(1, 1, cmd, 0, *p))
         else:
-            self.send(self.mav.command_int_encode(1, 1, R.MAV_FRAME_LOCAL_NED, cmd, 0, 0, *p[:4],
+            self.send(self.mav.command_int_encode(1, 1, R.MAV_FRAME_GLOBAL_INT, cmd, 0, 0, *p[:4],
                                                   int(p[4]), int(p[5]), p[6]))
         self.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == cmd)
         self.barrier()
@@ -270,9 +270,11 @@ def scenario(d: Driver):
     d.command(R.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 100000)
     d.command(R.MAV_CMD_PREFLIGHT_STORAGE, 1)       # no storage file: denied
     d.command(R.MAV_CMD_MISSION_START)              # no mission
-    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3)   # AUTO, no mission
-    d.command(R.MAV_CMD_DO_SET_MODE, 0, 3)                                       # no custom flag
+    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 4)   # MISSION, no mission
+    d.command(R.MAV_CMD_DO_SET_MODE, 0, 4, 3)                                       # no custom flag
     d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 77)
+    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3)      # POSCTL: no sticks
+    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4)      # AUTO without a sub mode (ArduCopter's GUIDED)
     d.command(R.MAV_CMD_NAV_LAND)                   # not armed
     d.command(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 490.0)   # not armed
     d.command(R.MAV_CMD_NAV_LOITER_UNLIM)           # unsupported
@@ -284,7 +286,7 @@ def scenario(d: Driver):
     # a plain waypoint mission: upload, download, AUTO, arm; set current; RTL lands it
     d.upload(plain_mission())
     d.download()
-    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3)
+    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 4)
     d.until(0.5)
     d.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     d.until(2.5)
@@ -294,18 +296,23 @@ def scenario(d: Driver):
     d.send(d.mav.mission_set_current_encode(1, 1, 3))
     d.barrier()
     d.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 0)    # in the air: denied
+    d.until(3.5)
+    d.send(d.mav.set_mode_encode(1, 1, 4 << 16 | 3 << 24))   # SET_MODE HOLD: the mission pauses
+    d.barrier()
+    d.until(4.0)
+    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 4)  # resumes at item 3
     d.until(4.5)
     d.upload(plain_mission()[:2])                   # refused while flying
     d.until(20.0)                                    # RTL lands and disarms
     d.param_set("Z_K1", 11.0762)
     # takeoff, offboard, loss of setpoints, land
-    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 5)
+    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3)
     d.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     d.command(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 490.0, kind="INT")
     d.until(23.0)
-    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4)   # no setpoints yet
+    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6)   # no setpoints yet
     d.setpoint(pos=(2.5, -3.0, -2.0))
-    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4)
+    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6)
     for k in range(10):
         d.until(23.0 + 0.1 * (k + 1))
         d.setpoint(pos=(2.5 + 0.05 * k, -3.0, -2.0), yaw=0.1 * k)
@@ -319,7 +326,7 @@ def scenario(d: Driver):
     d.upload(mission_items(Circle(), 4.0, 0.1, 10, 1))
     for c in (0, 1, 2, 3, 4):
         d.param_set("CTRL_TYPE", c, INT32)
-        d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3)
+        d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 4)
         d.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         t0 = d.sim.k / 1000.0
         d.until(t0 + 1.0)

@@ -345,3 +345,31 @@ def test_offboard_setpoints_reach_the_commander_in_the_paper_frame(fc):
     fc.send(fc.gs.set_position_target_local_ned_encode(0, 1, 1, R.MAV_FRAME_BODY_NED, 0b110111111000,
                                                        1.0, 2.0, -3.0, 0, 0, 0, 0, 0, 0, 0.5, 0))
     assert fc.cmdr.sp is None                       # only MAV_FRAME_LOCAL_NED
+
+
+def test_reposition_as_qgc_and_mavsdk_send_it(fc):
+    nan = math.nan
+    c = fc.node.commander
+    fc.step(1, GROUND)
+    fc.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert fc.command(R.MAV_CMD_DO_REPOSITION, -1, 1, 0, nan, nan, nan, nan) == R.MAV_RESULT_DENIED
+    assert "not flying" in "".join(fc.texts(fc.new("STATUSTEXT")))          # on the ground
+    air = (2.0, 3.0, 2.0) + (0.0,) * 9
+    fc.step(1, air)
+    # QGroundControl's pause: everything NaN, change mode: hold here
+    assert fc.command(R.MAV_CMD_DO_REPOSITION, -1, 1, 0, nan, nan, nan, nan) == R.MAV_RESULT_ACCEPTED
+    fc.step(2, air)
+    assert c.mode == HOLD and c.flight.ref[0] == pytest.approx((2.0, 3.0, 2.0))
+    # MAVSDK's goto_location: COMMAND_INT, MAV_FRAME_GLOBAL_INT, AMSL, yaw in radians
+    from fc import geo
+    lat = int(round(geo.ned_to_global(5.0, 0.0, 0.0, c.origin())[0] * 1e7))      # 5 m north of the origin
+    fc.send(fc.gs.command_int_encode(1, 1, R.MAV_FRAME_GLOBAL_INT, R.MAV_CMD_DO_REPOSITION, 0, 0,
+                                     -1, 1, 0, math.pi / 2, lat, 85455940, 488.0 + 3.0))
+    assert fc.new("COMMAND_ACK")[-1].result == R.MAV_RESULT_ACCEPTED
+    fc.step(2, air)
+    end, yaw = c.flight.source.end, c.flight.source.end_yaw
+    assert end == pytest.approx((5.0, 0.0, 3.0), abs=0.01) and yaw == pytest.approx(-math.pi / 2)
+    # out of range
+    fc.send(fc.gs.command_int_encode(1, 1, R.MAV_FRAME_GLOBAL_INT, R.MAV_CMD_DO_REPOSITION, 0, 0,
+                                     -1, 1, 0, nan, lat, 85455940, 100.0))
+    assert fc.new("COMMAND_ACK")[-1].result == R.MAV_RESULT_DENIED

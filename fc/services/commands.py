@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 
 from .. import geo
-from ..commander import DENIED, FORCE_DISARM, LAND, RTL, UNSUPPORTED, WARNING
+from ..commander import DENIED, FORCE_DISARM, LAND, RTL, UNSUPPORTED
 from ..common import frames
 from ..modes import split
 from .base import R, Service
@@ -87,11 +87,8 @@ class Commands(Service):
         return z - home_amsl
 
     def takeoff(self, cmd, p, m, now):
-        c = self.ctx.commander
-        if not c.armed:
-            c.text("Takeoff denied: not armed", WARNING)
-            return DENIED
-        return c.takeoff(self._altitude(m, p[6]))
+        # disarmed, it selects TAKEOFF and arming takes off (PX4; QGroundControl's takeoff relies on it)
+        return self.ctx.commander.takeoff(self._altitude(m, p[6]))
 
     def land(self, cmd, p, m, now):
         return self.ctx.commander.set_mode(LAND)

@@ -38,14 +38,16 @@ async def watch_params(ps):
 
 async def main(url, seconds):
     sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
-    await sdk.add_any_connection(url)
     sc = await sdk.server_component()
     ps = ParamServerAsync(sc)
+    ms = MissionRawServerAsync(sc)
+    # subscribe first, connect last: a change that comes early is not missed
+    tasks = [asyncio.ensure_future(watch_missions(ms)), asyncio.ensure_future(watch_params(ps))]
+    await asyncio.sleep(0.3)
     await ps.provide_param_float("TEST_F", 1.5)
     await ps.provide_param_int("TEST_I", 3)
-    ms = MissionRawServerAsync(sc)
+    await sdk.add_any_connection(url)
     say(event="ready")
-    tasks = [asyncio.ensure_future(watch_missions(ms)), asyncio.ensure_future(watch_params(ps))]
     await asyncio.sleep(seconds)
     for t in tasks:
         t.cancel()
