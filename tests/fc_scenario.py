@@ -276,7 +276,9 @@ def scenario(d: Driver):
     d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3)      # POSCTL: no sticks
     d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4)      # AUTO without a sub mode (ArduCopter's GUIDED)
     d.command(R.MAV_CMD_NAV_LAND)                   # not armed
-    d.command(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 490.0)   # not armed
+    d.command(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 490.0)   # not armed: selects TAKEOFF
+    d.command(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0)     # 5 m AMSL: below home, refused
+    d.command(R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3)   # back to HOLD
     d.command(R.MAV_CMD_NAV_LOITER_UNLIM)           # unsupported
     d.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1)    # arm in HOLD on the ground: idle
     d.until(0.3)

@@ -2,7 +2,9 @@
 says exactly what it said when the trace was recorded (tests/data/fc_scenario.json.gz): the same
 GCS messages in the same order, the same HIL answers, the same truth log. Recorded before the
 autopilot was split into a commander and services (which it passed unchanged), then again when
-CTRL gained its t_end field (the only difference: that field). Record it again only for a change
+CTRL gained its t_end field (the only difference: that field), and when the FC took PX4's identity
+and mode layout (modes, takeoff altitudes, mission progress and home as PX4 clients expect them;
+the script's mode requests in PX4's layout). Record it again only for a change
 meant to change what the FC says, and say so in the commit."""
 import gzip
 import json
