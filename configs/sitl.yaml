@@ -9,7 +9,10 @@ vehicle:               # Table 1
   j_psi: 1.2
   g: 9.8               # m/s^2
   thrust_min: 0.0      # N; not in the paper: rotors cannot pull
-  thrust_max: null     # N; null = no limit (the paper sets none)
+  thrust_max: 200.0    # N (null: no limit; the paper sets none), and
+  torque_max: 1000.0   # N m on each axis (null: no limit): bounds the paper's flights never
+                       # reach (36 N and 245 N m at most, the PD's first steps from 3.6 m off the
+                       # path), so that forged or broken controls (1e30 N m) cannot reach the model
   coriolis: none       # C(eta, eta') of eq. (2): not given by the paper; C = 0
 initial:               # Section 4.1
   position: [2.0, 3.0, 0.0]   # m, z up

@@ -41,9 +41,15 @@ def main(argv=None) -> int:
                     print(f"fc: {w}", file=sys.stderr)
                 print(f"fc: parameters loaded from {storage}", flush=True)
             except (OSError, ParamError) as e:
-                print(f"fc: cannot load parameters from {storage}: {e}; using defaults "
-                      "(the file is left as it is)", file=sys.stderr)
-                storage = None
+                # nothing is lost: the file is kept beside, and changes are saved from now on
+                path, bad = storage, f"{storage}.bad"
+                try:
+                    os.replace(storage, bad)
+                    kept = f"kept as {bad}"
+                except OSError as e2:
+                    kept, storage = f"cannot be moved aside ({e2.strerror}): changes will not be saved", None
+                print(f"fc: cannot load parameters from {path}: {e}; using "
+                      f"defaults; the file is {kept}", file=sys.stderr)
     for kv in a.param:
         name, sep, val = kv.partition("=")
         try:
@@ -57,12 +63,27 @@ def main(argv=None) -> int:
         except ParamError as e:
             print(f"fcu: {e}", file=sys.stderr)
             return 2
+    from .control import FlightController
+    try:
+        FlightController(params.gains())
+    except ValueError as e:         # values each in range, together not a controller
+        print(f"fcu: the parameters do not make a controller: {e}", file=sys.stderr)
+        return 2
     try:
         gcs = UdpLink(a.gcs, sysid=a.sysid, compid=1)
-        hil = UdpLink(a.hil, sysid=a.sysid, compid=1)
+        hil = UdpLink(a.hil, sysid=a.sysid, compid=1, relock=2.0)
     except (ValueError, OSError) as e:
         print(f"fc: {e}", file=sys.stderr)
         return 2
+    for name, link in (("GCS", gcs), ("HIL", hil)):
+        host = link.sock.getsockname()[0]
+        if link.kind == "udpin" and host != "127.0.0.1":
+            print(f"fc: WARNING: the {name} link listens on {host}:{link.local_port}, reachable from "
+                  "other hosts, and MAVLink has no authentication here: anyone who reaches it can "
+                  "command the vehicle", file=sys.stderr)
+        elif link.kind == "udpout" and link.peer[0] != "127.0.0.1":
+            print(f"fc: WARNING: the {name} link talks to {link.peer[0]}, another host, without "
+                  "authentication", file=sys.stderr)
     print(f"fc: autopilot sysid {a.sysid}; GCS link {a.gcs} (local port {gcs.local_port}); "
           f"HIL link {a.hil} (port {hil.local_port})", flush=True)
     node = Node(gcs, hil, params, log=lambda s: print(s, flush=True), storage=storage)

@@ -76,9 +76,14 @@ class Item:
 
     @classmethod
     def from_msg(cls, m) -> "Item":
+        """MISSION_ITEM(_INT) -> Item; MissionInvalid for a float item whose x, y do not fit."""
         if m.get_type() == "MISSION_ITEM":   # deprecated float form: convert to the INT form
             local = m.frame in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_OFFSET_NED)
             sc = 1e4 if local else 1e7
+            for v, code in ((m.x, mavlink.MAV_MISSION_INVALID_PARAM5_X),
+                            (m.y, mavlink.MAV_MISSION_INVALID_PARAM6_Y)):
+                if not (math.isfinite(v) and abs(v * sc) < 2 ** 31):
+                    raise MissionInvalid(code, f"item {m.seq}: x / y {v} not a finite position in range")
             x, y = int(round(m.x * sc)), int(round(m.y * sc))
         else:
             x, y = m.x, m.y
@@ -203,8 +208,12 @@ def validate_plain(items, home=(0.0, 0.0, 0.0)):
                 if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) and \
                         (p[0] is None and it.frame != mavlink.MAV_FRAME_LOCAL_NED):
                     raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM5_X, f"item {it.seq}: waypoint without a position")
+                if c == mavlink.MAV_CMD_NAV_TAKEOFF and p[2] is None:
+                    raise MissionInvalid(mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+                                         f"item {it.seq}: NAV_TAKEOFF needs an altitude (a global or "
+                                         "local frame, not MAV_FRAME_MISSION)")
             if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) and \
-                    not (math.isfinite(it.param1) and it.param1 >= 0):
+                    not (math.isfinite(it.param1) and 0 <= it.param1 <= 86400):
                 raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: hold time must be >= 0")
             if c == mavlink.MAV_CMD_NAV_DELAY and not (math.isfinite(it.param1) and 0 <= it.param1 <= 86400):
                 raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM1,
@@ -279,7 +288,8 @@ def plan_plain(items, start, yaw, home, speed, land_speed, start_seq=0, takeoff_
             land = True
             break
         else:
-            tgt = (p[0] if p[0] is not None else cur[0], p[1] if p[1] is not None else cur[1], p[2])
+            tgt = (p[0] if p[0] is not None else cur[0], p[1] if p[1] is not None else cur[1],
+                   p[2] if p[2] is not None else cur[2])       # no position (MAV_FRAME_MISSION): here
             hold = it.param1 if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) else 0.0
             path.add(tgt, speed, yaw_i, seq=it.seq, hold=hold)
             if c == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
@@ -333,7 +343,12 @@ class MissionServer:
             nxt = len(up["items"])
             if m.seq != nxt:
                 return [self._request(nxt)] if m.seq < nxt else []
-            up["items"].append(Item.from_msg(m))
+            try:
+                up["items"].append(Item.from_msg(m))
+            except MissionInvalid as e:         # answered, the upload ended, the old mission kept
+                self.up = None
+                self.text.append(f"Mission rejected: {e}; previous mission kept")
+                return [self._ack(peer, e.code)]
             up["last"], up["tries"] = now, 0
             if len(up["items"]) == up["count"]:
                 items = up["items"]

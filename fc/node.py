@@ -10,6 +10,11 @@ runs when it is due. A plain step of a timed mission is one kernel call, fc_exch
 the state, evaluate the reference, control_step, pack the answer); everything else takes the
 Python path, which says what is wrong with a state it cannot use. A resent state (the answer
 was lost or late) is answered again with the same datagram, never stepped twice.
+
+The HIL link is a bound pair: the simulator's address is learnt from its first valid state
+(fc.common.link), and a state is used only if its time follows the last one's, by at most
+MAX_STEP_US (a new simulator, after 2 s of silence, may start its own clock); anything else is
+counted and reported (STATUSTEXT, the first few and then every 1000th), never stepped.
 """
 from __future__ import annotations
 
@@ -31,6 +36,8 @@ from .services.base import Context, Outbox, R
 from .telemetry import Packer
 from .trajectory import traj_eval
 
+MAX_STEP_US = 100_000       # the largest simulation step a state may follow the last one by
+
 
 class Node:
     """The commander and the services around one GCS link and one HIL link."""
@@ -47,7 +54,7 @@ class Node:
         ctx = Context(self.params, self.commander, self.out, clock, log, storage)
         self.services = [S(ctx) for S in SERVICES]
         ctx.services.update({s.NAME: s for s in self.services})
-        self.router = ctx.router = Router(self.services, gcs.mav.srcSystem, self.out)
+        self.router = ctx.router = Router(self.services, gcs.mav.srcSystem, self.out, gcs.mav.srcComponent)
         self.commander.connect(self.router.event)          # its events go to the services
         self.streams = ctx.services["streams"]
 
@@ -68,8 +75,8 @@ def fc_exchange(buf, rx_pay, rx_f32, G, M, TX, TC, off, TY, src_t0_us, last_tu, 
     the reference at the mission time, control_step, the energy E of eq. (71) advanced, and the
     HIL_ACTUATOR_CONTROLS packed into out. Returns (kind, time_usec, state, reference, outputs,
     h, frame length, energy): kind 1 stepped, 5 the state already answered (time_usec ==
-    last_tu), else unpack_state's code (0 not an ODOMETRY frame, 2 / 3 unusable: the Python
-    path reports those)."""
+    last_tu), 6 a time that does not follow last_tu, else unpack_state's code (0 not an
+    ODOMETRY frame, 2 / 3 unusable): the Python path reports those."""
     code, tu, s = hilcodec.unpack_state(buf, rx_pay, rx_f32)
     z12 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     z24 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -78,6 +85,8 @@ def fc_exchange(buf, rx_pay, rx_f32, G, M, TX, TC, off, TY, src_t0_us, last_tu, 
         return code, tu, s, z12, z24, h_prev, 0, E
     if tu == last_tu:
         return 5, tu, s, z12, z24, h_prev, 0, E
+    if last_tu >= 0 and (tu < last_tu or tu - last_tu > MAX_STEP_US):
+        return 6, tu, s, z12, z24, h_prev, 0, E
     h = (tu - last_tu) * 1e-6 if (last_tu >= 0 and tu > last_tu) else h_prev
     ref = traj_eval(TX, TC, off, TY, (tu - src_t0_us) * 1e-6)
     o = control_step(G, M, s, ref, h)
@@ -99,6 +108,12 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
     socks = [hil_link.sock, gcs.sock]
     steps = 0
     bad = 0
+
+    def reject(why):
+        nonlocal bad
+        bad += 1
+        if bad <= 5 or bad % 1000 == 0:
+            node.out.text(f"HIL state rejected ({bad} so far): {why}", R.MAV_SEVERITY_ERROR)
     gcs_busy = 0    # steps left of reading the GCS socket on every step
     last_tu, last_answer = None, b""
     try:
@@ -116,11 +131,19 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
                 if gcs_busy:
                     gcs_busy -= 1
             else:
-                r, _, _ = select.select(socks, [], [], 0.05)
+                r, _, _ = select.select(socks, [], [], min(0.05, max(0.0, next_tick - time.monotonic())))
                 if hil_link.sock in r:
                     data = hil_link.recv_raw()
             now = time.monotonic()
-            for d in data:
+            for i, d in enumerate(data):
+                if hil_link.addrs and hil_link.addrs[i] != hil_link.peer:
+                    try:
+                        st = hilcodec.parse_state(d)
+                    except ValueError:
+                        st = None
+                    if st is None:
+                        continue            # not a good state: it does not make its sender our peer
+                    hil_link.accept(i)
                 fast = cmdr.fast_step()
                 if fast is not None:    # a plain step of a timed mission: one kernel call
                     kind, tu, s, rf, o, _, n, energy = fc_exchange(
@@ -145,9 +168,7 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
                         st = next((hil.decode_state(m) for m in hil_link.parse(d)
                                    if m.get_type() == "ODOMETRY"), None)
                 except ValueError as e:
-                    bad += 1
-                    if bad <= 5:
-                        node.out.text(f"HIL state rejected: {e}", R.MAV_SEVERITY_ERROR)
+                    reject(str(e))
                     continue
                 if st is None:
                     continue
@@ -155,6 +176,11 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
                 if tu == last_tu:       # the simulator resent a state: our answer was lost or
                     hil_link.send_bytes(last_answer)    # late; answer again, do not step twice
                     continue
+                if last_tu is not None and not (last_tu < tu <= last_tu + MAX_STEP_US):
+                    if flight.sim_alive():
+                        reject(f"time {tu / 1e6:.6f} s does not follow {last_tu / 1e6:.6f} s")
+                        continue
+                    last_tu = None          # a new simulator after a silence: its own clock
                 u, armed = cmdr.on_state(tu, s)
                 last_tu, last_answer = tu, codec.controls(tu, u, armed)
                 hil_link.send_bytes(last_answer)

@@ -91,7 +91,17 @@ class ParamStore:
 
     @staticmethod
     def _coerce(p: Param, v):
-        v = float(v)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            try:
+                v = float(v) if isinstance(v, str) else None
+            except ValueError:
+                v = None
+            if v is None:
+                raise ParamError(f"{p.name}: a number is needed")
+        try:
+            v = float(v)
+        except OverflowError:
+            raise ParamError(f"{p.name}: value out of range") from None
         if not math.isfinite(v):
             raise ParamError(f"{p.name}: value must be finite")
         if p.type == INT32:
@@ -117,22 +127,37 @@ class ParamStore:
             os.fsync(f.fileno())
         os.replace(tmp, path)
 
-    def load_file(self, path: str) -> list:
-        """Load saved values; returns warnings (unknown names, refused values), loses nothing else."""
+    MAX_FILE = 1 << 20        # bytes: a parameter file is a few kB
+
+    @staticmethod
+    def read_file(path: str) -> dict:
+        """A saved parameter file -> {name: value}, or ParamError saying why it is not one (any
+        content: binary, huge, deeply nested, numbers beyond range)."""
         import json
-        with open(path) as f:
-            try:
-                d = json.load(f)
-            except json.JSONDecodeError as e:
-                raise ParamError(f"{path}: not a parameter file ({e})") from None
+        with open(path, "rb") as f:
+            raw = f.read(ParamStore.MAX_FILE + 1)
+        if len(raw) > ParamStore.MAX_FILE:
+            raise ParamError(f"{path}: not a parameter file (over {ParamStore.MAX_FILE} bytes)")
+        try:
+            d = json.loads(raw.decode("utf-8"))
+        except UnicodeDecodeError:
+            raise ParamError(f"{path}: not a parameter file (not UTF-8 text)") from None
+        except (ValueError, RecursionError) as e:     # JSONDecodeError, too many digits, nesting
+            raise ParamError(f"{path}: not a parameter file ({type(e).__name__}: {str(e)[:80]})") from None
         if not isinstance(d, dict):
-            raise ParamError(f"{path}: not a parameter file")
+            raise ParamError(f"{path}: not a parameter file (a JSON object of name: value expected)")
+        return d
+
+    def load_file(self, path: str) -> list:
+        """Load saved values; returns warnings (unknown names, refused values), loses nothing
+        else. ParamError, with nothing changed, if the file is not a parameter file."""
+        d = self.read_file(path)
         warn = []
         for k, v in d.items():
             try:
-                self.set(k, v)
-            except (ParamError, TypeError, ValueError) as e:
-                warn.append(f"{path}: {k}: {e}")
+                self.set(str(k), v)
+            except (ParamError, TypeError, ValueError, OverflowError) as e:
+                warn.append(f"{path}: {str(k)[:40]}: {str(e)[:120]}")
         return warn
 
     def index(self, name: str) -> int:

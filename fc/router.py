@@ -1,7 +1,8 @@
 """The router: it offers each GCS message to the services that declare it (fc/services), hands the
 commander's events to the services that listen for them, finds the service that answers a
 command or builds a message, and ticks the services on the wall clock. A message addressed to
-another system is dropped; one that makes a service fail is reported, never fatal."""
+another system or component is dropped (and counted); one that makes a service fail is
+reported, never fatal."""
 from __future__ import annotations
 
 import math
@@ -10,10 +11,12 @@ from .services.base import R
 
 
 class Router:
-    def __init__(self, services, sysid: int, out):
+    def __init__(self, services, sysid: int, out, compid: int = 1):
         self.services = services
         self.sysid = sysid
+        self.compid = compid
         self.out = out
+        self.not_for_us = 0
         self.messages, self.commands, self.providers, self.events = {}, {}, {}, {}
         self.capabilities = 0
         for s in services:
@@ -32,7 +35,9 @@ class Router:
         """Serve one GCS message; a message that makes a handler fail is reported, not fatal."""
         try:
             tgt_sys = getattr(m, "target_system", None)
-            if tgt_sys not in (None, 0, self.sysid):
+            tgt_comp = getattr(m, "target_component", None)
+            if tgt_sys not in (None, 0, self.sysid) or tgt_comp not in (None, 0, self.compid):
+                self.not_for_us += 1
                 return
             for fn in self.messages.get(m.get_type(), ()):
                 fn(m, now)

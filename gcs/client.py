@@ -119,10 +119,9 @@ class Client:
             if self.tlog_file is not None:   # .tlog: big-endian microseconds, then the packet
                 self.tlog_file.write(stamp + frame)
             if want is None or cls.msgname in want:
-                self._queue.extend(m for m in self.conn.mav.parse_buffer(frame) or ()
-                                   if m.get_type() != "BAD_DATA")
+                self._queue.extend(m for m in self._parse(frame) if m.get_type() != "BAD_DATA")
         if p < n:
-            for m in self.conn.mav.parse_buffer(data[p:]) or ():
+            for m in self._parse(data[p:]):
                 if m.get_type() == "BAD_DATA":
                     self.bad_packets += 1
                     continue
@@ -131,6 +130,17 @@ class Client:
                     self.tlog_file.write(stamp + m.get_msgbuf())
                 if want is None or m.get_type() in want:
                     self._queue.append(m)
+
+    def _parse(self, data: bytes):
+        """pymavlink's parser on these bytes alone: over UDP a datagram is a unit, so a frame
+        cut short at its end must not swallow the start of the next datagram."""
+        mav = self.conn.mav
+        mav.buf, mav.buf_index, mav.have_prefix_error = bytearray(), 0, False
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        out = mav.parse_buffer(data) or []
+        if len(mav.buf) > mav.buf_index:
+            self.bad_packets += 1
+        return out
 
     def _statustext(self, m):
         """Collect STATUSTEXT, joining the chunks of a long one (id != 0, chunk_seq)."""

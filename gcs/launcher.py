@@ -49,6 +49,18 @@ def _tail(path, n=8):
         return ""
 
 
+def die_with_parent():
+    """In a child, before exec: the kernel sends it SIGTERM when the process that started it dies
+    (Linux PR_SET_PDEATHSIG), so that a `kill -9` of `gcs experiment` does not leave `fc` and
+    `sitl` running (and a truth log growing). Elsewhere: nothing (the children stop on a lost link)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)   # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+
+
 class Pair:
     """fc and sitl on one HIL link; the FC's GCS link goes to `gcs` (default
     udpout:127.0.0.1:<gcs_port>). storage: None (--no-storage), a path (--storage), or
@@ -92,7 +104,7 @@ class Pair:
         elif out is not None:
             self.files[name] = open(out, "w")
             kw = {"stdout": self.files[name], "stderr": subprocess.STDOUT}
-        return subprocess.Popen(cmd, env=env(), **kw)
+        return subprocess.Popen(cmd, env=env(), preexec_fn=die_with_parent, **kw)
 
     def start_fc(self):
         self.fc = self._popen("fc", self.fc_cmd)

@@ -22,6 +22,8 @@ def main(argv=None) -> int:
     ap.add_argument("--speed", type=float, default=1.0, help="real-time factor when --realtime")
     ap.add_argument("--truth", default=None, help="write the full-rate truth log (.npy) here")
     ap.add_argument("--truth-every", type=int, default=1, help="log every Nth step (default 1)")
+    ap.add_argument("--truth-max-mb", type=float, default=2048.0,
+                    help="the truth log stops growing at this size, MiB (default 2048: 2.9 h at 1 kHz)")
     ap.add_argument("--duration", type=float, default=None, help="stop after this simulated time, s")
     ap.add_argument("--link-timeout", type=float, default=10.0,
                     help="stop when the FC has not answered for this long, s (default 10)")
@@ -51,7 +53,8 @@ def main(argv=None) -> int:
         print(f"sitl: --fc: {e}", file=sys.stderr)
         return 2
     sim = Simulator(cfg, seed=a.seed)
-    truth = TruthLog(a.truth, every=a.truth_every) if a.truth else None
+    truth = TruthLog(a.truth, every=a.truth_every, max_bytes=a.truth_max_mb * 2 ** 20,
+                     log=lambda s: print(s, flush=True)) if a.truth else None
     seed = cfg.seed if a.seed is None else a.seed
     print(f"sitl: h = {cfg.step * 1e3:g} ms, seed {seed}, wind "
           f"{'on, window %s s' % (list(cfg.wind.window) if cfg.wind.window else 'always') if cfg.wind.enabled else 'off'}; "

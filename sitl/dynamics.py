@@ -43,6 +43,7 @@ class Vehicle:
     g: float = 9.8             # m/s^2
     thrust_min: float = 0.0    # N: rotors cannot pull
     thrust_max: float = math.inf  # N: the paper sets no limit
+    torque_max: float = math.inf  # N m, each of the three torques (the paper sets no limit)
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "Vehicle":
@@ -50,9 +51,12 @@ class Vehicle:
         unknown = set(d) - set(cls.__dataclass_fields__)
         if unknown:
             raise ValueError(f"unknown vehicle key(s): {sorted(unknown)}")
-        if d.get("thrust_max") is None:
-            d["thrust_max"] = math.inf
+        for k in ("thrust_max", "torque_max"):
+            if d.get(k) is None:
+                d[k] = math.inf
         v = cls(**{k: float(x) for k, x in d.items()})
+        if math.isnan(v.thrust_min) or math.isnan(v.thrust_max) or not v.torque_max > 0:
+            raise ValueError("vehicle.thrust_min / thrust_max must be numbers, torque_max > 0")
         for name in ("mass", "j_phi", "j_theta", "j_psi", "g"):
             if not getattr(v, name) > 0:
                 raise ValueError(f"vehicle.{name} must be > 0, got {getattr(v, name)}")
@@ -62,24 +66,30 @@ class Vehicle:
 
     @property
     def params(self) -> tuple:
-        """(mass, j_phi, j_theta, j_psi, g, thrust_min, thrust_max), as the kernels take them."""
+        """(mass, j_phi, j_theta, j_psi, g, thrust_min, thrust_max, torque_max), as the kernels
+        take them."""
         return (float(self.mass), float(self.j_phi), float(self.j_theta), float(self.j_psi),
-                float(self.g), float(self.thrust_min), float(self.thrust_max))
+                float(self.g), float(self.thrust_min), float(self.thrust_max), float(self.torque_max))
 
 
 S12 = "UniTuple(float64, 12)"
-S7 = "UniTuple(float64, 7)"
+S7 = "UniTuple(float64, 8)"     # Vehicle.params
 
 
 @kernel("UniTuple(float64, 4)(" + S7 + ", UniTuple(float64, 4))")
 def clamp_k(vp, u):
-    """Actuator model: total thrust limited to [thrust_min, thrust_max]; torques as commanded."""
+    """Actuator model: total thrust limited to [thrust_min, thrust_max], each torque to
+    [-torque_max, torque_max]."""
     uz = u[0]
     if uz < vp[5]:
         uz = vp[5]
     elif uz > vp[6]:
         uz = vp[6]
-    return (uz, u[1], u[2], u[3])
+    tm = vp[7]
+    t1 = -tm if u[1] < -tm else (tm if u[1] > tm else u[1])
+    t2 = -tm if u[2] < -tm else (tm if u[2] > tm else u[2])
+    t3 = -tm if u[3] < -tm else (tm if u[3] > tm else u[3])
+    return (uz, t1, t2, t3)
 
 
 @kernel(S12 + "(" + S7 + ", " + S12 + ", UniTuple(float64, 4), UniTuple(float64, 3))")
@@ -147,7 +157,7 @@ def airframe_step(vp, s, landed, u, d, h):
 
 
 def clamp_input(veh: Vehicle, u):
-    """Actuator model: total thrust limited to [thrust_min, thrust_max]; torques as commanded."""
+    """Actuator model: total thrust limited to [thrust_min, thrust_max], torques to +-torque_max."""
     return clamp_k(veh.params, tuple(u))
 
 

@@ -3,8 +3,12 @@
 It sends the state of step k, waits for the FC's answer stamped with the same time, steps the
 simulator with it (sim_exchange: one kernel call), sends the state of step k + 1, and so on;
 the truth row is written while the FC computes. A state whose answer does not come within
-`resend` s is sent again; no answer for `link_timeout` s ends the run (exit code 3). Real-time
+`resend` s is sent again; no answer for `link_timeout` s ends the run (exit code 1). Real-time
 pacing (`realtime`, `speed`) is a mode of the simulator, not of the FC.
+
+It steps only on the answer to the state it sent: HIL_ACTUATOR_CONTROLS from the FC's address
+(fc.common.link drops every other sender), stamped with the state's time, with finite values.
+Anything else is counted and reported (the first few, then every 1000th), and the step waits.
 """
 from __future__ import annotations
 
@@ -36,6 +40,13 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
     next_progress = progress if progress > 0 else None
     code = 0
     answered_once = False
+    rejected = 0
+
+    def reject(why):
+        nonlocal rejected
+        rejected += 1
+        if rejected <= 5 or rejected % 1000 == 0:
+            log(f"sitl: rejected controls at t = {sim.time_usec / 1e6:.3f} s ({rejected} so far): {why}")
     try:
         buf = enc(sim.time_usec, sim.state)
         link.send_bytes(buf)
@@ -60,17 +71,14 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                     continue
                 c = None
                 if kind == 3:
-                    log(f"sitl: rejected controls at t = {sim.time_usec / 1e6:.3f} s: non-finite "
-                        "values; holding")
-                    c = (sim.time_usec, (0.0, 0.0, 0.0, 0.0), False)
-                else:               # not our fast path: let pymavlink look at it
-                    for m in link.parse(d):
-                        if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == sim.time_usec:
-                            try:
-                                c = hil.decode_controls(m)
-                            except ValueError as e:
-                                log(f"sitl: rejected controls: {e}; holding")
-                                c = (sim.time_usec, (0.0, 0.0, 0.0, 0.0), False)
+                    reject("non-finite values")
+                    continue
+                for m in link.parse(d):     # not our fast path: let pymavlink look at it
+                    if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == sim.time_usec:
+                        try:
+                            c = hil.decode_controls(m)
+                        except ValueError as e:
+                            reject(str(e))
                 if c is not None and c[0] == sim.time_usec:
                     sim.apply(c[1], c[2])
                     nxt = enc(sim.time_usec, sim.state)
@@ -115,6 +123,8 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
     wall = time.monotonic() - wall0
     t = sim.time_usec / 1e6
     log(f"sitl: stopped at t = {t:.3f} s after {wall:.1f} s wall ({t / max(wall, 1e-9):.2f}x real time)"
-        + (f"; truth log {truth.path} ({truth.rows} rows)" if truth is not None else ""))
+        + (f"; truth log {truth.path} ({truth.rows} rows)" if truth is not None else "")
+        + (f"; {rejected} controls rejected" if rejected else "")
+        + (f"; {link.foreign} datagrams from others than the FC dropped" if link.foreign else ""))
     sys.stdout.flush()
     return code

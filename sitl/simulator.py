@@ -20,7 +20,7 @@ from .truthlog import ROW_ARMED, ROW_DELTA, ROW_GUST, ROW_LANDED, ROW_LEN, ROW_S
 S12 = "UniTuple(float64, 12)"
 # the simulator's arrays: constants P (vehicle, h, the disturbance's section), state X (the 12
 # states, landed, the wind model's state), counters I (step, armed step, h in us, next draw)
-P_VP, P_H, P_WIND = 0, 7, 8
+P_VP, P_H, P_WIND = 0, 8, 9
 P_LEN = P_WIND + wind.W_LEN
 X_S, X_LANDED, X_WIND = 0, 12, 13
 X_LEN = X_WIND + wind.WX_LEN
@@ -42,7 +42,8 @@ def sim_apply(P, X, I, noise, u, armed, row):
     s = (X[X_S], X[X_S + 1], X[X_S + 2], X[X_S + 3], X[X_S + 4], X[X_S + 5], X[X_S + 6], X[X_S + 7],
          X[X_S + 8], X[X_S + 9], X[X_S + 10], X[X_S + 11])
     landed = X[X_LANDED] != 0.0
-    vp = (P[P_VP], P[P_VP + 1], P[P_VP + 2], P[P_VP + 3], P[P_VP + 4], P[P_VP + 5], P[P_VP + 6])
+    vp = (P[P_VP], P[P_VP + 1], P[P_VP + 2], P[P_VP + 3], P[P_VP + 4], P[P_VP + 5], P[P_VP + 6],
+          P[P_VP + 7])
     if not armed:
         u = (0.0, 0.0, 0.0, 0.0)
     if started:
@@ -106,7 +107,7 @@ class Simulator:
         air = Airframe(cfg.vehicle, cfg.initial_state, landed=True)
         Pw, Xw, self.rng, draws = wind.pack(cfg.wind, cfg.step, cfg.seed if seed is None else seed)
         self.P = np.zeros(P_LEN)
-        self.P[P_VP:P_VP + 7] = air.vp
+        self.P[P_VP:P_VP + 8] = air.vp
         self.P[P_H] = float(cfg.step)
         self.P[P_WIND:] = Pw
         self.X = np.zeros(X_LEN)

@@ -35,9 +35,13 @@ def _header(rows: int) -> bytes:
 
 
 class TruthLog:
-    def __init__(self, path: str, every: int = 1, block: int = 5000):
+    def __init__(self, path: str, every: int = 1, block: int = 5000, max_bytes: float = 2 ** 31,
+                 log=print):
         self.path = path
         self.every = max(1, int(every))
+        self.max_rows = int(max_bytes // DTYPE.itemsize)   # bounded: a run left alone cannot fill the disk
+        self.full = False
+        self.log = log
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         self.f = open(path, "wb")
         self.f.write(_header(0))
@@ -47,9 +51,14 @@ class TruthLog:
         self.k = 0
 
     def add(self, row):
-        """row: a sequence of len(FIELDS) floats."""
+        """row: a sequence of len(FIELDS) floats. Past max_bytes the log stops growing (said once)."""
         self.k += 1
-        if (self.k - 1) % self.every:
+        if (self.k - 1) % self.every or self.full:
+            return
+        if self.rows + self.n >= self.max_rows:
+            self.full = True
+            self.log(f"sitl: truth log {self.path} reached its limit of {self.max_rows} rows "
+                     f"({self.max_rows * DTYPE.itemsize / 2 ** 20:.0f} MiB); no more rows are written")
             return
         self.buf[self.n] = row
         self.n += 1

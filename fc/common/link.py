@@ -1,7 +1,15 @@
 """Thin UDP endpoints named by pymavlink connection strings (the I/O edge of both links).
 
-    udpin:HOST:PORT    bind HOST:PORT and answer whoever sent the last datagram
-    udpout:HOST:PORT   send to HOST:PORT from an ephemeral port, receive the answers there
+    udpin:HOST:PORT    bind HOST:PORT; the peer is learnt from the first valid message
+                       (`accept`) and kept while it talks: datagrams from anyone else are dropped
+                       and counted; after `relock` s of silence another sender may take its place
+    udpout:HOST:PORT   send to HOST:PORT from an ephemeral port; only datagrams from HOST:PORT
+                       are received, the rest dropped and counted
+
+Each datagram is parsed on its own (MAVLink over UDP: a datagram is a unit), so a broken or
+truncated frame never swallows the next; MAVLink 1 frames are refused and counted; of one
+datagram, a message repeated is served once and at most MAX_PER_DATAGRAM are served, the rest
+counted and dropped.
 """
 from __future__ import annotations
 
@@ -14,6 +22,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from .hil import make_mav
 
 _yield = getattr(os, "sched_yield", lambda: None)
+MAX_PER_DATAGRAM = 16     # messages served from one datagram (a client sends one or a few)
 
 
 def parse_endpoint(url: str):
@@ -34,9 +43,13 @@ def parse_endpoint(url: str):
 class UdpLink:
     """A MAVLink 2 endpoint over one UDP socket."""
 
-    def __init__(self, url: str, sysid: int, compid: int, rcvbuf: int = 1 << 21):
+    def __init__(self, url: str, sysid: int, compid: int, rcvbuf: int = 1 << 21, relock: float = 3.0):
         self.url = url
         self.kind, host, port = parse_endpoint(url)
+        try:
+            host = socket.gethostbyname(host)
+        except OSError:
+            raise ValueError(f"bad endpoint {url!r}: unknown host {host!r}") from None
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
@@ -46,11 +59,17 @@ class UdpLink:
             self.sock.bind((host, port))
             self.peer = None
         else:
-            self.sock.bind(("0.0.0.0" if host not in ("127.0.0.1", "localhost") else "127.0.0.1", 0))
+            self.sock.bind(("0.0.0.0" if host != "127.0.0.1" else "127.0.0.1", 0))
             self.peer = (host, port)
         self.sock.setblocking(False)
         self.mav, self.sink = make_mav(sysid, compid)
-        self.bad_packets = 0
+        self.bad_packets = 0          # datagrams or frames that did not parse
+        self.foreign = 0              # datagrams from someone other than the peer
+        self.mavlink1 = 0             # MAVLink 1 frames refused
+        self.excess = 0               # messages beyond MAX_PER_DATAGRAM in one datagram, dropped
+        self.relock = relock
+        self.addrs = []               # udpin before a peer is known: the senders of recv_raw's datagrams
+        self._last_peer = -1e9        # when the peer last sent
 
     @property
     def local_port(self) -> int:
@@ -74,18 +93,36 @@ class UdpLink:
         return self.send_bytes(self.sink.buf)
 
     def recv_raw(self):
-        """All datagrams waiting now (non-blocking), unparsed; remembers the sender (udpin)."""
+        """All datagrams waiting now from the peer (non-blocking), unparsed. udpin without a
+        peer yet (or whose peer fell silent for `relock` s): every datagram, with its sender in
+        self.addrs, for the caller to `accept` the one that carried a valid message."""
         out = []
+        addrs = self.addrs = []
+        peer = self.peer
+        open_ = self.kind == "udpin" and (peer is None or time.monotonic() - self._last_peer > self.relock)
         while True:
             try:
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
-                return out
+                break
             except ConnectionRefusedError:
                 continue
-            if self.kind == "udpin":
-                self.peer = addr
+            if addr == peer:
+                self._last_peer = time.monotonic()
+            elif not open_:
+                self.foreign += 1
+                continue
             out.append(data)
+            addrs.append(addr)
+        return out
+
+    def accept(self, i: int):
+        """The i-th datagram of the last recv_raw carried a valid message: its sender is the peer."""
+        if self.kind == "udpin" and i < len(self.addrs):
+            addr = self.addrs[i]
+            if addr != self.peer:
+                self.peer = addr
+            self._last_peer = time.monotonic()
 
     def poll(self, spin: float):
         """Datagrams waiting now, or arriving within `spin` seconds of polling (the lockstep's
@@ -103,23 +140,56 @@ class UdpLink:
                 return data
 
     def parse(self, data: bytes):
-        """pymavlink messages in one datagram; bad ones are counted and dropped."""
+        """pymavlink messages in one datagram, parsed on its own; bad frames, MAVLink 1 frames
+        and a truncated tail are counted and dropped."""
+        mav = self.mav
+        mav.buf, mav.buf_index, mav.have_prefix_error = bytearray(), 0, False
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
         try:
-            msgs = self.mav.parse_buffer(data)
+            msgs = mav.parse_buffer(data)
         except Exception:
             self.bad_packets += 1
             return []
+        if len(mav.buf) > mav.buf_index:        # a frame cut short by the datagram's end
+            self.bad_packets += 1
         out = []
         for m in msgs or ():
             if m.get_type() == "BAD_DATA":
                 self.bad_packets += 1
+            elif m.get_msgbuf()[0] != mavlink.PROTOCOL_MARKER_V2:
+                self.mavlink1 += 1
             else:
                 out.append(m)
         return out
 
+    def _bounded(self, msgs):
+        """One datagram's messages, each distinct one once (a request repeated 5000 times in
+        one datagram is one request), at most MAX_PER_DATAGRAM of them."""
+        seen, out = set(), []
+        for m in msgs:
+            key = (m.get_msgId(), bytes(m.get_payload() or b""))
+            if key in seen:
+                self.excess += 1
+                continue
+            seen.add(key)
+            if len(out) == MAX_PER_DATAGRAM:
+                self.excess += 1
+                continue
+            out.append(m)
+        return out
+
     def recv(self):
-        """All messages waiting now (non-blocking); bad datagrams are counted and dropped."""
-        return [m for d in self.recv_raw() for m in self.parse(d)]
+        """All messages waiting now from the peer (non-blocking); bad datagrams are counted and
+        dropped; udpin learns its peer from the first datagram that carries a message."""
+        out = []
+        for i, d in enumerate(self.recv_raw()):
+            msgs = self.parse(d)
+            if msgs:
+                self.accept(i)
+                if len(msgs) > 1:                     # bounded work per datagram
+                    msgs = self._bounded(msgs)
+                out += msgs
+        return out
 
     def close(self):
         try:

@@ -1,7 +1,12 @@
 """The parameter microservice: PARAM_REQUEST_LIST, PARAM_REQUEST_READ (by name or index), PARAM_SET
 (always answered with the value in force; a refusal says why in a STATUSTEXT first), INT32
 values bytewise; persistence (`fc --storage`, written atomically on every change) and
-MAV_CMD_PREFLIGHT_STORAGE (0 load, 1 save, 2 reset to defaults; refused while armed).
+MAV_CMD_PREFLIGHT_STORAGE (0 load, 1 save, 2 reset to defaults; refused while armed; a load
+applies all of a file's valid values or none). A PARAM_SET whose param_type is not the
+parameter's is refused. A list request is answered with the whole list at once (in the order
+of the requests, so a flight stays deterministic); a flood in one datagram makes one list
+(fc.common.link serves a request repeated within a datagram once, and at most
+MAX_PER_DATAGRAM messages of it).
 A change is applied to the commander's controller and then to every service that has
 on_params(); a ValueError there refuses the change and the old value stays in force."""
 from __future__ import annotations
@@ -9,6 +14,8 @@ from __future__ import annotations
 from ..commander import ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED, UNSUPPORTED
 from ..params import PARAMS, ParamError, ParamStore
 from .base import R, Service, param_name
+
+TYPE_NAMES = {R.MAV_PARAM_TYPE_INT32: "INT32", R.MAV_PARAM_TYPE_REAL32: "REAL32"}
 
 
 class Params(Service):
@@ -59,6 +66,9 @@ class Params(Service):
             return
         p = PARAMS[i]
         try:
+            if m.param_type != p.type:
+                raise ParamError(f"{name} is {TYPE_NAMES[p.type]}; PARAM_SET says "
+                                 f"{TYPE_NAMES.get(m.param_type, f'type {m.param_type}')}")
             value = ParamStore.decode(p, m.param_value, m.param_type)
             if p.name == "CTRL_TYPE" and self.ctx.commander.armed and value != self.store.values[i]:
                 raise ParamError("CTRL_TYPE cannot change while armed")
@@ -97,14 +107,22 @@ class Params(Service):
             return ACCEPTED if self.save() else FAILED
         if action == 0:
             if not self.path:
+                self.out.text("No parameter storage file (fc --storage)", R.MAV_SEVERITY_WARNING)
                 return DENIED
+            old = list(self.store.values)
             try:
-                for w in self.store.load_file(self.path):
-                    self.out.text(w[-50:], R.MAV_SEVERITY_WARNING)
-            except (OSError, ParamError) as e:
-                self.out.text(f"Parameters not loaded: {e}", R.MAV_SEVERITY_ERROR)
+                warns = self.store.load_file(self.path)
+                self.apply()
+            except (OSError, ParamError, ValueError) as e:
+                self.store.values = old      # all or nothing
+                self.apply()
+                self.out.text(f"Parameters not loaded: {getattr(e, 'strerror', None) or e}",
+                              R.MAV_SEVERITY_ERROR)
                 return FAILED
-            self.apply()
+            for w in warns[:5]:
+                self.out.text(w[-120:], R.MAV_SEVERITY_WARNING)
+            if len(warns) > 5:
+                self.out.text(f"... and {len(warns) - 5} more values refused", R.MAV_SEVERITY_WARNING)
             return ACCEPTED
         if action == 2:
             self.store.values = ParamStore().values
