@@ -197,6 +197,17 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+    said = []
+    for name, link in (("HIL", hil_link), ("GCS", gcs)):
+        n = [(link.foreign, "from others dropped"), (link.bad_packets, "not MAVLink"),
+             (link.mavlink1, "MAVLink 1 refused"), (link.excess, "repeated or excess in a datagram")]
+        if any(k for k, _ in n):
+            said.append(f"{name} link: " + ", ".join(f"{k} {w}" for k, w in n if k))
+    if bad:
+        said.append(f"{bad} HIL states rejected")
+    if router.not_for_us:
+        said.append(f"{router.not_for_us} GCS messages for another system or component")
     log(f"fc: stopped after {steps} control steps"
-        + (f" (t = {flight.t_us / 1e6:.3f} s)" if flight.t_us is not None else ""))
+        + (f" (t = {flight.t_us / 1e6:.3f} s)" if flight.t_us is not None else "")
+        + ("; " + "; ".join(said) if said else ""))
     return 0

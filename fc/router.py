@@ -17,6 +17,7 @@ class Router:
         self.compid = compid
         self.out = out
         self.not_for_us = 0
+        self.errors = 0
         self.messages, self.commands, self.providers, self.events = {}, {}, {}, {}
         self.capabilities = 0
         for s in services:
@@ -42,6 +43,7 @@ class Router:
             for fn in self.messages.get(m.get_type(), ()):
                 fn(m, now)
         except Exception as e:   # noqa: BLE001 - a bad message must never stop the autopilot
+            self.errors += 1     # a handler that did not check its input: counted, reported
             self.out.text(f"{m.get_type()} rejected: {type(e).__name__}: {e}", R.MAV_SEVERITY_ERROR)
 
     def event(self, ev):

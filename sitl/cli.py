@@ -27,6 +27,8 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="stop after this simulated time, s")
     ap.add_argument("--link-timeout", type=float, default=10.0,
                     help="stop when the FC has not answered for this long, s (default 10)")
+    ap.add_argument("--resend", type=float, default=0.25,
+                    help="send a state again when its answer has not come for this long, s (default 0.25)")
     ap.add_argument("--progress", type=float, default=0.0, help="print progress every N simulated s")
     a = ap.parse_args(argv)
     try:
@@ -39,6 +41,8 @@ def main(argv=None) -> int:
             cfg.wind.window = tuple(a.wind_window)
         if a.speed <= 0:
             raise ConfigError("--speed must be > 0")
+        if not 0.001 <= a.resend <= 60 or not a.link_timeout > 0:
+            raise ConfigError("--resend must be in [0.001, 60] s and --link-timeout > 0")
     except ConfigError as e:
         print(f"sitl: {e}", file=sys.stderr)
         return 2
@@ -60,7 +64,7 @@ def main(argv=None) -> int:
           f"{'on, window %s s' % (list(cfg.wind.window) if cfg.wind.window else 'always') if cfg.wind.enabled else 'off'}; "
           f"HIL link {a.fc} (from port {link.local_port})", flush=True)
     return run_lockstep(sim, link, truth=truth, realtime=a.realtime, speed=a.speed,
-                        link_timeout=a.link_timeout, duration=a.duration, progress=a.progress,
+                        link_timeout=a.link_timeout, resend=a.resend, duration=a.duration, progress=a.progress,
                         log=lambda s: print(s, flush=True))
 
 

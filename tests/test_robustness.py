@@ -379,3 +379,31 @@ def test_children_die_with_their_parent():
                  "zombie" not in open(f"/proc/{p}/status").read().lower()]
         time.sleep(0.2)
     assert not alive, f"still running: {alive}"
+
+
+def test_a_storage_load_is_all_or_nothing(tmp_path):
+    p = tmp_path / "fc.json"
+    f = FakeFC(storage=str(p))
+    f.step(1)
+    p.write_text(json.dumps({"CTRL_TYPE": 2, "Z_K1": 12.0, "Z_G1": 0.0, "Z_G2": 0.0}))   # no ISMC surface
+    before = list(f.node.params.values)
+    assert f.command(R.MAV_CMD_PREFLIGHT_STORAGE, 0) == R.MAV_RESULT_FAILED
+    assert f.node.params.values == before and "Parameters not loaded" in "".join(f.texts(f.new()))
+    p.write_text(json.dumps({"Z_K1": 12.0, "NOPE": 3}))                      # valid, with one unknown
+    assert f.command(R.MAV_CMD_PREFLIGHT_STORAGE, 0) == R.MAV_RESULT_ACCEPTED
+    assert f.node.params.get("Z_K1") == 12.0
+
+
+def test_links_reachable_from_other_hosts_are_warned_about():
+    g = free_udp_port()
+    p = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:0.0.0.0:{free_udp_port()}", "--gcs",
+                          f"udpout:127.0.0.1:{g}", "--no-storage"], env=env(), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(0.5)
+    end = time.monotonic() + 30
+    line = ""
+    while time.monotonic() < end and "WARNING" not in line:
+        line = p.stderr.readline()
+    p.send_signal(signal.SIGTERM)
+    p.communicate(timeout=10)
+    assert "WARNING: the HIL link listens on 0.0.0.0" in line

@@ -90,6 +90,8 @@ class Streams(Service):
 
     def get_interval(self, cmd, p, m, now):
         msgid = int(p[0])
+        if msgid not in ID.values():
+            return UNSUPPORTED
         iv = self.intervals.get(msgid, 0)
         self.out.send(self.mav.message_interval_encode(msgid, iv if iv > 0 else (-1 if iv < 0 else 0)))
         return ACCEPTED
