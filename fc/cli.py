@@ -21,6 +21,9 @@ def main(argv=None) -> int:
                     help="parameter storage file: loaded at start, written atomically on every "
                     "change (default: ~/.local/state/quad-smc-sitl/fc-sysid<N>.json)")
     ap.add_argument("--no-storage", action="store_true", help="keep parameters in memory only")
+    ap.add_argument("--signing-key", default=None, metavar="FILE",
+                    help="MAVLink 2 signing on the GCS link: FILE holds 64 hex digits or a passphrase "
+                         "(MAVProxy's 'signing key PASSPHRASE'); changes then need signed messages")
     a = ap.parse_args(argv)
     from .common.link import UdpLink
     from .node import Node, serve
@@ -75,8 +78,18 @@ def main(argv=None) -> int:
     except (ValueError, OSError) as e:
         print(f"fc: {e}", file=sys.stderr)
         return 2
+    if a.signing_key:
+        from .signing import SigningError, enable, load_key
+        try:
+            enable(gcs.mav, load_key(a.signing_key))
+        except SigningError as e:
+            print(f"fc: {e}", file=sys.stderr)
+            return 2
+        print("fc: MAVLink 2 signing on the GCS link: changes need a signed message", flush=True)
     for name, link in (("GCS", gcs), ("HIL", hil)):
         host = link.sock.getsockname()[0]
+        if name == "GCS" and a.signing_key:
+            continue                    # signed: what changes the vehicle needs the key
         if link.kind == "udpin" and host != "127.0.0.1":
             print(f"fc: WARNING: the {name} link listens on {host}:{link.local_port}, reachable from "
                   "other hosts, and MAVLink has no authentication here: anyone who reaches it can "

@@ -205,6 +205,9 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
             said.append(f"{name} link: " + ", ".join(f"{k} {w}" for k, w in n if k))
     if bad:
         said.append(f"{bad} HIL states rejected")
+    if gcs.mav.signing.secret_key is not None:
+        said.append(f"{gcs.mav.signing.reject_count} GCS messages refused by signing "
+                    f"(unsigned, badly signed or replayed), {gcs.mav.signing.goodsig_count} good signatures")
     if router.not_for_us:
         said.append(f"{router.not_for_us} GCS messages for another system or component")
     log(f"fc: stopped after {steps} control steps"

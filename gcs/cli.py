@@ -162,9 +162,13 @@ def cmd_campaign(a) -> int:
         wind_window=a.wind_window))
 
 
-def _connect(url, log):
+def _connect(url, log, signing_key=None):
+    from fc.signing import SigningError
     from .client import Client, GcsError
-    c = Client(url, log=log)
+    try:
+        c = Client(url, log=log, signing_key=signing_key)
+    except SigningError as e:
+        raise GcsError(str(e)) from None
     try:
         c.wait_heartbeat(timeout=10.0)
     except GcsError:
@@ -184,7 +188,7 @@ def cmd_params(a) -> int:
         print(f"gcs params: {e}", file=sys.stderr)
         return 2
     try:
-        c = _connect(a.connect, print)
+        c = _connect(a.connect, print, a.signing_key)
     except GcsError as e:
         print(f"gcs params: {e}", file=sys.stderr)
         return 1
@@ -229,7 +233,8 @@ def cmd_launch(a) -> int:
         print(f"gcs launch: --speed must be a number > 0, got {a.speed}", file=sys.stderr)
         return 2
     pair = Pair(gcs=a.gcs, hil_port=a.hil_port, storage=a.storage or "default", sitl_config=a.config,
-                link_timeout=30, realtime=not a.fast, speed=a.speed, fc_out=None, sitl_out=None)
+                link_timeout=30, realtime=not a.fast, speed=a.speed, fc_out=None, sitl_out=None,
+                signing_key=a.signing_key)
     print(f"gcs launch: fc sends its GCS link to {a.gcs} (point QGroundControl or "
           f"`mavproxy.py --master udpin:0.0.0.0:{a.gcs.rsplit(':', 1)[1]}` there); HIL link on "
           f"udpin:127.0.0.1:{a.hil_port}; "
@@ -295,6 +300,8 @@ def main(argv=None) -> int:
     pp.add_argument("--connect", default="udpin:0.0.0.0:14550",
                     help="where the autopilot's GCS link arrives (default udpin:0.0.0.0:14550)")
     pp.add_argument("--format", choices=("qgc", "mavproxy"), default="qgc", help="for save")
+    pp.add_argument("--signing-key", default=None, metavar="FILE",
+                    help="sign with this key (64 hex digits or a passphrase), as the FC's --signing-key")
     pp.set_defaults(func=cmd_params)
     la = sub.add_parser("launch", help="start a sitl + fc pair in the foreground")
     la.add_argument("--speed", type=float, default=1.0,
@@ -306,6 +313,8 @@ def main(argv=None) -> int:
     la.add_argument("--hil-port", type=int, default=4560, help="HIL link port (default 4560)")
     la.add_argument("--config", default=None, help="sitl config (default: the paper's scenario)")
     la.add_argument("--storage", default=None, help="fc parameter storage file")
+    la.add_argument("--signing-key", default=None, metavar="FILE",
+                    help="the FC signs its GCS link with this key and obeys only signed changes")
     la.set_defaults(func=cmd_launch)
     be = sub.add_parser("bench", help="speed figures of this machine, as one JSON object")
     be.add_argument("--duration", type=float, default=500.0,

@@ -39,10 +39,14 @@ def f32(x):
 
 class Client:
     def __init__(self, url: str, sysid: int = 255, compid: int = 190, tlog: str | None = None,
-                 log=print):
+                 log=print, signing_key: str | None = None):
         self.url = url
         self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid,
                                                dialect="common")
+        if signing_key:         # a key file (fc/signing.py): sign what we send, accept only signed
+            from fc.signing import enable, load_key
+            enable(self.conn.mav, load_key(signing_key), read_only=())
+            self.conn.mav.signing.link_id = 1
         try:
             import socket
             self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)

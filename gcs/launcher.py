@@ -69,7 +69,7 @@ class Pair:
 
     def __init__(self, gcs_port=None, hil_port=None, gcs=None, storage=None, sitl_config=None,
                  seed=None, truth=None, link_timeout=None, realtime=False, speed=1.0, sitl_args=(),
-                 fc_out="devnull", sitl_out="devnull", log=print):
+                 fc_out="devnull", sitl_out="devnull", log=print, signing_key=None):
         if gcs_port is None and gcs is None:
             gcs_port = free_udp_port()
         if hil_port is None:
@@ -77,6 +77,8 @@ class Pair:
         self.gcs_port, self.hil_port = gcs_port, hil_port
         self.gcs = gcs or f"udpout:127.0.0.1:{gcs_port}"
         self.fc_cmd = [sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{hil_port}", "--gcs", self.gcs]
+        if signing_key:
+            self.fc_cmd += ["--signing-key", signing_key]
         if storage is None:
             self.fc_cmd.append("--no-storage")
         elif storage != "default":

@@ -63,12 +63,13 @@ def fc():
     return f
 
 
-@settings(max_examples=int(os.environ.get("FUZZ_EXAMPLES", 400)), deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=int(os.environ.get("FUZZ_EXAMPLES", 1000)), deadline=None, suppress_health_check=list(HealthCheck))
 @given(msgs=st.lists(message(), min_size=1, max_size=8), air=st.booleans())
 def test_no_message_makes_a_handler_fail(fc, msgs, air):
     state = (2.0, 3.0, 2.0) + (0.0,) * 9 if air else tuple(HOVER)
     errors = fc.node.router.errors
-    fc.new()
+    fc.gcs.sent.clear()                 # keep what is parsed per example small
+    fc.read = 0
     for m in msgs:
         try:
             fc.send(m)
@@ -79,7 +80,6 @@ def test_no_message_makes_a_handler_fail(fc, msgs, air):
     assert fc.node.router.errors == errors, texts[max(0, texts.find(" rejected: ") - 40):][:300]
     c = fc.cmdr
     assert c.mode in MODE_NAMES and all(math.isfinite(v) for v in c.home_local)
-    fc.new()
 
 
 @settings(max_examples=300, deadline=None)

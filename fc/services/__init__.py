@@ -5,9 +5,10 @@ from .commands import Commands
 from .missions import Missions
 from .offboard import OffboardSetpoints
 from .params import Params
+from .signing import Signing
 from .status import Status
 from .streams import Streams
 from .telemetry import Telemetry
 from .timesync import Time
 
-SERVICES = [Status, Time, Params, Missions, Commands, Streams, Telemetry, OffboardSetpoints]
+SERVICES = [Status, Time, Params, Missions, Commands, Streams, Telemetry, OffboardSetpoints, Signing]

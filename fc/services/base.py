@@ -46,7 +46,11 @@ class Outbox:
         self._out(self.sink.buf)
 
     def frame(self, name: str, *args):
-        """A streamed message through the lean packer (the same frame as mav.<name>_encode)."""
+        """A streamed message through the lean packer (the same frame as mav.<name>_encode);
+        pymavlink's, signed, when the link signs (fc/signing.py)."""
+        if self.mav.signing.sign_outgoing:
+            self.send(getattr(self.mav, f"{name.lower()}_encode")(*args))
+            return
         self._out(self.packer.frame(name, *args))
 
     def _out(self, buf):

@@ -1,0 +1,30 @@
+"""SETUP_SIGNING (the spec's way to give a vehicle its key): honoured only on a link that signs
+already, so only from a holder of the current key (a message that is not read-only reaches the
+services only with a good signature): the new key replaces it, all zeros with timestamp 0 turn
+signing off; in memory only (the key file is not rewritten). Without a key the FC refuses it:
+anyone could otherwise lock the ground station out; start the FC with --signing-key."""
+from __future__ import annotations
+
+from .. import signing
+from .base import R, Service
+
+
+class Signing(Service):
+    NAME = "signing"
+    MESSAGES = {"SETUP_SIGNING": "setup"}
+
+    def setup(self, m, now):
+        mav = self.mav
+        if mav.signing.secret_key is None:
+            self.out.text("SETUP_SIGNING refused: signing is set up with fcu --signing-key FILE",
+                          R.MAV_SEVERITY_WARNING)
+            return
+        key = bytes(m.secret_key)
+        if not any(key) and m.initial_timestamp == 0:
+            self.out.text("Signing turned off by SETUP_SIGNING", R.MAV_SEVERITY_WARNING)
+            s = mav.signing
+            s.secret_key, s.sign_outgoing, s.allow_unsigned_callback = None, False, None
+            return
+        signing.enable(mav, key)
+        mav.signing.timestamp = max(mav.signing.timestamp, m.initial_timestamp)
+        self.out.text("Signing key replaced by SETUP_SIGNING")
