@@ -23,6 +23,7 @@ from .hil import make_mav
 
 _yield = getattr(os, "sched_yield", lambda: None)
 MAX_PER_DATAGRAM = 16     # messages served from one datagram (a client sends one or a few)
+MAX_PER_READ = 256        # datagrams taken from the socket per read (the rest wait for the next)
 
 
 def parse_endpoint(url: str):
@@ -100,8 +101,8 @@ class UdpLink:
         addrs = self.addrs = []
         peer = self.peer
         open_ = self.kind == "udpin" and (peer is None or time.monotonic() - self._last_peer > self.relock)
-        while True:
-            try:
+        for _ in range(MAX_PER_READ):          # bounded work per read: a flood waits, and the
+            try:                                # kernel drops what its buffer cannot hold
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
                 break
