@@ -39,8 +39,15 @@ def main(argv=None) -> int:
             os.environ.get("XDG_STATE_HOME") or os.path.expanduser("~/.local/state"),
             "quad-smc-sitl", f"fc-sysid{a.sysid}.json")
         if os.path.exists(storage):
+            from .control import FlightController
             try:
-                for w in params.load_file(storage):
+                warns = params.load_file(storage)
+                try:
+                    FlightController(params.gains())
+                except ValueError as e:     # each value in range, together not a controller
+                    params = ParamStore()
+                    raise ParamError(f"its values make no controller ({e})") from None
+                for w in warns:
                     print(f"fc: {w}", file=sys.stderr)
                 print(f"fc: parameters loaded from {storage}", flush=True)
             except (OSError, ParamError) as e:

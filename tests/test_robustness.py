@@ -407,3 +407,22 @@ def test_links_reachable_from_other_hosts_are_warned_about():
     p.send_signal(signal.SIGTERM)
     p.communicate(timeout=10)
     assert "WARNING: the HIL link listens on 0.0.0.0" in line
+
+
+def test_fc_starts_on_a_storage_file_whose_values_make_no_controller(tmp_path):
+    p = tmp_path / "fc.json"
+    p.write_text(json.dumps({"CTRL_TYPE": 2, "Z_G1": 0.0, "Z_G2": 0.0}))     # ISMC without a surface
+    g, h = free_udp_port(), free_udp_port()
+    fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
+                           f"udpout:127.0.0.1:{g}", "--storage", str(p)], env=env(),
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        from gcs.client import Client
+        c = Client(f"udpin:127.0.0.1:{g}")
+        c.wait_heartbeat(timeout=20)
+        assert c.fetch_params(timeout=15)["CTRL_TYPE"] == 0          # the defaults
+        c.close()
+    finally:
+        fc.send_signal(signal.SIGTERM)
+        out, _ = fc.communicate(timeout=10)
+    assert "its values make no controller" in out and (tmp_path / "fc.json.bad").exists()
