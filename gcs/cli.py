@@ -127,7 +127,7 @@ def cmd_experiment(a) -> int:
     from .experiment import run_experiment
     return _guarded("experiment", lambda: run_experiment(
         a.config, a.out, duration=a.duration, controllers=_controllers(a), seed=a.seed,
-        wind_window=a.wind_window, t0=T0),
+        wind_window=a.wind_window, t0=T0, signing_key=a.signing_key),
         "interrupted; processes stopped")
 
 
@@ -275,6 +275,8 @@ def main(argv=None) -> int:
     e.add_argument("--out", required=True, help="output directory")
     e.add_argument("--duration", type=float, default=None, help="mission length, s (default: config)")
     e.add_argument("--controllers", default=None, help="comma list, e.g. PD,DSMC,ISMC")
+    e.add_argument("--signing-key", default=None, metavar="FILE",
+                   help="sign each run's GCS link with this key (64 hex digits or a passphrase)")
     e.add_argument("--seed", type=int, default=None, help="gust seed (default: config)")
     e.add_argument("--wind-window", type=float, nargs=2, metavar=("T_ON", "T_OFF"), default=None,
                    help="move the gust window (s of flight time), e.g. 20 40 for a 60 s mission")

@@ -217,11 +217,13 @@ def write_params_file(path, values: dict, sysid=1, compid=1):
 def start_run(cfg, ctrl: str, out_dir: str, seed: int, log=print):
     """The client listening on the GCS link, then sitl + fc started: (pair, client)."""
     win = cfg.get("wind_window_arg")
+    key = cfg.get("signing_key")
     pair = Pair(sitl_config=cfg["sitl_path"], seed=seed, truth=os.path.join(out_dir, f"{ctrl}.truth.npy"),
                 link_timeout=20, sitl_args=("--wind-window", *win) if win else (),
                 fc_out=os.path.join(out_dir, f"{ctrl}.fc.log"),
-                sitl_out=os.path.join(out_dir, f"{ctrl}.sitl.log"), log=log)
-    client = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=os.path.join(out_dir, f"{ctrl}.tlog"), log=log)
+                sitl_out=os.path.join(out_dir, f"{ctrl}.sitl.log"), log=log, signing_key=key)
+    client = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=os.path.join(out_dir, f"{ctrl}.tlog"), log=log,
+                    signing_key=key)
     try:
         pair.start()
     except BaseException:
@@ -324,9 +326,16 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
 
 
 def run_experiment(config_path: str, out_dir: str, duration=None, controllers=None, seed=None,
-                   log=lambda s: print(s, flush=True), wind_window=None, t0=None) -> dict:
+                   log=lambda s: print(s, flush=True), wind_window=None, t0=None, signing_key=None) -> dict:
     phases = Phases(t0)
     cfg = load_config(config_path)
+    if signing_key:                 # the runs' GCS links signed with this key (fc/signing.py)
+        from fc.signing import SigningError, load_key
+        try:
+            load_key(signing_key)
+        except SigningError as e:
+            raise ConfigError(str(e)) from None
+        cfg["signing_key"] = signing_key
     set_wind_window(cfg, wind_window)
     duration = float(duration if duration is not None else cfg["duration"])
     if not (math.isfinite(duration) and duration > 0):

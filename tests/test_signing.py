@@ -140,3 +140,27 @@ def test_mavproxy_signing_key(signed_fc, tmp_path):
     ], str(tmp_path), wait=10.0)
     assert "Setup signing key" in res
     assert "GCS messages refused by signing" in stop()
+
+
+def test_a_signed_experiment_equals_the_unsigned_one(tmp_path):
+    import json
+    from e2e_helpers import ROOT
+    exp = os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml")
+    key = tmp_path / "key"
+    key.write_text("staple42")
+    res = {}
+    for name, extra in (("plain", []), ("signed", ["--signing-key", str(key)])):
+        p = subprocess.run([sys.executable, "-m", "gcs", "experiment", exp, "--out", str(tmp_path / name),
+                            "--duration", "3", "--controllers", "PD", "--wind-window", "1", "2", *extra],
+                           capture_output=True, text=True, env=env(), timeout=600)
+        assert p.returncode == 0, p.stderr[-2000:]
+        res[name] = json.load(open(tmp_path / name / "results.json"))["controllers"]["PD"]
+    wall = {"wall_seconds", "flight_wall_seconds", "real_time_factor", "messages_received"}
+    assert {k: v for k, v in res["signed"].items() if k not in wall} == \
+        {k: v for k, v in res["plain"].items() if k not in wall}
+    log = open(tmp_path / "signed" / "PD.fc.log").read()
+    assert "0 GCS messages refused by signing" in log and "staple42" not in log
+    p = subprocess.run([sys.executable, "-m", "gcs", "experiment", exp, "--out", str(tmp_path / "x"),
+                        "--signing-key", str(tmp_path / "missing")], capture_output=True, text=True,
+                       env=env(), timeout=120)
+    assert p.returncode == 2 and "signing key" in p.stderr
