@@ -426,3 +426,16 @@ def test_fc_starts_on_a_storage_file_whose_values_make_no_controller(tmp_path):
         fc.send_signal(signal.SIGTERM)
         out, _ = fc.communicate(timeout=10)
     assert "its values make no controller" in out and (tmp_path / "fc.json.bad").exists()
+
+
+def test_states_out_of_range_are_not_used():
+    from fc.common import hilcodec
+    mav, sink = hil.make_mav(1, 200)
+    for bad in ([2e6] + [0.0] * 11, [0.0] * 3 + [5e4] + [0.0] * 8, [0.0] * 9 + [0, 0, 2e4]):
+        d = bytes(hil.encode_state(mav, sink, 1000, bad))
+        with pytest.raises(ValueError, match="out-of-range"):
+            hilcodec.parse_state(d)
+        m = hil.make_mav(1, 1)[0].parse_buffer(d)[0]
+        with pytest.raises(ValueError, match="out-of-range"):
+            hil.decode_state(m)
+    assert hilcodec.parse_state(bytes(hil.encode_state(mav, sink, 1000, HOVER)))[0] == 1000

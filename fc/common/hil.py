@@ -75,8 +75,9 @@ def decode_state(msg):
         raise ValueError(f"ODOMETRY frames {msg.frame_id}/{msg.child_frame_id}: expected LOCAL_NED/LOCAL_NED")
     s = frames.state_from_ned((msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz), msg.q,
                               (msg.rollspeed, msg.pitchspeed, msg.yawspeed))
-    if not all(math.isfinite(v) for v in s):
-        raise ValueError("ODOMETRY carries non-finite values")
+    from .hilcodec import STATE_LIMITS
+    if not all(math.isfinite(v) and abs(v) <= STATE_LIMITS[i // 3] for i, v in enumerate(s)):
+        raise ValueError("ODOMETRY carries non-finite or out-of-range values")
     return msg.time_usec, s
 
 

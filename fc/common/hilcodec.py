@@ -43,6 +43,9 @@ _CRC = struct.Struct("<H")
 
 
 ODO_ID, ODO_CRC, ODO_SIZE = 331, _ODO.crc_extra, _ODO_S.size          # 233-byte payload
+# a state the FC takes: |position| <= 1e6 m, |velocity| <= 1e4 m/s, |angle| <= 4 rad (they come
+# from a quaternion), |rate| <= 1e4 rad/s, each component (paper frame; state order x, v, eta, eta')
+STATE_LIMITS = (1e6, 1e4, 4.0, 1e4)
 ACT_ID, ACT_CRC, ACT_SIZE = 93, _ACT.crc_extra, _ACT_S.size           # 81-byte payload
 
 
@@ -161,7 +164,8 @@ RO = "Array(uint8, 1, 'C', readonly=True)"       # a datagram, as np.frombuffer 
 @kernel("Tuple((int64, int64, UniTuple(float64, 12)))(" + RO + ", uint8[:], float32[:])")
 def unpack_state(buf, pay, f32):
     """ODOMETRY datagram -> (code, time_usec, paper-frame state): code 0 not an ODOMETRY frame,
-    1 good, 2 frames other than LOCAL_NED / LOCAL_NED, 3 non-finite values."""
+    1 good, 2 frames other than LOCAL_NED / LOCAL_NED, 3 non-finite or out-of-range values
+    (STATE_LIMITS)."""
     z = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if not _payload_k(buf, pay, ODO_ID, ODO_SIZE, ODO_CRC):
         return 0, 0, z
@@ -178,7 +182,7 @@ def unpack_state(buf, pay, f32):
         return 3, 0, z
     s = frames.state_from_odometry(o)
     for i in range(12):
-        if not np.isfinite(s[i]):
+        if not np.isfinite(s[i]) or abs(s[i]) > STATE_LIMITS[i // 3]:
             return 3, 0, z
     return 1, _get_u64(pay, 0), s
 
@@ -244,7 +248,7 @@ def parse_state(buf: bytes):
     if code == 2:
         p = _RX_STATE[0]
         raise ValueError(f"ODOMETRY frames {p[228]}/{p[229]}: expected LOCAL_NED/LOCAL_NED")
-    raise ValueError("ODOMETRY carries non-finite values")
+    raise ValueError("ODOMETRY carries non-finite or out-of-range values")
 
 
 def parse_controls(buf: bytes):
