@@ -26,7 +26,7 @@ def _clean(x):
 
 
 def cmd_synth(a) -> int:
-    from .lmi import LmiError, synthesize, ultimate_bound_sq, verify
+    from .lmi import CERTIFIED_RULE, LmiError, synthesize, ultimate_bound_sq, verify
     warnings.filterwarnings("ignore")
     J = {"z": None, "theta": a.inertia[1], "phi": a.inertia[0], "psi": a.inertia[2]}
     out = {"alpha": a.alpha, "eps": a.eps, "delta": a.delta,
@@ -60,10 +60,13 @@ def cmd_synth(a) -> int:
                 P = r["P"]
                 print(f"  {s:6s} k1 = {r['k1']:.6g}  k2 = {r['k2']:.6g}  "
                       f"P = [[{P[0][0]:.4g}, {P[0][1]:.4g}], [{P[1][0]:.4g}, {P[1][1]:.4g}]]  "
-                      f"max eig W = {r['max_eig_W']:.3g}  ||x||^2 <= {r['ultimate_bound_sq']:.4g} "
+                      f"max eig W = {r['max_eig_W']:.3g}  margin t = {r['margin']:.3g} "
+                      f"(t/eps = {r['margin_rel']:.3g})  ||x||^2 <= {r['ultimate_bound_sq']:.4g} "
                       f"(delta = {a.delta:g})  [{r['status']}]")
             else:
-                print(f"  {s:6s} {'NOT CERTIFIED' if a.verify else 'INFEASIBLE'} [{r['status']}]")
+                why = f": {r['why_not']}" if r.get("why_not") else ""
+                print(f"  {s:6s} {'NOT CERTIFIED' if a.verify else 'INFEASIBLE'} [{r['status']}]{why}")
+        print(f"  certified means: {CERTIFIED_RULE}")
     if not ok:
         msg = ("the gains are not certified by (34) at these alpha and eps" if a.verify else
                "no gain satisfies (34) at these alpha and eps (try a smaller alpha or a larger eps)")

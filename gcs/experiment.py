@@ -199,10 +199,13 @@ def _gains_certificates(cfg, log):
                 done[(k1, k2)] = verify(k1, k2, a, e)
             r = done[(k1, k2)]
             if not r.get("certified"):
+                why = f": {r['why_not']}" if r.get("why_not") else ""
                 raise ExperimentError(f"gains of {sub} ({k1}, {k2}) are not certified by (34) at "
-                                      f"alpha = {a}, eps = {e}")
+                                      f"alpha = {a}, eps = {e}{why}")
             res[sub] = r
-        log(f"gcs: gains certified by Proposition 2 at alpha = {a}, eps = {e}")
+        worst = min(r["margin_rel"] for r in done.values())
+        log(f"gcs: gains certified by Proposition 2 at alpha = {a}, eps = {e} (smallest margin "
+            f"t / eps = {worst:.3g})")
     return res
 
 

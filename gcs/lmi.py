@@ -19,6 +19,13 @@ minimising the ultimate bound (35) directly, drives the gains to 1e8 for a bound
 smaller: not a useful design.) Verification maximises lambda_min(P) for the given K, which gives
 the tightest ultimate bound (35), ||x||^2 <= eps delta / (lambda_min(P) alpha), that the
 certificate supports. Strict inequalities are imposed with a margin: W <= -margin I.
+
+That alone certifies gains at the solver's tolerance (max eig W = -1e-7 for every gain that is
+feasible at all, Table 2's included). The certificate's margin says how far inside it is: the
+largest t with P >= t I and W <= -t I (`margin`; no other normalisation is needed, since W's block
+-eps I bounds t by eps). Gains are called certified only when, besides, t / eps >= MARGIN_REL_MIN:
+Table 2's at alpha 0.89, eps 0.05 have t = 0.0122 (t / eps = 0.24), the synthesised (9.27, 11.12)
+t = 0.0046; at alpha 3.6 Table 2's are feasible at 1e-7 but t / eps = 4e-5: not certified.
 """
 from __future__ import annotations
 
@@ -30,6 +37,9 @@ A = np.array([[0.0, 1.0], [0.0, 0.0]])
 MARGIN = 1e-7
 SYNTH_MARGIN = 1e-3   # synthesis keeps clear of the boundary so that verification has slack
 PMAX = 1e6    # bound on P in verification: keeps an infeasible problem from running away
+MARGIN_REL_MIN = 1e-3   # a certificate's margin t / eps below this is the solver's tolerance, not a proof
+CERTIFIED_RULE = ("max eig W < 0 and lambda_min(P) > 0 at the P of the largest lambda_min, and the "
+                  f"margin t / eps >= {MARGIN_REL_MIN:g}, t the largest with P >= t I, W <= -t I")
 
 
 class LmiError(ValueError):
@@ -112,6 +122,22 @@ def synthesize(alpha: float, eps: float, q: float = 1.0) -> dict:
     return out
 
 
+def margin(k1: float, k2: float, alpha: float, eps: float, q: float = 1.0):
+    """The largest t with P >= t I and W <= -t I for these gains, and its P: (t, P); t = 0 (to
+    the solver's tolerance) when (34) has no solution."""
+    import cvxpy as cp
+    Acl = A - _B(q) @ np.array([[k1, k2]], dtype=float)
+    P = cp.Variable((2, 2), symmetric=True)
+    t = cp.Variable()
+    I2 = np.eye(2)
+    W = cp.bmat([[P @ Acl + Acl.T @ P + alpha * P, P], [P, -eps * I2]])
+    prob = cp.Problem(cp.Maximize(t), [0.5 * (W + W.T) << -t * np.eye(4), P >> t * I2, P << PMAX * I2])
+    status = _solve(prob)
+    if status not in ("optimal", "optimal_inaccurate") or t.value is None:
+        return 0.0, None
+    return max(float(t.value), 0.0), 0.5 * (P.value + P.value.T)
+
+
 def verify(k1: float, k2: float, alpha: float, eps: float, q: float = 1.0) -> dict:
     """Is (34) feasible in P for the given gains? Returns the certificate if so."""
     _check(alpha, eps)
@@ -136,5 +162,11 @@ def verify(k1: float, k2: float, alpha: float, eps: float, q: float = 1.0) -> di
         return out
     Pv = 0.5 * (P.value + P.value.T)
     cert = certificate(Pv, [k1, k2], alpha, eps, q)
-    out.update({"certified": bool(cert["holds"]), "P": Pv.tolist(), **cert})
+    t, Pm = margin(k1, k2, alpha, eps, q)
+    ok = bool(cert["holds"]) and t / eps >= MARGIN_REL_MIN
+    out.update({"certified": ok, "P": Pv.tolist(), **cert, "margin": t, "margin_rel": t / eps,
+                "margin_P": Pm.tolist() if Pm is not None else None, "certified_rule": CERTIFIED_RULE})
+    if cert["holds"] and not ok:
+        out["why_not"] = (f"(34) holds only at the solver's tolerance: margin t / eps = {t / eps:.2g} "
+                          f"< {MARGIN_REL_MIN:g}")
     return out

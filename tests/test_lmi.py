@@ -68,3 +68,21 @@ def test_cli_verify_and_errors():
     assert p.returncode == 1 and "no gain" in p.stderr and "Traceback" not in p.stderr
     p = _gcs("synth", "--alpha", "abc", "--eps", "0.05")
     assert p.returncode == 2 and "Traceback" not in p.stderr
+
+
+def test_certificates_have_a_margin_checked_without_the_synthesis_code():
+    """The margin: the largest t with P >= t I and W <= -t I. Re-derived here with numpy alone at
+    the P the solver returns: every eigenvalue of W at most -t, of P at least t."""
+    import numpy as np
+    from gcs.lmi import MARGIN_REL_MIN, margin
+    t, P = margin(11.0762, 7.9104, 0.89, 0.05)
+    assert t == pytest.approx(0.01225, abs=2e-4)                # Table 2
+    Acl = np.array([[0.0, 1.0], [-11.0762, -7.9104]])
+    P = np.array(P)
+    W = np.block([[P @ Acl + Acl.T @ P + 0.89 * P, P], [P, -0.05 * np.eye(2)]])
+    assert np.linalg.eigvalsh(W).max() <= -t * (1 - 1e-6) and np.linalg.eigvalsh(P).min() >= t * (1 - 1e-6)
+    assert margin(9.27, 11.12, 0.89, 0.05)[0] == pytest.approx(0.0046, abs=2e-4)   # the synthesised gains
+    r = verify(11.0762, 7.9104, 3.6, 0.05)        # feasible at the solver's tolerance only
+    assert r["max_eig_W"] < 0 and not r["certified"] and r["margin_rel"] < MARGIN_REL_MIN
+    assert "solver's tolerance" in r["why_not"] and "margin t / eps" in r["certified_rule"]
+    assert margin(1.0, 0.1, 0.89, 0.05)[0] < 1e-8   # infeasible: no margin
