@@ -20,6 +20,7 @@ from pymavlink import mavutil  # noqa: E402
 mavutil.set_dialect("common")
 mavlink = mavutil.mavlink
 import fc.protocol_version  # noqa: E402,F401  (registers PROTOCOL_VERSION with the parser)
+from fc.common.link import parse_datagram  # noqa: E402
 from fc.modes import split  # noqa: E402
 
 _MAP = mavlink.mavlink_map
@@ -136,14 +137,9 @@ class Client:
                     self._queue.append(m)
 
     def _parse(self, data: bytes):
-        """pymavlink's parser on these bytes alone: over UDP a datagram is a unit, so a frame
-        cut short at its end must not swallow the start of the next datagram."""
-        mav = self.conn.mav
-        mav.buf, mav.buf_index, mav.have_prefix_error = bytearray(), 0, False
-        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-        out = mav.parse_buffer(data) or []
-        if len(mav.buf) > mav.buf_index:
-            self.bad_packets += 1
+        """pymavlink's parser on these bytes alone (fc.common.link.parse_datagram)."""
+        out, truncated = parse_datagram(self.conn.mav, data)
+        self.bad_packets += truncated
         return out
 
     def _statustext(self, m):

@@ -13,12 +13,12 @@ import os
 import random
 import re
 import socket
-import threading
 import time
 
 from pymavlink.dialects.v20 import common as mavlink
 from pymavlink.dialects.v10 import common as mavlink1
 
+from e2e_helpers import Background
 from fc.common import hil
 
 
@@ -38,19 +38,18 @@ def ports_of(out_dir: str, ctrl: str, timeout: float = 60.0):
     raise TimeoutError("the run's fc and sitl did not start")
 
 
-class Attacker:
+class Attacker(Background):
     def __init__(self, ports, seed=7, rate=3000.0):
+        super().__init__()
         self.ports = ports
         self.rng = random.Random(seed)
         self.rate = rate
         self.sent = 0
-        self.stop = threading.Event()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)        # posing as the vehicle
         self.gs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)     # posing as a GCS
         self.m1 = mavlink1.MAVLink(None, srcSystem=255, srcComponent=190)
         self.hmav, self.hsink = hil.make_mav(1, 200)
-        self.thread = threading.Thread(target=self.run, daemon=True)
 
     def _pack(self, mav, msg):
         b = bytes(msg.pack(mav))
@@ -93,11 +92,3 @@ class Attacker:
                     except OSError:
                         pass
             time.sleep(len(self.ports) * 16 / self.rate)
-
-    def __enter__(self):
-        self.thread.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.stop.set()
-        self.thread.join(5)

@@ -66,3 +66,23 @@ def start_pair(storage=None, sitl_args=(), capture_sitl=False, link_timeout=5):
 def stop_pair(c, pair):
     pair.stop()
     c.close()
+
+
+class Background:
+    """A daemon thread running self.run() until self.stop is set: `with X(...) as x:`."""
+
+    def __init__(self):
+        import threading
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.run, daemon=True)
+
+    def run(self):
+        raise NotImplementedError
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.thread.join(5)

@@ -4,12 +4,12 @@ ignored) without a deadlock, and the flight equals the clean one bit for bit."""
 import random
 import select
 import socket
-import threading
 import time
 
 import numpy as np
 from numpy.lib.recfunctions import repack_fields
 
+from e2e_helpers import Background
 from fc.modes import MISSION
 from gcs.client import Client
 from gcs.launcher import Pair, free_udp_port
@@ -18,10 +18,11 @@ from gcs.trajectories import Circle, mission_items
 DURATION = 2.0
 
 
-class Proxy:
+class Proxy(Background):
     """sitl <-> proxy port <-> fc's HIL port, with faults drawn from a seeded generator."""
 
     def __init__(self, fc_port, loss=0.03, dup=0.03, reorder=0.03, delay=0.03, seed=5):
+        super().__init__()
         self.fc = ("127.0.0.1", fc_port)
         self.s_sim = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # the simulator talks to this
         self.s_sim.bind(("127.0.0.1", 0))
@@ -34,8 +35,6 @@ class Proxy:
         self.counts = dict.fromkeys(("passed", "lost", "duplicated", "reordered", "delayed"), 0)
         self.held = {}            # direction -> a datagram held back (reordering)
         self.late = []            # (due time, socket, datagram, address)
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self.run, daemon=True)
 
     def _forward(self, key, sock, d, addr):
         r, p, c = self.rng.random(), self.p, self.counts
@@ -73,14 +72,6 @@ class Proxy:
             for item in [x for x in self.late if x[0] <= now]:
                 self.late.remove(item)
                 item[1].sendto(item[2], item[3])
-
-    def __enter__(self):
-        self.thread.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.stop.set()
-        self.thread.join(5)
 
 
 def _fly(tmp_path, name, lossy):

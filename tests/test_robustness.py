@@ -153,38 +153,41 @@ def test_a_file_loads_what_is_valid_and_reports_the_rest(tmp_path):
     assert st.get("CTRL_TYPE") == 0
 
 
-def test_fc_starts_on_a_garbage_storage_file_keeps_it_and_saves_again(tmp_path):
-    p = tmp_path / "fc.json"
-    p.write_bytes(b"\x00\xff" * 100)
+def _fc_on_storage(path, use):
+    """An fc process started on the storage file path; use(client) while it runs; its output."""
+    from gcs.client import Client
     g, h = free_udp_port(), free_udp_port()
     fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
-                           f"udpout:127.0.0.1:{g}", "--storage", str(p)], env=env(),
+                           f"udpout:127.0.0.1:{g}", "--storage", str(path)], env=env(),
                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        from gcs.client import Client
         c = Client(f"udpin:127.0.0.1:{g}")
-        c.wait_heartbeat(timeout=20)
-        c.fetch_params(timeout=15)
-        assert c.set_param("Z_K1", 12.25) == 12.25
-        time.sleep(0.3)
-        c.close()
+        try:
+            c.wait_heartbeat(timeout=20)
+            use(c)
+        finally:
+            c.close()
     finally:
         fc.send_signal(signal.SIGTERM)
         out, _ = fc.communicate(timeout=10)
+    return out
+
+
+def test_fc_starts_on_a_garbage_storage_file_keeps_it_and_saves_again(tmp_path):
+    p = tmp_path / "fc.json"
+    p.write_bytes(b"\x00\xff" * 100)
+
+    def use(c):
+        c.fetch_params(timeout=15)
+        assert c.set_param("Z_K1", 12.25) == 12.25
+        time.sleep(0.3)
+    out = _fc_on_storage(p, use)
     assert "not a parameter file (not UTF-8 text)" in out and "kept as" in out
     assert (tmp_path / "fc.json.bad").read_bytes() == b"\x00\xff" * 100
     assert json.loads(p.read_text())["Z_K1"] == 12.25
 
 
-# ---------------------------------------------------------------- services
-@pytest.fixture()
-def fc():
-    f = FakeFC()
-    f.step(1)
-    f.new()
-    return f
-
-
+# ---------------------------------------------------------------- services (fixture fc: conftest.py)
 def test_param_set_of_the_wrong_type_is_refused(fc):
     wire = np.frombuffer(np.int32(7).tobytes(), np.float32)[0]
     fc.send(fc.gs.param_set_encode(1, 1, b"Z_K1", wire, R.MAV_PARAM_TYPE_INT32))
@@ -412,19 +415,10 @@ def test_links_reachable_from_other_hosts_are_warned_about():
 def test_fc_starts_on_a_storage_file_whose_values_make_no_controller(tmp_path):
     p = tmp_path / "fc.json"
     p.write_text(json.dumps({"CTRL_TYPE": 2, "Z_G1": 0.0, "Z_G2": 0.0}))     # ISMC without a surface
-    g, h = free_udp_port(), free_udp_port()
-    fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
-                           f"udpout:127.0.0.1:{g}", "--storage", str(p)], env=env(),
-                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        from gcs.client import Client
-        c = Client(f"udpin:127.0.0.1:{g}")
-        c.wait_heartbeat(timeout=20)
+
+    def use(c):
         assert c.fetch_params(timeout=15)["CTRL_TYPE"] == 0          # the defaults
-        c.close()
-    finally:
-        fc.send_signal(signal.SIGTERM)
-        out, _ = fc.communicate(timeout=10)
+    out = _fc_on_storage(p, use)
     assert "its values make no controller" in out and (tmp_path / "fc.json.bad").exists()
 
 

@@ -15,14 +15,6 @@ from gcs.trajectories import Circle, mission_items
 GROUND = tuple(HOVER)          # the fake vehicle starts on the ground
 
 
-@pytest.fixture()
-def fc():
-    f = FakeFC()
-    f.step(1)
-    f.new()
-    return f
-
-
 # ---------------------------------------------------------------- router
 def test_router_drops_what_is_for_another_system_and_survives_a_failing_handler(fc):
     fc.send(fc.gs.param_request_read_encode(7, 1, b"Z_K1", -1))         # for system 7

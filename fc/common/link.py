@@ -26,6 +26,16 @@ MAX_PER_DATAGRAM = 16     # messages served from one datagram (a client sends on
 MAX_PER_READ = 256        # datagrams taken from the socket per read (the rest wait for the next)
 
 
+def parse_datagram(mav, data: bytes):
+    """pymavlink's parser on one datagram alone (its state reset first: over UDP a datagram is
+    a unit, so a frame cut short at its end must not swallow the next datagram's start).
+    Returns (messages, truncated)."""
+    mav.buf, mav.buf_index, mav.have_prefix_error = bytearray(), 0, False
+    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+    msgs = mav.parse_buffer(data) or []
+    return msgs, len(mav.buf) > mav.buf_index
+
+
 def parse_endpoint(url: str):
     """'udpin:127.0.0.1:4560' -> ('udpin', '127.0.0.1', 4560); clear ValueError otherwise."""
     parts = str(url).split(":")
@@ -69,7 +79,7 @@ class UdpLink:
         self.mavlink1 = 0             # MAVLink 1 frames refused
         self.excess = 0               # messages beyond MAX_PER_DATAGRAM in one datagram, dropped
         self.relock = relock
-        self.addrs = []               # udpin before a peer is known: the senders of recv_raw's datagrams
+        self.addrs = []               # udpin while open to a new peer: the senders of recv_raw's datagrams
         self._last_peer = -1e9        # when the peer last sent
 
     @property
@@ -94,13 +104,16 @@ class UdpLink:
         return self.send_bytes(self.sink.buf)
 
     def recv_raw(self):
-        """All datagrams waiting now from the peer (non-blocking), unparsed. udpin without a
-        peer yet (or whose peer fell silent for `relock` s): every datagram, with its sender in
-        self.addrs, for the caller to `accept` the one that carried a valid message."""
+        """All datagrams waiting now from the peer (non-blocking), unparsed, at most MAX_PER_READ.
+        udpin without a peer yet (or whose peer fell silent for `relock` s): every datagram, with
+        its sender in self.addrs, for the caller to `accept` the one that carried a valid message."""
         out = []
         addrs = self.addrs = []
         peer = self.peer
-        open_ = self.kind == "udpin" and (peer is None or time.monotonic() - self._last_peer > self.relock)
+        udpin = self.kind == "udpin"
+        now = time.monotonic() if udpin else 0.0     # udpout never changes its peer: no clock
+        open_ = udpin and (peer is None or now - self._last_peer > self.relock)
+        heard = False
         for _ in range(MAX_PER_READ):          # bounded work per read: a flood waits, and the
             try:                                # kernel drops what its buffer cannot hold
                 data, addr = self.sock.recvfrom(65535)
@@ -109,12 +122,15 @@ class UdpLink:
             except ConnectionRefusedError:
                 continue
             if addr == peer:
-                self._last_peer = time.monotonic()
+                heard = True
             elif not open_:
                 self.foreign += 1
                 continue
             out.append(data)
-            addrs.append(addr)
+            if open_:
+                addrs.append(addr)
+        if heard and udpin:
+            self._last_peer = now
         return out
 
     def accept(self, i: int):
@@ -143,18 +159,15 @@ class UdpLink:
     def parse(self, data: bytes):
         """pymavlink messages in one datagram, parsed on its own; bad frames, MAVLink 1 frames
         and a truncated tail are counted and dropped."""
-        mav = self.mav
-        mav.buf, mav.buf_index, mav.have_prefix_error = bytearray(), 0, False
-        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
         try:
-            msgs = mav.parse_buffer(data)
+            msgs, truncated = parse_datagram(self.mav, data)
         except Exception:
             self.bad_packets += 1
             return []
-        if len(mav.buf) > mav.buf_index:        # a frame cut short by the datagram's end
+        if truncated:                           # a frame cut short by the datagram's end
             self.bad_packets += 1
         out = []
-        for m in msgs or ():
+        for m in msgs:
             if m.get_type() == "BAD_DATA":
                 self.bad_packets += 1
             elif m.get_msgbuf()[0] != mavlink.PROTOCOL_MARKER_V2:
