@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 import time
 
+from . import gaincheck
 from .control import NAMES
 from .flight import Flight
 from .mission import MAX_RANGE, plan_plain
@@ -75,10 +76,13 @@ class Commander:
         self.cur_seq = 0              # the mission's current item (where MISSION resumes)
         self.started = False          # the mission has been started since it was uploaded / set
         self.finished = False         # ... and has reached its end
+        self.gain_check = gaincheck.check(params.gains())   # the pre-arm check of the gains
 
     def connect(self, emit):
         """Where the events go (the router, once the services exist): the flight's too."""
         self.emit = self.flight.emit = emit
+        if not self.gain_check["ok"]:
+            self.text(self.gain_check["text"], WARNING)
 
     def text(self, text: str, severity=INFO):
         self.emit(("text", text, severity))
@@ -100,8 +104,16 @@ class Commander:
 
     # ---------------------------------------------------------------- requests
     def set_gains(self, params):
-        """New parameter values (ValueError if the controller cannot take them)."""
-        self.flight.ctrl.set_gains(params.gains())
+        """New parameter values (ValueError if the controller cannot take them); then the pre-arm
+        gain check, said when it fails and when it passes again."""
+        values = params.gains()
+        self.flight.ctrl.set_gains(values)
+        was = self.gain_check["ok"]
+        self.gain_check = gaincheck.check(values)
+        if not self.gain_check["ok"]:
+            self.text(self.gain_check["text"], WARNING)
+        elif not was:
+            self.text(self.gain_check["text"])
 
     def can_change_mission(self):
         if self.running:
@@ -146,6 +158,12 @@ class Commander:
             if self.mode == OFFBOARD and not self.setpoints_fresh():
                 self.text("Arming denied: no offboard setpoints", WARNING)
                 return DENIED
+            if not self.gain_check["ok"]:
+                if force:
+                    self.text("Arming forced with gains that fail the pre-arm check", WARNING)
+                elif self.params.get("LMI_ARM_CHK"):
+                    self.text("Arming denied: " + self.gain_check["text"], WARNING)
+                    return DENIED
             self.armed = True
             st = self.flight.last_state
             if st is not None:

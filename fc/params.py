@@ -29,6 +29,14 @@ def _declare():
         P.append(Param(f"{ax}_K2", REAL32, k2, 0.0, 1e3, "1/s", f"outer loop {ax.lower()}: k2"))
     P += laws.subsystem_params()
     P += laws.global_params()
+    P.append(Param("LMI_ALPHA", REAL32, 0.89, 1e-3, 100.0, "1/s",
+                   "decay rate alpha of Proposition 2 that the pre-arm gain check requires: every "
+                   "LMI loop's slowest pole faster than alpha / 2 (fc/gaincheck.py)"))
+    P.append(Param("LMI_EPS", REAL32, 0.05, 1e-6, 1e3, "",
+                   "eps of (34) for the ground station's certificates (gcs params upload); the "
+                   "FC's check does not depend on it"))
+    P.append(Param("LMI_ARM_CHK", INT32, 1, 0, 1, "",
+                   "1: refuse to arm while gains fail the check; 0: warn only"))
     P.append(Param("REF_BW", REAL32, 20.0, 0.5, 500.0, "rad/s",
                    "attitude command filter natural frequency (gives r, r', r'' of phi, theta)"))
     P.append(Param("REF_ZETA", REAL32, 1.0, 0.1, 5.0, "", "attitude command filter damping"))

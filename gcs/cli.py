@@ -4,6 +4,7 @@
     gcs synth --verify K1 K2 --alpha A --eps E [--json]         certify given gains
     gcs experiment CONFIG.yaml --out DIR [--duration S] [--controllers PD,DSMC,ISMC] [--seed N]
     gcs analyze LOG.tlog [--json] [--duration S]
+    gcs params save|load FILE.params / upload GAINS.yaml [--alpha A --eps E] [--force]
     gcs campaign CONFIG.yaml --out DIR [--seeds 1-8] [--controllers ...] [--duration S] [--workers N]
 """
 from __future__ import annotations
@@ -130,7 +131,7 @@ def cmd_experiment(a) -> int:
     from .experiment import run_experiment
     return _guarded("experiment", lambda: run_experiment(
         a.config, a.out, duration=a.duration, controllers=_controllers(a), seed=a.seed,
-        wind_window=a.wind_window, t0=T0, signing_key=a.signing_key),
+        wind_window=a.wind_window, t0=T0, signing_key=a.signing_key, force=a.force),
         "interrupted; processes stopped")
 
 
@@ -181,13 +182,65 @@ def _connect(url, log, signing_key=None):
     return c
 
 
+def _gain_file(path):
+    """A gain file (configs/gains/*.yaml) -> parameter values; ValueError with the reason."""
+    from fc.params import ParamError, gains_to_params
+    from sitl.config import load_yaml_mapping
+    g = load_yaml_mapping(path, "gain file", ValueError)
+    try:
+        return gains_to_params(g)
+    except ParamError as e:
+        raise ValueError(f"{path}: {e}") from None
+
+
+def _certify_upload(a, current, values) -> bool:
+    """Verify before upload: the gains in force after it, certified at --alpha / --eps (default
+    the FC's LMI_ALPHA / LMI_EPS). Prints the certificate; False if refused."""
+    from fc import laws
+    from fc.gaincheck import nominal_gains
+    from fc.params import defaults
+    from .certify import certify, lines, refusal
+    from .lmi import LmiError
+    base = defaults()
+    merged = {**base, **current, **values}
+    try:
+        flown = {c: nominal_gains({**merged, "CTRL_TYPE": c}) for c in laws.NAMES}
+        if a.action == "load" and flown == {c: nominal_gains({**base, **current, "CTRL_TYPE": c})
+                                            for c in laws.NAMES}:
+            return True                 # the file changes no gain: nothing to certify
+        alpha = float(a.alpha if a.alpha is not None else merged["LMI_ALPHA"])
+        eps = float(a.eps if a.eps is not None else merged["LMI_EPS"])
+        import warnings
+        warnings.filterwarnings("ignore")
+        c = certify(merged, alpha, eps)
+    except (TypeError, ValueError, LmiError) as e:
+        print(f"gcs params: nothing uploaded: the gains cannot be certified: {e}", file=sys.stderr)
+        return False
+    for line in lines(c):
+        print(f"gcs params: {line}")
+    if c["ok"]:
+        return True
+    if a.force:
+        print(f"gcs params: --force: uploading anyway; {refusal(c)}", file=sys.stderr)
+        return True
+    print(f"gcs params: nothing uploaded: {refusal(c)}", file=sys.stderr)
+    return False
+
+
 def cmd_params(a) -> int:
     from .client import GcsError
     from .params_file import ParamFileError, read, write
+    for name in ("alpha", "eps"):
+        v = getattr(a, name)
+        if v is not None and not (math.isfinite(v) and v > 0):
+            print(f"gcs params: --{name} must be a finite number > 0, got {v}", file=sys.stderr)
+            return 2
     try:
         if a.action == "load":
             values = read(a.file)
-    except ParamFileError as e:
+        elif a.action == "upload":
+            values = _gain_file(a.file)
+    except (ParamFileError, ValueError) as e:
         print(f"gcs params: {e}", file=sys.stderr)
         return 2
     try:
@@ -201,6 +254,8 @@ def cmd_params(a) -> int:
             write(a.file, current, dict(c.param_types), a.format, *c.target)
             print(f"gcs params: {len(current)} parameters of system {c.target[0]} written to {a.file}")
             return 0
+        if not _certify_upload(a, current, {k: v for k, v in values.items() if k in current}):
+            return 1
         failed = []
         changed = 0
         for name, v in values.items():
@@ -281,6 +336,8 @@ def main(argv=None) -> int:
     e.add_argument("--signing-key", default=None, metavar="FILE",
                    help="sign each run's GCS link with this key (64 hex digits or a passphrase)")
     e.add_argument("--seed", type=int, default=None, help="gust seed (default: config)")
+    e.add_argument("--force", action="store_true",
+                   help="fly gains that Proposition 2 does not certify (the FC's LMI_ARM_CHK set to 0)")
     e.add_argument("--wind-window", type=float, nargs=2, metavar=("T_ON", "T_OFF"), default=None,
                    help="move the gust window (s of flight time), e.g. 20 40 for a 60 s mission")
     e.set_defaults(func=cmd_experiment)
@@ -300,8 +357,14 @@ def main(argv=None) -> int:
     n.add_argument("--json", action="store_true")
     n.set_defaults(func=cmd_analyze)
     pp = sub.add_parser("params", help="save / load parameters as QGroundControl / MAVProxy files")
-    pp.add_argument("action", choices=("save", "load"))
+    pp.add_argument("action", choices=("save", "load", "upload"),
+                    help="save / load a parameter file; upload a gain file (configs/gains/*.yaml)")
     pp.add_argument("file")
+    pp.add_argument("--alpha", type=float, default=None,
+                    help="certify the gains at this alpha (default: the FC's LMI_ALPHA)")
+    pp.add_argument("--eps", type=float, default=None,
+                    help="certify the gains at this eps (default: the FC's LMI_EPS)")
+    pp.add_argument("--force", action="store_true", help="upload gains that are not certified")
     pp.add_argument("--connect", default="udpin:0.0.0.0:14550",
                     help="where the autopilot's GCS link arrives (default udpin:0.0.0.0:14550)")
     pp.add_argument("--format", choices=("qgc", "mavproxy"), default="qgc", help="for save")

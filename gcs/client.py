@@ -314,6 +314,22 @@ class Client:
         self.conn.mav.mission_ack_send(ts, tc, mavlink.MAV_MISSION_ACCEPTED, mt)
         return items
 
+    def note(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO):
+        """Write text into the tlog as this ground station's own STATUSTEXT (system 255), in
+        50-character chunks with an id, as the FC chunks its own: what the ground station
+        decided (a certificate) sits in the log beside what the vehicle said. Not sent."""
+        if self.tlog_file is None:
+            return
+        raw = text.encode("utf-8")[:50 * 255]
+        chunks = [raw[i:i + 50] for i in range(0, len(raw), 50)] or [b""]
+        if len(chunks) > 1 and len(chunks[-1]) == 50:
+            chunks.append(b"")          # the chunk without a terminator is not the last
+        self._note_id = getattr(self, "_note_id", 0) % 65535 + 1
+        stamp = struct.pack(">Q", int(time.time() * 1e6))
+        for i, c in enumerate(chunks):
+            m = mavlink.MAVLink_statustext_message(severity, c, self._note_id if len(chunks) > 1 else 0, i)
+            self.tlog_file.write(stamp + m.pack(self.conn.mav))
+
     def close(self):
         if self.tlog_file is not None:
             self.tlog_file.close()

@@ -190,22 +190,21 @@ def _gains_certificates(cfg, log):
         log(f"gcs: synthesised k1 = {r['k1']:.6g}, k2 = {r['k2']:.6g} (alpha {a}, eps {e})")
         res["synth"] = r
     if cfg["gains_check"]:
+        from .certify import certify, lines, refusal
         a, e = float(cfg["gains_check"]["alpha"]), float(cfg["gains_check"]["eps"])
-        done = {}
-        for sub, p in (("z", "Z"), ("phi", "PHI"), ("theta", "THE"), ("psi", "PSI")):
-            k1 = cfg["params"].get(f"{p}_K1", 11.0762)
-            k2 = cfg["params"].get(f"{p}_K2", 7.9104)
-            if (k1, k2) not in done:            # the same gains need one certificate
-                done[(k1, k2)] = verify(k1, k2, a, e)
-            r = done[(k1, k2)]
-            if not r.get("certified"):
-                why = f": {r['why_not']}" if r.get("why_not") else ""
-                raise ExperimentError(f"gains of {sub} ({k1}, {k2}) are not certified by (34) at "
-                                      f"alpha = {a}, eps = {e}{why}")
-            res[sub] = r
-        worst = min(r["margin_rel"] for r in done.values())
-        log(f"gcs: gains certified by Proposition 2 at alpha = {a}, eps = {e} (smallest margin "
-            f"t / eps = {worst:.3g})")
+        c = certify(cfg["params"], a, e, controllers=cfg["controllers"])
+        cfg["params"]["LMI_ALPHA"], cfg["params"]["LMI_EPS"] = a, e   # the FC's check agrees
+        cfg["certificate_lines"] = lines(c)
+        if not c["ok"]:
+            if not cfg.get("force"):
+                raise ExperimentError(refusal(c, "--force flies them anyway, with the FC's LMI_ARM_CHK = 0"))
+            cfg["params"]["LMI_ARM_CHK"] = 0
+            cfg["certificate_lines"].append("--force: flying gains that are not certified "
+                                            "(LMI_ARM_CHK = 0)")
+            log(f"gcs: --force: {refusal(c, None)}")
+        for line in cfg["certificate_lines"]:
+            log(f"gcs: {line.strip()}")
+        res["check"] = c
     return res
 
 
@@ -278,6 +277,8 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
             if final[name] != v:
                 raise ExperimentError(f"parameter {name} reads back {final[name]}, expected {v}")
         write_params_file(os.path.join(out_dir, f"{ctrl}.params"), final)
+        for line in cfg.get("certificate_lines", ()):     # the ground station's verdict, in the log
+            client.note(line.strip())
         log(f"gcs: {ctrl}: {len(values)} parameters set and read back; uploading "
             f"{len(items)} mission items")
         phases.done("parameters")
@@ -329,9 +330,11 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
 
 
 def run_experiment(config_path: str, out_dir: str, duration=None, controllers=None, seed=None,
-                   log=lambda s: print(s, flush=True), wind_window=None, t0=None, signing_key=None) -> dict:
+                   log=lambda s: print(s, flush=True), wind_window=None, t0=None, signing_key=None,
+                   force=False) -> dict:
     phases = Phases(t0)
     cfg = load_config(config_path)
+    cfg["force"] = force
     if signing_key:                 # the runs' GCS links signed with this key (fc/signing.py)
         from fc.signing import SigningError, load_key
         try:

@@ -16,6 +16,8 @@ A controller is a module with (see pd.py, the smallest):
     PLOT               its line style in the figures
     pack(p, sub, q)    its gain block for subsystem sub from the parameter values p (a mapping
                        name -> value) and the input gain q; ValueError for unusable values
+    linear(p, sub, q)  optional: the normalised PD gains (k1, k2) of its linear part, for the
+                       pre-arm check of (34) (fc/gaincheck.py); default its subsystem's K1, K2
     band(p, sub, q, h) optional: the band its sliding variable settles in (report checks)
     open_constants(p)  rows (what, value) for the report's table of choices the paper leaves open
     step(g, m, e, ed, ff, h, ea)

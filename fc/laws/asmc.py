@@ -59,6 +59,12 @@ def pack(p, sub, q):
     return gains(*(p[name(sub, s)] for s in _SUFFIX))
 
 
+def linear(p, sub, q):
+    """The normalised PD gains of the linear part: v1 = -k_s (e' + lambda e) (fc/gaincheck.py)."""
+    lam, ks = p[name(sub, "AS_LAM")], p[name(sub, "AS_KS")]
+    return ks * lam, ks
+
+
 def open_constants(p):
     return [("ASMC (63)-(66)", "s = e' + lambda e, v = -k_s s - nu sign(s); (66) read literally: "
              "nu' = kappa1 (|s|/kappa2)^g g, g = sign(|s| - eps1), restart kappa1 kappa2 / |s| at nu = 0, "

@@ -41,6 +41,12 @@ def pack(p, sub, q):
     return (p[name(sub, "HI_A")], p[name(sub, "HI_B")], float(ANGLES.index(sub)))
 
 
+def linear(p, sub, q):
+    """The normalised PD gains of the linearisation Y = -2 e: tau = -(2 b) e - a e', times q = 1 / J
+    (fc/gaincheck.py)."""
+    return 2.0 * p[name(sub, "HI_B")] * q, p[name(sub, "HI_A")] * q
+
+
 def torque(p, e, ed):
     """Eq. (67) per axis (phi, theta, psi), N m, for attitude errors e and error rates ed."""
     Y = Y68(*e)

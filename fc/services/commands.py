@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 
 from .. import geo
-from ..commander import DENIED, FORCE_DISARM, LAND, RTL, UNSUPPORTED
+from ..commander import ACCEPTED, DENIED, FORCE_DISARM, LAND, RTL, UNSUPPORTED
 from ..common import frames
 from ..modes import split
 from .base import R, Service
@@ -31,7 +31,7 @@ class Commands(Service):
     COMMANDS = {R.MAV_CMD_COMPONENT_ARM_DISARM: "arm", R.MAV_CMD_DO_SET_MODE: "set_mode",
                 R.MAV_CMD_MISSION_START: "mission_start", R.MAV_CMD_NAV_TAKEOFF: "takeoff",
                 R.MAV_CMD_NAV_LAND: "land", R.MAV_CMD_NAV_RETURN_TO_LAUNCH: "rtl",
-                R.MAV_CMD_DO_REPOSITION: "reposition"}
+                R.MAV_CMD_DO_REPOSITION: "reposition", R.MAV_CMD_RUN_PREARM_CHECKS: "prearm"}
     CAPABILITIES = R.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
 
     def command(self, m, now):
@@ -65,6 +65,16 @@ class Commands(Service):
     # ---------------------------------------------------------------- the commander's
     def arm(self, cmd, p, m, now):
         return self.ctx.commander.arm(p[0] == 1.0, int(round(p[1])) == FORCE_DISARM)
+
+    def prearm(self, cmd, p, m, now):
+        """MAV_CMD_RUN_PREARM_CHECKS: the gain check's verdict in a STATUSTEXT (and in SYS_STATUS's
+        pre-arm bit, always); DENIED while armed, as the spec allows."""
+        c = self.ctx.commander
+        if c.armed:
+            return DENIED
+        g = c.gain_check
+        self.out.text(g["text"], R.MAV_SEVERITY_INFO if g["ok"] else R.MAV_SEVERITY_WARNING)
+        return ACCEPTED
 
     def set_mode(self, cmd, p, m, now):
         return self.ctx.commander.request_mode(int(p[0]), int(p[1]), int(p[2]))

@@ -70,7 +70,9 @@ class Status(Service):
 
     def sys_status(self):
         alive = self.ctx.commander.flight.sim_alive()
-        healthy = SENSORS | R.MAV_SYS_STATUS_PREARM_CHECK if alive else 0
+        healthy = SENSORS if alive else 0
+        if alive and self.ctx.commander.gain_check["ok"]:
+            healthy |= R.MAV_SYS_STATUS_PREARM_CHECK     # QGroundControl's "Ready To Fly"
         self.out.send(self.mav.sys_status_encode(SENSORS | R.MAV_SYS_STATUS_PREARM_CHECK,
                                                  SENSORS | R.MAV_SYS_STATUS_PREARM_CHECK, healthy,
                                                  0, 16800, -1, 100, 0, 0, 0, 0, 0, 0))

@@ -1,0 +1,83 @@
+"""Verify before flying: the certificate of every gain a set of parameter values would fly.
+
+For each controller (fc/laws), the normalised closed loops its subsystems fly (fc.gaincheck:
+nominal_gains) are certified by Proposition 2 (gcs.lmi.verify: (34) with its margin) at alpha and
+eps; the outer x / y loop, which the paper leaves outside the LMI, is verified too and reported,
+but does not decide (the FC only needs it stable). `gcs params upload`, `gcs params load` and
+`gcs experiment` refuse gains that fail, unless told to force them.
+"""
+from __future__ import annotations
+
+from fc import gaincheck, laws
+from fc.params import defaults
+
+from . import lmi
+
+
+def certify(values: dict, alpha: float, eps: float, controllers=None) -> dict:
+    """values: parameter values (the rest at their defaults). Returns {"ok", "alpha", "eps",
+    "gains": [{k1, k2, loops: ["PD z", ...], certificate...}], "failed": [...], "outer": {...}}."""
+    p = defaults()
+    p.update(values)
+    ids = [laws.IDS[c] for c in controllers] if controllers else sorted(laws.NAMES)
+    pairs, outer = {}, {}
+    for cid in ids:
+        name = laws.NAMES[cid]
+        for loop, k in gaincheck.nominal_gains(dict(p, CTRL_TYPE=cid)).items():
+            if loop in gaincheck.OUTER_LOOPS:
+                outer.setdefault(k, set()).add(loop)
+            else:
+                pairs.setdefault(k, []).append(f"{name} {loop}")
+    out = {"alpha": alpha, "eps": eps, "rule": lmi.CERTIFIED_RULE, "gains": [], "outer": []}
+    for (k1, k2), loops in pairs.items():
+        r = lmi.verify(k1, k2, alpha, eps)
+        out["gains"].append({"loops": loops, **r})
+    for (k1, k2), loops in outer.items():
+        r = lmi.verify(k1, k2, alpha, eps)
+        out["outer"].append({"loops": sorted(loops), **r, "stable": gaincheck.decay(k1, k2) > 0})
+    out["failed"] = [g for g in out["gains"] if not g["certified"]]
+    out["unstable_outer"] = [g for g in out["outer"] if not g["stable"]]
+    out["ok"] = not out["failed"] and not out["unstable_outer"]
+    return out
+
+
+def _one(g) -> str:
+    if g["certified"]:
+        return (f"k = ({g['k1']:.6g}, {g['k2']:.6g}) certified, margin t / eps = {g['margin_rel']:.3g}, "
+                f"||x||^2 <= {g['ultimate_bound_sq_per_delta']:.4g} delta")
+    return f"k = ({g['k1']:.6g}, {g['k2']:.6g}) NOT certified: {g.get('why_not') or g['status']}"
+
+
+def who(loops) -> str:
+    """["PD z", "PD phi", "DSMC z", ...] -> "PD, DSMC: z, phi; HINF: z"."""
+    by = {}
+    for lp in loops:
+        c, sub = lp.split(" ", 1)
+        by.setdefault(c, []).append(sub)
+    groups = {}
+    for c, subs in by.items():
+        groups.setdefault(tuple(subs), []).append(c)
+    return "; ".join(f"{', '.join(cs)}: {', '.join(subs)}" for subs, cs in groups.items())
+
+
+def lines(c: dict) -> list:
+    """The summary, one line per distinct gain pair (for the terminal, the log and STATUSTEXT)."""
+    out = [f"Proposition 2 at alpha {c['alpha']:g}, eps {c['eps']:g}:"]
+    for g in c["gains"]:
+        out.append(f"  {who(g['loops'])}: {_one(g)}")
+    for g in c["outer"]:
+        tag = "" if g["stable"] else " UNSTABLE"
+        out.append(f"  outer {'/'.join(g['loops'])} (outside the LMI, as in the paper){tag}: {_one(g)}")
+    return out
+
+
+UPLOAD_HINT = "--force uploads them anyway; the FC then refuses to arm unless LMI_ARM_CHK = 0"
+
+
+def refusal(c: dict, hint: str = UPLOAD_HINT) -> str:
+    why = [f"{who(g['loops'])} k = ({g['k1']:.6g}, {g['k2']:.6g}): {g.get('why_not') or g['status']}"
+           for g in c["failed"]]
+    why += [f"outer {'/'.join(g['loops'])} k = ({g['k1']:.6g}, {g['k2']:.6g}) is unstable"
+            for g in c["unstable_outer"]]
+    return (f"gains not certified by Proposition 2 at alpha = {c['alpha']:g}, eps = {c['eps']:g}: "
+            + "; ".join(why) + (f" ({hint})" if hint else ""))
