@@ -20,8 +20,7 @@ from __future__ import annotations
 
 import math
 
-from . import laws
-from .paramspec import PREFIX, SUBSYSTEMS, input_gain
+from .paramspec import PREFIX, SUBSYSTEMS, input_gain      # light: the ground station's LMI code imports this
 
 LMI_LOOPS = SUBSYSTEMS
 OUTER_LOOPS = ("x", "y")
@@ -36,6 +35,7 @@ def decay(k1: float, k2: float) -> float:
 
 def nominal_gains(p) -> dict:
     """{loop: (k1, k2)} of the normalised closed loops under the controller CTRL_TYPE of p."""
+    from . import laws
     ctrl = int(p["CTRL_TYPE"])
     out = {}
     for sub in SUBSYSTEMS:

@@ -1,7 +1,8 @@
 """`gcs`: ground-station commands.
 
-    gcs synth --alpha A --eps E [--json] [--physical]          LMI synthesis (Proposition 2)
-    gcs synth --verify K1 K2 --alpha A --eps E [--json]         certify given gains
+    gcs synth --alpha A --eps E [--objective O] [--json] [--physical]   LMI synthesis (Proposition 2)
+    gcs synth --verify K1 K2 --alpha A --eps E [--json]                  certify given gains
+    gcs synth --alpha LO:HI:N --eps LO:HI:N --out DIR                    the alpha-eps design map
     gcs experiment CONFIG.yaml --out DIR [--duration S] [--controllers PD,DSMC,ISMC] [--seed N]
     gcs analyze LOG.tlog [--json] [--duration S]
     gcs params save|load FILE.params / upload GAINS.yaml [--alpha A --eps E] [--force]
@@ -26,25 +27,73 @@ def _clean(x):
     return json_safe(x)
 
 
-def cmd_synth(a) -> int:
-    from .lmi import CERTIFIED_RULE, LmiError, synthesize, ultimate_bound_sq, verify
-    warnings.filterwarnings("ignore")
-    J = {"z": None, "theta": a.inertia[1], "phi": a.inertia[0], "psi": a.inertia[2]}
-    out = {"alpha": a.alpha, "eps": a.eps, "delta": a.delta,
-           "input": "physical (B = [0, q_i])" if a.physical else "normalised (B = [0, 1], Table 2)",
-           "subsystems": {}}
-    cache = {}
+def _delta_from(path, mass):
+    """delta = max ||Delta / M||^2 of the gust force in truth logs (a .truth.npy or a run's folder)."""
+    import glob
+    import os
+    from .promise import gust_delta
+    from sitl.truthlog import load
+    files = sorted(glob.glob(os.path.join(path, "*.truth.npy"))) if os.path.isdir(path) else [path]
+    if not files:
+        raise ValueError(f"{path}: no *.truth.npy in this folder")
     try:
-        for s in SUBS:
+        return max(gust_delta(load(f, mmap=True), mass) for f in files), files
+    except (OSError, ValueError, KeyError) as e:
+        raise ValueError(f"{path}: not a truth log ({e})") from None
+
+
+def cmd_synth(a) -> int:
+    from .design_map import parse_axis
+    from .lmi import CERTIFIED_RULE, OBJECTIVES, REACH_RULE, LmiError, synthesize, verify
+    warnings.filterwarnings("ignore")
+    alphas, epss = parse_axis(a.alpha, "alpha", False), parse_axis(a.eps, "eps", True)
+    if alphas is None or epss is None:
+        return 2
+    delta, delta_source = a.delta, "given (--delta)"
+    if a.delta_from:
+        try:
+            delta, files = _delta_from(a.delta_from, a.mass)
+        except ValueError as e:
+            print(f"gcs synth: --delta-from {e}", file=sys.stderr)
+            return 2
+        delta_source = (f"measured: max ||Delta / M||^2 of the gust force in {len(files)} truth log(s) "
+                        f"of {a.delta_from}, M = {a.mass:g} kg")
+    if len(alphas) > 1 or len(epss) > 1:
+        if a.verify:
+            print("gcs synth: --verify takes one alpha and one eps (a map verifies the gains of --gains)",
+                  file=sys.stderr)
+            return 2
+        from .design_map import run
+        try:
+            run(alphas, epss, a.out or "design_map", a.objective, a.gain_cap, delta, a.x0,
+                tuple(a.inertia), a.gains, delta_source)
+        except (LmiError, ValueError) as e:
+            print(f"gcs synth: {e}", file=sys.stderr)
+            return 2
+        return 0
+    alpha, eps = alphas[0], epss[0]
+    J = {"z": None, "theta": a.inertia[1], "phi": a.inertia[0], "psi": a.inertia[2], "x": None, "y": None}
+    out = {"alpha": alpha, "eps": eps, "delta": delta, "delta_source": delta_source, "x0": a.x0,
+           "input": "physical (B = [0, q_i])" if a.physical else "normalised (B = [0, 1], Table 2)",
+           "objective_name": None if a.verify else a.objective,
+           "objective": "maximise lambda_min(P) (verification)" if a.verify else OBJECTIVES[a.objective],
+           "certified_rule": CERTIFIED_RULE, "reach_time_rule": REACH_RULE, "subsystems": {}}
+    cache = {}
+    subs = SUBS if a.verify else SUBS + ("x", "y")
+    try:
+        for s in subs:
             q = 1.0 if (not a.physical or J[s] is None) else 1.0 / J[s]
             if q not in cache:
                 if a.verify:
-                    cache[q] = verify(a.verify[0], a.verify[1], a.alpha, a.eps, q)
+                    cache[q] = verify(a.verify[0], a.verify[1], alpha, eps, q, delta, a.x0)
                 else:
-                    cache[q] = synthesize(a.alpha, a.eps, q)
+                    cache[q] = synthesize(alpha, eps, q, a.objective, a.gain_cap, delta, a.x0)
             r = dict(cache[q])
-            if "min_eig_P" in r and r.get("min_eig_P", 0) > 0:
-                r["ultimate_bound_sq"] = ultimate_bound_sq(a.eps, a.delta, r["min_eig_P"], a.alpha)
+            if "k1" in r and q != 1.0:
+                r["k1_normalised"], r["k2_normalised"] = q * r["k1"], q * r["k2"]
+            if s in ("x", "y"):
+                r["note"] = ("outer loop, outside the paper's LMI: the normalised double integrator, so the "
+                             "same gains as z; the paper flies (2, 2.4) and (2, 5), a slower loop")
             out["subsystems"][s] = r
     except LmiError as e:
         print(f"gcs synth: {e}", file=sys.stderr)
@@ -54,23 +103,30 @@ def cmd_synth(a) -> int:
     if a.json:
         print(json.dumps(_clean(out), indent=2))
     else:
-        what = f"verify k = ({a.verify[0]:g}, {a.verify[1]:g})" if a.verify else "synthesis"
-        print(f"Proposition 2, {what}: alpha = {a.alpha:g}, eps = {a.eps:g}, {out['input']}")
+        what = f"verify k = ({a.verify[0]:g}, {a.verify[1]:g})" if a.verify else f"synthesis, {a.objective}"
+        print(f"Proposition 2, {what}: alpha = {alpha:g}, eps = {eps:g}, {out['input']}")
+        print(f"  objective: {out['objective']}")
         for s, r in out["subsystems"].items():
+            label = s if s not in ("x", "y") else f"{s} (outer)"
             if r.get(key):
                 P = r["P"]
-                print(f"  {s:6s} k1 = {r['k1']:.6g}  k2 = {r['k2']:.6g}  "
+                norm = (f" (normalised {r['k1_normalised']:.6g}, {r['k2_normalised']:.6g})"
+                        if "k1_normalised" in r else "")
+                print(f"  {label:9s} k1 = {r['k1']:.6g}  k2 = {r['k2']:.6g}{norm}  "
                       f"P = [[{P[0][0]:.4g}, {P[0][1]:.4g}], [{P[1][0]:.4g}, {P[1][1]:.4g}]]  "
                       f"max eig W = {r['max_eig_W']:.3g}  margin t = {r['margin']:.3g} "
-                      f"(t/eps = {r['margin_rel']:.3g})  ||x||^2 <= {r['ultimate_bound_sq']:.4g} "
-                      f"(delta = {a.delta:g})  [{r['status']}]")
+                      f"(t/eps = {r['margin_rel']:.3g})  ||x||^2 <= {r['ultimate_bound_sq']:.4g}  "
+                      f"T = {r['reach_time']:.3g} s  [{r['status']}]")
             else:
                 why = f": {r['why_not']}" if r.get("why_not") else ""
-                print(f"  {s:6s} {'NOT CERTIFIED' if a.verify else 'INFEASIBLE'} [{r['status']}]{why}")
+                print(f"  {label:9s} {'NOT CERTIFIED' if a.verify else 'NO CERTIFIED GAIN'} [{r['status']}]{why}")
+        print(f"  delta = {delta:g} ({delta_source}); ||x||^2 <= eps delta / (lambda_min(P) alpha) (35); "
+              f"T: {REACH_RULE}, ||x(0)|| = {a.x0:g}")
         print(f"  certified means: {CERTIFIED_RULE}")
     if not ok:
         msg = ("the gains are not certified by (34) at these alpha and eps" if a.verify else
-               "no gain satisfies (34) at these alpha and eps (try a smaller alpha or a larger eps)")
+               "the solver found no certified gain at these alpha and eps (some gain satisfies (34) "
+               "at every alpha, eps > 0; try a smaller alpha or a larger eps)")
         print(f"gcs synth: {msg}", file=sys.stderr)
         return 1
     return 0
@@ -316,16 +372,29 @@ def cmd_launch(a) -> int:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="gcs", description="Ground station for the sitl/fc pair.")
     sub = ap.add_subparsers(dest="cmd", required=True)
-    s = sub.add_parser("synth", help="LMI gain synthesis / verification (Proposition 2)")
-    s.add_argument("--alpha", type=float, required=True, help="decay rate alpha > 0")
-    s.add_argument("--eps", type=float, required=True, help="epsilon > 0 of eq. (34)")
+    s = sub.add_parser("synth", help="LMI gain synthesis / verification / design map (Proposition 2)")
+    s.add_argument("--alpha", required=True,
+                   help="decay rate alpha > 0, or LO:HI:N for a map (N linearly spaced values)")
+    s.add_argument("--eps", required=True,
+                   help="epsilon > 0 of eq. (34), or LO:HI:N for a map (N geometrically spaced values)")
+    s.add_argument("--objective", choices=("min-gain", "min-bound", "max-margin"), default="min-gain",
+                   help="what the synthesis optimises (default min-gain; see gcs/lmi.py)")
+    s.add_argument("--gain-cap", type=float, default=100.0,
+                   help="||K|| cap of min-bound and max-margin (default 100)")
     s.add_argument("--delta", type=float, default=1.0,
-                   help="disturbance bound ||zeta||^2 <= delta for the ultimate bound (default 1)")
+                   help="disturbance bound ||zeta||^2 <= delta for the bound (35) and time (36) (default 1)")
+    s.add_argument("--delta-from", default=None, metavar="RUN",
+                   help="delta measured from a run: the gust force of its truth logs (a folder or .truth.npy)")
+    s.add_argument("--mass", type=float, default=1.6, help="M for --delta-from (default Table 1's 1.6 kg)")
+    s.add_argument("--x0", type=float, default=1.0, help="||x(0)|| for the reach time (36) (default 1)")
     s.add_argument("--verify", type=float, nargs=2, metavar=("K1", "K2"), help="check these gains")
+    s.add_argument("--gains", default=None, metavar="FILE",
+                   help="a map verifies this gain file's k pairs (default configs/gains/table2.yaml)")
+    s.add_argument("--out", default=None, help="a map's folder (design_map.json, design_map.png; default ./design_map)")
     s.add_argument("--physical", action="store_true",
                    help="use B = [0, 1/J] for the angles instead of the normalised B = [0, 1]")
     s.add_argument("--inertia", type=float, nargs=3, default=(1.2, 1.2, 1.2),
-                   metavar=("J_PHI", "J_THETA", "J_PSI"), help="for --physical (default Table 1)")
+                   metavar=("J_PHI", "J_THETA", "J_PSI"), help="for --physical and maps (default Table 1)")
     s.add_argument("--json", action="store_true", help="print JSON")
     s.set_defaults(func=cmd_synth)
     e = sub.add_parser("experiment", help="fly an experiment through sitl + fc over MAVLink")
@@ -396,10 +465,10 @@ def main(argv=None) -> int:
     be.set_defaults(func=lambda a: __import__("gcs.bench", fromlist=["main"]).main(a))
     a = ap.parse_args(argv)
     if a.cmd == "synth":
-        for name in ("alpha", "eps", "delta"):
+        for name in ("delta", "gain_cap", "x0", "mass"):
             v = getattr(a, name)
             if not math.isfinite(v) or v <= 0:
-                print(f"gcs synth: --{name} must be a finite number > 0, got {v}", file=sys.stderr)
+                print(f"gcs synth: --{name.replace('_', '-')} must be a finite number > 0, got {v}", file=sys.stderr)
                 return 2
         if a.verify and not all(math.isfinite(v) for v in a.verify):
             print("gcs synth: --verify gains must be finite", file=sys.stderr)

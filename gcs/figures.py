@@ -76,9 +76,16 @@ def _truth(out_dir, r, T):
     return d[(d["t_flight"] >= 0) & (d["t_flight"] <= T + 1e-9)]
 
 
-def replay_sliding(cfg, summary, ctrl, truth):
-    """The sliding variables of ctrl's flight at 1 kHz (t, n x 4), from an in-process replay that
-    reproduces the truth log bit for bit; None if it does not (then the telemetry is used)."""
+_REPLAYS = {}
+
+
+def replay(cfg, summary, ctrl, truth):
+    """ctrl's flight replayed in process at 1 kHz: (t, reference rows of gcs.inprocess.N_REF
+    columns), kept only if it reproduces the truth log bit for bit, else None. One replay per
+    run (the figures and the promise table share it)."""
+    key = (cfg["path"], ctrl, summary["seed"], summary["duration"], len(truth))
+    if key in _REPLAYS:
+        return _REPLAYS[key]
     from fc.laws import IDS
     from .inprocess import simulate
     from .trajectories import mission_items
@@ -89,9 +96,22 @@ def replay_sliding(cfg, summary, ctrl, truth):
     rep = r["truth"]
     n = min(len(rep), len(truth))
     cols = ("px", "py", "pz", "vx", "vy", "vz", "phi", "theta", "psi", "u_z", "tau_phi", "tau_theta", "tau_psi")
-    if n < 2 or not all(np.array_equal(rep[k][:n], truth[k][:n]) for k in cols):
-        return None
-    return rep["t_flight"][:n], r["reference"][:n, 6:10]
+    out = None
+    if n >= 2 and all(np.array_equal(rep[k][:n], truth[k][:n]) for k in cols):
+        out = rep["t_flight"][:n], r["reference"][:n]
+    _REPLAYS[key] = out         # kept until the report is written (clear_replays): 68 MB per 500 s run
+    return out
+
+
+def clear_replays():
+    _REPLAYS.clear()
+
+
+def replay_sliding(cfg, summary, ctrl, truth):
+    """The sliding variables of ctrl's flight at 1 kHz (t, n x 4), from an in-process replay that
+    reproduces the truth log bit for bit; None if it does not (then the telemetry is used)."""
+    r = replay(cfg, summary, ctrl, truth)
+    return None if r is None else (r[0], r[1][:, 6:10])
 
 
 def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:

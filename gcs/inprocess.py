@@ -24,7 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from fc.common import hil
-from fc.control import (OUT_CMD_ATT, OUT_REF_ATT, OUT_SIGMA, FlightController, control_reset, control_step,
+from fc.control import (OUT_CMD_ATT, OUT_REF_ATT, OUT_REF_ATT_RATE, OUT_SIGMA, FlightController, control_reset, control_step,
                         energy_step)
 from fc.common.jit import kernel
 from fc.mission import trajectory_from_items
@@ -33,8 +33,9 @@ from fc.trajectory import traj_eval
 from sitl.simulator import NOISE_BLOCK, Simulator, sim_apply
 from sitl.truthlog import DTYPE, FIELDS
 
-N_REF = 10          # per step: reference x, y, z, the attitude command phi_c, theta_c, r_psi, and
-                    # the sliding variables of z, phi, theta, psi (NaN for laws without one)
+N_REF = 16          # per step: reference x, y, z, the attitude command phi_c, theta_c, r_psi, the
+                    # sliding variables of z, phi, theta, psi (NaN for laws without one), and the
+                    # attitude reference the laws track, r and r' of phi, theta, psi (command-filtered)
 
 
 @kernel
@@ -62,6 +63,9 @@ def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows,
             rf[3], rf[4], rf[5] = o[OUT_CMD_ATT], o[OUT_CMD_ATT + 1], o[OUT_REF_ATT + 2]
             rf[6], rf[7], rf[8], rf[9] = (o[OUT_SIGMA], o[OUT_SIGMA + 1], o[OUT_SIGMA + 2],
                                           o[OUT_SIGMA + 3])
+            for i in range(3):
+                rf[10 + i] = o[OUT_REF_ATT + i]
+                rf[13 + i] = o[OUT_REF_ATT_RATE + i]
     return energy
 
 

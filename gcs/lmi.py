@@ -210,40 +210,56 @@ def margin(k1: float, k2: float, alpha: float, eps: float, q: float = 1.0):
     return max(float(x[3]), 0.0), _sym(x)
 
 
+def _max_min_eig(Acl, alpha, eps, m):
+    """The P with the largest lambda_min subject to W <= -m I, PMAX I >= P: (status, P or None)."""
+    Wi = [np.block([[E @ Acl + Acl.T @ E + alpha * E, E], [E, _Z2]]) for E in _E]
+    W0 = np.block([[_Z2, _Z2], [_Z2, -eps * _I2]])
+    status, x = _sdp([0, 0, 0, -1.0], [
+        (-W0 - m * _I4, [-F for F in Wi] + [np.zeros((4, 4))]),        # W <= -m I
+        (np.zeros((2, 2)), list(_E) + [-_I2]),                         # P >= s I
+        (PMAX * _I2, [-E for E in _E] + [_Z2])],                       # P <= PMAX I
+        lin=[([0, 0, 0, -1.0], -MARGIN)])                              # s >= MARGIN
+    return status, (_sym(x) if x is not None else None)
+
+
 def verify(k1: float, k2: float, alpha: float, eps: float, q: float = 1.0, delta: float = 1.0,
            x0: float = 1.0) -> dict:
-    """Is (34) feasible in P for the given gains? Returns the certificate if so."""
+    """Is (34) feasible in P for the given gains? The margin t first (`margin`), then the P of the
+    largest lambda_min for the bound (35) with W <= -max(MARGIN, t / 1000) I, checked here with
+    numpy (if it fails that check, again with t / 100 and t / 10; then the margin's P, which has
+    W <= -t I, is the one reported)."""
     _check(alpha, eps)
     _check_q(q)
     _check_gains(k1, k2)
     Acl = _acl(k1, k2, q)
-    Wi = [np.block([[E @ Acl + Acl.T @ E + alpha * E, E], [E, _Z2]]) for E in _E]
-    W0 = np.block([[_Z2, _Z2], [_Z2, -eps * _I2]])
-    status, x = _sdp([0, 0, 0, -1.0], [
-        (-W0 - MARGIN * _I4, [-F for F in Wi] + [np.zeros((4, 4))]),   # W <= -MARGIN I
-        (np.zeros((2, 2)), list(_E) + [-_I2]),                         # P >= s I
-        (PMAX * _I2, [-E for E in _E] + [_Z2])],                       # P <= PMAX I
-        lin=[([0, 0, 0, -1.0], -MARGIN)])                              # s >= MARGIN
     dc = decay_check(k1, k2, alpha, q)
-    out = {"alpha": alpha, "eps": eps, "q": q, "k1": k1, "k2": k2, "status": status,
+    out = {"alpha": alpha, "eps": eps, "q": q, "k1": k1, "k2": k2,
            "objective": "maximise lambda_min(P)", "decay": dc["decay"], "decay_slack": dc["slack"]}
-    if x is None:
-        out["certified"] = False
-        if not dc["ok"]:
-            out["why_not"] = (f"the slowest closed-loop pole decays at {dc['decay']:.4g} /s, not faster "
-                              f"than alpha / 2 = {alpha / 2:.4g} /s: (34) has no solution")
-        return out
-    Pv = _sym(x)
-    cert = certificate(Pv, [k1, k2], alpha, eps, q, delta, x0)
     t, Pm = margin(k1, k2, alpha, eps, q)
+    status, Pv = ("infeasible", None)
+    if Pm is not None and t > 0:
+        for share in (1e-3, 1e-2, 1e-1):    # a larger slack if the solver's P fails the check
+            status, Pv = _max_min_eig(Acl, alpha, eps, max(MARGIN, share * t))
+            if Pv is not None and certificate(Pv, [k1, k2], alpha, eps, q)["holds"]:
+                break
+            Pv = None
+        if Pv is None and certificate(Pm, [k1, k2], alpha, eps, q)["holds"]:
+            status, Pv = "optimal (the margin's P)", Pm
+    out["status"] = status
+    if Pv is None:
+        out["certified"] = False
+        out["margin"], out["margin_rel"] = t, t / eps
+        out["why_not"] = (f"the slowest closed-loop pole decays at {dc['decay']:.4g} /s, not faster "
+                          f"than alpha / 2 = {alpha / 2:.4g} /s: (34) has no solution" if not dc["ok"]
+                          else f"the solver found no P that satisfies (34) when checked ({status})")
+        return out
+    cert = certificate(Pv, [k1, k2], alpha, eps, q, delta, x0)
     ok = bool(cert["holds"]) and t / eps >= MARGIN_REL_MIN
     out.update({"certified": ok, "P": Pv.tolist(), **cert, "margin": t, "margin_rel": t / eps,
-                "margin_P": Pm.tolist() if Pm is not None else None, "certified_rule": CERTIFIED_RULE})
-    if cert["holds"] and not ok:
+                "margin_P": Pm.tolist(), "certified_rule": CERTIFIED_RULE})
+    if not ok:
         out["why_not"] = (f"(34) holds only at the solver's tolerance: margin t / eps = {t / eps:.2g} "
                           f"< {MARGIN_REL_MIN:g}")
-    elif not ok:
-        out["why_not"] = "the solver's P does not satisfy (34) when checked"
     return out
 
 
@@ -323,3 +339,51 @@ def _max_margin(K, alpha, eps, q, cap):
     r = minimize(f, K, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-7, "maxfev": 400})
     best = r.x if r.fun <= f(K) else K
     return best, {"evaluations": int(r.nfev), "start": K.tolist()}
+
+
+def _point(r, keep_P=False) -> dict:
+    """The numbers of one certificate that a design map keeps."""
+    keys = ("feasible", "certified", "status", "k1", "k2", "gain_norm", "margin", "margin_rel",
+            "min_eig_P", "max_eig_W", "ultimate_bound_sq", "ultimate_bound_sq_per_delta",
+            "reach_time", "decay", "decay_slack", "why_not")
+    out = {k: r[k] for k in keys if k in r}
+    if keep_P and "P" in r:
+        out["P"] = r["P"]
+    return out
+
+
+def design_map(alphas, epss, systems: dict, gains: dict | None = None, objective: str = "min-gain",
+               gain_cap: float = GAIN_CAP, delta: float = 1.0, x0: float = 1.0, progress=None) -> dict:
+    """The alpha-eps design space. systems: {name: q}, each synthesised at every point (one
+    synthesis per distinct q); gains: {name: (k1, k2, q)}, each verified at every point. Returns
+    {"alphas", "epss", "synthesis": {name: [[point for eps] for alpha]}, "verification": ...}."""
+    alphas, epss = [float(a) for a in alphas], [float(e) for e in epss]
+    for a in alphas:
+        _check(a, 1.0)
+    for e in epss:
+        _check(1.0, e)
+    gains = gains or {}
+    synth = {n: [[None] * len(epss) for _ in alphas] for n in systems}
+    ver = {n: [[None] * len(epss) for _ in alphas] for n in gains}
+    total, done = len(alphas) * len(epss), 0
+    for i, a in enumerate(alphas):
+        for j, e in enumerate(epss):
+            cache = {}
+            for n, q in systems.items():
+                if q not in cache:
+                    cache[q] = _point(synthesize(a, e, q, objective, gain_cap, delta, x0))
+                synth[n][i][j] = cache[q]
+            vc = {}
+            for n, (k1, k2, q) in gains.items():
+                if (k1, k2, q) not in vc:
+                    vc[(k1, k2, q)] = _point(verify(k1, k2, a, e, q, delta, x0))
+                ver[n][i][j] = vc[(k1, k2, q)]
+            done += 1
+            if progress:
+                progress(done, total)
+    return {"alphas": alphas, "epss": epss, "objective_name": objective,
+            "objective": OBJECTIVES[objective], "gain_cap": gain_cap, "delta": delta, "x0": x0,
+            "systems": {n: {"q": q} for n, q in systems.items()},
+            "gains": {n: {"k1": k, "k2": kk, "q": q} for n, (k, kk, q) in gains.items()},
+            "certified_rule": CERTIFIED_RULE, "reach_time_rule": REACH_RULE,
+            "synthesis": synth, "verification": ver}
