@@ -205,6 +205,7 @@ def _gains_certificates(cfg, log):
         for line in cfg["certificate_lines"]:
             log(f"gcs: {line.strip()}")
         res["check"] = c
+        res["lines"] = cfg["certificate_lines"]
     return res
 
 
@@ -359,14 +360,9 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
     if note:
         log(f"gcs: note: {note}")
     phases.done("start-up and config")
-    first = start_run(cfg, ctrls[0], out_dir, seed, log)     # it boots while the gains are checked
-    try:
-        certs = _gains_certificates(cfg, log)
-    except BaseException:
-        first[0].stop()
-        first[1].close()
-        raise
-    phases.done("gain certificates (the first processes booting)")
+    certs = _gains_certificates(cfg, log)      # before any process starts: nothing flies if refused
+    phases.done("gain certificates")
+    first = start_run(cfg, ctrls[0], out_dir, seed, log)
     results = {}
     for i, c in enumerate(ctrls):
         try:

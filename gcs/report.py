@@ -356,7 +356,7 @@ def certificate_section(summary) -> list:
     if chk:
         from .certify import lines as cert_lines
         out += ["Verified before upload (`gcs/certify.py`; certified means: " + chk["rule"] + "):", "", "```"]
-        out += cert_lines(chk) + ["```", ""]
+        out += (certs.get("lines") or cert_lines(chk)) + ["```", ""]
     else:
         out += ["The experiment's config asks for no certificate (gains: check); the FC's pre-arm "
                 "check ran on its own LMI_ALPHA.", ""]

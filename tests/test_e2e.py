@@ -40,6 +40,30 @@ def test_results_schema_and_finite(circle_run):
     assert "wrote" in stdout and "results.json" in stdout
 
 
+def test_certificates_before_flight_and_the_promise_after(circle_run):
+    """Verified before upload (stdout, report, the tlog's ground-station STATUSTEXT), and each
+    loop's promise checked against the run (report.md, results.json)."""
+    out, res, stdout, _ = circle_run
+    assert "PD, DSMC, ISMC: z, phi, theta, psi: k = (11.0762, 7.9104) certified" in stdout
+    chk = res["gain_certificates"]["check"]
+    assert chk["ok"] and chk["gains"][0]["margin_rel"] == pytest.approx(0.245, abs=0.002)
+    rep = (out / "report.md").read_text()
+    assert "## Gain certificates (Proposition 2) and their promise, checked in flight" in rep
+    for c, r in res["controllers"].items():
+        loops = r["promise"]["loops"]
+        for loop in ("z", "phi", "theta", "psi", "x"):
+            assert loops[loop]["held"] and loops[loop]["envelope_held"], (c, loop)
+            assert loops[loop]["measured_after_T"] < loops[loop]["bound_after_T"]
+        assert "held" not in loops["y"] and "0.4384" in loops["y"]["why_not"]
+    from pymavlink import mavutil
+    m = mavutil.mavlink_connection(str(out / "PD.tlog"))
+    said = []
+    while (x := m.recv_match(type="STATUSTEXT")) is not None:
+        if x.get_srcSystem() == 255:
+            said.append(x.text)
+    assert said and said[0].startswith("Proposition 2 at alpha 0.89")
+
+
 def test_each_controller_tracks_the_circle(circle_run):
     _, res, _, _ = circle_run
     floor = res["hover_energy_floor"]
@@ -203,3 +227,32 @@ def test_figures_draw_what_really_happened(circle_run):
         s = P["sliding_variables"][c]
         assert s["source"].startswith("1 kHz"), s["source"]
         assert s["z"]["band"] > 0 and s["z"]["ylim"] < 20 * s["z"]["band"]      # the band's scale
+
+
+def test_experiment_refuses_uncertified_gains_unless_forced(tmp_path):
+    """Gains that Proposition 2 does not certify at the config's alpha, eps: refused before any
+    flight, with the reason; --force flies them, and the FC is told to warn only."""
+    import yaml
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    src = os.path.join(root, "configs", "experiments", "paper_circle.yaml")
+    with open(src) as f:
+        exp = yaml.safe_load(f)
+    base = os.path.dirname(src)
+    for k in ("sitl", "trajectory"):
+        exp[k] = os.path.normpath(os.path.join(base, exp[k]))
+    exp["gains"]["file"] = os.path.normpath(os.path.join(base, exp["gains"]["file"]))
+    exp["params"]["PHI_K2"] = 0.5            # slowest pole 0.5 / 2 ... decays at 0.25 /s < 0.445
+    cfg = tmp_path / "slow.yaml"
+    cfg.write_text(yaml.safe_dump(exp))
+    args = [sys.executable, "-m", "gcs", "experiment", str(cfg), "--duration", "3", "--controllers", "PD"]
+    p = subprocess.run(args + ["--out", str(tmp_path / "refused")], capture_output=True, text=True,
+                       env=_env(), timeout=300)
+    assert p.returncode == 1 and "not certified" in p.stderr and "phi" in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr and not (tmp_path / "refused" / "PD.tlog").exists()
+    p = subprocess.run(args + ["--out", str(tmp_path / "forced"), "--force"], capture_output=True,
+                       text=True, env=_env(), timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "--force" in p.stdout
+    params = (tmp_path / "forced" / "PD.params").read_text()
+    assert any(line.split("\t")[2:4] == ["LMI_ARM_CHK", "0"] for line in params.splitlines()), params
+    assert "--force: flying gains that are not certified" in (tmp_path / "forced" / "report.md").read_text()

@@ -1,5 +1,6 @@
 """fc as a standard autopilot: services, modes, plain missions, offboard, persistence."""
 import math
+import os
 import subprocess
 import sys
 import time
@@ -111,6 +112,52 @@ def test_gcs_params_save_and_load(pair):
                         f"udpin:127.0.0.1:{g}"], capture_output=True, text=True, env=env(), timeout=60)
     assert p.returncode == 0, p.stderr
     assert "changed" in p.stdout
+
+
+def test_gcs_params_upload_verifies_the_gains_first(pair):
+    """`gcs params upload GAINS.yaml`: certified gains go up; uncertified ones are refused with the
+    reason and nothing changes, unless --force; then the FC itself refuses to arm."""
+    c, fc, sitl, g, tmp = pair
+    c.close()
+    url = f"udpin:127.0.0.1:{g}"
+
+    def gcs(*args):
+        return subprocess.run([sys.executable, "-m", "gcs", "params", *args, "--connect", url],
+                              capture_output=True, text=True, env=env(), timeout=60)
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    p = gcs("upload", os.path.join(root, "configs", "gains", "table2.yaml"))
+    assert p.returncode == 0, p.stderr
+    assert "k = (11.0762, 7.9104) certified, margin t / eps = 0.245" in p.stdout
+    bad = tmp / "slow.yaml"
+    bad.write_text("k:\n  theta: [1.0, 0.1]\n")
+    p = gcs("upload", str(bad))
+    assert p.returncode == 1 and "nothing uploaded" in p.stderr and "theta" in p.stderr, p.stderr
+    assert "decays at 0.05 /s" in p.stderr
+    p = gcs("upload", str(bad), "--alpha", "0.02")     # certified at a slower decay rate
+    assert p.returncode == 0, p.stderr
+    p = gcs("load", str(tmp / "nothing.params"))
+    assert p.returncode == 2
+    mp = tmp / "slow.params"
+    mp.write_text("THE_K1 1.0\nTHE_K2 0.1\nPHI_K1 0.5\n")
+    p = gcs("load", str(mp))
+    assert p.returncode == 1 and "nothing uploaded" in p.stderr and "phi" in p.stderr
+    p = gcs("upload", str(bad), "--force")
+    assert p.returncode == 0 and "--force" in p.stderr
+    from gcs.client import Client
+    c2 = Client(url)
+    try:
+        c2.wait_heartbeat(timeout=10)
+        assert c2.fetch_params()["THE_K1"] == 1.0
+        m = c2.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1, check=False)
+        assert m.result == R.MAV_RESULT_DENIED
+        said = " ".join(c2.texts)
+        assert "Arming denied: Preflight Fail" in said and "theta" in said, said
+    finally:
+        c2.close()
+    for args in (("upload", str(tmp / "none.yaml")), ("upload", str(bad), "--alpha", "-1")):
+        p = gcs(*args)
+        assert p.returncode == 2 and "Traceback" not in p.stderr
 
 
 def _armed(m):
