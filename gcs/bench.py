@@ -282,18 +282,26 @@ def run(duration=500.0, short=50.0, inproc_duration=500.0, campaign_runs=8, out_
                                             for p in two]}
     log("gcs bench: gcs synth, gcs analyze ...")
     r["synth_cli_s"], _ = timed_cmd(["synth", "--alpha", "0.89", "--eps", "0.05", "--json"])
+    r["synth_map_20x20_s"], _ = timed_cmd(["synth", "--alpha", "0.1:4:20", "--eps", "0.005:1:20",
+                                           "--out", os.path.join(out_dir, "design_map")])
+    import timeit
+    from fc import gaincheck
+    from fc.params import defaults
+    p = defaults()
+    r["prearm_gain_check_us"] = min(timeit.repeat(lambda: gaincheck.check(p), number=200, repeat=3)) / 200 * 1e6
     r["analyze_cli_s"], _ = timed_cmd(["analyze", tlog, "--json"])
     r["analyze_log_simulated_seconds"] = duration
     if log_file:
         r["analyze_cli_s_given_log"], _ = timed_cmd(["analyze", log_file, "--json"])
     share = [x for x in r["two_pairs"]["share_of_one_pair"] if x is not None]
     r["targets"] = {"lockstep_rtf": 20, "inprocess_rtf": 200, "campaign_sim_s_per_wall_s": 1000,
-                    "synth_s": 1.0, "analyze_500s_s": 5.0, "fc_ready_s": 2.0, "rss_mb": 200,
+                    "synth_s": 1.0, "synth_map_20x20_s": 30.0, "analyze_500s_s": 5.0, "fc_ready_s": 2.0, "rss_mb": 200,
                     "two_pairs_share": 0.8, "step_cost_long_over_short_max": 1.15}
     r["meets"] = {"lockstep_rtf": r["lockstep"]["real_time_factor"] >= 20,
                   "inprocess_rtf": r["inprocess"]["real_time_factor"] >= 200,
                   "campaign_sim_s_per_wall_s": r["campaign"]["simulated_seconds_per_wall_second"] >= 1000,
                   "synth_s": r["synth_cli_s"] <= 1.0,
+                  "synth_map_20x20_s": r["synth_map_20x20_s"] <= 30.0,
                   "analyze_500s_s": (r["analyze_cli_s"] <= 5.0) if duration >= 500 else None,
                   "fc_ready_s": r["lockstep"]["fc_first_heartbeat_s"] <= 2.0,
                   "rss_mb": max(r["lockstep"]["rss_mb"].values()) <= 200,

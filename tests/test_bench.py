@@ -13,7 +13,7 @@ def test_bench_prints_its_figures(tmp_path):
     assert p.returncode == 0, p.stderr[-3000:]
     r = json.loads(p.stdout)
     for k in ("udp_round_trip_us", "udp_round_trip_polling_us", "lockstep_floor_us", "synth_cli_s",
-              "analyze_cli_s"):
+              "analyze_cli_s", "synth_map_20x20_s", "prearm_gain_check_us"):
         assert r[k] > 0
     assert r["campaign"]["simulated_seconds"] > 0 and len(r["two_pairs"]["real_time_factor"]) == 2
     assert not r["two_pairs"]["errors"]
