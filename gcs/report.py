@@ -374,7 +374,7 @@ def certificate_section(summary) -> list:
             "The gust columns use the gust alone as delta (||Delta_axis / M||^2, the designer's "
             "a-priori figure; the angles see no gust torque in this model).", "",
             "| Controller | loop | k | delta (run) | T (s) | promised max \\|x\\| | measured max \\|x\\| | "
-            "measured rms | (47) at every sample | held | delta (gust) | promised (gust) | held (gust) |",
+            "measured rms | inside (47) at every sample (worst \\|x\\|^2 / envelope) | held | delta (gust) | promised (gust) | held (gust) |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c, p in rows:
         if "loops" not in p:
@@ -391,7 +391,7 @@ def certificate_section(summary) -> list:
             out.append(f"| {c} | {loop} | {k} | {_fmt(v['delta'])} | {_fmt(v['reach_time'])} | "
                        f"{_fmt(v['bound_after_T'])} | {_fmt(v['measured_after_T'])} | "
                        f"{_fmt(v['measured_rms_after_T'])} | "
-                       f"{'yes' if v['envelope_held'] else '**no**'} ({_fmt(v['envelope_worst_ratio'])} of it) | "
+                       f"{'yes' if v['envelope_held'] else '**no**'} ({_fmt(v['envelope_worst_ratio'])}) | "
                        f"{'yes' if v['held'] else '**NO**'} | "
                        f"{_fmt(g.get('delta')) if g else 'n/a'} | "
                        f"{_fmt(g.get('bound_after_T')) if g else 'n/a'} | {gh} |")
