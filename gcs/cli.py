@@ -6,7 +6,7 @@
     gcs experiment CONFIG.yaml --out DIR [--duration S] [--controllers PD,DSMC,ISMC] [--seed N]
     gcs analyze LOG.tlog [--json] [--duration S]
     gcs params save|load FILE.params / upload GAINS.yaml [--alpha A --eps E] [--force]
-    gcs campaign CONFIG.yaml --out DIR [--seeds 1-8] [--controllers ...] [--duration S] [--workers N]
+    gcs campaign CONFIG.yaml --out DIR [--seeds 1-32] [--controllers ...] [--duration S] [--workers N | --scheduler ADDR | --serial]
 """
 from __future__ import annotations
 
@@ -209,17 +209,20 @@ def _seeds(text: str):
 
 def cmd_campaign(a) -> int:
     from .campaign import run_campaign
-    try:
-        seeds = _seeds(a.seeds)
-    except ValueError as e:
-        print(f"gcs campaign: --seeds {a.seeds!r}: {e}", file=sys.stderr)
-        return 2
+    seeds = None
+    if a.seeds is not None:
+        try:
+            seeds = _seeds(a.seeds)
+        except ValueError as e:
+            print(f"gcs campaign: --seeds {a.seeds!r}: {e}", file=sys.stderr)
+            return 2
     if a.workers is not None and a.workers < 1:
         print("gcs campaign: --workers must be >= 1", file=sys.stderr)
         return 2
     return _guarded("campaign", lambda: run_campaign(
         a.config, a.out, seeds, controllers=_controllers(a), duration=a.duration, workers=a.workers,
-        wind_window=a.wind_window))
+        wind_window=a.wind_window, scheduler=a.scheduler, serial=a.serial),
+        "interrupted; the runs finished so far are in runs.jsonl (run again to resume)")
 
 
 def _connect(url, log, signing_key=None):
@@ -410,15 +413,20 @@ def main(argv=None) -> int:
     e.add_argument("--wind-window", type=float, nargs=2, metavar=("T_ON", "T_OFF"), default=None,
                    help="move the gust window (s of flight time), e.g. 20 40 for a 60 s mission")
     e.set_defaults(func=cmd_experiment)
-    ca = sub.add_parser("campaign", help="many runs in one process (no transport), scored")
-    ca.add_argument("config", help="experiment YAML (configs/experiments/...)")
-    ca.add_argument("--seeds", default="1-8", help="gust seeds: 1-8, or 1,4,9 (default 1-8)")
+    ca = sub.add_parser("campaign", help="many in-process runs on Dask, scored, with statistics and the paper's claims")
+    ca.add_argument("config", help="campaign YAML (configs/campaigns/...) or an experiment YAML")
+    ca.add_argument("--seeds", default=None, help="gust seeds: 1-32, or 1,4,9 (default: the config's, else 1-8)")
     ca.add_argument("--controllers", default=None, help="comma list (default: the config's)")
     ca.add_argument("--duration", type=float, default=None, help="mission length, s (default: config)")
-    ca.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
+    ca.add_argument("--workers", type=int, default=None, help="local Dask worker processes (default: cores)")
+    ca.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="a running Dask scheduler (tcp://HOST:8786) instead of a local cluster")
+    ca.add_argument("--serial", action="store_true", help="one run at a time in this process (no Dask)")
     ca.add_argument("--wind-window", type=float, nargs=2, metavar=("T_ON", "T_OFF"), default=None,
                     help="move the gust window (s of flight time)")
-    ca.add_argument("--out", required=True, help="output directory (campaign.json, campaign.md)")
+    ca.add_argument("--out", required=True,
+                    help="output directory (runs.parquet, runs.jsonl, campaign.json, campaign.md); "
+                         "finished runs found there are not flown again")
     ca.set_defaults(func=cmd_campaign)
     n = sub.add_parser("analyze", help="error indices and energy from a .tlog")
     n.add_argument("log")

@@ -31,18 +31,54 @@ from fc.mission import trajectory_from_items
 from fc.params import ParamStore
 from fc.trajectory import traj_eval
 from sitl.simulator import NOISE_BLOCK, Simulator, sim_apply
-from sitl.truthlog import DTYPE, FIELDS
+from sitl.truthlog import DTYPE, FIELDS, ROW_S, ROW_TF
 
 N_REF = 16          # per step: reference x, y, z, the attitude command phi_c, theta_c, r_psi, the
                     # sliding variables of z, phi, theta, psi (NaN for laws without one), and the
                     # attitude reference the laws track, r and r' of phi, theta, psi (command-filtered)
 
 
+# the streamed scores (S of run_kernel): [0] samples so far, [1] the last t, [2:5] the last |e| and
+# [5:8] the last |e|^2 of attitude, altitude, translation, then [8 + 4 g + i] index i (IAE, ISE,
+# ITAE, ITSE) of group g: the trapezoid rule of gcs.analysis.indices, one step at a time
+SCORE_LEN = 20
+_TWO_PI = 2.0 * math.pi
+
+
 @kernel
-def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows, refs, keep):
+def _trap(S, o, t0, t1, a0, a1, b0, b1):
+    dt = t1 - t0
+    S[o] += 0.5 * (a1 + a0) * dt
+    S[o + 1] += 0.5 * (b1 + b0) * dt
+    S[o + 2] += 0.5 * (t1 * a1 + t0 * a0) * dt
+    S[o + 3] += 0.5 * (t1 * b1 + t0 * b0) * dt
+
+
+@kernel
+def score_step(S, t, ea0, ea1, ea2, ex, ey, ez):
+    """One sample of the error indices, streamed: attitude (ea0..2), altitude (ez), translation."""
+    ea2 = (ea2 + math.pi) % _TWO_PI - math.pi
+    n2a = ea0 * ea0 + ea1 * ea1 + ea2 * ea2
+    n2z = ez * ez
+    n2t = ex * ex + ey * ey + ez * ez
+    n1a, n1z, n1t = math.sqrt(n2a), math.sqrt(n2z), math.sqrt(n2t)
+    if S[0] > 0:
+        t0 = S[1]
+        _trap(S, 8, t0, t, S[2], n1a, S[5], n2a)
+        _trap(S, 12, t0, t, S[3], n1z, S[6], n2z)
+        _trap(S, 16, t0, t, S[4], n1t, S[7], n2t)
+    S[0] += 1.0
+    S[1] = t
+    S[2], S[3], S[4] = n1a, n1z, n1t
+    S[5], S[6], S[7] = n2a, n2z, n2t
+
+
+@kernel
+def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows, refs, keep, S):
     """Steps k0 .. k0 + n - 1 of the simulator (P, X, I: sitl.simulator.Simulator's arrays; noise:
     their n unit draws) under the FC's control; fills rows (n x 26, the truth log) and refs
-    (n x N_REF) if keep, else writes every row into rows[0]. Returns the energy."""
+    (n x N_REF) if keep, else writes every row into rows[0]; streams the error indices into S
+    (SCORE_LEN, see above) either way. Returns the energy."""
     h = h_us * 1e-6
     for j in range(n):
         k = k0 + j
@@ -56,7 +92,11 @@ def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows,
         energy = energy_step(energy, o, h)
         u = hil.roundtrip_controls((o[0], o[1], o[2], o[3]))
         # the simulator's step, armed from step 0
-        sim_apply(P, X, I, noise, u, True, rows[j] if keep else rows[0])
+        row = rows[j] if keep else rows[0]
+        sim_apply(P, X, I, noise, u, True, row)
+        score_step(S, row[ROW_TF], row[ROW_S + 6] - o[OUT_CMD_ATT], row[ROW_S + 7] - o[OUT_CMD_ATT + 1],
+                   row[ROW_S + 8] - o[OUT_REF_ATT + 2], row[ROW_S] - ref[0], row[ROW_S + 1] - ref[1],
+                   row[ROW_S + 2] - ref[2])
         if keep:
             rf = refs[j]
             rf[0], rf[1], rf[2] = ref[0], ref[1], ref[2]
@@ -83,6 +123,7 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
     rows = np.zeros((n if keep_truth else 1, len(FIELDS)))
     refs = np.zeros((n if keep_truth else 1, N_REF))
     energy = 0.0
+    S = np.zeros(SCORE_LEN)
     t0 = time.perf_counter()
     # in blocks of NOISE_BLOCK steps, each with the block of unit draws the simulator takes:
     # the same sequence, and memory that does not grow with the mission
@@ -91,15 +132,25 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
         sim.refill()
         rw, rf = (rows[k0:k0 + m], refs[k0:k0 + m]) if keep_truth else (rows, refs)
         energy = run_kernel(k0, m, h_us, sim.P, sim.X, sim.I, sim.noise, energy, ctrl.G, ctrl.M,
-                            traj.X, traj.C, traj.off, traj.Y, rw, rf, keep_truth)
+                            traj.X, traj.C, traj.off, traj.Y, rw, rf, keep_truth, S)
     s = sim.state
     wall = time.perf_counter() - t0
     res = {"steps": n, "wall_seconds": wall, "simulated_seconds": n * h_us * 1e-6,
            "real_time_factor": n * h_us * 1e-6 / wall, "energy": energy, "final_state": list(s)}
+    res["scores"] = streamed_scores(S, energy)
     if keep_truth:
         res["truth"] = rows.view(DTYPE).ravel()
         res["reference"] = refs
     return res
+
+
+def streamed_scores(S, energy) -> dict:
+    """The indices run_kernel streamed, in score()'s layout."""
+    out = {}
+    for g, grp in enumerate(("attitude", "altitude", "translation")):
+        out[grp] = {k: float(S[8 + 4 * g + i]) for i, k in enumerate(("IAE", "ISE", "ITAE", "ITSE"))}
+    out["energy"] = float(energy)
+    return out
 
 
 def score(res: dict, duration: float | None = None) -> dict:

@@ -1,4 +1,4 @@
-"""gcs campaign: many in-process runs on threads, scored like the telemetry analysis."""
+"""gcs campaign: many in-process runs on Dask, scored as they fly, resumable, with statistics."""
 import json
 import subprocess
 import sys
@@ -9,29 +9,109 @@ import pytest
 from e2e_helpers import ROOT, env
 
 
-def test_campaign_runs_scores_and_summarises(tmp_path):
+def _tiny(tmp_path, name="tiny.yaml", **over):
+    import yaml
+    c = {"experiment": f"{ROOT}/configs/experiments/paper_circle.yaml", "seeds": [3, 4],
+         "controllers": ["PD", "ISMC"], "duration": 6.0, "wind_window": [1.0, 4.0]}
+    c.update(over)
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(c))
+    return str(p)
+
+
+def _rows(d):
+    keep = ("id", "point", "controller", "seed", "energy") + tuple(
+        f"{g}_{k}" for g in ("attitude", "altitude", "translation") for k in ("IAE", "ISE", "ITAE", "ITSE"))
+    return sorted(tuple(r[k] for k in keep) for r in d["runs"])
+
+
+def test_a_campaign_on_two_dask_workers_equals_it_run_serially_and_resumes(tmp_path):
+    import pandas as pd
     from gcs.campaign import run_campaign
-    from gcs.experiment import load_config
+    cfg = _tiny(tmp_path)
+    a = run_campaign(cfg, str(tmp_path / "dask"), workers=2, log=lambda s: None)
+    b = run_campaign(cfg, str(tmp_path / "serial"), serial=True, log=lambda s: None)
+    assert a["workers"] == 2 and "Dask" in a["backend"] and b["backend"].startswith("serial")
+    assert len({r["worker"] for r in a["runs"]}) >= 1 and len(a["runs"]) == 4
+    assert _rows(a) == _rows(b)                             # the same numbers, bit for bit
+    df = pd.read_parquet(tmp_path / "dask" / "runs.parquet")
+    assert len(df) == 4 and set(df.controller) == {"PD", "ISMC"}
+    # resume: a run lost and a line cut short by a kill; only that run flies again
+    jl = tmp_path / "serial" / "runs.jsonl"
+    lines = jl.read_text().splitlines()
+    jl.write_text("\n".join(lines[:3]) + "\n" + lines[3][:40])
+    logs = []
+    c = run_campaign(cfg, str(tmp_path / "serial"), serial=True, log=logs.append)
+    assert c["flown"] == 1 and c["reused"] == 3 and _rows(c) == _rows(b)
+    assert any("3 already in" in m for m in logs)
+    d = run_campaign(cfg, str(tmp_path / "serial"), serial=True, log=lambda s: None)
+    assert d["flown"] == 0 and _rows(d) == _rows(b)
+
+
+def test_streamed_scores_equal_the_kept_truths(tmp_path):
+    from gcs.experiment import load_config, set_wind_window
     from gcs.inprocess import score, simulate
     from gcs.trajectories import mission_items
-    cfg_path = f"{ROOT}/configs/experiments/paper_circle.yaml"
-    out = run_campaign(cfg_path, str(tmp_path), [3, 4], controllers=["PD", "ISMC"], duration=6.0,
-                       workers=2, log=lambda s: None)
-    d = json.loads((tmp_path / "campaign.json").read_text())
-    assert (tmp_path / "campaign.md").read_text().count("|") > 10
-    assert [(r["name"], r["seed"]) for r in d["runs"]] == [("PD", 3), ("PD", 4), ("ISMC", 3), ("ISMC", 4)]
-    # a run in the pool is the same as the same run alone
-    cfg = load_config(cfg_path)
+    cfg = load_config(f"{ROOT}/configs/experiments/paper_circle.yaml")
+    set_wind_window(cfg, (1.0, 4.0))
     tr = cfg["trajectory"]
     items = mission_items(cfg["trajectory_obj"], 6.0, tr["sample_dt"], tr["knots_xy"], tr.get("knots_z", 1))
-    alone = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=2), items, 6.0, seed=4)
-    r = d["runs"][3]
-    assert r["energy"] == alone["energy"]
-    assert r["attitude"] == score(alone, 6.0)["attitude"]
-    s = d["summary"]["ISMC"]
-    assert s["runs"] == 2
-    assert s["energy"]["mean"] == pytest.approx(np.mean([x["energy"] for x in d["runs"][2:]]))
-    assert out["simulated_seconds"] == pytest.approx(4 * 6.001)
+    for ctrl in (0, 2, 3):
+        kept = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=ctrl), items, 6.0, seed=4)
+        lean = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=ctrl), items, 6.0, seed=4, keep_truth=False)
+        assert lean["scores"] == kept["scores"] and "truth" not in lean
+        ref = score(kept, 6.0)
+        for g in ("attitude", "altitude", "translation"):
+            for k in ("IAE", "ISE", "ITAE", "ITSE"):
+                assert lean["scores"][g][k] == pytest.approx(ref[g][k], rel=1e-12)
+        assert lean["scores"]["energy"] == kept["energy"]
+
+
+def test_grid_points_and_run_names(tmp_path):
+    from gcs.campaign import run_campaign
+    cfg = _tiny(tmp_path, controllers=["PD"], seeds=[5], grid={"params": {"REF_BW": [10, 20]},
+                                                                "synth": {"alpha": 0.89, "eps": 0.05}})
+    d = run_campaign(cfg, str(tmp_path / "g"), serial=True, log=lambda s: None)
+    names = [p["name"] for p in d["points"]]
+    assert names == ["REF_BW=10,alpha=0.89,eps=0.05", "REF_BW=20,alpha=0.89,eps=0.05"]
+    assert d["points"][0]["overrides"]["Z_K1"] == pytest.approx(9.2658, abs=1e-3)
+    assert len({r["id"] for r in d["runs"]}) == 2 and d["runs"][0]["energy"] != d["runs"][1]["energy"]
+    assert "Grid point" in (tmp_path / "g" / "campaign.md").read_text()
+    for bad in ({"params": {"NOPE": [1]}}, {"params": {"REF_BW": [1e9]}}, {"synth": {"alpha": -1, "eps": 0.05}},
+                {"sweep": 1}):
+        p = subprocess.run([sys.executable, "-m", "gcs", "campaign", _tiny(tmp_path, "bad.yaml", grid=bad),
+                            "--out", str(tmp_path / "x"), "--serial"], capture_output=True, text=True,
+                           env=env(), timeout=120)
+        assert p.returncode == 2 and "Traceback" not in p.stderr and "grid" in p.stderr, (bad, p.stderr)
+
+
+def test_statistics():
+    from scipy import stats as st
+    from gcs import stats
+    v = [1.0, 2.0, 3.0, 4.0]
+    s = stats.summary(v)
+    h = st.t.ppf(0.975, 3) * np.std(v, ddof=1) / 2
+    assert s["ci95"] == pytest.approx([2.5 - h, 2.5 + h]) and s["median"] == 2.5
+    a, b = np.arange(10.0), np.arange(10.0) + 1 + 0.01 * np.arange(10)
+    d = stats.paired(a, b)
+    assert d["rank_biserial"] == -1.0 and d["median_difference"] < 0 and d["p"] < 0.01
+    assert stats.paired(a, a)["p"] == 1.0
+    assert stats.holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    ok = {"p_holm": 0.001, "median_difference": -1.0}
+    assert stats.verdict("A", [ok, ok]) == "holds"
+    assert stats.verdict("A", [ok, {"p_holm": 0.2, "median_difference": -1.0}]) == "not significant"
+    assert stats.verdict("A", [ok, {"p_holm": 0.001, "median_difference": 2.0}]) == "reversed"
+    with pytest.raises(ValueError):
+        stats.paired([1, 2], [1])
+
+
+def test_claims_of_the_paper():
+    from gcs.claims import CLAIMS, for_experiment
+    c41 = for_experiment("paper_circle", ["PD", "DSMC", "ISMC"])
+    assert {c["best"] for c in c41} == {"ISMC", "DSMC", "PD"} and len(c41) == 10
+    assert not for_experiment("paper_circle", ["PD", "ISMC"])[0]["among"] != ["PD", "ISMC"]
+    assert len(for_experiment("paper_rose", ["ISMC", "ASMC", "HINF"])) == 10
+    assert all(c["metric"] in __import__("gcs.campaign", fromlist=["METRICS"]).METRICS for c in CLAIMS)
 
 
 def test_campaign_bad_arguments(tmp_path):
@@ -84,6 +164,7 @@ def test_a_campaign_shorter_than_the_gust_window_says_so_and_the_window_can_move
     d = json.loads((tmp_path / "a" / "campaign.json").read_text())
     assert d["gusts"]["seconds_in_mission"] == 0 and "lies beyond" in (tmp_path / "a" / "campaign.md").read_text()
     assert d["runs"][0]["energy"] == d["runs"][1]["energy"]                  # every seed the same
+    assert "Not tested: the gusts" in (tmp_path / "a" / "campaign.md").read_text() and not d["claims"]
     p = subprocess.run(base + ["--out", str(tmp_path / "b"), "--wind-window", "0.5", "2.5"],
                        capture_output=True, text=True, env=env(), timeout=300)
     assert p.returncode == 0 and "note:" not in p.stdout, p.stdout + p.stderr
