@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -130,18 +131,27 @@ def inprocess(durations, repeat=3):
             for r in (best[d] for d in durations)]
 
 
-def campaign_case(runs, duration, workers=None):
-    """`runs` scored ISMC runs of the circle (seeds 1..runs) on all cores."""
-    from gcs.inprocess import campaign
-    from gcs.trajectories import mission_items
-    cfg = _circle()
-    items = mission_items(cfg["trajectory_obj"], duration, 0.1, 10, 1)
-    jobs = [{"name": "ISMC", "seed": k + 1, "sitl_cfg": cfg["sitl"], "items": items,
-             "duration": duration, "params": dict(cfg["params"], CTRL_TYPE=2)} for k in range(runs)]
-    r = campaign(jobs, workers=workers)
-    return {"runs": runs, "workers": r["workers"], "simulated_seconds": r["simulated_seconds"],
-            "wall_seconds": r["wall_seconds"],
-            "simulated_seconds_per_wall_second": r["simulated_seconds_per_wall_second"]}
+def campaign_case(runs, duration, out_dir, workers=1):
+    """`gcs campaign` of `runs` ISMC runs of the circle (seeds 1..runs) on a local Dask cluster of
+    `workers` processes, start to finish (the cluster's start included)."""
+    import yaml
+    from gcs.campaign import run_campaign
+    d = os.path.join(out_dir, f"campaign_{workers}w_{duration:g}s")
+    shutil.rmtree(d, ignore_errors=True)
+    os.makedirs(d)
+    cfg = os.path.join(d, "bench.yaml")
+    with open(cfg, "w") as f:
+        yaml.safe_dump({"experiment": os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"),
+                        "seeds": list(range(1, runs + 1)), "controllers": ["ISMC"], "duration": duration}, f)
+    t = time.perf_counter()
+    r = run_campaign(cfg, d, workers=workers, log=lambda s: None)
+    wall = time.perf_counter() - t
+    return {"runs": runs, "duration": duration, "workers": r["workers"], "simulated_seconds": r["simulated_seconds"],
+            "wall_seconds": wall, "runs_per_second": runs / wall,
+            "simulated_seconds_per_wall_second": r["simulated_seconds"] / wall,
+            "run_seconds_mean": r["run_seconds_sum"] / runs,
+            "overhead_seconds": wall - r["run_seconds_sum"] / max(r["workers"], 1),
+            "worker_rss_mb_max": r["worker_rss_mb_max"]}
 
 
 def _rss_mb(pid):
@@ -262,8 +272,16 @@ def run(duration=500.0, short=50.0, inproc_duration=500.0, campaign_runs=8, out_
     log(f"gcs bench: in-process runs, {inproc_duration:g} s and {inproc_duration / 10:g} s ...")
     r["inprocess"], r["inprocess_short"] = inprocess([inproc_duration, inproc_duration / 10])
     r["inprocess"]["step_cost_long_over_short"] = r["inprocess"]["step_us"] / r["inprocess_short"]["step_us"]
-    log(f"gcs bench: campaign, {campaign_runs} runs of {inproc_duration:g} s on all cores ...")
-    r["campaign"] = campaign_case(campaign_runs, inproc_duration)
+    log(f"gcs bench: gcs campaign, {campaign_runs} runs of {inproc_duration:g} s on 1 and 2 Dask workers ...")
+    one = campaign_case(campaign_runs, inproc_duration, out_dir, workers=1)
+    r["campaign"] = campaign_case(campaign_runs, inproc_duration, out_dir, workers=2)
+    r["campaign_1_worker"] = one
+    r["campaign_scaling_2_over_1"] = r["campaign"]["runs_per_second"] / one["runs_per_second"]
+    shorter = max(inproc_duration / 10.0, 1.0)
+    sh = campaign_case(campaign_runs, shorter, out_dir, workers=2)
+    r["campaign_short"] = sh
+    r["campaign_run_cost_long_over_short_per_simulated_s"] = (
+        (r["campaign"]["run_seconds_mean"] / inproc_duration) / (sh["run_seconds_mean"] / shorter))
     log(f"gcs bench: lockstep flight through sitl + fc, {duration:g} s ...")
     r["lockstep"], tlog = lockstep(duration, out_dir, tag="long")
     r["lockstep"]["step_over_floor"] = r["lockstep"]["step_us"] / floor

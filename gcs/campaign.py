@@ -59,7 +59,8 @@ def load(config_path: str, seeds=None, controllers=None, duration=None, wind_win
     from .experiment import CTRL_IDS, ConfigError, _load_yaml, load_config, set_wind_window
     raw = _load_yaml(config_path)
     if "experiment" in raw:
-        known = {"name", "experiment", "seeds", "controllers", "duration", "grid", "keep_truth", "wind_window"}
+        known = {"name", "experiment", "seeds", "controllers", "duration", "grid", "keep_truth", "wind_window",
+                 "mavlink_sample"}
         bad = set(raw) - known
         if bad:
             raise ConfigError(f"{config_path}: unknown key(s) {sorted(bad)} (known: {', '.join(sorted(known))})")
@@ -77,7 +78,8 @@ def load(config_path: str, seeds=None, controllers=None, duration=None, wind_win
              "seeds": _seeds(seeds if seeds is not None else raw.get("seeds", "1-8")),
              "controllers": [str(c).upper() for c in (controllers or raw.get("controllers") or cfg["controllers"])],
              "duration": float(duration if duration is not None else raw.get("duration", cfg["duration"])),
-             "keep_truth": bool(raw.get("keep_truth", False)), "grid": raw.get("grid") or {}}
+             "keep_truth": bool(raw.get("keep_truth", False)), "grid": raw.get("grid") or {},
+             "mavlink_sample": int(raw.get("mavlink_sample", 0))}
     except (TypeError, ValueError) as e:
         raise ConfigError(f"{config_path}: {e}") from None
     for c in s["controllers"]:
@@ -314,6 +316,74 @@ def execute(todo, shared, store: Store, progress: Progress, workers=None, schedu
             cluster.close()
 
 
+# ------------------------------------------------------------------ the same runs over MAVLink
+
+def sample(jobs, n: int) -> list:
+    """n jobs spread over the controllers and points, the same ones every time (by run name)."""
+    by = {}
+    for j in sorted(jobs, key=lambda j: j["id"]):
+        by.setdefault((j["point"], j["controller"]), []).append(j)
+    out, groups = [], list(by.values())
+    i = 0
+    while len(out) < min(n, len(jobs)):
+        g = groups[i % len(groups)]
+        k = i // len(groups)
+        if k < len(g):
+            out.append(g[k])
+        i += 1
+    return out
+
+
+def reflown(cfg, s, jobs, rows, n, out_dir, log=print) -> list:
+    """Fly a sample of the campaign's runs through three processes (sitl + fc over MAVLink, as
+    `gcs experiment`) and compare: the 1 kHz truth log with the in-process run's (bit for bit), the
+    indices scored from it with the campaign's, and the FC's energy (float32 over MAVLink)."""
+    import copy
+    from fc.laws import IDS
+    from sitl.truthlog import load as load_truth
+    from .experiment import fly_one
+    from .inprocess import score, simulate
+    from .trajectories import mission_items
+    out = []
+    tr = cfg["trajectory"]
+    items = mission_items(cfg["trajectory_obj"], s["duration"], float(tr.get("sample_dt", 0.1)),
+                          int(tr.get("knots_xy", 10)), int(tr.get("knots_z", 1)))
+    for job in sample(jobs, n):
+        d = os.path.join(out_dir, "mavlink", job["id"])
+        os.makedirs(d, exist_ok=True)
+        c = copy.copy(cfg)
+        c["params"] = dict(cfg["params"], **job["overrides"])
+        c.pop("certificate_lines", None)
+        log(f"gcs campaign: re-flying {job['controller']} seed {job['seed']} [{job['point']}] over MAVLink "
+            f"(three processes) into {d}")
+        r3 = fly_one(c, job["controller"], d, s["duration"], job["seed"], log=lambda m: None, items=items)
+        truth = load_truth(os.path.join(d, f"{job['controller']}.truth.npy"))
+        truth = truth[(truth["t_flight"] >= 0) & (truth["t_flight"] <= s["duration"] + 1e-9)]
+        ip = simulate(cfg["sitl"], dict(c["params"], CTRL_TYPE=IDS[job["controller"]]), items,
+                      s["duration"], seed=job["seed"])
+        m = min(len(truth), len(ip["truth"]))
+        cols = ("px", "py", "pz", "vx", "vy", "vz", "phi", "theta", "psi", "u_z", "tau_phi", "tau_theta",
+                "tau_psi", "delta_x", "delta_y", "delta_z")
+        same = m > 1 and all(np.array_equal(truth[k][:m], ip["truth"][k][:m]) for k in cols)
+        sc = score({"truth": truth[:m], "reference": ip["reference"][:m], "energy": ip["energy"]}, s["duration"])
+        row = rows[job["id"]]
+        worst = max(abs(sc[g][k] - row[f"{g}_{k}"]) / max(abs(row[f"{g}_{k}"]), 1e-300)
+                    for g in GROUPS for k in INDICES)
+        e32 = float(np.float32(row["energy"]))
+        tl = {f"{g}_ISE": r3.get(g, {}).get("ISE") for g in GROUPS}
+        out.append({"id": job["id"], "controller": job["controller"], "seed": job["seed"], "point": job["point"],
+                    "truth_rows": int(m), "truth_bit_identical": bool(same),
+                    "indices_worst_relative_difference": worst, "energy_mavlink": r3.get("energy"),
+                    "energy_campaign": row["energy"],
+                    "energy_equal_to_float32": bool(r3.get("energy") == e32),
+                    "tlog_ISE_50Hz": tl, "campaign_ISE_1kHz": {f"{g}_ISE": row[f"{g}_ISE"] for g in GROUPS},
+                    "wall_seconds": r3.get("wall_seconds")})
+        log(f"gcs campaign:   truth {'bit-identical' if same else 'DIFFERENT'} over {m} rows; indices within "
+            f"{worst:.1e} (relative); energy {r3.get('energy')} over MAVLink (float32) against "
+            f"{row['energy']:.10g} ({'equal' if r3.get('energy') == e32 else 'NOT equal'} to float32 rounding)")
+    return out
+
+
 # ------------------------------------------------------------------ statistics and report
 
 def analyse(rows: list, s: dict, claims_ok: bool) -> dict:
@@ -370,7 +440,7 @@ def _f(v):
     return f"{v:.3e}" if a and (a >= 1e5 or a < 1e-3) else f"{v:.4g}"
 
 
-def write_report(out_dir, s, res, an, runs, gust_note, claims_note) -> list:
+def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -> list:
     lines = [f"# Campaign: {s['name']}", "",
              f"Experiment `{s['experiment']}`: {', '.join(s['controllers'])} x {len(s['seeds'])} gust seeds "
              f"({s['seeds'][0]}..{s['seeds'][-1]}) x {len(s['points'])} grid point(s) = {res['runs']} runs of "
@@ -413,6 +483,19 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note) -> list:
             pt = f" [{cl['point']}]" if len(an["points"]) > 1 else ""
             lines.append(f"| {cl['text']} ({cl['metric']}){pt} | {cl['source']} | {paper} | {ours} | {vs} | "
                          f"**{cl['verdict']}** |")
+        lines.append("")
+    if checks:
+        lines += ["## The same runs over MAVLink", "",
+                  "A sample re-flown through three processes (`sitl` + `fc` over MAVLink, as `gcs experiment`): "
+                  "the 1 kHz truth logs compared with the in-process runs', the indices scored from them with "
+                  "the campaign's, the FC's energy (float32 in its telemetry) with the campaign's.", "",
+                  "| run | controller | seed | truth rows | truth bit-identical | indices, worst relative difference | "
+                  "energy over MAVLink | campaign energy | equal to float32 |", "|---|---|---|---|---|---|---|---|---|"]
+        for c in checks:
+            lines.append(f"| {c['id']} | {c['controller']} | {c['seed']} | {c['truth_rows']} | "
+                         f"{'yes' if c['truth_bit_identical'] else '**no**'} | {c['indices_worst_relative_difference']:.1e} | "
+                         f"{c['energy_mavlink']} | {c['energy_campaign']:.10g} | "
+                         f"{'yes' if c['energy_equal_to_float32'] else '**no**'} |")
         lines.append("")
     lines += ["## Files", "", "- `runs.parquet`, `runs.jsonl`: one row per run (pandas: "
               "`pd.read_parquet('runs.parquet')`)", "- `campaign.json`: the statistics, comparisons and claims",
@@ -457,13 +540,15 @@ def boxplots(runs, s, path):
 # ------------------------------------------------------------------ the command
 
 def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, duration=None,
-                 workers=None, log=print, wind_window=None, scheduler=None, serial=False) -> dict:
+                 workers=None, log=print, wind_window=None, scheduler=None, serial=False,
+                 mavlink=None) -> dict:
     from .experiment import _gains_certificates, gust_coverage, make_out_dir
     from .report import json_safe
     from .trajectories import mission_items
     t_start = time.monotonic()
     cfg, s = load(config_path, seeds, controllers, duration, wind_window)
     cfg["controllers"] = s["controllers"]
+    mavlink = s["mavlink_sample"] if mavlink is None else int(mavlink)
     _gains_certificates(cfg, lambda m: None)
     tr = cfg["trajectory"]
     items = mission_items(cfg["trajectory_obj"], s["duration"], float(tr.get("sample_dt", 0.1)),
@@ -502,7 +587,8 @@ def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, d
     if gust_note:
         claims_note = f"the gusts do not act over their whole window in these {s['duration']:g} s runs"
     an = analyse(runs, s, claims_note is None)
-    wall = time.monotonic() - t_start
+    wall = time.monotonic() - t_start        # the campaign, start to finish (the re-flights are extra)
+    checks = reflown(cfg, s, jobs, store.rows, mavlink, out_dir, log) if mavlink else []
     flown = [r for r in runs if r["id"] in {j["id"] for j in todo}]
     sim = sum(r["simulated_seconds"] for r in flown)
     res = {"runs": len(runs), "flown": len(flown), "reused": reused, "missing": missing,
@@ -518,12 +604,13 @@ def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, d
                      "note": gust_note},
            "claims_note": claims_note, "statistics": "mean, 95 % CI by Student t, median, std; paired "
            "Wilcoxon signed-rank, rank-biserial r, Holm-corrected", **res,
-           "summary": an["points"], "comparisons": an["comparisons"], "claims": an["claims"], "runs": runs}
+           "summary": an["points"], "comparisons": an["comparisons"], "claims": an["claims"],
+           "mavlink_check": checks, "runs": runs}
     path = os.path.join(out_dir, "campaign.json")
     with open(path + ".tmp", "w") as f:
         json.dump(json_safe(out), f, indent=1)
     os.replace(path + ".tmp", path)
-    written = write_report(out_dir, s, res, an, runs, gust_note, claims_note)
+    written = write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks)
     for cl in an["claims"]:
         log(f"gcs campaign: claim: {cl['text']} ({cl['metric']}): {cl['verdict']}")
     log(f"gcs campaign: {len(flown)} runs flown, {sim:.0f} simulated s in {wall:.1f} s wall start to finish "

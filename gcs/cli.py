@@ -219,9 +219,12 @@ def cmd_campaign(a) -> int:
     if a.workers is not None and a.workers < 1:
         print("gcs campaign: --workers must be >= 1", file=sys.stderr)
         return 2
+    if a.mavlink is not None and a.mavlink < 0:
+        print("gcs campaign: --mavlink must be >= 0", file=sys.stderr)
+        return 2
     return _guarded("campaign", lambda: run_campaign(
         a.config, a.out, seeds, controllers=_controllers(a), duration=a.duration, workers=a.workers,
-        wind_window=a.wind_window, scheduler=a.scheduler, serial=a.serial),
+        wind_window=a.wind_window, scheduler=a.scheduler, serial=a.serial, mavlink=a.mavlink),
         "interrupted; the runs finished so far are in runs.jsonl (run again to resume)")
 
 
@@ -422,6 +425,9 @@ def main(argv=None) -> int:
     ca.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="a running Dask scheduler (tcp://HOST:8786) instead of a local cluster")
     ca.add_argument("--serial", action="store_true", help="one run at a time in this process (no Dask)")
+    ca.add_argument("--mavlink", type=int, default=None, metavar="N",
+                    help="then re-fly N of the runs through sitl + fc over MAVLink and compare (default: "
+                         "the config's mavlink_sample, else 0)")
     ca.add_argument("--wind-window", type=float, nargs=2, metavar=("T_ON", "T_OFF"), default=None,
                     help="move the gust window (s of flight time)")
     ca.add_argument("--out", required=True,

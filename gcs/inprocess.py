@@ -11,15 +11,14 @@ simulator is armed on the first step, which is when the mission starts in `gcs e
 (tests/test_e2e.py), and it is the loop `run_kernel` that numba compiles around the very
 kernels the processes call one by one.
 
-`simulate` runs one mission; `campaign` runs many on all cores (the kernels release the GIL, so
-threads run in parallel) and scores each with the error indices of gcs.analysis.
+`simulate` runs one mission, its error indices streamed as it flies (`score_step`; `score` gives
+the same from a kept truth log); gcs/campaign.py runs many on Dask.
 """
 from __future__ import annotations
 
 import math
 import os
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -165,32 +164,6 @@ def score(res: dict, duration: float | None = None) -> dict:
     ea = np.stack([d["phi"] - ref[:, 3], d["theta"] - ref[:, 4], wrap(d["psi"] - ref[:, 5])], axis=1)[sel]
     return {"translation": indices(t[sel], e), "altitude": indices(t[sel], e[:, 2]),
             "attitude": indices(t[sel], ea), "energy": res["energy"]}
-
-
-def campaign(jobs, workers: int | None = None, progress=None) -> dict:
-    """Run many missions: jobs is a list of dicts with the arguments of simulate (sitl_cfg,
-    params, items, duration, seed) and an optional "name". Threads, as many as cores (the
-    compiled loop releases the GIL). Returns per-run scores and the throughput."""
-    workers = workers or os.cpu_count() or 1
-
-    def one(job):
-        r = simulate(job["sitl_cfg"], job["params"], job["items"], job["duration"],
-                     seed=job.get("seed"), keep_truth=True)
-        out = {"name": job.get("name"), "seed": job.get("seed"), "wall_seconds": r["wall_seconds"],
-               "simulated_seconds": r["simulated_seconds"], **score(r, job["duration"])}
-        if progress:
-            progress(out)
-        return out
-
-    warm = dict(jobs[0], duration=min(0.01, jobs[0]["duration"]))
-    simulate(warm["sitl_cfg"], warm["params"], warm["items"], warm["duration"])   # compile once
-    t0 = time.perf_counter()
-    with ThreadPoolExecutor(max_workers=workers) as ex:
-        runs = list(ex.map(one, jobs))
-    wall = time.perf_counter() - t0
-    sim = sum(r["simulated_seconds"] for r in runs)
-    return {"runs": runs, "workers": workers, "wall_seconds": wall, "simulated_seconds": sim,
-            "simulated_seconds_per_wall_second": sim / wall if wall > 0 else math.inf}
 
 
 def warm() -> float:

@@ -173,3 +173,17 @@ def test_a_campaign_shorter_than_the_gust_window_says_so_and_the_window_can_move
     p = subprocess.run(base + ["--out", str(tmp_path / "c"), "--wind-window", "5", "2"],
                        capture_output=True, text=True, env=env(), timeout=300)
     assert p.returncode == 2 and "--wind-window" in p.stderr
+
+
+def test_a_sample_re_flown_over_mavlink_agrees(tmp_path):
+    """--mavlink N: N runs flown again through sitl + fc over MAVLink; the truth logs are the
+    in-process ones bit for bit, the FC's energy the campaign's to float32 rounding."""
+    from gcs.campaign import run_campaign, sample
+    d = run_campaign(_tiny(tmp_path, controllers=["ISMC"], seeds=[2], duration=3.0, wind_window=[0.5, 2.0]),
+                     str(tmp_path / "m"), serial=True, mavlink=1, log=lambda s: None)
+    (c,) = d["mavlink_check"]
+    assert c["truth_bit_identical"] and c["energy_equal_to_float32"] and c["truth_rows"] == 3001
+    assert c["indices_worst_relative_difference"] < 1e-12
+    assert "The same runs over MAVLink" in (tmp_path / "m" / "campaign.md").read_text()
+    jobs = [{"id": f"{i:02d}", "point": "base", "controller": c, "seed": i} for c in "AB" for i in range(3)]
+    assert [j["controller"] for j in sample(jobs, 3)] == ["A", "B", "A"] and len(sample(jobs, 99)) == 6
