@@ -54,4 +54,4 @@ def test_a_campaign_knows_the_plugin_by_name(tmp_path):
                        capture_output=True, text=True, env=_plugin_env(), timeout=900)
     assert p.returncode == 0, p.stderr[-3000:]
     runs = json.loads((tmp_path / "campaign.json").read_text())["runs"]
-    assert [r["name"] for r in runs] == ["TOY", "PD"] and runs[0]["energy"] == runs[1]["energy"]
+    assert [r["controller"] for r in runs] == ["TOY", "PD"] and runs[0]["energy"] == runs[1]["energy"]
