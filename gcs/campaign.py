@@ -446,7 +446,7 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
              f"({s['seeds'][0]}..{s['seeds'][-1]}) x {len(s['points'])} grid point(s) = {res['runs']} runs of "
              f"{s['duration']:g} s, on {res['backend']}; {res['wall_seconds']:.1f} s wall start to finish, "
              f"{res['simulated_seconds_per_wall_second']:.0f} simulated s per wall s"
-             + (f" ({res['reused']} runs reused from an earlier session)" if res.get("reused") else "") + ".",
+             + (f" ({res['reused']} runs reused from an earlier run of this campaign)" if res.get("reused") else "") + ".",
              "", "Each run: the in-process loop of the sitl and fc kernels (bit for bit the three-process "
              "flight), its error indices (eq. 70) streamed at 1 kHz against the reference the FC flies, "
              "the energy of eq. (71). Statistics over the seeds: mean with its 95 % confidence interval "
