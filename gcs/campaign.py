@@ -541,7 +541,7 @@ def boxplots(runs, s, path):
 
 def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, duration=None,
                  workers=None, log=print, wind_window=None, scheduler=None, serial=False,
-                 mavlink=None) -> dict:
+                 mavlink=None, keep_truth=None) -> dict:
     from .experiment import _gains_certificates, gust_coverage, make_out_dir
     from .report import json_safe
     from .trajectories import mission_items
@@ -549,6 +549,8 @@ def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, d
     cfg, s = load(config_path, seeds, controllers, duration, wind_window)
     cfg["controllers"] = s["controllers"]
     mavlink = s["mavlink_sample"] if mavlink is None else int(mavlink)
+    if keep_truth is not None:
+        s["keep_truth"] = bool(keep_truth)
     _gains_certificates(cfg, lambda m: None)
     tr = cfg["trajectory"]
     items = mission_items(cfg["trajectory_obj"], s["duration"], float(tr.get("sample_dt", 0.1)),

@@ -224,7 +224,8 @@ def cmd_campaign(a) -> int:
         return 2
     return _guarded("campaign", lambda: run_campaign(
         a.config, a.out, seeds, controllers=_controllers(a), duration=a.duration, workers=a.workers,
-        wind_window=a.wind_window, scheduler=a.scheduler, serial=a.serial, mavlink=a.mavlink),
+        wind_window=a.wind_window, scheduler=a.scheduler, serial=a.serial, mavlink=a.mavlink,
+        keep_truth=a.keep_truth or None),
         "interrupted; the runs finished so far are in runs.jsonl (run again to resume)")
 
 
@@ -425,6 +426,8 @@ def main(argv=None) -> int:
     ca.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="a running Dask scheduler (tcp://HOST:8786) instead of a local cluster")
     ca.add_argument("--serial", action="store_true", help="one run at a time in this process (no Dask)")
+    ca.add_argument("--keep-truth", action="store_true",
+                    help="keep each run's 1 kHz truth log in DIR/truth/ (about 100 MB per 500 s run)")
     ca.add_argument("--mavlink", type=int, default=None, metavar="N",
                     help="then re-fly N of the runs through sitl + fc over MAVLink and compare (default: "
                          "the config's mavlink_sample, else 0)")

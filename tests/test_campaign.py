@@ -187,3 +187,20 @@ def test_a_sample_re_flown_over_mavlink_agrees(tmp_path):
     assert "The same runs over MAVLink" in (tmp_path / "m" / "campaign.md").read_text()
     jobs = [{"id": f"{i:02d}", "point": "base", "controller": c, "seed": i} for c in "AB" for i in range(3)]
     assert [j["controller"] for j in sample(jobs, 3)] == ["A", "B", "A"] and len(sample(jobs, 99)) == 6
+
+
+def test_kept_truths_are_the_runs(tmp_path):
+    from gcs.campaign import run_campaign
+    from gcs.experiment import load_config, set_wind_window
+    from gcs.inprocess import simulate
+    from gcs.trajectories import mission_items
+    d = run_campaign(_tiny(tmp_path, controllers=["PD"], seeds=[6], duration=2.0), str(tmp_path / "k"),
+                     serial=True, keep_truth=True, log=lambda s: None)
+    (r,) = d["runs"]
+    kept = np.load(tmp_path / "k" / r["truth"])
+    cfg = load_config(f"{ROOT}/configs/experiments/paper_circle.yaml")
+    set_wind_window(cfg, (1.0, 4.0))
+    tr = cfg["trajectory"]
+    items = mission_items(cfg["trajectory_obj"], 2.0, tr["sample_dt"], tr["knots_xy"], tr.get("knots_z", 1))
+    alone = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=0), items, 2.0, seed=6)
+    assert np.array_equal(kept, alone["truth"]) and r["energy"] == alone["energy"]
