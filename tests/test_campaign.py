@@ -204,3 +204,39 @@ def test_kept_truths_are_the_runs(tmp_path):
     items = mission_items(cfg["trajectory_obj"], 2.0, tr["sample_dt"], tr["knots_xy"], tr.get("knots_z", 1))
     alone = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=0), items, 2.0, seed=6)
     assert np.array_equal(kept, alone["truth"]) and r["energy"] == alone["energy"]
+
+
+def test_a_campaign_on_a_dask_scheduler_and_its_workers(tmp_path):
+    """--scheduler: `dask scheduler` and two `dask worker` processes, as on a cluster of machines
+    (here all on loopback): the same rows as the serial campaign."""
+    import socket
+    import time as _time
+    from gcs.campaign import run_campaign
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    addr = f"tcp://127.0.0.1:{port}"
+    procs = [subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port",
+                               str(port), "--no-dashboard"], env=env(), stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)]
+    try:
+        _time.sleep(2.0)
+        for _ in range(2):
+            procs.append(subprocess.Popen([sys.executable, "-m", "dask", "worker", addr, "--nthreads", "1",
+                                           "--no-dashboard"], env=env(), stdout=subprocess.DEVNULL,
+                                          stderr=subprocess.DEVNULL))
+        from dask.distributed import Client
+        with Client(addr, timeout="30s") as c:
+            c.wait_for_workers(2, timeout=60)
+        cfg = _tiny(tmp_path)
+        a = run_campaign(cfg, str(tmp_path / "cluster"), scheduler=addr, log=lambda s: None)
+        b = run_campaign(cfg, str(tmp_path / "serial"), serial=True, log=lambda s: None)
+        assert a["workers"] == 2 and addr in a["backend"] and _rows(a) == _rows(b)
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
