@@ -41,6 +41,38 @@ def certify(values: dict, alpha: float, eps: float, controllers=None) -> dict:
     return out
 
 
+def gain_file(path: str) -> dict:
+    """A gain file (configs/gains/*.yaml) -> parameter values; ValueError with the reason."""
+    from fc.params import ParamError, gains_to_params
+    from sitl.config import load_yaml_mapping
+    g = load_yaml_mapping(path, "gain file", ValueError)
+    try:
+        return gains_to_params(g)
+    except ParamError as e:
+        raise ValueError(f"{path}: {e}") from None
+
+
+def before_upload(current: dict, values: dict, alpha=None, eps=None, only_if_changed=False):
+    """The certificate of the gains in force once `values` are uploaded over `current` (the
+    autopilot's), at alpha / eps (default the merged LMI_ALPHA / LMI_EPS); None when
+    only_if_changed and no controller's gains change. ValueError for values that are no gains."""
+    import warnings
+    from fc.params import defaults
+    base = defaults()
+    merged = {**base, **current, **values}
+    try:
+        if only_if_changed and all(
+                gaincheck.nominal_gains({**merged, "CTRL_TYPE": c}) == gaincheck.nominal_gains(
+                    {**base, **current, "CTRL_TYPE": c}) for c in laws.NAMES):
+            return None
+        alpha = float(alpha if alpha is not None else merged["LMI_ALPHA"])
+        eps = float(eps if eps is not None else merged["LMI_EPS"])
+        warnings.filterwarnings("ignore")
+        return certify(merged, alpha, eps)
+    except TypeError as e:
+        raise ValueError(str(e)) from None
+
+
 def _one(g) -> str:
     if g["certified"]:
         return (f"k = ({g['k1']:.6g}, {g['k2']:.6g}) certified, margin t / eps = {g['margin_rel']:.3g}, "

@@ -27,21 +27,6 @@ def _clean(x):
     return json_safe(x)
 
 
-def _delta_from(path, mass):
-    """delta = max ||Delta / M||^2 of the gust force in truth logs (a .truth.npy or a run's folder)."""
-    import glob
-    import os
-    from .promise import gust_delta
-    from sitl.truthlog import load
-    files = sorted(glob.glob(os.path.join(path, "*.truth.npy"))) if os.path.isdir(path) else [path]
-    if not files:
-        raise ValueError(f"{path}: no *.truth.npy in this folder")
-    try:
-        return max(gust_delta(load(f, mmap=True), mass) for f in files), files
-    except (OSError, ValueError, KeyError) as e:
-        raise ValueError(f"{path}: not a truth log ({e})") from None
-
-
 def cmd_synth(a) -> int:
     from .design_map import parse_axis
     from .lmi import CERTIFIED_RULE, OBJECTIVES, REACH_RULE, LmiError, synthesize, verify
@@ -52,7 +37,8 @@ def cmd_synth(a) -> int:
     delta, delta_source = a.delta, "given (--delta)"
     if a.delta_from:
         try:
-            delta, files = _delta_from(a.delta_from, a.mass)
+            from .promise import delta_from_runs
+            delta, files = delta_from_runs(a.delta_from, a.mass)
         except ValueError as e:
             print(f"gcs synth: --delta-from {e}", file=sys.stderr)
             return 2
@@ -191,28 +177,12 @@ def cmd_experiment(a) -> int:
         "interrupted; processes stopped")
 
 
-def _seeds(text: str):
-    """'1-8' or '1,4,9' or '5' -> list of ints."""
-    out = []
-    for part in text.split(","):
-        part = part.strip()
-        if "-" in part[1:]:
-            a, b = part.split("-", 1) if not part.startswith("-") else (part, part)
-            lo, hi = int(a), int(b)
-            if hi < lo:
-                raise ValueError(f"empty seed range {part}")
-            out.extend(range(lo, hi + 1))
-        else:
-            out.append(int(part))
-    return out
-
-
 def cmd_campaign(a) -> int:
-    from .campaign import run_campaign
+    from .campaign import parse_seeds, run_campaign
     seeds = None
     if a.seeds is not None:
         try:
-            seeds = _seeds(a.seeds)
+            seeds = parse_seeds(a.seeds)
         except ValueError as e:
             print(f"gcs campaign: --seeds {a.seeds!r}: {e}", file=sys.stderr)
             return 2
@@ -245,40 +215,16 @@ def _connect(url, log, signing_key=None):
     return c
 
 
-def _gain_file(path):
-    """A gain file (configs/gains/*.yaml) -> parameter values; ValueError with the reason."""
-    from fc.params import ParamError, gains_to_params
-    from sitl.config import load_yaml_mapping
-    g = load_yaml_mapping(path, "gain file", ValueError)
-    try:
-        return gains_to_params(g)
-    except ParamError as e:
-        raise ValueError(f"{path}: {e}") from None
-
-
 def _certify_upload(a, current, values) -> bool:
-    """Verify before upload: the gains in force after it, certified at --alpha / --eps (default
-    the FC's LMI_ALPHA / LMI_EPS). Prints the certificate; False if refused."""
-    from fc import laws
-    from fc.gaincheck import nominal_gains
-    from fc.params import defaults
-    from .certify import certify, lines, refusal
-    from .lmi import LmiError
-    base = defaults()
-    merged = {**base, **current, **values}
+    """Verify before upload (gcs.certify.before_upload); prints the certificate; False if refused."""
+    from .certify import before_upload, lines, refusal
     try:
-        flown = {c: nominal_gains({**merged, "CTRL_TYPE": c}) for c in laws.NAMES}
-        if a.action == "load" and flown == {c: nominal_gains({**base, **current, "CTRL_TYPE": c})
-                                            for c in laws.NAMES}:
-            return True                 # the file changes no gain: nothing to certify
-        alpha = float(a.alpha if a.alpha is not None else merged["LMI_ALPHA"])
-        eps = float(a.eps if a.eps is not None else merged["LMI_EPS"])
-        import warnings
-        warnings.filterwarnings("ignore")
-        c = certify(merged, alpha, eps)
-    except (TypeError, ValueError, LmiError) as e:
+        c = before_upload(current, values, a.alpha, a.eps, only_if_changed=a.action == "load")
+    except ValueError as e:
         print(f"gcs params: nothing uploaded: the gains cannot be certified: {e}", file=sys.stderr)
         return False
+    if c is None:
+        return True                     # the file changes no gain: nothing to certify
     for line in lines(c):
         print(f"gcs params: {line}")
     if c["ok"]:
@@ -302,7 +248,8 @@ def cmd_params(a) -> int:
         if a.action == "load":
             values = read(a.file)
         elif a.action == "upload":
-            values = _gain_file(a.file)
+            from .certify import gain_file
+            values = gain_file(a.file)
     except (ParamFileError, ValueError) as e:
         print(f"gcs params: {e}", file=sys.stderr)
         return 2

@@ -176,7 +176,7 @@ def gust_coverage(cfg, duration: float):
 
 def _gains_certificates(cfg, log):
     """Check (or synthesise) the LMI gains before flying; returns the certificates."""
-    from .lmi import synthesize, verify
+    from .lmi import synthesize
     import warnings
     warnings.filterwarnings("ignore")
     res = {}

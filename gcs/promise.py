@@ -32,7 +32,6 @@ from . import lmi
 
 T0 = 10.0          # s of mission: the window starts after the climb
 LOOPS = ("z", "phi", "theta", "psi", "x", "y")
-UNITS = {"z": "m", "x": "m", "y": "m", "phi": "rad", "theta": "rad", "psi": "rad"}
 GUST = {"z": "delta_z", "x": "delta_x", "y": "delta_y"}
 
 
@@ -41,6 +40,21 @@ def gust_delta(truth, mass: float) -> float:
     a2 = (np.asarray(truth["delta_x"]) ** 2 + np.asarray(truth["delta_y"]) ** 2
           + np.asarray(truth["delta_z"]) ** 2) / (mass * mass)
     return float(a2.max()) if len(a2) else 0.0
+
+
+def delta_from_runs(path: str, mass: float):
+    """delta = max ||Delta / M||^2 over the truth logs of a run's folder (or one .truth.npy), and
+    the files read; ValueError with the reason."""
+    import glob
+    import os
+    from sitl.truthlog import load
+    files = sorted(glob.glob(os.path.join(path, "*.truth.npy"))) if os.path.isdir(path) else [path]
+    if not files:
+        raise ValueError(f"{path}: no *.truth.npy in this folder")
+    try:
+        return max(gust_delta(load(f, mmap=True), mass) for f in files), files
+    except (OSError, ValueError, KeyError) as e:
+        raise ValueError(f"{path}: not a truth log ({e})") from None
 
 
 def _wrap(a):

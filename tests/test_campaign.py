@@ -178,7 +178,8 @@ def test_a_campaign_shorter_than_the_gust_window_says_so_and_the_window_can_move
 def test_a_sample_re_flown_over_mavlink_agrees(tmp_path):
     """--mavlink N: N runs flown again through sitl + fc over MAVLink; the truth logs are the
     in-process ones bit for bit, the FC's energy the campaign's to float32 rounding."""
-    from gcs.campaign import run_campaign, sample
+    from gcs.campaign import run_campaign
+    from gcs.reflight import sample
     d = run_campaign(_tiny(tmp_path, controllers=["ISMC"], seeds=[2], duration=3.0, wind_window=[0.5, 2.0]),
                      str(tmp_path / "m"), serial=True, mavlink=1, log=lambda s: None)
     (c,) = d["mavlink_check"]

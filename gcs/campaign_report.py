@@ -1,0 +1,163 @@
+"""A campaign's statistics (per point, controller and metric; paired comparisons; the paper's
+claims) and its report: campaign.md and campaign_boxplots.png."""
+from __future__ import annotations
+
+import itertools
+import math
+import os
+
+import numpy as np
+
+GROUPS = ("attitude", "altitude", "translation")
+INDICES = ("IAE", "ISE", "ITAE", "ITSE")
+METRICS = tuple(f"{g}_{k}" for g in GROUPS for k in INDICES) + ("energy",)
+
+def analyse(rows: list, s: dict, claims_ok: bool) -> dict:
+    """Statistics per point, controller and metric; paired comparisons (Holm over all of them);
+    the paper's claims (only if claims_ok)."""
+    from . import stats
+    from .claims import for_experiment
+    by = {}
+    for r in rows:
+        by.setdefault(r["point"], {}).setdefault(r["controller"], {})[r["seed"]] = r
+    out = {"points": {}, "comparisons": [], "claims": []}
+    for pt, ctrls in by.items():
+        out["points"][pt] = {c: {m: stats.summary([rs[sd][m] for sd in sorted(rs)]) for m in METRICS}
+                             for c, rs in ctrls.items()}
+        names = list(ctrls)
+        for a, b in itertools.combinations(names, 2):
+            common = sorted(set(ctrls[a]) & set(ctrls[b]))
+            if len(common) < 2:
+                continue
+            for m in METRICS:
+                d = stats.paired([ctrls[a][sd][m] for sd in common], [ctrls[b][sd][m] for sd in common])
+                out["comparisons"].append({"point": pt, "a": a, "b": b, "metric": m, **d})
+    adj = stats.holm([c["p"] for c in out["comparisons"]]) if out["comparisons"] else []
+    for c, p in zip(out["comparisons"], adj):
+        c["p_holm"] = p
+    if not claims_ok:
+        return out
+    comp = {(c["point"], c["a"], c["b"], c["metric"]): c for c in out["comparisons"]}
+    for pt in by:
+        for cl in for_experiment(s["experiment"], by[pt]):
+            vs = []
+            for o in cl["among"]:
+                if o == cl["best"]:
+                    continue
+                c = comp.get((pt, cl["best"], o, cl["metric"]))
+                if c is None:
+                    c2 = comp.get((pt, o, cl["best"], cl["metric"]))
+                    if c2 is None:
+                        continue
+                    c = dict(c2, a=cl["best"], b=o, median_difference=-c2["median_difference"],
+                             mean_difference=-c2["mean_difference"],
+                             rank_biserial=-c2.get("rank_biserial", 0.0))
+                vs.append(c)
+            ours = {c: out["points"][pt][c][cl["metric"]] for c in cl["among"]}
+            out["claims"].append({**cl, "point": pt, "ours": ours, "vs": vs,
+                                  "verdict": stats.verdict(cl["best"], vs)})
+    return out
+
+
+def _f(v):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    a = abs(v)
+    return f"{v:.3e}" if a and (a >= 1e5 or a < 1e-3) else f"{v:.4g}"
+
+
+def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -> list:
+    lines = [f"# Campaign: {s['name']}", "",
+             f"Experiment `{s['experiment']}`: {', '.join(s['controllers'])} x {len(s['seeds'])} gust seeds "
+             f"({s['seeds'][0]}..{s['seeds'][-1]}) x {len(s['points'])} grid point(s) = {res['runs']} runs of "
+             f"{s['duration']:g} s, on {res['backend']}; {res['wall_seconds']:.1f} s wall start to finish, "
+             f"{res['simulated_seconds_per_wall_second']:.0f} simulated s per wall s"
+             + (f" ({res['reused']} runs reused from an earlier run of this campaign)" if res.get("reused") else "") + ".",
+             "", "Each run: the in-process loop of the sitl and fc kernels (bit for bit the three-process "
+             "flight), its error indices (eq. 70) streamed at 1 kHz against the reference the FC flies, "
+             "the energy of eq. (71). Statistics over the seeds: mean with its 95 % confidence interval "
+             "(Student t), median, standard deviation. Comparisons paired by seed: Wilcoxon signed-rank "
+             "test, effect size r (matched-pairs rank-biserial, negative: the first has less), p values "
+             f"Holm-corrected over all {len(an['comparisons'])} comparisons.", ""]
+    if gust_note:
+        lines += [f"**Note: {gust_note}.**", ""]
+    for pt, ctrls in an["points"].items():
+        if len(an["points"]) > 1:
+            lines += [f"## Grid point {pt}", ""]
+        lines += ["| Controller | metric | mean [95 % CI] | median | std |", "|---|---|---|---|---|"]
+        for c, ms in ctrls.items():
+            for m in ("attitude_ISE", "altitude_ISE", "translation_ISE", "attitude_IAE", "altitude_IAE",
+                      "translation_IAE", "energy"):
+                v = ms[m]
+                lines.append(f"| {c} | {m} | {_f(v['mean'])} [{_f(v['ci95'][0])}, {_f(v['ci95'][1])}] | "
+                             f"{_f(v['median'])} | {_f(v['std'])} |")
+        lines.append("")
+    lines += ["## The paper's claims", ""]
+    if claims_note:
+        lines += [f"Not tested: {claims_note}.", ""]
+    elif not an["claims"]:
+        lines += ["This experiment has no claims of the paper (or not all their controllers were flown).", ""]
+    else:
+        lines += ["| Claim | source | paper | ours: mean [95 % CI] over the seeds | comparisons (median difference, r, Holm p) | verdict |",
+                  "|---|---|---|---|---|---|"]
+        for cl in an["claims"]:
+            paper = ", ".join(f"{c} {_f(v)}" for c, v in cl["paper"].items()) or "stated, no value"
+            ours = "; ".join(f"{c} {_f(v['mean'])} [{_f(v['ci95'][0])}, {_f(v['ci95'][1])}]"
+                             for c, v in cl["ours"].items())
+            vs = "; ".join(f"vs {c['b']}: {_f(c['median_difference'])}, r {c.get('rank_biserial', 0):+.2f}, "
+                           f"p {_f(c['p_holm'])}" for c in cl["vs"])
+            pt = f" [{cl['point']}]" if len(an["points"]) > 1 else ""
+            lines.append(f"| {cl['text']} ({cl['metric']}){pt} | {cl['source']} | {paper} | {ours} | {vs} | "
+                         f"**{cl['verdict']}** |")
+        lines.append("")
+    if checks:
+        lines += ["## The same runs over MAVLink", "",
+                  "A sample re-flown through three processes (`sitl` + `fc` over MAVLink, as `gcs experiment`): "
+                  "the 1 kHz truth logs compared with the in-process runs', the indices scored from them with "
+                  "the campaign's, the FC's energy (float32 in its telemetry) with the campaign's.", "",
+                  "| run | controller | seed | truth rows | truth bit-identical | indices, worst relative difference | "
+                  "energy over MAVLink | campaign energy | equal to float32 |", "|---|---|---|---|---|---|---|---|---|"]
+        for c in checks:
+            lines.append(f"| {c['id']} | {c['controller']} | {c['seed']} | {c['truth_rows']} | "
+                         f"{'yes' if c['truth_bit_identical'] else '**no**'} | {c['indices_worst_relative_difference']:.1e} | "
+                         f"{c['energy_mavlink']} | {c['energy_campaign']:.10g} | "
+                         f"{'yes' if c['energy_equal_to_float32'] else '**no**'} |")
+        lines.append("")
+    lines += ["## Files", "", "- `runs.parquet`, `runs.jsonl`: one row per run (pandas: "
+              "`pd.read_parquet('runs.parquet')`)", "- `campaign.json`: the statistics, comparisons and claims",
+              "- `campaign_boxplots.png`: the distributions over the seeds", ""]
+    md = os.path.join(out_dir, "campaign.md")
+    with open(md, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    png = os.path.join(out_dir, "campaign_boxplots.png")
+    boxplots(runs, s, png)
+    return [md, png]
+
+
+def boxplots(runs, s, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from .figures import sty
+    ms = ("attitude_ISE", "altitude_ISE", "translation_ISE", "energy")
+    pts = list(dict.fromkeys(r["point"] for r in runs))
+    fig, axs = plt.subplots(len(pts), len(ms), figsize=(4 * len(ms), 3.6 * len(pts)), squeeze=False,
+                            constrained_layout=True)
+    for i, pt in enumerate(pts):
+        for j, m in enumerate(ms):
+            ax = axs[i][j]
+            data = [[r[m] for r in runs if r["point"] == pt and r["controller"] == c] for c in s["controllers"]]
+            bp = ax.boxplot(data, showmeans=True, patch_artist=True)
+            ax.set_xticks(range(1, len(s["controllers"]) + 1), s["controllers"])
+            for patch, c in zip(bp["boxes"], s["controllers"]):
+                patch.set_facecolor(sty(c).get("color", "tab:blue"))
+                patch.set_alpha(0.35)
+            for k, (d, c) in enumerate(zip(data, s["controllers"])):
+                ax.plot(np.full(len(d), k + 1) + np.linspace(-0.12, 0.12, len(d)), d, ".", ms=3,
+                        color=sty(c).get("color", "k"))
+            ax.set_title(f"{m}" + (f" [{pt}]" if len(pts) > 1 else ""), fontsize=10)
+            ax.set_yscale("log")
+    fig.suptitle(f"{s['name']}: {len(s['seeds'])} gust seeds, {s['duration']:g} s runs "
+                 "(box: quartiles, line: median, triangle: mean)", fontsize=11)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
