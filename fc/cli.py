@@ -12,8 +12,14 @@ def main(argv=None) -> int:
         "autopilot (GCS link), stepped by the simulator's clock (HIL link).")
     ap.add_argument("--hil", default="udpin:127.0.0.1:4560",
                     help="HIL link endpoint, where the simulator connects (default udpin:127.0.0.1:4560)")
+    ap.add_argument("--hil-peer", default=None, metavar="HOST:PORT",
+                    help="the simulator's address (sitl --from-port): only it may drive the HIL link; "
+                         "without it, the first valid state's sender does")
     ap.add_argument("--gcs", default="udpout:127.0.0.1:14550",
                     help="GCS link endpoint (default udpout:127.0.0.1:14550, where QGC/MAVProxy listen)")
+    ap.add_argument("--gcs-from-port", type=int, default=0, metavar="PORT",
+                    help="send the GCS link (udpout) from this local UDP port (default: any free one), "
+                         "so that a ground station can listen to this FC alone")
     ap.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="set a parameter at start (repeatable; not saved)")
@@ -80,10 +86,18 @@ def main(argv=None) -> int:
         print(f"fcu: the parameters do not make a controller: {e}", file=sys.stderr)
         return 2
     try:
-        gcs = UdpLink(a.gcs, sysid=a.sysid, compid=1)
-        hil = UdpLink(a.hil, sysid=a.sysid, compid=1, relock=2.0)
+        peer = None
+        if a.hil_peer is not None:
+            host, sep, port = a.hil_peer.rpartition(":")
+            if not sep or not port.isdigit() or not 0 < int(port) < 65536:
+                raise ValueError(f"--hil-peer {a.hil_peer!r}: expected HOST:PORT")
+            peer = (host or "127.0.0.1", int(port))
+        if not 0 <= a.gcs_from_port < 65536:
+            raise ValueError(f"--gcs-from-port {a.gcs_from_port}: not a UDP port")
+        gcs = UdpLink(a.gcs, sysid=a.sysid, compid=1, local_port=a.gcs_from_port)
+        hil = UdpLink(a.hil, sysid=a.sysid, compid=1, relock=2.0, peer=peer)
     except (ValueError, OSError) as e:
-        print(f"fc: {e}", file=sys.stderr)
+        print(f"fcu: {e}", file=sys.stderr)
         return 2
     if a.signing_key:
         from .signing import SigningError, enable, load_key
@@ -105,7 +119,8 @@ def main(argv=None) -> int:
             print(f"fc: WARNING: the {name} link talks to {link.peer[0]}, another host, without "
                   "authentication", file=sys.stderr)
     print(f"fc: autopilot sysid {a.sysid}; GCS link {a.gcs} (local port {gcs.local_port}); "
-          f"HIL link {a.hil} (port {hil.local_port})", flush=True)
+          f"HIL link {a.hil} (port {hil.local_port})"
+          + (f", from {peer[0]}:{peer[1]} only" if peer else ""), flush=True)
     node = Node(gcs, hil, params, log=lambda s: print(s, flush=True), storage=storage)
     return serve(node, log=lambda s: print(s, flush=True))
 

@@ -40,7 +40,8 @@ import time
 from . import gaincheck
 from .control import NAMES
 from .flight import Flight
-from .mission import MAX_RANGE, plan_plain
+from .limits import why_not_position, wrap_pi
+from .mission import plan_plain
 from .modes import AUTO, HOLD, LAND, MODE_NAMES, OFFBOARD, RTL, TAKEOFF, decode  # noqa: F401
 from .setpoints import Hold, MinJerkPath, Offboard
 from .trajectory import Trajectory
@@ -77,6 +78,7 @@ class Commander:
         self.started = False          # the mission has been started since it was uploaded / set
         self.finished = False         # ... and has reached its end
         self.gain_check = gaincheck.check(params.gains())   # the pre-arm check of the gains
+        self.arm_checks = []          # the services' own pre-arm checks: () -> a refusal or None
 
     def connect(self, emit):
         """Where the events go (the router, once the services exist): the flight's too."""
@@ -152,6 +154,11 @@ class Commander:
             if not self.flight.sim_alive():
                 self.text("Arming denied: no simulator on the HIL link", WARNING)
                 return TEMPORARILY_REJECTED
+            for check in self.arm_checks:
+                why = check()
+                if why:
+                    self.text(f"Arming denied: {why}", WARNING)
+                    return DENIED
             if self.mode == AUTO and not self.items:
                 self.text("Arming denied: AUTO mode without a mission", WARNING)
                 return DENIED
@@ -295,15 +302,44 @@ class Commander:
             return DENIED
         s = self.flight.last_state
         tgt = tuple(s[i] if pos[i] is None else pos[i] for i in range(3))
-        if math.hypot(tgt[0], tgt[1]) > MAX_RANGE or not 0.2 <= tgt[2] - self.home_local[2] <= 500:
-            self.text("Reposition refused: the point is out of range or below 0.2 m above home", WARNING)
+        why = why_not_position(tgt)
+        if why is None and not 0.2 <= tgt[2] - self.home_local[2] <= 500:
+            why = f"{tgt[2] - self.home_local[2]:.4g} m above home, not 0.2 to 500 m"
+        if why is not None:
+            self.text(f"Reposition refused: the point is {why}", WARNING)
             return DENIED
+        if yaw is not None:
+            if not math.isfinite(yaw):
+                yaw = None
+            else:
+                yaw = wrap_pi(yaw)
         if self.mode != HOLD:
             self.text("Mode HOLD")
         self.mode = HOLD
         self.running = False
         self.pending = ("goto", (tgt, yaw, speed))
         return ACCEPTED
+
+    def new_session(self):
+        """A new simulator on the HIL link, or the same one restarted (disarmed only: the node
+        never begins one while armed): its clock and its vehicle are its own, so the home is
+        learnt again from its first state."""
+        self.flight.new_session()
+        self.home_set = False
+
+    def failsafe(self, action: str, why: str):
+        """A failsafe's action (fc/services/failsafe.py): "hold", "rtl", "land" or "disarm",
+        said with its reason; nothing when disarmed."""
+        if not self.armed:
+            return
+        if action == "disarm":
+            self._disarm(f"{why}: disarmed (failsafe)")
+            return
+        mode = {"hold": HOLD, "rtl": RTL, "land": LAND}[action]
+        self.text(f"{why}: {MODE_NAMES[mode]} (failsafe)", WARNING)
+        self.running = False
+        self.mode = mode
+        self.pending = ("mode", mode)
 
     def _set_home(self, s):
         self.home_local = (s[0], s[1], s[2])

@@ -35,6 +35,8 @@ G_LEN = G_SUB + 4 * G_BLOCK
 M_FILT = 4 * M_BLOCK
 M_LEN = M_FILT + 4
 TWO_PI = 2.0 * math.pi
+CC_MIN = 1e-3               # |cos(theta) cos(phi)| the altitude pre-control divides by, at least
+U_MAX = 1e30                # |u| a command is limited to (N, N m)
 # the outputs of control_step, in order
 OUT_U, OUT_REF_ATT, OUT_REF_ATT_RATE, OUT_CMD_ATT, OUT_SIGMA, OUT_UZZ, OUT_ERR, OUT_AUX, OUT_LEN = \
     0, 4, 7, 10, 12, 16, 17, 20, 24
@@ -48,6 +50,15 @@ def command_filter(w2, c2, r, rd, c, h):
     rd = rd + h * rdd
     r = r + h * rd
     return r, rd, rdd
+
+
+@kernel(inline=True)
+def bounded(v):
+    """A command the HIL link can carry: within +-U_MAX (float32's range, with room), NaN as 0.
+    The simulator's actuators limit it further; in a flight the paper's way this never acts."""
+    if v != v:
+        return 0.0
+    return U_MAX if v > U_MAX else (-U_MAX if v < -U_MAX else v)
 
 
 @kernel
@@ -103,6 +114,8 @@ def control_step(G, M, s, ref, h):
     vz, vz_cont, sig_z, aux_z = _law(G, M, 0, ez, ezd, 0.0, h, (0.0, 0.0, 0.0))
     gg = G[G_G]
     cc = math.cos(theta) * math.cos(phi)
+    if abs(cc) < CC_MIN:        # tilted by ~90 deg: the pre-control's division kept finite
+        cc = math.copysign(CC_MIN, cc)
     u_z = G[G_MASS] * (gg + vz) / cc
     # 2. outer loop: exact inversion of (11), (16) with the continuous part of u_zz
     ax = rxdd - G[G_KX] * ex - G[G_KX + 1] * exd
@@ -137,7 +150,7 @@ def control_step(G, M, s, ref, h):
     t1 = vph if G[o + G_BLOCK] != 0.0 else vph * G[G_J]
     t2 = vth if G[o + 2 * G_BLOCK] != 0.0 else vth * G[G_J + 1]
     t3 = vps if G[o + 3 * G_BLOCK] != 0.0 else vps * G[G_J + 2]
-    return (u_z, t1, t2, t3, rph, rth, rpsi, rphd, rthd, rpsid, ph_c, th_c,
+    return (bounded(u_z), bounded(t1), bounded(t2), bounded(t3), rph, rth, rpsi, rphd, rthd, rpsid, ph_c, th_c,
             sig_z, sig_ph, sig_th, sig_ps, vz, ex, ey, ez, aux_z, aux_ph, aux_th, aux_ps)
 
 

@@ -14,6 +14,8 @@ from .setpoints import Offboard
 from .trajectory import Trajectory
 
 _energy = getattr(energy_step, "py_func", energy_step)     # eq. (71), one step (plain Python here)
+MAX_H = 0.1                   # s: the longest control step (the node's MAX_STEP_US)
+SIM_SILENCE = 2.0             # s of wall time without a HIL state: the simulator is away (stalled)
 
 
 class Flight:
@@ -49,12 +51,19 @@ class Flight:
         return ((self.t_us or 0) - self.src_t0_us) * 1e-6
 
     def sim_alive(self) -> bool:
-        return self.t_us is not None and self.clock() - (self.last_hil_wall or -1e9) <= 2.0
+        return self.t_us is not None and self.clock() - (self.last_hil_wall or -1e9) <= SIM_SILENCE
+
+    def new_session(self):
+        """Another simulator, or the same one restarted (only while disarmed): its clock is its
+        own, so no step is measured across the two (the next h is the last one)."""
+        self.t_us = None
+        self.last_state = None
 
     def clock_in(self, time_usec: int, s):
-        """A new HIL state: the simulation clock, the step h, the state, ground contact."""
+        """A new HIL state: the simulation clock, the step h (at most MAX_H), the state, ground
+        contact."""
         if self.t_us is not None and time_usec > self.t_us:
-            self.h = (time_usec - self.t_us) * 1e-6
+            self.h = min((time_usec - self.t_us) * 1e-6, MAX_H)
         self.t_us = time_usec
         self.last_state = s
         self.landed = s[2] <= 1e-3 and abs(s[5]) < 1e-3

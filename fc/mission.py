@@ -47,14 +47,15 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from . import geo
 from .common import frames
+from .limits import ACCEL_MAX as MAX_ACCEL
+from .limits import AREA_RADIUS as MAX_RANGE
+from .limits import SPEED_MAX as MAX_SPEED
+from .limits import why_not_position, wrap_pi
 from .setpoints import MinJerkPath
 from .trajectory import Trajectory
 
 CMD_TRAJ_TIMING = mavlink.MAV_CMD_USER_1
 MAX_ITEMS = 100000
-MAX_SPEED = 30.0      # m/s, feasibility limit of a timed trajectory
-MAX_ACCEL = 30.0      # m/s^2
-MAX_RANGE = 10000.0   # m from the local origin: beyond it the flat-earth frame is not valid
 TIMEOUT = 1.5
 RETRIES = 5
 
@@ -128,11 +129,19 @@ def trajectory_from_items(items) -> tuple[Trajectory, float, float]:
         if it.frame != mavlink.MAV_FRAME_LOCAL_NED:
             raise MissionInvalid(mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
                                  f"item {it.seq}: frame {it.frame}, expected MAV_FRAME_LOCAL_NED (1)")
-        if not math.isfinite(it.z):
-            raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM7, f"item {it.seq}: z is not finite")
-        pts.append(frames.pos_from_ned(it.x * 1e-4, it.y * 1e-4, it.z))
-        yaw_ned = math.radians(it.param4) if math.isfinite(it.param4) else 0.0
-        yaws.append(-yaw_ned)
+        p = frames.pos_from_ned(it.x * 1e-4, it.y * 1e-4, it.z)
+        why = why_not_position(p)
+        if why is not None:
+            raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM7 if p[0] is not None and
+                                 math.hypot(p[0], p[1]) <= MAX_RANGE else mavlink.MAV_MISSION_INVALID_PARAM5_X,
+                                 f"item {it.seq}: position {why}")
+        pts.append(p)
+        yaw = -math.radians(it.param4) if math.isfinite(it.param4) else 0.0
+        # angles wrapped, then taken the short way from one waypoint to the next (36000 deg is 0)
+        if not yaws:
+            yaws.append(wrap_pi(yaw))
+        else:
+            yaws.append(yaw if abs(yaw - yaws[-1]) <= math.pi else yaws[-1] + wrap_pi(yaw - yaws[-1]))
     if len(pts) < 2:
         raise MissionInvalid(mavlink.MAV_MISSION_INVALID, "a trajectory needs at least 2 waypoints")
     t = [tfirst + i * dt for i in range(len(pts))]
@@ -146,7 +155,7 @@ def trajectory_from_items(items) -> tuple[Trajectory, float, float]:
         _, v, a, *_ = traj.eval(ti)
         vmax = max(vmax, math.sqrt(sum(x * x for x in v)))
         amax = max(amax, math.sqrt(sum(x * x for x in a)))
-    if vmax > MAX_SPEED or amax > MAX_ACCEL:
+    if not (vmax <= MAX_SPEED and amax <= MAX_ACCEL):     # (NaN is not feasible either)
         raise MissionInvalid(mavlink.MAV_MISSION_INVALID,
                              f"trajectory needs {vmax:.3g} m/s and {amax:.3g} m/s^2 "
                              f"(limits {MAX_SPEED:g} m/s, {MAX_ACCEL:g} m/s^2): check the units")
@@ -205,6 +214,9 @@ def validate_plain(items, home=(0.0, 0.0, 0.0)):
                     raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM5_X,
                                          f"item {it.seq}: {math.hypot(p[0], p[1]) / 1000:.0f} km from home "
                                          f"(limit {MAX_RANGE / 1000:g} km; set HOME_LAT / HOME_LON)")
+                why = why_not_position((None, None, p[2]))
+                if why is not None:
+                    raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM7, f"item {it.seq}: {why}")
                 if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) and \
                         (p[0] is None and it.frame != mavlink.MAV_FRAME_LOCAL_NED):
                     raise MissionInvalid(mavlink.MAV_MISSION_INVALID_PARAM5_X, f"item {it.seq}: waypoint without a position")
@@ -253,7 +265,8 @@ def plan_plain(items, start, yaw, home, speed, land_speed, start_seq=0, takeoff_
         if first is not None and first.command in (mavlink.MAV_CMD_NAV_WAYPOINT,
                                                    mavlink.MAV_CMD_NAV_LOITER_TIME,
                                                    mavlink.MAV_CMD_NAV_LOITER_UNLIM):
-            z = max(item_position(first, home)[2], start[2] + takeoff_alt)
+            z1 = item_position(first, home)[2]          # None: an item without a position
+            z = start[2] + takeoff_alt if z1 is None else max(z1, start[2] + takeoff_alt)
             path.add((cur[0], cur[1], z), speed, seq=first.seq)
             cur = list(path.end)
     for it in items:
@@ -265,7 +278,7 @@ def plan_plain(items, start, yaw, home, speed, land_speed, start_seq=0, takeoff_
             continue
         if c not in NAV_POSITIONAL and c not in NAV_OTHER:
             continue
-        yaw_i = -math.radians(it.param4) if math.isfinite(it.param4) and c != mavlink.MAV_CMD_NAV_TAKEOFF else None
+        yaw_i = wrap_pi(-math.radians(it.param4)) if math.isfinite(it.param4) and c != mavlink.MAV_CMD_NAV_TAKEOFF else None
         if c == mavlink.MAV_CMD_NAV_DELAY:
             path.add(tuple(cur), speed, seq=it.seq, hold=it.param1)
             continue
@@ -279,7 +292,7 @@ def plan_plain(items, start, yaw, home, speed, land_speed, start_seq=0, takeoff_
             break
         p = item_position(it, home)
         if c == mavlink.MAV_CMD_NAV_TAKEOFF:
-            tgt = (cur[0], cur[1], p[2])
+            tgt = (cur[0], cur[1], cur[2] if p[2] is None else p[2])
             path.add(tgt, speed, seq=it.seq)
         elif c == mavlink.MAV_CMD_NAV_LAND:
             if p[0] is not None:

@@ -11,13 +11,18 @@ the state, evaluate the reference, control_step, pack the answer); everything el
 Python path, which says what is wrong with a state it cannot use. A resent state (the answer
 was lost or late) is answered again with the same datagram, never stepped twice.
 
-The HIL link is a bound pair: the simulator's address is learnt from its first valid state
-(fc.common.link), and a state is used only if its time follows the last one's, by at most
-MAX_STEP_US (a new simulator, after 2 s of silence, may start its own clock); anything else is
-counted and reported (STATUSTEXT, the first few and then every 1000th), never stepped.
+The HIL link is a supervised session with one simulator: the one the FC was started for
+(`fcu --hil-peer`: nobody else is ever heard), or else the sender of the first valid state.
+A state is used only if its time follows the last one's by at most MAX_STEP_US; anything else
+is counted and reported (STATUSTEXT, the first few and then every 1000th), never stepped. A
+new session (another simulator after SIM_SILENCE s of silence, or the same one with its clock
+restarted) begins only while the vehicle is disarmed; armed, the session is kept whatever
+arrives, and a silent simulator is announced and, after COM_HIL_LOSS_T, met with the failsafe
+(fc/services/failsafe.py).
 """
 from __future__ import annotations
 
+import math
 import select
 import signal
 import time
@@ -29,6 +34,7 @@ from .common import hil, hilcodec
 from .common.jit import kernel
 from .common.link import UdpLink
 from .control import control_step, energy_step
+from .flight import SIM_SILENCE
 from .params import ParamStore
 from .router import Router
 from .services import SERVICES
@@ -104,6 +110,7 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
     old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
     hil_link, gcs, cmdr, router = node.hil, node.gcs, node.commander, node.router
     flight = cmdr.flight
+    hil_link.relock = SIM_SILENCE
     codec = hilcodec.Codec(hil_link.mav.srcSystem, hil_link.mav.srcComponent)
     socks = [hil_link.sock, gcs.sock]
     steps = 0
@@ -136,14 +143,19 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
                     data = hil_link.recv_raw()
             now = time.monotonic()
             for i, d in enumerate(data):
-                if hil_link.addrs and hil_link.addrs[i] != hil_link.peer:
+                if not hil_link.from_peer(i):       # open to a new simulator (disarmed, after silence)
                     try:
                         st = hilcodec.parse_state(d)
                     except ValueError:
                         st = None
-                    if st is None:
+                    if st is None or cmdr.armed or not hil_link.accept(i):
                         continue            # not a good state: it does not make its sender our peer
-                    hil_link.accept(i)
+                    node.log(f"fc: simulator at {hil_link.peer[0]}:{hil_link.peer[1]} on the HIL link")
+                    if last_tu is not None:
+                        last_tu = None
+                        cmdr.new_session()
+                        node.out.text(f"New simulator on the HIL link ({hil_link.peer[0]}:{hil_link.peer[1]}): "
+                                      "a new session", R.MAV_SEVERITY_WARNING)
                 fast = cmdr.fast_step()
                 if fast is not None:    # a plain step of a timed mission: one kernel call
                     kind, tu, s, rf, o, _, n, energy = fc_exchange(
@@ -177,10 +189,13 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
                     hil_link.send_bytes(last_answer)    # late; answer again, do not step twice
                     continue
                 if last_tu is not None and not (last_tu < tu <= last_tu + MAX_STEP_US):
-                    if flight.sim_alive():
+                    if cmdr.armed or flight.sim_alive():
                         reject(f"time {tu / 1e6:.6f} s does not follow {last_tu / 1e6:.6f} s")
                         continue
-                    last_tu = None          # a new simulator after a silence: its own clock
+                    last_tu = None          # the simulator restarted after a silence: its own clock
+                    cmdr.new_session()
+                    node.out.text(f"Simulator clock restarted at {tu / 1e6:.3f} s: a new session",
+                                  R.MAV_SEVERITY_WARNING)
                 u, armed = cmdr.on_state(tu, s)
                 last_tu, last_answer = tu, codec.controls(tu, u, armed)
                 hil_link.send_bytes(last_answer)
@@ -194,6 +209,8 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
                     next_tick = now         # a service may have work now (a mission upload)
             if now >= next_tick:
                 next_tick = router.tick(now)
+            # armed, the HIL session is never handed to another sender, however long it is silent
+            hil_link.relock = math.inf if cmdr.armed else SIM_SILENCE
     finally:
         for s, h in old.items():
             signal.signal(s, h)

@@ -61,6 +61,17 @@ def _declare():
                    "RTL climbs to at least this height above home before it flies home (PX4's name)"))
     P.append(Param("OFB_LOSS_T", REAL32, 1.0, 0.1, 60.0, "s",
                    "offboard setpoint loss timeout (simulation time): then HOLD"))
+    P.append(Param("NAV_DLL_ACT", INT32, 0, 0, 3, "",
+                   "GCS data-link loss failsafe (PX4's): 0 none, 1 HOLD, 2 RTL, 3 LAND, after "
+                   "COM_DL_LOSS_T s of wall time without a ground station's HEARTBEAT while armed; "
+                   "set, arming needs a ground station"))
+    P.append(Param("COM_DL_LOSS_T", REAL32, 10.0, 5.0, 300.0, "s",
+                   "data-link loss timeout: wall time without a GCS HEARTBEAT (PX4's name)"))
+    P.append(Param("COM_DLL_EXCEPT", INT32, 0, 0, 7, "",
+                   "modes exempt from the data-link loss failsafe (bits, PX4's): 1 MISSION, 2 HOLD, 4 OFFBOARD"))
+    P.append(Param("COM_HIL_LOSS_T", REAL32, 10.0, 0.0, 3600.0, "s",
+                   "simulator loss failsafe: wall time without a HIL state while armed after which "
+                   "the FC disarms (the sensors are gone: PX4's flight termination); 0: never"))
     P.append(Param("HOME_LAT", INT32, 473977420, -900000000, 900000000, "degE7",
                    "latitude of the local origin (GPS_GLOBAL_ORIGIN) for global frames"))
     P.append(Param("HOME_LON", INT32, 85455940, -1800000000, 1800000000, "degE7",
@@ -112,14 +123,17 @@ class ParamStore:
             raise ParamError(f"{p.name}: value out of range") from None
         if not math.isfinite(v):
             raise ParamError(f"{p.name}: value must be finite")
+        if not (p.min <= v <= p.max):      # first: 1e39 does not fit a REAL32, 1e20 no INT32
+            shown = int(v) if p.type == INT32 and v == int(v) else v
+            raise ParamError(f"{p.name}: {shown} outside [{p.min:g}, {p.max:g}] {p.unit}".rstrip())
         if p.type == INT32:
             if v != int(v):
                 raise ParamError(f"{p.name}: integer parameter, got {v}")
             v = int(v)
         else:
             v = f32(v)
-        if not (p.min <= v <= p.max):
-            raise ParamError(f"{p.name}: {v} outside [{p.min:g}, {p.max:g}] {p.unit}".rstrip())
+            if not (p.min <= v <= p.max):  # rounded to float32 just beyond an end of the range
+                v = f32(min(max(v, p.min), p.max))
         return v
 
     # persistence: a JSON object {name: value}, written atomically

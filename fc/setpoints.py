@@ -14,6 +14,8 @@ import bisect
 import math
 from dataclasses import dataclass
 
+from .limits import AREA_RADIUS, ALT_MAX, ALT_MIN, wrap_pi
+
 ZERO = (0.0, 0.0, 0.0)
 
 
@@ -69,6 +71,8 @@ class MinJerkPath:
     def add(self, p1, speed, yaw=None, seq=-1, hold=0.0, t_min=1.0):
         p1 = tuple(float(v) for v in p1)
         yaw1 = self.end_yaw if yaw is None else float(yaw)
+        if abs(yaw1 - self.end_yaw) > math.pi:      # turn the short way (a yaw of 36000 deg is 0)
+            yaw1 = self.end_yaw + wrap_pi(yaw1 - self.end_yaw)
         T = move_time(self.end, p1, speed, t_min)
         if T > 0 or yaw1 != self.end_yaw:
             T = max(T, t_min)
@@ -115,16 +119,22 @@ class Offboard:
         self.vel = list(vel) if vel is not None else list(ZERO)
         self.acc = list(acc) if acc is not None else list(ZERO)
         if yaw is not None:
-            self.yaw = yaw
+            self.yaw = wrap_pi(yaw)
         self.yaw_rate = yaw_rate if yaw_rate is not None else 0.0
 
     def step(self, h):
-        """Velocity-only setpoints move the reference position (called once per control step)."""
+        """Velocity-only setpoints move the reference position (called once per control step),
+        up to the edge of the mission area (fc.limits), where it stops as at a fence."""
         if not self.use_pos:
+            p = self.pos
             for i in range(3):
-                self.pos[i] += h * self.vel[i]
+                p[i] += h * self.vel[i]
+            r = math.hypot(p[0], p[1])
+            if r > AREA_RADIUS:
+                p[0], p[1] = p[0] * AREA_RADIUS / r, p[1] * AREA_RADIUS / r
+            p[2] = min(max(p[2], ALT_MIN), ALT_MAX)
         if self.yaw_rate:
-            self.yaw += h * self.yaw_rate
+            self.yaw = wrap_pi(self.yaw + h * self.yaw_rate)
 
     def eval(self, t):
         return tuple(self.pos), tuple(self.vel), tuple(self.acc), self.yaw, self.yaw_rate, 0.0

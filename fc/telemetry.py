@@ -9,6 +9,10 @@ with struct and the link's own sequence counter: the same bytes as pymavlink's (
 tenth of the cost. The FC packs its periodic streams this way and sends the frames that fall
 due on one step in one datagram.
 """
+import struct
+
+from .limits import saturate_field
+
 CTRL_FIELDS = ("t_mission", "u_z", "tau_phi", "tau_theta", "tau_psi",
                "sigma_z", "sigma_phi", "sigma_theta", "sigma_psi",
                "r_phi", "r_theta", "r_psi", "e_x", "e_y", "e_z", "phi", "theta", "psi",
@@ -25,8 +29,6 @@ class Packer:
     """Lean MAVLink 2 framing for the messages named, sharing `mav`'s ids and sequence."""
 
     def __init__(self, mav, names):
-        import struct
-
         from pymavlink.dialects.v20 import common as mavlink
         self.mav = mav
         self.specs = {}
@@ -37,21 +39,36 @@ class Packer:
                       zip(cls.ordered_fieldnames, cls.array_lengths,
                           [cls.fieldtypes[cls.fieldnames.index(f)] for f in cls.ordered_fieldnames])
                       if n and t != "char"}
+            types = [cls.fieldtypes[i] for i in order]
             self.specs[name] = (cls.id, cls.crc_extra, struct.Struct(cls.unpacker.format).pack,
-                                order, arrays)
+                                order, arrays, types)
+        self.saturated = 0        # frames whose values had to be limited to their fields' types
 
     def frame(self, name: str, *args) -> bytes:
         """The frame pymavlink's mav.<name>_encode(*args) would send."""
         from .common.hilcodec import frame
-        msgid, crc_extra, pack, order, arrays = self.specs[name]
+        msgid, crc_extra, pack, order, arrays, types = self.specs[name]
         vals = []
         for i in order:
             if i in arrays:
                 vals.extend(args[i])
             else:
                 vals.append(args[i])
+        try:
+            payload = pack(*vals)
+        except (struct.error, OverflowError, TypeError, ValueError):
+            # a value its field cannot carry: limited as a C cast would (fc.limits), counted
+            self.saturated += 1
+            vals = []
+            for i, t in zip(order, types):
+                v = saturate_field(t, args[i])
+                if i in arrays:
+                    vals.extend(v)
+                else:
+                    vals.append(v)
+            payload = pack(*vals)
         mav = self.mav
-        buf = frame(mav.seq, mav.srcSystem, mav.srcComponent, msgid, crc_extra, pack(*vals))
+        buf = frame(mav.seq, mav.srcSystem, mav.srcComponent, msgid, crc_extra, payload)
         mav.seq = (mav.seq + 1) % 256
         mav.total_packets_sent += 1
         mav.total_bytes_sent += len(buf)

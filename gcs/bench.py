@@ -175,7 +175,7 @@ def lockstep(duration, out_dir, tag="bench"):
     cfg = load_config(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"))
     tlog = os.path.join(out_dir, f"{tag}.tlog")
     pair = Pair(sitl_config=cfg["sitl_path"], truth=os.path.join(out_dir, f"{tag}.truth.npy"))
-    c = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=tlog)
+    c = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=tlog, peer=pair.gcs_peer)
     t0 = time.perf_counter()
     pair.start_fc()
     res = {}

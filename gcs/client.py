@@ -20,7 +20,7 @@ from pymavlink import mavutil  # noqa: E402
 mavutil.set_dialect("common")
 mavlink = mavutil.mavlink
 import fc.protocol_version  # noqa: E402,F401  (registers PROTOCOL_VERSION with the parser)
-from fc.common.link import parse_datagram  # noqa: E402
+from fc.common.link import UdpLink, parse_datagram  # noqa: E402
 from fc.modes import split  # noqa: E402
 
 _MAP = mavlink.mavlink_map
@@ -38,16 +38,59 @@ def f32(x):
     return struct.unpack("<f", struct.pack("<f", x))[0]
 
 
+class _UdpConn:
+    """The client's UDP transport, in place of pymavlink's (whose udpin binds with SO_REUSEADDR,
+    so that any local process could bind the same port and read the telemetry, and which
+    answers whoever sent the last datagram): bound exclusively (fc.common.link.UdpLink), the
+    autopilot's address given (`peer`) or learnt from the first datagram that carries a valid
+    MAVLink 2 message and kept while it talks; everyone else is dropped and counted."""
+
+    def __init__(self, url, sysid, compid, peer=None):
+        self.link = UdpLink(url, sysid, compid, peer=peer)
+        self.port = self.link.sock
+        self.mav = mavlink.MAVLink(self, srcSystem=sysid, srcComponent=compid)
+        self._probe = mavlink.MAVLink(None)
+        self.mav.robust_parsing = self._probe.robust_parsing = True     # bad frames: BAD_DATA
+        self._waiting = collections.deque()
+
+    def write(self, buf):
+        self.link.send_bytes(bytes(buf))
+
+    def recv(self) -> bytes:
+        if not self._waiting:
+            link = self.link
+            for i, d in enumerate(link.recv_raw()):
+                if not link.from_peer(i):       # open to an autopilot: only a valid message counts
+                    msgs, _ = parse_datagram(self._probe, d)
+                    if not any(m.get_type() != "BAD_DATA" and m.get_msgbuf()[0] == 0xFD for m in msgs) \
+                            or not link.accept(i):
+                        continue
+                self._waiting.append(d)
+        return self._waiting.popleft() if self._waiting else b""
+
+    def close(self):
+        self.link.close()
+
+
 class Client:
     def __init__(self, url: str, sysid: int = 255, compid: int = 190, tlog: str | None = None,
-                 log=print, signing_key: str | None = None):
+                 log=print, signing_key: str | None = None, peer: tuple | None = None):
+        """url: udpin:HOST:PORT (listen, as QGroundControl does on 14550) or udpout:HOST:PORT, or
+        any other pymavlink connection string (tcp:, a serial device); peer (udpin): the
+        autopilot's address, the only one heard (gcs.launcher.Pair.gcs_peer)."""
         self.url = url
-        self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid,
-                                               dialect="common")
+        if url.split(":", 1)[0] in ("udpin", "udpout", "udp"):
+            self.conn = _UdpConn(url, sysid, compid, peer)
+        else:
+            self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid,
+                                                   dialect="common")
         if signing_key:         # a key file (fc/signing.py): sign what we send, accept only signed
             from fc.signing import enable, load_key
-            enable(self.conn.mav, load_key(signing_key), read_only=())
+            key = load_key(signing_key)
+            enable(self.conn.mav, key, read_only=())
             self.conn.mav.signing.link_id = 1
+            if isinstance(self.conn, _UdpConn):     # only a signed message finds the autopilot
+                enable(self.conn._probe, key, read_only=())
         try:
             import socket
             self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
@@ -67,6 +110,7 @@ class Client:
         self._chunks = {}
         self._queue = collections.deque()
         self.bad_packets = 0
+        self._next_beat = 0.0
 
     # -------------------------------------------------------------- receiving
     def recv(self, types=None, timeout=1.0, cond=None, linger=0.0):
@@ -79,6 +123,7 @@ class Client:
         want = None if types is None else set(types) | {"STATUSTEXT"}
         q = self._queue
         while True:
+            self.beat()
             while q:
                 m = q.popleft()
                 t = m.get_type()
@@ -97,6 +142,18 @@ class Client:
                     select.select([self.conn.port], [], [], min(left, 0.2))
                 continue
             self._datagram(data, want)
+
+    def beat(self):
+        """A ground station's HEARTBEAT (MAV_TYPE_GCS) once a second of wall time, as QGroundControl
+        and MAVProxy send it: an autopilot's data-link loss failsafe (NAV_DLL_ACT) counts on it."""
+        now = time.monotonic()
+        if now >= self._next_beat:
+            self._next_beat = now + 1.0
+            try:
+                self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                             mavlink.MAV_STATE_ACTIVE)
+            except OSError:
+                pass
 
     def _datagram(self, data: bytes, want):
         """Split a datagram into MAVLink 2 frames; log each good one, parse only the wanted

@@ -226,7 +226,7 @@ def start_run(cfg, ctrl: str, out_dir: str, seed: int, log=print):
                 fc_out=os.path.join(out_dir, f"{ctrl}.fc.log"),
                 sitl_out=os.path.join(out_dir, f"{ctrl}.sitl.log"), log=log, signing_key=key)
     client = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=os.path.join(out_dir, f"{ctrl}.tlog"), log=log,
-                    signing_key=key)
+                    signing_key=key, peer=pair.gcs_peer)
     try:
         pair.start()
     except BaseException:

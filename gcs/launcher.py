@@ -70,20 +70,36 @@ class Pair:
     def __init__(self, gcs_port=None, hil_port=None, gcs=None, storage=None, sitl_config=None,
                  seed=None, truth=None, link_timeout=None, realtime=False, speed=1.0, sitl_args=(),
                  fc_out="devnull", sitl_out="devnull", log=print, signing_key=None):
+        taken = {p for p in (gcs_port, hil_port) if p is not None}
+
+        def fresh():
+            p = next(p for p in iter(free_udp_port, None) if p not in taken)
+            taken.add(p)
+            return p
         if gcs_port is None and gcs is None:
-            gcs_port = free_udp_port()
+            gcs_port = fresh()
         if hil_port is None:
-            hil_port = next(p for p in iter(free_udp_port, None) if p != gcs_port)
+            hil_port = fresh()
         self.gcs_port, self.hil_port = gcs_port, hil_port
+        # each link a bound pair from the first datagram: the simulator sends from a port the FC
+        # is told (--hil-peer), and the FC sends its GCS link from a port the ground station is
+        # told (gcs_peer), so that no other local process is heard on either, even at the start
+        self.sitl_port = fresh()
         self.gcs = gcs or f"udpout:127.0.0.1:{gcs_port}"
-        self.fc_cmd = [sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{hil_port}", "--gcs", self.gcs]
+        self.fc_cmd = [sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{hil_port}", "--gcs", self.gcs,
+                       "--hil-peer", f"127.0.0.1:{self.sitl_port}"]
+        self.gcs_peer = None
+        if gcs is None:
+            self.gcs_peer = ("127.0.0.1", fresh())
+            self.fc_cmd += ["--gcs-from-port", str(self.gcs_peer[1])]
         if signing_key:
             self.fc_cmd += ["--signing-key", signing_key]
         if storage is None:
             self.fc_cmd.append("--no-storage")
         elif storage != "default":
             self.fc_cmd += ["--storage", str(storage)]
-        self.sitl_cmd = [sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{hil_port}"]
+        self.sitl_cmd = [sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{hil_port}",
+                         "--from-port", str(self.sitl_port)]
         for flag, v in (("--config", sitl_config), ("--seed", seed), ("--truth", truth),
                         ("--link-timeout", link_timeout)):
             if v is not None:

@@ -14,6 +14,9 @@ def main(argv=None) -> int:
     ap.add_argument("--config", default=None, help="YAML config (default: built-in paper scenario)")
     ap.add_argument("--fc", default="udpout:127.0.0.1:4560",
                     help="HIL link endpoint of the FC (default udpout:127.0.0.1:4560)")
+    ap.add_argument("--from-port", type=int, default=0, metavar="PORT",
+                    help="send from this local UDP port (default: any free one); give the FC "
+                         "--hil-peer 127.0.0.1:PORT, so that only this simulator drives it")
     ap.add_argument("--seed", type=int, default=None, help="gust seed (overrides the config)")
     ap.add_argument("--no-wind", action="store_true", help="disable the gusts")
     ap.add_argument("--wind-window", nargs=2, type=float, metavar=("T_ON", "T_OFF"),
@@ -52,7 +55,9 @@ def main(argv=None) -> int:
     from .simulator import Simulator
     from .truthlog import TruthLog
     try:
-        link = UdpLink(a.fc, sysid=1, compid=25)
+        if not 0 <= a.from_port < 65536:
+            raise ValueError(f"--from-port {a.from_port}: not a UDP port")
+        link = UdpLink(a.fc, sysid=1, compid=25, local_port=a.from_port)
     except (ValueError, OSError) as e:
         print(f"sitl: --fc: {e}", file=sys.stderr)
         return 2

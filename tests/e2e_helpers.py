@@ -50,7 +50,7 @@ def start_pair(storage=None, sitl_args=(), capture_sitl=False, link_timeout=5):
     from gcs.launcher import Pair
     pair = Pair(storage=storage, link_timeout=link_timeout, sitl_args=sitl_args, fc_out="pipe",
                 sitl_out="pipe" if capture_sitl else "devnull")
-    c = Client(f"udpin:127.0.0.1:{pair.gcs_port}")
+    c = Client(f"udpin:127.0.0.1:{pair.gcs_port}", peer=pair.gcs_peer)
     pair.start()
     try:
         c.wait_heartbeat(timeout=20)

@@ -94,6 +94,7 @@ def test_a_resent_state_is_answered_again_without_a_second_step(tmp_path):
     gs.settimeout(20)
     fc = pair.start_fc().fc
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", pair.sitl_port))         # the simulator's address, as the FC was told
     s.settimeout(15)
     codec = hilcodec.Codec(1, 200)
     state = [0.0] * 12

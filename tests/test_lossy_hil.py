@@ -21,14 +21,14 @@ DURATION = 2.0
 class Proxy(Background):
     """sitl <-> proxy port <-> fc's HIL port, with faults drawn from a seeded generator."""
 
-    def __init__(self, fc_port, loss=0.03, dup=0.03, reorder=0.03, delay=0.03, seed=5):
+    def __init__(self, fc_port, from_port=0, loss=0.03, dup=0.03, reorder=0.03, delay=0.03, seed=5):
         super().__init__()
         self.fc = ("127.0.0.1", fc_port)
         self.s_sim = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # the simulator talks to this
         self.s_sim.bind(("127.0.0.1", 0))
         self.port = self.s_sim.getsockname()[1]
         self.s_fc = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)    # the fc sees this as its peer
-        self.s_fc.bind(("127.0.0.1", 0))
+        self.s_fc.bind(("127.0.0.1", from_port))     # the address the fc was told (--hil-peer)
         self.sim_addr = None
         self.p = dict(loss=loss, dup=dup, reorder=reorder, delay=delay)
         self.rng = random.Random(seed)
@@ -79,12 +79,13 @@ def _fly(tmp_path, name, lossy):
     truth = str(tmp_path / f"{name}.npy")
     pair = Pair(hil_port=hil_port, truth=truth, seed=3, link_timeout=20,
                 sitl_args=("--wind-window", "0.5", "1.5", "--resend", "0.01"))
-    proxy = Proxy(hil_port) if lossy else None
+    proxy = Proxy(hil_port, pair.sitl_port) if lossy else None
     if proxy:
         i = pair.sitl_cmd.index("--fc")
         pair.sitl_cmd[i + 1] = f"udpout:127.0.0.1:{proxy.port}"
+        pair.sitl_cmd[pair.sitl_cmd.index("--from-port") + 1] = "0"      # the proxy has its port
         proxy.__enter__()
-    c = Client(f"udpin:127.0.0.1:{pair.gcs_port}")
+    c = Client(f"udpin:127.0.0.1:{pair.gcs_port}", peer=pair.gcs_peer)
     try:
         pair.start()
         c.wait_heartbeat(timeout=30)

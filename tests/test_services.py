@@ -294,7 +294,8 @@ def test_upload_retries_on_the_wall_clock_then_gives_up(fc):
     out = fc.new()
     assert [m.get_type() for m in out].count("MISSION_REQUEST_INT") == 5
     assert out[-2].get_type() == "MISSION_ACK" and out[-2].type == R.MAV_MISSION_OPERATION_CANCELLED
-    assert fc.texts(out) == ["Mission upload timed out; previous mission kept"]
+    assert fc.texts(out) == ["Simulator stalled: no HIL state for 3.2 s",     # (no steps meanwhile)
+                             "Mission upload timed out; previous mission kept"]
 
 
 # ---------------------------------------------------------------- status, time, offboard
@@ -314,8 +315,12 @@ def test_sys_status_while_the_simulator_is_away(fc):
     fc.clock.t += 3.0
     fc.node.router.tick(fc.clock())
     out = fc.new()
-    assert [m.get_type() for m in out] == ["HEARTBEAT", "SYS_STATUS"]
+    assert [m.get_type() for m in out] == ["HEARTBEAT", "SYS_STATUS", "STATUSTEXT"]
     assert out[1].onboard_control_sensors_health == 0
+    assert out[2].text == "Simulator stalled: no HIL state for 3.0 s" and out[2].severity == R.MAV_SEVERITY_CRITICAL
+    fc.step(1)
+    fc.node.router.tick(fc.clock())
+    assert fc.texts(fc.new()) == ["Simulator back after 3.0 s without a state"]
 
 
 def test_timesync_answers_with_simulation_time(fc):

@@ -78,7 +78,8 @@ def test_changes_need_a_good_signature_and_reads_stay_open(signed_fc, tmp_path):
     other = tmp_path / "other"
     other.write_text("wrong key")
     wrong = Client(f"udpin:127.0.0.1:{g}", signing_key=str(other))
-    wrong.conn.mav.signing.allow_unsigned_callback = lambda m, i: True     # to see the FC at all
+    for mav in (wrong.conn.mav, wrong.conn._probe):                       # to see the FC at all
+        mav.signing.allow_unsigned_callback = lambda m, i: True
     wrong.conn.mav.robust_parsing = True
     wrong.wait_heartbeat(timeout=30)
     wrong.fetch_params(timeout=15)                      # reads: open to it too

@@ -3,8 +3,13 @@
     udpin:HOST:PORT    bind HOST:PORT; the peer is learnt from the first valid message
                        (`accept`) and kept while it talks: datagrams from anyone else are dropped
                        and counted; after `relock` s of silence another sender may take its place
-    udpout:HOST:PORT   send to HOST:PORT from an ephemeral port; only datagrams from HOST:PORT
-                       are received, the rest dropped and counted
+                       (the owner may set relock to inf: never); with `peer` given, only that
+                       address is ever heard
+    udpout:HOST:PORT   send to HOST:PORT from an ephemeral port (or `local_port`); only datagrams
+                       from HOST:PORT are received, the rest dropped and counted
+
+Sockets are bound exclusively (no SO_REUSEADDR): no other local process can bind the same port
+and read what is sent to it.
 
 Each datagram is parsed on its own (MAVLink over UDP: a datagram is a unit), so a broken or
 truncated frame never swallows the next; MAVLink 1 frames are refused and counted; of one
@@ -54,7 +59,8 @@ def parse_endpoint(url: str):
 class UdpLink:
     """A MAVLink 2 endpoint over one UDP socket."""
 
-    def __init__(self, url: str, sysid: int, compid: int, rcvbuf: int = 1 << 21, relock: float = 3.0):
+    def __init__(self, url: str, sysid: int, compid: int, rcvbuf: int = 1 << 21, relock: float = 3.0,
+                 peer: tuple | None = None, local_port: int = 0):
         self.url = url
         self.kind, host, port = parse_endpoint(url)
         try:
@@ -66,12 +72,20 @@ class UdpLink:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
         except OSError:
             pass
-        if self.kind == "udpin":
-            self.sock.bind((host, port))
-            self.peer = None
-        else:
-            self.sock.bind(("0.0.0.0" if host != "127.0.0.1" else "127.0.0.1", 0))
-            self.peer = (host, port)
+        try:
+            if self.kind == "udpin":
+                self.sock.bind((host, port))
+                self.peer = None
+            else:
+                self.sock.bind(("0.0.0.0" if host != "127.0.0.1" else "127.0.0.1", local_port))
+                self.peer = (host, port)
+        except OSError as e:
+            self.sock.close()
+            where = port if self.kind == "udpin" else local_port
+            raise OSError(e.errno, f"{url}: cannot bind UDP port {where}: {e.strerror}") from None
+        self.fixed = False            # udpin given its peer: nobody else is ever heard
+        if peer is not None and self.kind == "udpin":
+            self.peer, self.fixed = (socket.gethostbyname(peer[0]), int(peer[1])), True
         self.sock.setblocking(False)
         self.mav, self.sink = make_mav(sysid, compid)
         self.bad_packets = 0          # datagrams or frames that did not parse
@@ -81,6 +95,7 @@ class UdpLink:
         self.relock = relock
         self.addrs = []               # udpin while open to a new peer: the senders of recv_raw's datagrams
         self._last_peer = -1e9        # when the peer last sent
+        self._chosen = False          # a new peer was accepted from the datagrams of this read
 
     @property
     def local_port(self) -> int:
@@ -112,7 +127,8 @@ class UdpLink:
         peer = self.peer
         udpin = self.kind == "udpin"
         now = time.monotonic() if udpin else 0.0     # udpout never changes its peer: no clock
-        open_ = udpin and (peer is None or now - self._last_peer > self.relock)
+        open_ = udpin and not self.fixed and (peer is None or now - self._last_peer > self.relock)
+        self._chosen = False
         heard = False
         for _ in range(MAX_PER_READ):          # bounded work per read: a flood waits, and the
             try:                                # kernel drops what its buffer cannot hold
@@ -133,13 +149,24 @@ class UdpLink:
             self._last_peer = now
         return out
 
-    def accept(self, i: int):
-        """The i-th datagram of the last recv_raw carried a valid message: its sender is the peer."""
-        if self.kind == "udpin" and i < len(self.addrs):
-            addr = self.addrs[i]
-            if addr != self.peer:
-                self.peer = addr
-            self._last_peer = time.monotonic()
+    def from_peer(self, i: int) -> bool:
+        """The i-th datagram of the last recv_raw came from the peer (always, unless the link was
+        open to a new one)."""
+        return not self.addrs or self.addrs[i] == self.peer
+
+    def accept(self, i: int) -> bool:
+        """The i-th datagram of the last recv_raw carried a valid message: its sender becomes the
+        peer, unless another newcomer was accepted from the same read (then False: drop it)."""
+        if self.kind != "udpin" or i >= len(self.addrs):
+            return True
+        addr = self.addrs[i]
+        if addr != self.peer:
+            if self._chosen:
+                self.foreign += 1
+                return False
+            self.peer, self._chosen = addr, True
+        self._last_peer = time.monotonic()
+        return True
 
     def poll(self, spin: float):
         """Datagrams waiting now, or arriving within `spin` seconds of polling (the lockstep's
@@ -197,9 +224,13 @@ class UdpLink:
         dropped; udpin learns its peer from the first datagram that carries a message."""
         out = []
         for i, d in enumerate(self.recv_raw()):
+            if not self.from_peer(i) and self._chosen:
+                self.foreign += 1
+                continue
             msgs = self.parse(d)
             if msgs:
-                self.accept(i)
+                if not self.from_peer(i) and not self.accept(i):
+                    continue
                 if len(msgs) > 1:                     # bounded work per datagram
                     msgs = self._bounded(msgs)
                 out += msgs

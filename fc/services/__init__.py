@@ -2,6 +2,7 @@
 every GCS message to the services that declare it; adding one is its module and a line here.
 The order is the order of their ticks and of their parameter updates."""
 from .commands import Commands
+from .failsafe import Failsafes
 from .missions import Missions
 from .offboard import OffboardSetpoints
 from .params import Params
@@ -11,4 +12,5 @@ from .streams import Streams
 from .telemetry import Telemetry
 from .timesync import Time
 
-SERVICES = [Status, Time, Params, Missions, Commands, Streams, Telemetry, OffboardSetpoints, Signing]
+SERVICES = [Status, Time, Params, Missions, Commands, Streams, Telemetry, OffboardSetpoints, Signing,
+            Failsafes]

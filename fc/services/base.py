@@ -19,10 +19,13 @@ parameters, the outbox and the router.
 from __future__ import annotations
 
 import math
+import struct
 import time
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
+
+from ..limits import saturate_field
 
 R = mavlink
 
@@ -39,10 +42,20 @@ class Outbox:
         self.log = log
         self._batch = None
         self._text_id = 0
+        self.saturated = 0          # messages with a value limited to its field's type
 
     def send(self, msg):
-        """A pymavlink message, packed with the link's ids and sequence."""
-        self.mav.send(msg)
+        """A pymavlink message, packed with the link's ids and sequence. A value that its field
+        cannot carry (a float beyond float32, an integer beyond its width) is limited as a C
+        cast would limit it (fc.limits.saturate_field) and counted: nothing the FC says can
+        stop it."""
+        try:
+            self.mav.send(msg)
+        except (struct.error, OverflowError, TypeError, ValueError):
+            self.saturated += 1
+            for name, ftype in zip(msg.fieldnames, msg.fieldtypes):
+                setattr(msg, name, saturate_field(ftype, getattr(msg, name)))
+            self.mav.send(msg)
         self._out(self.sink.buf)
 
     def frame(self, name: str, *args):
@@ -68,9 +81,12 @@ class Outbox:
             self.send_bytes(b"".join(batch))
 
     def text(self, text: str, severity=R.MAV_SEVERITY_INFO):
-        """STATUSTEXT, split into 50-character chunks with id / chunk_seq when longer."""
+        """STATUSTEXT, split into 50-character chunks with id / chunk_seq when longer. What is not
+        printable ASCII (a parameter name with ESC or CR / LF in it, say) is escaped, in the
+        STATUSTEXT and in the FC's log alike."""
+        text = printable(text)
         self.log(f"fc: {text}")
-        data = text.encode("ascii", "replace")
+        data = text.encode("ascii")
         if len(data) <= 50:
             self.send(self.mav.statustext_encode(severity, data))
             return
@@ -109,6 +125,14 @@ class Service:
 
     def tick(self, now: float) -> float:
         return math.inf
+
+
+def printable(text: str) -> str:
+    """text with every character outside printable ASCII written as a Python escape (\\x1b)."""
+    if text.isascii() and text.isprintable():
+        return text
+    return "".join(c if " " <= c <= "~" else repr(c)[1:-1] if c.isascii() else f"\\u{ord(c):04x}"
+                   for c in text)
 
 
 def param_name(pid) -> str:

@@ -44,7 +44,7 @@ class Status(Service):
             self.heartbeat()
             self.next_hb = now + 1.0
             f = self.ctx.commander.flight
-            if f.t_us is None or (f.last_hil_wall is not None and now - f.last_hil_wall > 2.0):
+            if f.t_us is None or not f.sim_alive():
                 self.sys_status()       # still report while the simulator is away
         return self.next_hb
 
