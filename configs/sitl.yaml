@@ -21,7 +21,7 @@ wind:
   preset: paper        # paper: L_u = L_v = 200 m, L_w = 50 m, sigma_u = sigma_v = 1.06, sigma_w = 0.7
                        # mil8785c: derived from `altitude` and `w20` (MIL-F-8785C, low altitude)
   altitude: 4.0        # m (paper: 4 m)
-  w20: 7.716666        # m/s (15 kt), used by mil8785c only
+  w20: 7.71666         # m/s (15 kt), used by mil8785c only
   airspeed: 1.0        # m/s, V of the Dryden filters (not given; the circle flies at 0.75 m/s)
   drag_coeff: [1.0, 1.0, 1.0]  # N per m/s: Delta = c * (gust - relative * v); not given
   relative: 0.0        # 0: gust force only, zero outside the window as in the paper's Fig. 3

@@ -100,13 +100,18 @@ def main(argv=None) -> int:
         print(f"fcu: {e}", file=sys.stderr)
         return 2
     if a.signing_key:
-        from .signing import SigningError, enable, load_key
+        from .signing import SigningError, SigningState, enable, load_key
+        state = SigningState(storage + ".signing") if storage else None
         try:
-            enable(gcs.mav, load_key(a.signing_key))
+            enable(gcs.mav, load_key(a.signing_key), state=state)
         except SigningError as e:
-            print(f"fc: {e}", file=sys.stderr)
+            print(f"fcu: {e}", file=sys.stderr)
             return 2
-        print("fc: MAVLink 2 signing on the GCS link: changes need a signed message", flush=True)
+        if state is not None and state.error:
+            print(f"fc: WARNING: signing state {state.error}: starting from the clock", file=sys.stderr)
+        print("fc: MAVLink 2 signing on the GCS link: changes need a signed message"
+              + (f"; timestamps kept in {state.path}" if state else
+                 " (no storage: a new stream must be stamped after this start)"), flush=True)
     for name, link in (("GCS", gcs), ("HIL", hil)):
         host = link.sock.getsockname()[0]
         if name == "GCS" and a.signing_key:

@@ -35,8 +35,7 @@ def in_area(x, y, z=None) -> bool:
 
 
 def area_text() -> str:
-    return (f"the mission area is {AREA_RADIUS / 1000:g} km around the origin (HOME_LAT / HOME_LON), "
-            f"{ALT_MIN:g} to {ALT_MAX:g} m from its altitude")
+    return f"the area: {AREA_RADIUS / 1000:g} km around the origin, {ALT_MIN:g} to {ALT_MAX:g} m"
 
 
 def why_not_position(p) -> str | None:

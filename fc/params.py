@@ -15,6 +15,7 @@ import math
 import struct
 
 from . import laws
+from .common.files import FileError, read_regular, write_atomic
 from .paramspec import INT32, PREFIX, REAL32, Param, Spec, f32, per_subsystem  # noqa: F401 (INT32, f32: re-exported)
 
 
@@ -101,6 +102,14 @@ class ParamError(ValueError):
     pass
 
 
+def printable(text: str) -> str:
+    """What is not printable ASCII written as an escape (a name with ESC or CR / LF in it)."""
+    if text.isascii() and text.isprintable():
+        return text
+    return "".join(c if " " <= c <= "~" else repr(c)[1:-1] if c.isascii() else f"\\u{ord(c):04x}"
+                   for c in text)
+
+
 class ParamStore:
     def __init__(self):
         self.values = [self._coerce(p, p.default) for p in PARAMS]
@@ -136,18 +145,12 @@ class ParamStore:
                 v = f32(min(max(v, p.min), p.max))
         return v
 
-    # persistence: a JSON object {name: value}, written atomically
+    # persistence: a JSON object {name: value}, written atomically (a temporary file of an
+    # unpredictable name in the same folder, removed on failure: fc.common.files)
     def save_file(self, path: str):
         import json
-        import os
-        d = os.path.dirname(os.path.abspath(path))
-        os.makedirs(d, exist_ok=True)
-        tmp = f"{path}.tmp{os.getpid()}"
-        with open(tmp, "w") as f:
-            json.dump({p.name: v for p, v in zip(PARAMS, self.values)}, f, indent=0)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        body = json.dumps({p.name: v for p, v in zip(PARAMS, self.values)}, indent=0)
+        write_atomic(path, body.encode())
 
     MAX_FILE = 1 << 20        # bytes: a parameter file is a few kB
 
@@ -156,10 +159,10 @@ class ParamStore:
         """A saved parameter file -> {name: value}, or ParamError saying why it is not one (any
         content: binary, huge, deeply nested, numbers beyond range)."""
         import json
-        with open(path, "rb") as f:
-            raw = f.read(ParamStore.MAX_FILE + 1)
-        if len(raw) > ParamStore.MAX_FILE:
-            raise ParamError(f"{path}: not a parameter file (over {ParamStore.MAX_FILE} bytes)")
+        try:
+            raw = read_regular(path, ParamStore.MAX_FILE, "parameter file")
+        except FileError as e:          # a FIFO, a device, a directory, too large: refused at once
+            raise ParamError(f"not a parameter file ({e})") from None
         try:
             d = json.loads(raw.decode("utf-8"))
         except UnicodeDecodeError:
@@ -179,12 +182,12 @@ class ParamStore:
             try:
                 self.set(str(k), v)
             except (ParamError, TypeError, ValueError, OverflowError) as e:
-                warn.append(f"{path}: {str(k)[:40]}: {str(e)[:120]}")
+                warn.append(f"{path}: {printable(str(k)[:40])}: {printable(str(e)[:120])}")
         return warn
 
     def index(self, name: str) -> int:
         if name not in BY_NAME:
-            raise ParamError(f"unknown parameter {name!r}")
+            raise ParamError(f"unknown parameter {printable(repr(name))}")
         return BY_NAME[name]
 
     def get(self, name: str):

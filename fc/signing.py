@@ -13,11 +13,22 @@ heartbeats, parameter and mission downloads, TIMESYNC (READ_ONLY below).
 
 pymavlink's check_signature records a stream's timestamp before it checks the signature, so one
 forged frame with a far-future timestamp would make every genuine message after it "old":
-`safe_check_signature` checks the signature first.
+`safe_check_signature` checks the signature first. It also refuses a timestamp more than
+FUTURE_MAX (60 s) ahead of the FC's clock, so that one frame of a key holder with a wrong clock
+cannot lock every new stream out; and, for a stream it has not seen since it started, one older
+than `floor`: the start time, or the last timestamps of before a restart.
+
+The state survives restarts, as the spec asks: with a state file (`fcu --storage FILE` keeps it
+in FILE.signing), every stream's last timestamp is written before the message that advanced it
+is served, and the FC's own is written with it; at the next start a frame captured before is
+as old as it was (refused), and the FC's timestamps go on from where they were. Without one,
+a new stream must be stamped after the FC started (clients that stamp from their clock: gcs,
+MAVProxy).
 """
 from __future__ import annotations
 
 import hashlib
+import json
 import time
 import types
 
@@ -30,6 +41,8 @@ READ_ONLY = frozenset((R.MAVLINK_MSG_ID_HEARTBEAT, R.MAVLINK_MSG_ID_PARAM_REQUES
                        R.MAVLINK_MSG_ID_MISSION_ACK, R.MAVLINK_MSG_ID_TIMESYNC,
                        R.MAVLINK_MSG_ID_SYSTEM_TIME, R.MAVLINK_MSG_ID_RADIO_STATUS))
 EPOCH_2015 = 1420070400
+FUTURE_MAX = 6_000_000          # 60 s in the signing clock's 10 us units
+NEW_STREAM_AGE = 6_000_000      # a new stream may be at most 60 s behind the FC's clock (spec)
 
 
 class SigningError(ValueError):
@@ -38,13 +51,13 @@ class SigningError(ValueError):
 
 def load_key(path: str) -> bytes:
     """The 32-byte secret from a key file (64 hex digits, or a passphrase)."""
+    from .common.files import FileError, read_regular
     try:
-        with open(path, "rb") as f:
-            raw = f.read(4097)
+        raw = read_regular(path, 4096, "signing key")
+    except FileError as e:
+        raise SigningError(str(e)) from None
     except OSError as e:
         raise SigningError(f"signing key {path}: {e.strerror}") from None
-    if len(raw) > 4096:
-        raise SigningError(f"signing key {path}: not a key file (over 4 kB)")
     try:
         text = raw.decode("utf-8").strip()
     except UnicodeDecodeError:
@@ -77,28 +90,88 @@ def safe_check_signature(self, msgbuf, srcSystem, srcComponent) -> bool:
         return False
     tlow, thigh = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
     timestamp = tlow + (thigh << 32)
+    s = self.signing
+    if timestamp > now_timestamp() + FUTURE_MAX:
+        return False                                   # from a clock far ahead: never recorded
     key = (msgbuf[-13], srcSystem, srcComponent)
-    last = self.signing.stream_timestamps.get(key)
+    last = s.stream_timestamps.get(key)
     if last is not None and timestamp <= last:
         return False                                   # a replay, or out of order
-    if last is None and timestamp + 6_000_000 < self.signing.timestamp:
-        return False                                   # a new stream more than a minute old
-    self.signing.stream_timestamps[key] = timestamp
-    self.signing.timestamp = max(self.signing.timestamp, timestamp)
+    if last is None and (timestamp + NEW_STREAM_AGE < s.timestamp or timestamp <= getattr(s, "floor", 0)):
+        return False                                   # a new stream more than a minute old, or
+    s.stream_timestamps[key] = timestamp               # from before the FC's start
+    s.timestamp = max(s.timestamp, timestamp)
+    state = getattr(s, "state", None)
+    if state is not None:
+        state.save(s)                                  # before the message is served
     return True
 
 
-def enable(mav, key: bytes, read_only=READ_ONLY):
-    """Sign what mav sends, and refuse what it parses unless signed (or read-only)."""
+class SigningState:
+    """The signing state kept across restarts in a JSON file: the FC's own timestamp and each
+    stream's last, {"timestamp": T, "streams": [[link_id, system, component, T], ...]}, written
+    atomically (fc.common.files.write_atomic). A file that cannot be read is no state (and said)."""
+
+    MAX_STREAMS = 4096
+
+    def __init__(self, path: str):
+        self.path = path
+        self.error = None
+
+    def load(self):
+        """(own timestamp, {stream: timestamp}) saved, or (0, {}) if none or unreadable."""
+        from .common.files import FileError, read_regular
+        try:
+            raw = read_regular(self.path, 1 << 20, "signing state")
+        except FileNotFoundError:
+            return 0, {}
+        except (OSError, FileError) as e:
+            self.error = str(e)
+            return 0, {}
+        try:
+            d = json.loads(raw.decode("utf-8"))
+            streams = {(int(a), int(b), int(c)): int(t) for a, b, c, t in d["streams"][:self.MAX_STREAMS]}
+            return int(d["timestamp"]), streams
+        except (ValueError, TypeError, KeyError, UnicodeDecodeError, RecursionError) as e:
+            self.error = f"{self.path}: not a signing state ({type(e).__name__})"
+            return 0, {}
+
+    def save(self, s):
+        from .common.files import write_atomic
+        streams = sorted(s.stream_timestamps.items())[-self.MAX_STREAMS:]
+        body = json.dumps({"timestamp": s.timestamp, "streams": [[*k, t] for k, t in streams]})
+        try:
+            write_atomic(self.path, body.encode(), fsync=False)
+            self.error = None
+        except OSError as e:
+            self.error = f"{self.path}: {e.strerror}"
+
+
+def enable(mav, key: bytes, read_only=READ_ONLY, state: SigningState | None = None):
+    """Sign what mav sends, and refuse what it parses unless signed (or read-only). With a state
+    (SigningState), the timestamps of before a restart are taken up and kept from now on."""
     if len(key) != 32:
         raise SigningError("a signing key has 32 bytes")
     s = mav.signing
     s.secret_key = bytes(key)
     s.sign_outgoing = True
     s.link_id = 0
-    s.timestamp = now_timestamp()
+    now = now_timestamp()
+    own, streams = state.load() if state is not None else (0, {})
+    s.timestamp = max(now, own + 1)
+    s.stream_timestamps = dict(streams)
+    s.floor = now if state is None else 0        # no state: nothing stamped before the start
+    s.state = state
     s.allow_unsigned_callback = (lambda m, msgid: msgid in read_only) if read_only else None
     mav.check_signature = types.MethodType(safe_check_signature, mav)
+
+
+def refresh(mav):
+    """The signing timestamp brought up to the clock (MAVProxy does it every 10 s): a sender's
+    timestamp otherwise advances one unit a message and falls behind the clock."""
+    s = mav.signing
+    if s.secret_key is not None:
+        s.timestamp = max(s.timestamp, now_timestamp())
 
 
 def refused(mav) -> int:

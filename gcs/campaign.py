@@ -37,34 +37,53 @@ import time
 
 import numpy as np
 
+from fc.common.files import write_atomic
+
 from .campaign_report import GROUPS, INDICES, METRICS, analyse, write_report  # noqa: F401 (METRICS re-exported)
+from .trajectories import SEED_MAX, check_duration, check_seed
 PARQUET_EVERY = 5.0          # s between rewrites of runs.parquet while the campaign runs
 
 
 # ------------------------------------------------------------------ the config and the jobs
 
+MAX_SEEDS = 100_000         # seeds in one campaign (32 settle the paper's claims)
+
+
 def parse_seeds(text: str) -> list:
-    """'1-8' or '1,4,9' or '5' -> list of ints (ValueError with the reason)."""
+    """'1-8' or '1,4,9' or '5' -> list of ints (ValueError with the reason): each a gust seed
+    (0 .. 2^32 - 1), at most MAX_SEEDS of them, counted before any list is built."""
     out = []
+    if len(text) > 100_000:
+        raise ValueError("too long a list of seeds")
     for part in text.split(","):
         part = part.strip()
         if "-" in part[1:]:
             a, b = part.split("-", 1) if not part.startswith("-") else (part, part)
-            lo, hi = int(a), int(b)
+            try:
+                lo, hi = check_seed(a.strip()), check_seed(b.strip())
+            except ValueError:
+                raise ValueError(f"{part!r}: a range of gust seeds is LO-HI, each a whole number from "
+                                 f"0 to {SEED_MAX}") from None
             if hi < lo:
                 raise ValueError(f"empty seed range {part}")
+            if len(out) + hi - lo + 1 > MAX_SEEDS:
+                raise ValueError(f"{hi - lo + 1 + len(out)} seeds: at most {MAX_SEEDS} in a campaign")
             out.extend(range(lo, hi + 1))
         else:
-            out.append(int(part))
+            out.append(check_seed(part))
+            if len(out) > MAX_SEEDS:
+                raise ValueError(f"more than {MAX_SEEDS} seeds in a campaign")
     return out
 
 
 def _seeds(v):
     if isinstance(v, str):
         return parse_seeds(v)
-    if isinstance(v, int):
-        return [v]
-    return [int(x) for x in v]
+    if isinstance(v, (list, tuple)):
+        if len(v) > MAX_SEEDS:
+            raise ValueError(f"{len(v)} seeds: at most {MAX_SEEDS} in a campaign")
+        return [check_seed(x) for x in v]
+    return [check_seed(v)]
 
 
 def load(config_path: str, seeds=None, controllers=None, duration=None, wind_window=None):
@@ -100,8 +119,10 @@ def load(config_path: str, seeds=None, controllers=None, duration=None, wind_win
             raise ConfigError(f"unknown controller {c!r}; known: {', '.join(CTRL_IDS)}")
     if not s["seeds"]:
         raise ConfigError("no seeds")
-    if not (math.isfinite(s["duration"]) and s["duration"] > 0):
-        raise ConfigError(f"duration must be > 0, got {s['duration']}")
+    try:
+        check_duration(s["duration"], cfg["sample_dt"], "--duration" if duration is not None else "duration")
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
     s["points"] = grid_points(s["grid"], cfg)
     return cfg, s
 
@@ -406,9 +427,7 @@ def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, d
            "summary": an["points"], "comparisons": an["comparisons"], "claims": an["claims"],
            "mavlink_check": checks, "runs": runs}
     path = os.path.join(out_dir, "campaign.json")
-    with open(path + ".tmp", "w") as f:
-        json.dump(json_safe(out), f, indent=1)
-    os.replace(path + ".tmp", path)
+    write_atomic(path, json.dumps(json_safe(out), indent=1).encode())
     written = write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks)
     for cl in an["claims"]:
         log(f"gcs campaign: claim: {cl['text']} ({cl['metric']}): {cl['verdict']}")

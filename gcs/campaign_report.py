@@ -8,6 +8,8 @@ import os
 
 import numpy as np
 
+from fc.common.files import write_atomic
+
 GROUPS = ("attitude", "altitude", "translation")
 INDICES = ("IAE", "ISE", "ITAE", "ITSE")
 METRICS = tuple(f"{g}_{k}" for g in GROUPS for k in INDICES) + ("energy",)
@@ -127,8 +129,7 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
               "`pd.read_parquet('runs.parquet')`)", "- `campaign.json`: the statistics, comparisons and claims",
               "- `campaign_boxplots.png`: the distributions over the seeds", ""]
     md = os.path.join(out_dir, "campaign.md")
-    with open(md, "w") as f:
-        f.write("\n".join(lines) + "\n")
+    write_atomic(md, ("\n".join(lines) + "\n").encode(), fsync=False)
     png = os.path.join(out_dir, "campaign_boxplots.png")
     boxplots(runs, s, png)
     return [md, png]

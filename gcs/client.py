@@ -20,8 +20,10 @@ from pymavlink import mavutil  # noqa: E402
 mavutil.set_dialect("common")
 mavlink = mavutil.mavlink
 import fc.protocol_version  # noqa: E402,F401  (registers PROTOCOL_VERSION with the parser)
+from fc.common.files import open_output  # noqa: E402
 from fc.common.link import UdpLink, parse_datagram  # noqa: E402
 from fc.modes import split  # noqa: E402
+from fc.signing import refresh  # noqa: E402
 
 _MAP = mavlink.mavlink_map
 _mcrf4xx = crc16.mcrf4xx
@@ -99,8 +101,7 @@ class Client:
         self.tlog = tlog
         self.tlog_file = None
         if tlog:
-            os.makedirs(os.path.dirname(os.path.abspath(tlog)), exist_ok=True)
-            self.tlog_file = open(tlog, "wb")
+            self.tlog_file = open_output(tlog, "telemetry log")
         self.received = 0
         self.log = log
         self.target = (1, 1)
@@ -149,6 +150,7 @@ class Client:
         now = time.monotonic()
         if now >= self._next_beat:
             self._next_beat = now + 1.0
+            refresh(self.conn.mav)          # a signing timestamp that keeps up with the clock
             try:
                 self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                              mavlink.MAV_STATE_ACTIVE)
@@ -220,6 +222,8 @@ class Client:
                           cond=lambda m: m.type != mavlink.MAV_TYPE_GCS)
             if m is not None:
                 self.target = (m.get_srcSystem(), m.get_srcComponent())
+                self._next_beat = 0.0       # say hello at once (the first may have gone before it listened)
+                self.beat()
                 return m
         raise GcsError(f"no heartbeat from an autopilot on {self.url} within {timeout:g} s")
 

@@ -15,6 +15,8 @@ import time
 
 import numpy as np
 
+from fc.common.files import write_atomic
+
 from . import lmi
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -74,9 +76,7 @@ def run(alphas, epss, out_dir, objective="min-gain", gain_cap=lmi.GAIN_CAP, delt
     os.makedirs(out_dir, exist_ok=True)
     jp = os.path.join(out_dir, "design_map.json")
     from .report import json_safe
-    with open(jp + ".tmp", "w") as f:
-        json.dump(json_safe(m), f, indent=1)
-    os.replace(jp + ".tmp", jp)
+    write_atomic(jp, json.dumps(json_safe(m), indent=1).encode())
     pp = os.path.join(out_dir, "design_map.png")
     figure(m, pp)
     log(f"gcs synth: {n} points in {m['wall_seconds']:.1f} s; wrote {jp} and {pp}")

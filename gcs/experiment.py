@@ -14,11 +14,13 @@ import math
 import os
 import time
 
+from fc.common.files import write_atomic
 from fc.modes import MISSION
 from fc.laws import IDS as CTRL_IDS
 from fc.params import gains_to_params
 
 from . import analysis
+from .trajectories import check_duration, check_seed
 from .client import Client, GcsError
 from .launcher import LaunchError, Pair
 
@@ -85,9 +87,11 @@ def load_config(path: str) -> dict:
            "figures": cfg.get("figures") or {}}
     try:
         out["duration"] = float(cfg.get("duration", 500.0))
-        out["seed"] = int(cfg.get("seed", 1))
-    except (TypeError, ValueError):
-        raise ConfigError(f"{path}: duration and seed must be numbers") from None
+        out["seed"] = check_seed(cfg.get("seed", 1), "seed")
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{path}: {e if 'seed' in str(e) else 'duration must be a number'}") from None
+    if not isinstance(out["title"], str):
+        raise ConfigError(f"{path}: title must be text")
     ctrls = [str(c).upper() for c in cfg.get("controllers", ["PD", "DSMC", "ISMC"])]
     for c in ctrls:
         if c not in CTRL_IDS:
@@ -113,6 +117,11 @@ def load_config(path: str) -> dict:
     except (TypeError, ValueError) as e:
         raise ConfigError(f"{path}: trajectory: {e}") from None
     out["trajectory"] = tr
+    try:
+        out["sample_dt"] = float(tr.get("sample_dt", 0.1))
+        check_duration(out["duration"], out["sample_dt"], "duration")
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{path}: {e}") from None
     g = cfg.get("gains") or {}
     gains = {}
     files = g.get("file", [])
@@ -344,10 +353,12 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
             raise ConfigError(str(e)) from None
         cfg["signing_key"] = signing_key
     set_wind_window(cfg, wind_window)
-    duration = float(duration if duration is not None else cfg["duration"])
-    if not (math.isfinite(duration) and duration > 0):
-        raise ConfigError(f"--duration must be a number of seconds > 0, got {duration}")
-    seed = int(seed if seed is not None else cfg["seed"])
+    try:
+        duration = check_duration(duration if duration is not None else cfg["duration"], cfg["sample_dt"],
+                                  "--duration" if duration is not None else "duration")
+        seed = check_seed(seed if seed is not None else cfg["seed"], "--seed" if seed is not None else "seed")
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
     ctrls = controllers or cfg["controllers"]
     for c in ctrls:
         if c not in CTRL_IDS:
@@ -379,9 +390,7 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
     summary["wall_time"] = {"seconds": total, "real_time_factor": duration * len(ctrls) / total,
                             "phases": [{"phase": n, "seconds": s} for n, s in phases.rows]}
     path = os.path.join(out_dir, "results.json")
-    with open(path + ".tmp", "w") as f:
-        json.dump(summary, f, indent=2, default=report.json_default)
-    os.replace(path + ".tmp", path)
+    write_atomic(path, json.dumps(summary, indent=2, default=report.json_default).encode())
     for p in [path] + written:
         log(f"gcs: wrote {p}")
     log(f"gcs: {total:.1f} s in all for {duration * len(ctrls):g} s of flight "

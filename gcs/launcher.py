@@ -11,6 +11,8 @@ import subprocess
 import sys
 import time
 
+from fc.common.files import open_output
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -120,7 +122,7 @@ class Pair:
         elif out == "pipe":
             kw = {"stdout": subprocess.PIPE, "stderr": subprocess.STDOUT, "text": True}
         elif out is not None:
-            self.files[name] = open(out, "w")
+            self.files[name] = open_output(out, f"{name} log", "w")
             kw = {"stdout": self.files[name], "stderr": subprocess.STDOUT}
         return subprocess.Popen(cmd, env=env(), preexec_fn=die_with_parent, **kw)
 

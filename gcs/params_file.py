@@ -7,7 +7,11 @@ MAVProxy: "<name> <value>" per line (spaces or commas), "#" comments.
 """
 from __future__ import annotations
 
-import os
+import math
+
+from fc.common.files import FileError, read_regular, write_atomic
+
+MAX_BYTES = 1 << 20         # a parameter file is a few kB
 
 
 class ParamFileError(ValueError):
@@ -16,25 +20,27 @@ class ParamFileError(ValueError):
 
 def write(path: str, values: dict, types: dict | None = None, fmt: str = "qgc", sysid=1, compid=1):
     types = types or {}
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w") as f:
-        if fmt == "qgc":
-            f.write(f"# Onboard parameters for Vehicle {sysid}\n#\n"
-                    "# Vehicle-Id Component-Id Name Value Type\n")
-        for name, v in values.items():
-            t = types.get(name, 6 if isinstance(v, int) else 9)
-            val = f"{int(v)}" if t in (1, 2, 3, 4, 5, 6, 7, 8) else f"{float(v):.9g}"
-            f.write(f"{sysid}\t{compid}\t{name}\t{val}\t{t}\n" if fmt == "qgc" else f"{name:<16} {val}\n")
-    os.replace(tmp, path)
+    out = []
+    if fmt == "qgc":
+        out.append(f"# Onboard parameters for Vehicle {sysid}\n#\n"
+                   "# Vehicle-Id Component-Id Name Value Type\n")
+    for name, v in values.items():
+        t = types.get(name, 6 if isinstance(v, int) else 9)
+        val = f"{int(v)}" if t in (1, 2, 3, 4, 5, 6, 7, 8) else f"{float(v):.9g}"
+        out.append(f"{sysid}\t{compid}\t{name}\t{val}\t{t}\n" if fmt == "qgc" else f"{name:<16} {val}\n")
+    write_atomic(path, "".join(out).encode())
 
 
 def read(path: str) -> dict:
     """-> {name: number}; ParamFileError naming the first bad line."""
     try:
-        with open(path) as f:
-            lines = f.readlines()
+        lines = read_regular(path, MAX_BYTES, "parameter file").decode("utf-8").splitlines()
+    except FileError as e:
+        raise ParamFileError(str(e)) from None
     except OSError as e:
         raise ParamFileError(f"cannot read {path}: {e.strerror}") from None
+    except UnicodeDecodeError:
+        raise ParamFileError(f"{path}: not a parameter file (not text)") from None
     out = {}
     for n, line in enumerate(lines, 1):
         line = line.strip()
@@ -52,5 +58,7 @@ def read(path: str) -> dict:
             num = float(val)
         except ValueError:
             raise ParamFileError(f"{path}:{n}: {name}: {val!r} is not a number") from None
+        if not math.isfinite(num):
+            raise ParamFileError(f"{path}:{n}: {name}: {val!r} is not a finite number")
         out[name] = int(num) if num == int(num) and "." not in val and "e" not in val.lower() else num
     return out

@@ -6,6 +6,8 @@ import os
 
 import numpy as np
 
+from fc.common.files import write_atomic
+
 from . import analysis, promise_report
 
 PAPER = {
@@ -318,8 +320,7 @@ def write_report(cfg, summary, out_dir, log=print):
         lines += ["", "## Notes", ""] + [f"- {n}" for n in summary["notes"]]
     figures.clear_replays()
     path = os.path.join(out_dir, "report.md")
-    with open(path, "w") as f:
-        f.write("\n".join(lines) + "\n")
+    write_atomic(path, ("\n".join(lines) + "\n").encode(), fsync=False)
     return written + [path]
 
 

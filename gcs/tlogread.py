@@ -65,52 +65,70 @@ def _spec(name: str) -> tuple[int, _Spec]:
     raise ValueError(f"unknown MAVLink message {name}")
 
 
+CHUNK = 1 << 20         # bytes read at a time: memory stays bounded whatever the file's size
+_MAX_PACKET = 8 + 12 + 255 + 13
+
+
 def read(path: str, names) -> dict:
     """{name: [(tlog timestamp us, {field: value}), ...]} for the messages named, file order.
-    Raises OSError if the file cannot be read."""
+    The file is streamed (CHUNK bytes at a time); only a regular file is read (a FIFO or a
+    device raises fc.common.files.FileError, an OSError). Raises OSError if it cannot be read."""
+    from fc.common.files import open_regular
     specs = dict(_spec(n) for n in names)
     out = {s.name: [] for s in specs.values()}
-    with open(path, "rb") as f:
-        buf = f.read()
-    n = len(buf)
-    p = 0
     unpack_ts = struct.Struct(">Q").unpack_from
-    while p + 8 + 8 <= n:
-        magic = buf[p + 8]
-        if magic == 0xFD:
-            plen = buf[p + 9]
-            incompat = buf[p + 10]
-            end = p + 8 + 12 + plen + (13 if incompat & 0x01 else 0)
-            msgid = buf[p + 15] | buf[p + 16] << 8 | buf[p + 17] << 16
-            hdr = 10
-        elif magic == 0xFE:
-            plen = buf[p + 9]
-            end = p + 8 + 8 + plen
-            msgid = buf[p + 13]
-            hdr = 6
-        else:
-            p += 1
-            continue
-        if end > n:
-            p += 1
-            continue
-        spec = specs.get(msgid)
-        if spec is not None:
-            a = p + 8
-            crc = _mcrf4xx(buf[a + 1:a + hdr + plen] + bytes((spec.crc_extra,)), 0xFFFF)
-            c0 = a + hdr + plen
-            if crc != (buf[c0] | buf[c0 + 1] << 8):
+    with open_regular(path, "telemetry log") as f:
+        buf = b""
+        p = 0
+        eof = False
+        while True:
+            n = len(buf)
+            if not eof and n - p < CHUNK // 2 + _MAX_PACKET:       # keep a packet and its successor's start ahead
+                chunk = f.read(CHUNK)
+                buf = buf[p:] + chunk
+                p, n = 0, len(buf)
+                eof = not chunk
+            if p + 8 + 8 > n:
+                if eof:
+                    break
+                continue
+            magic = buf[p + 8]
+            if magic == 0xFD:
+                plen = buf[p + 9]
+                incompat = buf[p + 10]
+                end = p + 8 + 12 + plen + (13 if incompat & 0x01 else 0)
+                msgid = buf[p + 15] | buf[p + 16] << 8 | buf[p + 17] << 16
+                hdr = 10
+            elif magic == 0xFE:
+                plen = buf[p + 9]
+                end = p + 8 + 8 + plen
+                msgid = buf[p + 13]
+                hdr = 6
+            else:
+                # not a packet start: skip to the next byte that could be one (as p += 1 would)
+                q = [x for x in (buf.find(b"\xfd", p + 9), buf.find(b"\xfe", p + 9)) if x >= 0]
+                p = min(q) - 8 if q else max(p + 1, n - 8)
+                continue
+            if end > n:
                 p += 1
                 continue
-            payload = buf[a + hdr:a + hdr + plen]
-            if plen < spec.size:
-                payload += bytes(spec.size - plen)
-            elif plen > spec.size:
-                payload = payload[:spec.size]
-            out[spec.name].append((unpack_ts(buf, p)[0], spec.decode(payload)))
-        elif end + 8 < n and buf[end + 8] not in (0xFD, 0xFE):
-            # an unchecked packet that is not followed by another: a false start, resync
-            p += 1
-            continue
-        p = end
+            spec = specs.get(msgid)
+            if spec is not None:
+                a = p + 8
+                crc = _mcrf4xx(buf[a + 1:a + hdr + plen] + bytes((spec.crc_extra,)), 0xFFFF)
+                c0 = a + hdr + plen
+                if crc != (buf[c0] | buf[c0 + 1] << 8):
+                    p += 1
+                    continue
+                payload = buf[a + hdr:a + hdr + plen]
+                if plen < spec.size:
+                    payload += bytes(spec.size - plen)
+                elif plen > spec.size:
+                    payload = payload[:spec.size]
+                out[spec.name].append((unpack_ts(buf, p)[0], spec.decode(payload)))
+            elif end + 8 < n and buf[end + 8] not in (0xFD, 0xFE):
+                # an unchecked packet that is not followed by another: a false start, resync
+                p += 1
+                continue
+            p = end
     return out

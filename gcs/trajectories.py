@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fc.mission import CMD_TRAJ_TIMING, Item
+from fc.mission import CMD_TRAJ_TIMING, MAX_ITEMS, Item
 from fc.params import f32
 
 MAV_FRAME_MISSION = 2
@@ -96,12 +96,46 @@ def from_dict(d: dict):
     return cls(**params)
 
 
+SEED_MAX = 2 ** 32 - 1          # a gust seed: a whole number 0 .. 2^32 - 1
+
+
+def check_seed(v, what: str = "seed") -> int:
+    """A gust seed as an int, or ValueError naming it."""
+    try:
+        f = float(v)
+        ok = math.isfinite(f) and f == int(f) and 0 <= int(f) <= SEED_MAX
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok or isinstance(v, bool):
+        raise ValueError(f"{what} {v!r}: a gust seed is a whole number from 0 to {SEED_MAX}")
+    return int(f)
+
+
+def check_duration(duration, dt: float = 0.1, what: str = "duration") -> float:
+    """A mission length in s that its timed mission can carry (the FC takes at most MAX_ITEMS
+    items, one per dt), or ValueError naming it with the limit."""
+    try:
+        d = float(duration)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{what} {duration!r}: a number of seconds is needed") from None
+    if not (math.isfinite(d) and d > 0):
+        raise ValueError(f"{what} {duration!r}: must be a number of seconds > 0")
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"sample interval {dt!r}: must be > 0")
+    longest = (MAX_ITEMS - 3) * dt
+    if d > longest:
+        raise ValueError(f"{what} {d:g} s: a timed mission sampled every {dt:g} s carries at most "
+                         f"{longest:g} s (the FC takes {MAX_ITEMS} mission items)")
+    return d
+
+
 def mission_items(traj, duration: float, dt: float = 0.1, knots_xy: int = 10, knots_z: int = 1):
     """Sample traj over [0, duration] into the timed-trajectory mission (list of Item)."""
     if not duration > 0:
         raise ValueError("duration must be > 0")
     if not dt > 0:
         raise ValueError("sample interval must be > 0")
+    check_duration(duration, dt)
     n = int(math.floor(duration / dt + 1e-9)) + 1
     t = np.arange(n) * dt
     if t[-1] < duration - 1e-9:

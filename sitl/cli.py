@@ -44,6 +44,12 @@ def main(argv=None) -> int:
             cfg.wind.window = tuple(a.wind_window)
         if a.speed <= 0:
             raise ConfigError("--speed must be > 0")
+        if a.seed is not None and not 0 <= a.seed <= 2 ** 32 - 1:
+            raise ConfigError(f"--seed {a.seed}: a gust seed is a whole number from 0 to {2 ** 32 - 1}")
+        if a.duration is not None and not (0 < a.duration < 1e9):
+            raise ConfigError(f"--duration {a.duration:g}: must be > 0 s (and below 1e9 s)")
+        if a.truth_every < 1 or not a.truth_max_mb > 0:
+            raise ConfigError("--truth-every must be >= 1 and --truth-max-mb > 0")
         if not 0.001 <= a.resend <= 60 or not a.link_timeout > 0:
             raise ConfigError("--resend must be in [0.001, 60] s and --link-timeout > 0")
     except ConfigError as e:

@@ -53,21 +53,67 @@ def from_dict(d: dict | None) -> SitlConfig:
             raise ValueError("initial.position z must be >= 0 (z is up; the ground is z = 0)")
         state = pos + [0.0, 0.0, 0.0] + eul + [0.0, 0.0, 0.0]
         wind = WindConfig.from_dict(d.get("wind"))
-        seed = int(d.get("seed", 1))
+        seed = d.get("seed", 1)
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= 2 ** 32 - 1:
+            raise ValueError(f"seed {seed!r}: a gust seed is a whole number from 0 to {2 ** 32 - 1}")
     except (TypeError, ValueError) as e:
         raise ConfigError(f"sitl config: {e}") from None
     return SitlConfig(step, seed, veh, state, wind)
 
 
-def load_yaml_mapping(path: str, what: str = "config", error=ConfigError) -> dict:
-    """A YAML file whose top level is a mapping (empty file: {}), or `error` saying why not."""
+MAX_YAML_BYTES = 16 << 20      # a config is a few kB; a trajectory table a few MB at most
+MAX_YAML_NODES = 1_000_000     # nodes after aliases are expanded (an alias bomb is billions)
+
+
+def _expanded(node, memo) -> int:
+    """Nodes of a composed YAML document with every alias expanded, counted without expanding."""
+    k = id(node)
+    if k in memo:
+        return memo[k]
+    memo[k] = 1                 # (a recursive alias counts once: the constructor refuses it)
+    if isinstance(node, yaml.MappingNode):
+        n = 1 + sum(_expanded(a, memo) + _expanded(b, memo) for a, b in node.value)
+    elif isinstance(node, yaml.SequenceNode):
+        n = 1 + sum(_expanded(c, memo) for c in node.value)
+    else:
+        n = 1
+    memo[k] = n
+    return n
+
+
+def safe_yaml(text, what: str):
+    """yaml.safe_load, with the document's size after alias expansion bounded (ValueError)."""
+    loader = yaml.SafeLoader(text)
     try:
-        with open(path) as f:
-            d = yaml.safe_load(f)
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        n = _expanded(node, {})
+        if n > MAX_YAML_NODES:
+            raise ValueError(f"{what}: {n:.3g} values once its aliases are expanded (at most "
+                             f"{MAX_YAML_NODES:g}): an alias bomb, or not a config")
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
+def load_yaml_mapping(path: str, what: str = "config", error=ConfigError) -> dict:
+    """A YAML file whose top level is a mapping (empty file: {}), or `error` saying why not: only
+    a regular file of at most MAX_YAML_BYTES, its aliases expanded to at most MAX_YAML_NODES."""
+    from fc.common.files import FileError, read_regular
+    try:
+        raw = read_regular(path, MAX_YAML_BYTES, what)
+        d = safe_yaml(raw.decode("utf-8"), f"{what} {path}")
+    except FileError as e:
+        raise error(str(e)) from None
     except OSError as e:
         raise error(f"cannot read {what} {path}: {e.strerror}") from None
-    except yaml.YAMLError as e:
+    except UnicodeDecodeError:
+        raise error(f"{what} {path} is not text (UTF-8)") from None
+    except (yaml.YAMLError, RecursionError) as e:
         raise error(f"{what} {path} is not valid YAML: {e}") from None
+    except ValueError as e:
+        raise error(str(e)) from None
     if d is None:
         return {}
     if not isinstance(d, dict):

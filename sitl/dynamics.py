@@ -42,8 +42,9 @@ class Vehicle:
     j_psi: float = 1.2
     g: float = 9.8             # m/s^2
     thrust_min: float = 0.0    # N: rotors cannot pull
-    thrust_max: float = math.inf  # N: the paper sets no limit
-    torque_max: float = math.inf  # N m, each of the three torques (the paper sets no limit)
+    thrust_max: float = 200.0  # N: the paper sets no limit; the paper's flights reach 36 N at most
+    torque_max: float = 1000.0  # N m, each torque (none in the paper; its flights reach 245 N m):
+    # these bounds (configs/sitl.yaml's, tested equal) keep forged or broken controls off the model
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "Vehicle":
@@ -52,7 +53,7 @@ class Vehicle:
         if unknown:
             raise ValueError(f"unknown vehicle key(s): {sorted(unknown)}")
         for k in ("thrust_max", "torque_max"):
-            if d.get(k) is None:
+            if k in d and d[k] is None:     # null: no limit (the paper's setting)
                 d[k] = math.inf
         v = cls(**{k: float(x) for k, x in d.items()})
         if math.isnan(v.thrust_min) or math.isnan(v.thrust_max) or not v.torque_max > 0:

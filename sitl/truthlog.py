@@ -6,9 +6,10 @@ any time, even if the process is killed between flushes (only the last block is 
 """
 from __future__ import annotations
 
-import os
 
 import numpy as np
+
+from fc.common.files import open_output
 
 FIELDS = (["t", "t_flight"]
           + ["px", "py", "pz", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
@@ -42,8 +43,7 @@ class TruthLog:
         self.max_rows = int(max_bytes // DTYPE.itemsize)   # bounded: a run left alone cannot fill the disk
         self.full = False
         self.log = log
-        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        self.f = open(path, "wb")
+        self.f = open_output(path, "truth log")     # a FIFO or a symlink there: refused
         self.f.write(_header(0))
         self.rows = 0
         self.buf = np.zeros(block, dtype=DTYPE).view("<f8").reshape(block, len(FIELDS))

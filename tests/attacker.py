@@ -2,9 +2,12 @@
 and `sitl` (their ports read from the logs `gcs experiment` writes), until told to stop.
 
 What it sends, in rounds: random bytes; MAVLink 2 frames truncated or with a bit flipped;
-MAVLink 1 frames; forged ODOMETRY (the next plausible times, and a jump of 1e6 s); forged
-HIL_ACTUATOR_CONTROLS (plausible, huge, NaN); and to the FC's GCS socket the commands a
-hijacker would send (force disarm, a gain of 0, a cleared mission) and floods of requests.
+MAVLink 1 frames; forged ODOMETRY (the next plausible times, a jump of 1e6 s, values at the
+edge of float32); forged HIL_ACTUATOR_CONTROLS (plausible, huge, NaN); the commands a hijacker
+would send (force disarm, a gain of 0, a cleared mission) and a careless user's finite but
+absurd ones (a reposition to 1e30 m, setpoints of 3e38, a pole-side home, a 36000 deg yaw);
+and floods of requests. Every port of a run is known from the FC's first log line, before
+either process has sent anything, so the flood can start before the first datagram.
 """
 from __future__ import annotations
 
@@ -22,20 +25,24 @@ from e2e_helpers import Background
 from fc.common import hil
 
 
-def ports_of(out_dir: str, ctrl: str, timeout: float = 60.0):
-    """(fc GCS port, fc HIL port, sitl port) from the run's logs, once both have started."""
+FC_LINE = re.compile(r"GCS link udpout:[\d.]+:(\d+) \(local port (\d+)\); HIL link udpin:[\d.]+:(\d+) "
+                     r"\(port \d+\), from [\d.]+:(\d+) only")
+
+
+def ports_of(out_dir: str, ctrl: str, timeout: float = 60.0, poll: float = 0.002):
+    """Every port of a run from the FC's first log line, printed before either process sends
+    anything: (the ground station's, the FC's GCS, the FC's HIL, the simulator's)."""
     end = time.monotonic() + timeout
-    fc_log, sitl_log = (os.path.join(out_dir, f"{ctrl}.{n}.log") for n in ("fc", "sitl"))
+    fc_log = os.path.join(out_dir, f"{ctrl}.fc.log")
     while time.monotonic() < end:
         try:
-            a = re.search(r"local port (\d+)\); HIL link udpin:[\d.]+:(\d+)", open(fc_log).read())
-            b = re.search(r"\(from port (\d+)\)", open(sitl_log).read())
+            a = FC_LINE.search(open(fc_log).read())
         except OSError:
-            a = b = None
-        if a and b:
-            return int(a.group(1)), int(a.group(2)), int(b.group(1))
-        time.sleep(0.05)
-    raise TimeoutError("the run's fc and sitl did not start")
+            a = None
+        if a:
+            return tuple(int(a.group(i)) for i in (1, 2, 3, 4))
+        time.sleep(poll)
+    raise TimeoutError("the run's fc did not start")
 
 
 class Attacker(Background):
@@ -76,12 +83,28 @@ class Attacker(Background):
         s = [r.uniform(-5, 5) for _ in range(12)]
         for tu in (t_guess_us, t_guess_us + 1000, 10 ** 12):
             out.append(bytes(hil.encode_state(self.hmav, self.hsink, tu, s)))
-        for u in ((30.0, 0.0, 0.0, 0.0), (1e30, -1e32, 1e31, 0.0), (math.nan, 0.0, 0.0, 0.0)):
+        for u in ((30.0, 0.0, 0.0, 0.0), (1e30, -1e32, 1e31, 0.0), (math.nan, 0.0, 0.0, 0.0),
+                  (3.4e38, -3.4e38, 3e38, -1e38)):
             out.append(bytes(hil.encode_controls(self.hmav, self.hsink, t_guess_us, u, True)))
+        # finite but absurd: states at the edge of float32, and the commands of a careless user
+        big = [r.choice((1e30, -3e38, 1e38, 1e6, 9.9e5)) for _ in range(12)]
+        try:
+            out.append(bytes(hil.encode_state(self.hmav, self.hsink, t_guess_us + 1000, big)))
+        except OverflowError:           # beyond float32 after the frame conversion: not sendable
+            pass
+        for m in (gs.command_long_encode(1, 1, mavlink.MAV_CMD_DO_REPOSITION, 0, -1, 0, 0, 1e30, 47.4, 8.5, 1e30),
+                  gs.command_int_encode(1, 1, 6, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0, 3e38,
+                                        2 ** 31 - 1, -2 ** 31, 3.4e38),
+                  gs.set_position_target_local_ned_encode(0, 1, 1, 1, 0, 1e30, -3.4e38, 3e38, 1e30, 0, 0,
+                                                          0, 0, 0, 1e30, 3e38),
+                  gs.param_set_encode(1, 1, b"HOME_LAT", 899999999.0, mavlink.MAV_PARAM_TYPE_INT32),
+                  gs.mission_item_int_encode(1, 1, 0, 1, 16, 0, 1, 0, 0, 0, 36000.0, 0, 0, -1e30, 0)):
+            out.append(self._pack(gs, m))
         return out
 
     def run(self):
         t0 = time.monotonic()
+        self.started = time.monotonic()
         while not self.stop.is_set():
             t_guess = int((time.monotonic() - t0) * 2e6) // 1000 * 1000     # lockstep runs ~2x real time
             for d in self.datagrams(t_guess):

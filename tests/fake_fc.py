@@ -81,3 +81,17 @@ class FakeFC:
 
     def texts(self, msgs):
         return [m.text for m in msgs if m.get_type() == "STATUSTEXT"]
+
+    def said(self, msgs):
+        """The STATUSTEXTs, a long one's chunks (same id) joined into one text."""
+        out, parts = [], {}
+        for m in msgs:
+            if m.get_type() != "STATUSTEXT":
+                continue
+            if not m.id:
+                out.append(m.text)
+                continue
+            parts.setdefault(m.id, []).append(m.text)
+            if len(m.text) < 50:
+                out.append("".join(parts.pop(m.id)))
+        return out

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from fc.commander import (ACCEPTED, AUTO, DENIED, HOLD, LAND, OFFBOARD, RTL, TAKEOFF,
-                          TEMPORARILY_REJECTED, UNSUPPORTED, WARNING, Commander)
+                          TEMPORARILY_REJECTED, WARNING, Commander)
 from fc.params import ParamStore
 from fc.setpoints import Hold, MinJerkPath
 from gcs.trajectories import Circle, mission_items

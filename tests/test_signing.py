@@ -1,9 +1,7 @@
 """MAVLink 2 signing on the GCS link (fc --signing-key): changes only with a good signature and
 a fresh timestamp; reads stay open; pymavlink's clients and MAVProxy's `signing key` against it."""
 import os
-import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -20,7 +18,7 @@ def test_key_files():
     assert signing.passphrase_key("hello") == __import__("hashlib").sha256(b"hello").digest()
 
 
-@pytest.mark.parametrize("content,err", [(b"", "empty"), (b"\xff\xfe", "not text"), (b"x" * 5000, "over 4 kB")])
+@pytest.mark.parametrize("content,err", [(b"", "empty"), (b"\xff\xfe", "not text"), (b"x" * 5000, "over 4096 bytes")])
 def test_bad_key_files_are_refused(tmp_path, content, err):
     p = tmp_path / "k"
     p.write_bytes(content)

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..limits import saturate_field
+from ..params import printable
 
 R = mavlink
 
@@ -91,8 +92,11 @@ class Outbox:
             self.send(self.mav.statustext_encode(severity, data))
             return
         self._text_id = (self._text_id % 65535) + 1
-        for k, i in enumerate(range(0, len(data), 50)):
-            self.send(self.mav.statustext_encode(severity, data[i:i + 50], self._text_id, k))
+        chunks = [data[i:i + 50] for i in range(0, len(data), 50)]
+        if len(chunks[-1]) == 50:
+            chunks.append(b"")          # the last chunk is the one shorter than 50 (spec): an empty one
+        for k, c in enumerate(chunks):
+            self.send(self.mav.statustext_encode(severity, c, self._text_id, k))
 
 
 @dataclass
@@ -125,14 +129,6 @@ class Service:
 
     def tick(self, now: float) -> float:
         return math.inf
-
-
-def printable(text: str) -> str:
-    """text with every character outside printable ASCII written as a Python escape (\\x1b)."""
-    if text.isascii() and text.isprintable():
-        return text
-    return "".join(c if " " <= c <= "~" else repr(c)[1:-1] if c.isascii() else f"\\u{ord(c):04x}"
-                   for c in text)
 
 
 def param_name(pid) -> str:

@@ -13,6 +13,11 @@ class Signing(Service):
     NAME = "signing"
     MESSAGES = {"SETUP_SIGNING": "setup"}
 
+    def tick(self, now):
+        """The FC's own signing timestamp kept up with the clock, once a second."""
+        signing.refresh(self.mav)
+        return now + 1.0
+
     def setup(self, m, now):
         mav = self.mav
         if mav.signing.secret_key is None:
@@ -25,6 +30,9 @@ class Signing(Service):
             s = mav.signing
             s.secret_key, s.sign_outgoing, s.allow_unsigned_callback = None, False, None
             return
+        s = mav.signing
+        state, streams, own = getattr(s, "state", None), dict(s.stream_timestamps), s.timestamp
         signing.enable(mav, key)
-        mav.signing.timestamp = max(mav.signing.timestamp, m.initial_timestamp)
+        s.state, s.stream_timestamps, s.floor = state, streams, getattr(s, "floor", 0)
+        s.timestamp = max(own, min(m.initial_timestamp, signing.now_timestamp() + signing.FUTURE_MAX))
         self.out.text("Signing key replaced by SETUP_SIGNING")

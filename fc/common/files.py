@@ -1,0 +1,103 @@
+"""Files as the suite opens them (the I/O edge of storage, keys, configs and logs), so that no
+path can hang a process, exhaust its memory or be turned against another file:
+
+  read_regular   a whole small file (a config, a key, the parameter storage), up to a size;
+                 only a regular file: a FIFO, a device or a directory is refused at once (opened
+                 non-blocking, then checked), never waited on or read without end
+  open_regular   the same check, for a large file read in chunks (a telemetry log)
+  write_atomic   a file replaced in one step: the data go to a temporary file made in the same
+                 folder with an unpredictable name (mkstemp: O_EXCL, so a planted symlink is
+                 never followed), then renamed over the target; on any failure (a full disk)
+                 the temporary file is removed and the target is as it was
+  open_output    a log written as it grows (a .tlog, a truth log, a process's output): a symlink,
+                 FIFO, device or directory at the path is refused, a regular file truncated
+"""
+from __future__ import annotations
+
+import os
+import stat
+import tempfile
+
+
+class FileError(OSError):
+    """A path that is not a file this suite reads or writes (message says why)."""
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISDIR(mode):
+        return "a directory"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def _open_checked(path: str, flags: int, what: str) -> int:
+    try:
+        fd = os.open(path, flags | os.O_NONBLOCK)
+    except IsADirectoryError:
+        raise FileError(f"{what} {path}: a directory, not a file") from None
+    except OSError as e:
+        if e.errno == 40:           # ELOOP: O_NOFOLLOW met a symlink
+            raise FileError(f"{what} {path}: a symbolic link (refused: write to the file itself)") from None
+        if e.errno == 6:            # ENXIO: a FIFO without a reader, opened to write
+            raise FileError(f"{what} {path}: a FIFO, not a file") from None
+        raise
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise FileError(f"{what} {path}: {_kind(st.st_mode)}, not a file")
+        os.set_blocking(fd, True)
+        return fd
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def open_regular(path: str, what: str = "file"):
+    """A regular file opened to read (binary), or FileError / OSError."""
+    return os.fdopen(_open_checked(path, os.O_RDONLY, what), "rb")
+
+
+def read_regular(path: str, max_bytes: int, what: str = "file") -> bytes:
+    """The whole of a regular file of at most max_bytes, or FileError / OSError saying why not."""
+    with open_regular(path, what) as f:
+        data = f.read(max_bytes + 1)
+    if len(data) > max_bytes:
+        raise FileError(f"{what} {path}: over {max_bytes} bytes, too large for one")
+    return data
+
+
+def write_atomic(path: str, data: bytes, fsync: bool = True) -> None:
+    """data as the new content of path, atomically (see the module's docstring)."""
+    d = os.path.dirname(os.path.abspath(path))
+    os.makedirs(d, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            if fsync:
+                os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def open_output(path: str, what: str = "log", mode: str = "wb"):
+    """A log file created or truncated for writing (mode "wb" or "w"), or FileError / OSError."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fd = _open_checked(path, os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW, what)
+    try:
+        os.ftruncate(fd, 0)
+    except BaseException:
+        os.close(fd)
+        raise
+    return os.fdopen(fd, mode)
