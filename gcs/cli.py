@@ -308,6 +308,9 @@ def cmd_launch(a) -> int:
           f"udpin:127.0.0.1:{a.hil_port}; "
           f"{'lockstep, as fast as possible' if a.fast else ('real time' if a.speed == 1 else f'{a.speed:g}x real time')}. "
           "Ctrl-C stops both.", flush=True)
+    if not a.signing_key:
+        print("gcs launch: the GCS link is not signed: any process that can send from the ground "
+              "station's address can command the vehicle (--signing-key FILE; docs/PROTOCOL.md)", flush=True)
     pair.start(delay=0.3)
     code = 0
     try:

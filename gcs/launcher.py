@@ -26,12 +26,20 @@ def env() -> dict:
     return e
 
 
+_GIVEN = set()      # ports this process has handed out: never twice (two pairs started together)
+
+
 def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+    """A UDP port free now on loopback, not one handed out before by this process (the kernel may
+    offer a closed probe's port again before the process it was meant for has bound it)."""
+    while True:
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+        s.close()
+        if port not in _GIVEN:
+            _GIVEN.add(port)
+            return port
 
 
 def free_udp_ports(n: int) -> list:

@@ -67,3 +67,37 @@ def test_bad_input_is_status_2_everywhere(tmp_path):
     _bad(run("gcs", "launch", "--speed", "0"), 2, "--speed")
     _bad(run("gcs", "synth", "--alpha", "-1", "--eps", "0.05"), 2, "--alpha")
     _bad(run("gcs", "params", "load", str(tmp_path / "missing.params")), 2, "missing.params")
+
+
+def test_absurd_sizes_and_values_are_status_2_with_their_names(tmp_path):
+    """Seeds, durations and values that would take the machine's memory or a traceback before."""
+    camp = os.path.join(ROOT, "configs", "campaigns", "paper_circle.yaml")
+    out = str(tmp_path / "o")
+    _bad(run("gcs", "campaign", camp, "--out", out, "--seeds", "1-1000000000"), 2, "at most 100000")
+    for s in ("-3", "1e20", "1-x"):
+        _bad(run("gcs", "campaign", camp, "--out", out, "--seeds", s), 2, "gust seed")
+    _bad(run("gcs", "campaign", camp, "--out", out, "--seeds", "1", "--duration", "1e12"), 2, "--duration 1e+12 s")
+    _bad(run("gcs", "experiment", EXP, "--out", out, "--duration", "1e12"), 2, "--duration 1e+12 s")
+    _bad(run("gcs", "experiment", EXP, "--out", out, "--seed", "-3"), 2, "--seed -3")
+    _bad(run("sitl", "--seed", "-3"), 2, "--seed -3")
+    for v in ("1e39", "1e308", "-1e39"):
+        _bad(run("fc", "--no-storage", "--param", f"Z_K1={v}"), 2, "Z_K1")
+    gains = tmp_path / "g.yaml"
+    gains.write_text("k:\n  z: [1e308, 2]\n")
+    exp = tmp_path / "exp.yaml"
+    exp.write_text(f"sitl: {ROOT}/configs/sitl.yaml\ntrajectory: {ROOT}/configs/trajectories/circle.yaml\n"
+                   f"gains: {{file: [{ROOT}/configs/gains/table2.yaml, {gains}]}}\n")
+    _bad(run("gcs", "experiment", str(exp), "--out", out), 2, "Z_K1")
+    bomb = tmp_path / "bomb.yaml"
+    lines = ['a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
+    lines += [f"{n}: &{n} [" + ",".join([f"*{m}"] * 9) + "]" for n, m in zip("bcdefghi", "abcdefgh")]
+    bomb.write_text("\n".join(lines) + f"\ntitle: *i\nsitl: {ROOT}/configs/sitl.yaml\n")
+    _bad(run("gcs", "experiment", str(bomb), "--out", out), 2, "alias")
+    params = tmp_path / "p.params"
+    params.write_text("Z_K1 nan\n")
+    _bad(run("gcs", "params", "load", str(params)), 2, "p.params:1: Z_K1: 'nan' is not a finite number")
+    fifo = tmp_path / "fifo.tlog"
+    os.mkfifo(fifo)
+    _bad(run("gcs", "analyze", str(fifo)), 2, "a FIFO")
+    _bad(run("gcs", "analyze", "/dev/zero"), 2, "a device")
+    _bad(run("gcs", "experiment", str(fifo), "--out", out), 2, "a FIFO")

@@ -36,7 +36,8 @@ def test_mavsdk_python_4(fc_pair):
     r = json.loads(lines[-1])
     assert "error" not in r, r
     assert r["connected"]
-    assert r["int_params"] == 5 and r["float_params"] >= 60        # bytewise ints understood
+    from fc.params import INT32, PARAMS
+    assert r["int_params"] == sum(p.type == INT32 for p in PARAMS) and r["float_params"] >= 60   # bytewise ints understood
     assert r["Z_K1"] == 12.0 and r["CTRL_TYPE"] == 1
     assert r["position_ned"] == pytest.approx([2.0, -3.0, 0.0], abs=1e-3)
     assert r["attitude_samples"] == 3 and r["landed_state"] == 1      # ON_GROUND

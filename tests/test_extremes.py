@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from closed_loop import Loop
 from fake_fc import R
 from fc.params import PARAMS, ParamError, ParamStore
-from test_fuzz import CLASSES, COMMANDS, INTS, SERVED
+from test_fuzz import CLASSES, COMMANDS, SERVED, field
 
 NAN = math.nan
 EXTREME = [3.4e38, -3.4e38, 3e38, 1e38, -1e38, 1e30, -1e30, 1e20, 1e10, -1e10, 1e6, -1e6, 9.9e5,
@@ -75,23 +75,17 @@ def test_random_sets_of_parameters_at_their_ends_fly(data):
     _check(loop)
 
 
-def _field(ftype, alen):
-    if ftype == "char":
-        return st.binary(max_size=alen or 1)
-    if ftype in ("float", "double"):
-        one = FINITE
-    else:
-        lo, hi = INTS[ftype]
-        one = st.sampled_from([lo, hi, lo + 1, hi - 1, 0, 1, 2 ** 31 - 1, 473977420, 899999999])
-        one = one.filter(lambda v, lo=lo, hi=hi: lo <= v <= hi) | st.integers(lo, hi)
-    return st.lists(one, min_size=alen, max_size=alen) if alen else one
+def _edges(lo, hi):
+    """An integer field's edges, and values the FC reads (a home at the pole's latitude)."""
+    edges = [v for v in (lo, hi, lo + 1, hi - 1, 0, 1, 2 ** 31 - 1, 473977420, 899999999) if lo <= v <= hi]
+    return st.sampled_from(edges) | st.integers(lo, hi)
 
 
 @st.composite
 def extreme_message(draw):
     name = draw(st.sampled_from(SERVED))
     cls = CLASSES[name]
-    m = cls(*[draw(_field(t, n)) for t, n in zip(cls.fieldtypes, cls.array_lengths)])
+    m = cls(*[draw(field(t, n, FINITE, _edges)) for t, n in zip(cls.fieldtypes, cls.array_lengths)])
     if hasattr(m, "target_system"):
         m.target_system, m.target_component = 1, draw(st.sampled_from([0, 1]))
     if name in ("COMMAND_LONG", "COMMAND_INT"):

@@ -21,14 +21,16 @@ F32 = st.one_of(st.floats(width=32, allow_nan=True, allow_infinity=True),
                 st.sampled_from([0.0, 1.0, -1.0, 21196.0, 1e30, -1e30, 1e7, 4.0, 6.0, 3.0]))
 
 
-def _field(ftype, alen):
+def _ints(lo, hi):
+    return st.one_of(st.integers(lo, hi), st.sampled_from([lo, hi, 0, 1]))
+
+
+def field(ftype, alen, floats=F32, ints=_ints):
+    """A strategy for one field of a MAVLink message (its C type, its array length): floats and
+    ints(lo, hi) give the values (test_extremes.py draws finite extremes with them)."""
     if ftype == "char":
         return st.binary(max_size=alen or 1)
-    if ftype in ("float", "double"):
-        one = F32
-    else:
-        lo, hi = INTS[ftype]
-        one = st.one_of(st.integers(lo, hi), st.sampled_from([lo, hi, 0, 1]))
+    one = floats if ftype in ("float", "double") else ints(*INTS[ftype])
     return st.lists(one, min_size=alen, max_size=alen) if alen else one
 
 
@@ -42,7 +44,7 @@ CLASSES = {R.mavlink_map[i].msgname: R.mavlink_map[i] for i in R.mavlink_map}
 def message(draw):
     name = draw(st.sampled_from(SERVED))
     cls = CLASSES[name]
-    vals = [draw(_field(t, n)) for t, n in zip(cls.fieldtypes, cls.array_lengths)]
+    vals = [draw(field(t, n)) for t, n in zip(cls.fieldtypes, cls.array_lengths)]
     m = cls(*vals)
     if hasattr(m, "target_system") and draw(st.integers(0, 3)):
         m.target_system, m.target_component = 1, draw(st.sampled_from([0, 1]))   # mostly for us

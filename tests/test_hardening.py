@@ -207,8 +207,10 @@ def test_a_simulator_silent_while_armed_is_said_and_after_com_hil_loss_t_the_fc_
     fc = loop.fc
     fc.clock.t += 2.5
     fc.node.router.tick(fc.clock())
-    assert fc.said(fc.new()) == ["Simulator stalled: no HIL state for 2.5 s (armed: the flight waits "
-                                  "with the simulated world)"]
+    out = fc.new()
+    assert fc.said(out) == ["Simulator stalled: no HIL state for 2.5 s (armed: the flight waits "
+                            "with the simulated world)"]
+    assert [m.system_status for m in out if m.get_type() == "HEARTBEAT"] == [R.MAV_STATE_CRITICAL]
     loop.step(10)                               # back: the flight goes on
     fc.node.router.tick(fc.clock())
     assert fc.said(fc.new()) == ["Simulator back after 2.5 s without a state"] and fc.cmdr.armed

@@ -20,6 +20,7 @@ from fc.common import hil
 from fc.modes import HOLD, MODE_NAMES
 from gcs.client import Client
 from gcs.launcher import free_udp_port
+from test_signing import captured_set
 
 HOVER = [2.0, 3.0, 0.0] + [0.0] * 9
 
@@ -216,11 +217,7 @@ def test_signing_timestamps_survive_a_restart_and_a_clock_far_ahead_locks_no_one
     try:
         c.wait_heartbeat(timeout=30)
         c.fetch_params(timeout=15)
-        sent = []
-        real = c.conn.write
-        c.conn.write = lambda buf: (sent.append(bytes(buf)), real(buf))[1]
-        assert c.set_param("Z_K1", 12.0) == 12.0
-        c.conn.write = real
+        sent = captured_set(c, "Z_K1", 12.0)
     finally:
         c.close()
         _stop(fc)

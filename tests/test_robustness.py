@@ -253,7 +253,8 @@ def test_actuators_are_limited():
     from sitl.dynamics import Vehicle, clamp_input
     v = Vehicle.from_dict({"thrust_max": 100.0, "torque_max": 50.0})
     assert clamp_input(v, (1e30, -1e32, 1e31, 3.0)) == (100.0, -50.0, 50.0, 3.0)
-    assert clamp_input(Vehicle.from_dict({}), (1e30, -1e32, 0, 0)) == (1e30, -1e32, 0, 0)   # no limits
+    assert clamp_input(Vehicle.from_dict({"thrust_max": None, "torque_max": None}), (1e30, -1e32, 0, 0)) == \
+        (1e30, -1e32, 0, 0)   # null: no limits
 
 
 def test_the_truth_log_is_bounded(tmp_path):

@@ -91,16 +91,24 @@ def test_changes_need_a_good_signature_and_reads_stay_open(signed_fc, tmp_path):
     c.close()
 
 
+def captured_set(c, name, value):
+    """set_param through client c, the datagrams it sent kept (to replay them)."""
+    sent = []
+    real = c.conn.write
+    c.conn.write = lambda buf: (sent.append(bytes(buf)), real(buf))[1]
+    try:
+        assert c.set_param(name, value) == value
+    finally:
+        c.conn.write = real
+    return sent
+
+
 def test_replayed_datagrams_are_refused(signed_fc):
     g, key, stop = signed_fc
     c = Client(f"udpin:127.0.0.1:{g}", signing_key=key)
     c.wait_heartbeat(timeout=30)
     c.fetch_params(timeout=15)
-    sent = []
-    real = c.conn.write
-    c.conn.write = lambda buf: (sent.append(bytes(buf)), real(buf))[1]
-    assert c.set_param("Z_K1", 12.0) == 12.0
-    c.conn.write = real
+    sent = captured_set(c, "Z_K1", 12.0)
     assert c.set_param("Z_K1", 14.0) == 14.0
     c.conn.write(sent[0])                                # the captured, validly signed PARAM_SET 12
     assert c.recv(["PARAM_VALUE"], timeout=1.5) is None  # not served: no answer

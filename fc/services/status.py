@@ -2,7 +2,8 @@
 mode layout, fc/modes.py), AUTOPILOT_VERSION,
 PROTOCOL_VERSION, SYS_STATUS, EXTENDED_SYS_STATE, HOME_POSITION, GPS_GLOBAL_ORIGIN, and
 MAV_CMD_GET_HOME_POSITION. While the simulator is away (no HIL state for 2 s) SYS_STATUS goes
-out with each heartbeat, and reports the sensors unhealthy."""
+out with each heartbeat, and reports the sensors unhealthy; armed, the heartbeat's state is
+MAV_STATE_CRITICAL."""
 from __future__ import annotations
 
 import time
@@ -56,6 +57,8 @@ class Status(Service):
             base |= R.MAV_MODE_FLAG_SAFETY_ARMED
         base |= R.MAV_MODE_FLAG_AUTO_ENABLED | R.MAV_MODE_FLAG_GUIDED_ENABLED   # every mode here is (as PX4's)
         status = R.MAV_STATE_ACTIVE if c.armed else R.MAV_STATE_STANDBY
+        if c.armed and c.flight.t_us is not None and not c.flight.sim_alive():
+            status = R.MAV_STATE_CRITICAL      # armed without its sensors (the simulator stalled)
         # PX4's identity and custom-mode layout (fc/modes.py): the one every common client decodes
         self.out.send(self.mav.heartbeat_encode(R.MAV_TYPE_QUADROTOR, R.MAV_AUTOPILOT_PX4,
                                                 base, c.mode, status))
