@@ -121,6 +121,17 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
         bad += 1
         if bad <= 5 or bad % 1000 == 0:
             node.out.text(f"HIL state rejected ({bad} so far): {why}", R.MAV_SEVERITY_ERROR)
+    failures = 0
+
+    def failed(e):
+        """A step that raised all the same (a bug: the tests take every value to its extremes
+        and expect none): counted and said, and the FC goes on; the state goes unanswered, so
+        the simulator sends it again."""
+        nonlocal failures
+        failures += 1
+        if failures <= 5 or failures % 1000 == 0:
+            node.out.text(f"Internal error in the control step ({failures} so far): {type(e).__name__}: "
+                          f"{str(e)[:80]}", R.MAV_SEVERITY_CRITICAL)
     gcs_busy = 0    # steps left of reading the GCS socket on every step
     last_tu, last_answer = None, b""
     try:
@@ -167,8 +178,11 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
                         last_tu, last_answer = tu, codec._out[:n].tobytes()
                         hil_link.send_bytes(last_answer)
                         flight.fast_in(tu, s, rf, o, energy)
-                        node.after_state(tu, s)
                         flight.last_hil_wall = now
+                        try:
+                            node.after_state(tu, s)
+                        except Exception as e:  # noqa: BLE001 - the autopilot must not stop
+                            failed(e)
                         steps += 1
                         continue
                     if kind == 5:       # a resent state: answer again, do not step twice
@@ -196,11 +210,18 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
                     cmdr.new_session()
                     node.out.text(f"Simulator clock restarted at {tu / 1e6:.3f} s: a new session",
                                   R.MAV_SEVERITY_WARNING)
-                u, armed = cmdr.on_state(tu, s)
+                try:
+                    u, armed = cmdr.on_state(tu, s)
+                except Exception as e:      # noqa: BLE001 - the autopilot must not stop
+                    failed(e)
+                    continue
                 last_tu, last_answer = tu, codec.controls(tu, u, armed)
                 hil_link.send_bytes(last_answer)
-                node.after_state(tu, s)
                 flight.last_hil_wall = now
+                try:
+                    node.after_state(tu, s)
+                except Exception as e:      # noqa: BLE001
+                    failed(e)
                 steps += 1
             if gcs.sock in r:
                 for m in gcs.recv():
@@ -222,6 +243,8 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
             said.append(f"{name} link: " + ", ".join(f"{k} {w}" for k, w in n if k))
     if bad:
         said.append(f"{bad} HIL states rejected")
+    if failures:
+        said.append(f"{failures} control steps failed (internal errors)")
     if gcs.mav.signing.secret_key is not None:
         said.append(f"{gcs.mav.signing.reject_count} GCS messages refused by signing "
                     f"(unsigned, badly signed or replayed), {gcs.mav.signing.goodsig_count} good signatures")

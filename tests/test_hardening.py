@@ -368,3 +368,59 @@ def test_the_built_in_simulator_is_configs_sitl_yaml():
     assert from_dict({}).as_dict() == load(SITL_YAML).as_dict()
     assert from_dict({}).vehicle.torque_max == 1000.0 and from_dict({}).vehicle.thrust_max == 200.0
     assert math.isinf(from_dict({"vehicle": {"torque_max": None}}).vehicle.torque_max)   # null: none
+
+
+def test_a_control_step_that_fails_all_the_same_is_said_and_the_fc_goes_on():
+    """The last line of defence (a bug, not an input: no test value reaches it): the node counts
+    and says the failure, leaves the state unanswered (the simulator sends it again) and goes on."""
+    import signal
+    import socket
+    import threading
+    import time
+    from fc.common import hil
+    from fc.common.link import UdpLink
+    from fc.node import Node, serve
+    from gcs.launcher import free_udp_port
+    g, h = free_udp_port(), free_udp_port()
+    gs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gs.bind(("127.0.0.1", g))
+    gs.settimeout(2)
+    node = Node(UdpLink(f"udpout:127.0.0.1:{g}", 1, 1), UdpLink(f"udpin:127.0.0.1:{h}", 1, 1), log=lambda s: None)
+    real = node.commander.on_state
+    calls = {"n": 0}
+
+    def flaky(tu, s):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise RuntimeError("a bug")
+        return real(tu, s)
+    node.commander.on_state = flaky
+    sim = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sim.bind(("127.0.0.1", 0))
+    sim.settimeout(1)
+    mav, sink = hil.make_mav(1, 200)
+    answers = []
+
+    def drive():
+        time.sleep(0.3)
+        for tu in (0, 1000, 1000, 2000):        # the second is not answered, and sent again
+            sim.sendto(bytes(hil.encode_state(mav, sink, tu, HOVER)), ("127.0.0.1", h))
+            try:
+                answers.append(hil.make_mav(1, 1)[0].parse_buffer(sim.recvfrom(512)[0])[0].time_usec)
+            except socket.timeout:
+                answers.append(None)
+        os.kill(os.getpid(), signal.SIGINT)
+    t = threading.Thread(target=drive)
+    t.start()
+    said = []
+    assert serve(node, log=said.append, spin=0.0) == 0
+    t.join()
+    assert answers == [0, None, 1000, 2000]
+    texts = b""
+    try:
+        while True:
+            texts += gs.recv(65535)
+    except socket.timeout:
+        pass
+    assert b"Internal error in the control step (1 so far)" in texts      # (the first chunk)
+    assert "1 control steps failed (internal errors)" in said[-1]
