@@ -3,7 +3,19 @@ is a bash and zsh builtin (the history editor)."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+
+
+def default_storage(sysid: int) -> str:
+    """Where the FC keeps its parameters unless told: with the environment it is installed in
+    (a virtual environment's own folder, so each clone and its .venv has its own, as PX4 SITL
+    keeps its parameters with its build), else the user's state folder."""
+    name = f"fc-sysid{sysid}.json"
+    if sys.prefix != sys.base_prefix:           # a virtual environment
+        return os.path.join(sys.prefix, "var", "quad-smc-sitl", name)
+    base = os.environ.get("XDG_STATE_HOME") or os.path.expanduser("~/.local/state")
+    return os.path.join(base, "quad-smc-sitl", name)
 
 
 def main(argv=None) -> int:
@@ -25,7 +37,8 @@ def main(argv=None) -> int:
                     help="set a parameter at start (repeatable; not saved)")
     ap.add_argument("--storage", default=None,
                     help="parameter storage file: loaded at start, written atomically on every "
-                    "change (default: ~/.local/state/quad-smc-sitl/fc-sysid<N>.json)")
+                    "change (default: in the virtual environment, VENV/var/quad-smc-sitl/"
+                    "fc-sysid<N>.json; outside one, ~/.local/state/quad-smc-sitl/)")
     ap.add_argument("--no-storage", action="store_true", help="keep parameters in memory only")
     ap.add_argument("--signing-key", default=None, metavar="FILE",
                     help="MAVLink 2 signing on the GCS link: FILE holds 64 hex digits or a passphrase "
@@ -35,15 +48,14 @@ def main(argv=None) -> int:
     from .node import Node, serve
     from .params import ParamError, ParamStore
     if not 1 <= a.sysid <= 255:
-        print("fc: --sysid must be in 1..255", file=sys.stderr)
+        print("fcu: --sysid must be in 1..255", file=sys.stderr)
         return 2
-    import os
     params = ParamStore()
     storage = None
     if not a.no_storage:
-        storage = a.storage or os.path.join(
-            os.environ.get("XDG_STATE_HOME") or os.path.expanduser("~/.local/state"),
-            "quad-smc-sitl", f"fc-sysid{a.sysid}.json")
+        storage = a.storage or default_storage(a.sysid)
+        print(f"fcu: parameters kept in {storage}"
+              + ("" if a.storage else " (--storage FILE to choose, --no-storage for none)"), flush=True)
         if os.path.exists(storage):
             from .control import FlightController
             try:
@@ -54,8 +66,8 @@ def main(argv=None) -> int:
                     params = ParamStore()
                     raise ParamError(f"its values make no controller ({e})") from None
                 for w in warns:
-                    print(f"fc: {w}", file=sys.stderr)
-                print(f"fc: parameters loaded from {storage}", flush=True)
+                    print(f"fcu: {w}", file=sys.stderr)
+                print(f"fcu: parameters loaded from {storage}", flush=True)
             except (OSError, ParamError) as e:
                 # nothing is lost: the file is kept beside, and changes are saved from now on
                 path, bad = storage, f"{storage}.bad"
@@ -64,7 +76,7 @@ def main(argv=None) -> int:
                     kept = f"kept as {bad}"
                 except OSError as e2:
                     kept, storage = f"cannot be moved aside ({e2.strerror}): changes will not be saved", None
-                print(f"fc: cannot load parameters from {path}: {e}; using "
+                print(f"fcu: cannot load parameters from {path}: {e}; using "
                       f"defaults; the file is {kept}", file=sys.stderr)
     for kv in a.param:
         name, sep, val = kv.partition("=")
@@ -94,10 +106,16 @@ def main(argv=None) -> int:
             peer = (host or "127.0.0.1", int(port))
         if not 0 <= a.gcs_from_port < 65536:
             raise ValueError(f"--gcs-from-port {a.gcs_from_port}: not a UDP port")
+        flag = "--gcs"
         gcs = UdpLink(a.gcs, sysid=a.sysid, compid=1, local_port=a.gcs_from_port)
+        flag = "--hil"
         hil = UdpLink(a.hil, sysid=a.sysid, compid=1, relock=2.0, peer=peer)
-    except (ValueError, OSError) as e:
+    except ValueError as e:
         print(f"fcu: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"fcu: {flag} {e.strerror or e}; another fcu or gcs launch running? give {flag} another port",
+              file=sys.stderr)
         return 2
     if a.signing_key:
         from .signing import SigningError, SigningState, enable, load_key
@@ -108,8 +126,8 @@ def main(argv=None) -> int:
             print(f"fcu: {e}", file=sys.stderr)
             return 2
         if state is not None and state.error:
-            print(f"fc: WARNING: signing state {state.error}: starting from the clock", file=sys.stderr)
-        print("fc: MAVLink 2 signing on the GCS link: changes need a signed message"
+            print(f"fcu: WARNING: signing state {state.error}: starting from the clock", file=sys.stderr)
+        print("fcu: MAVLink 2 signing on the GCS link: changes need a signed message"
               + (f"; timestamps kept in {state.path}" if state else
                  " (no storage: a new stream must be stamped after this start)"), flush=True)
     for name, link in (("GCS", gcs), ("HIL", hil)):
@@ -117,13 +135,13 @@ def main(argv=None) -> int:
         if name == "GCS" and a.signing_key:
             continue                    # signed: what changes the vehicle needs the key
         if link.kind == "udpin" and host != "127.0.0.1":
-            print(f"fc: WARNING: the {name} link listens on {host}:{link.local_port}, reachable from "
+            print(f"fcu: WARNING: the {name} link listens on {host}:{link.local_port}, reachable from "
                   "other hosts, and MAVLink has no authentication here: anyone who reaches it can "
                   "command the vehicle", file=sys.stderr)
         elif link.kind == "udpout" and link.peer[0] != "127.0.0.1":
-            print(f"fc: WARNING: the {name} link talks to {link.peer[0]}, another host, without "
+            print(f"fcu: WARNING: the {name} link talks to {link.peer[0]}, another host, without "
                   "authentication", file=sys.stderr)
-    print(f"fc: autopilot sysid {a.sysid}; GCS link {a.gcs} (local port {gcs.local_port}); "
+    print(f"fcu: autopilot sysid {a.sysid}; GCS link {a.gcs} (local port {gcs.local_port}); "
           f"HIL link {a.hil} (port {hil.local_port})"
           + (f", from {peer[0]}:{peer[1]} only" if peer else ""), flush=True)
     node = Node(gcs, hil, params, log=lambda s: print(s, flush=True), storage=storage)

@@ -161,7 +161,7 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
                         st = None
                     if st is None or cmdr.armed or not hil_link.accept(i):
                         continue            # not a good state: it does not make its sender our peer
-                    node.log(f"fc: simulator at {hil_link.peer[0]}:{hil_link.peer[1]} on the HIL link")
+                    node.log(f"fcu: simulator at {hil_link.peer[0]}:{hil_link.peer[1]} on the HIL link")
                     if last_tu is not None:
                         last_tu = None
                         cmdr.new_session()
@@ -250,7 +250,7 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
                     f"(unsigned, badly signed or replayed), {gcs.mav.signing.goodsig_count} good signatures")
     if router.not_for_us:
         said.append(f"{router.not_for_us} GCS messages for another system or component")
-    log(f"fc: stopped after {steps} control steps"
+    log(f"fcu: stopped after {steps} control steps"
         + (f" (t = {flight.t_us / 1e6:.3f} s)" if flight.t_us is not None else "")
         + ("; " + "; ".join(said) if said else ""))
     return 0

@@ -133,7 +133,9 @@ class ParamStore:
         if not math.isfinite(v):
             raise ParamError(f"{p.name}: value must be finite")
         if not (p.min <= v <= p.max):      # first: 1e39 does not fit a REAL32, 1e20 no INT32
-            shown = int(v) if p.type == INT32 and v == int(v) else v
+            # as a person wrote it: a float32 from the wire has 7 significant digits (-11.0762,
+            # not -11.076199531555176)
+            shown = int(v) if p.type == INT32 and v == int(v) else f"{v:.7g}"
             raise ParamError(f"{p.name}: {shown} outside [{p.min:g}, {p.max:g}] {p.unit}".rstrip())
         if p.type == INT32:
             if v != int(v):

@@ -23,6 +23,24 @@ import os
 import numpy as np
 
 INDEX_NAMES = ("IAE", "ISE", "ITAE", "ITSE")
+# the error's unit in each group (attitude in rad, positions in m) and each index's, t in s
+ERROR_UNIT = {"attitude": "rad", "attitude_filtered": "rad", "altitude": "m", "translation": "m"}
+_INDEX_POWERS = {"IAE": (1, 1), "ISE": (2, 1), "ITAE": (1, 2), "ITSE": (2, 2)}
+
+
+def index_unit(group: str, index: str) -> str:
+    """The unit of an error index: unit(group) ^ p s ^ q (IAE rad s, ISE m^2 s, ITAE m s^2, ITSE m^2 s^2)."""
+    pe, pt = _INDEX_POWERS[index]
+    u = ERROR_UNIT[group]
+    return f"{u}{'^2' if pe == 2 else ''} s{'^2' if pt == 2 else ''}"
+
+
+def metric_unit(metric: str) -> str:
+    """The unit of a campaign metric: GROUP_INDEX (attitude_ISE) or energy."""
+    if metric == "energy":
+        return ENERGY_UNIT
+    group, _, index = metric.rpartition("_")
+    return index_unit(group, index)
 
 
 def _trapz(y, t):

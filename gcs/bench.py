@@ -18,7 +18,8 @@ import subprocess
 import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from fc.common.files import configs_dir
+
 
 
 def _env():
@@ -71,7 +72,7 @@ def per_step_costs(n=5000):
     from sitl.dynamics import rk4_k
     from sitl.wind import DrydenGust
     from gcs.trajectories import Circle, mission_items
-    cfg = load(os.path.join(ROOT, "configs", "sitl.yaml"))
+    cfg = load(os.path.join(configs_dir(), "sitl.yaml"))
     mav, sink = hil.make_mav(1, 25)
     rx, _ = hil.make_mav(1, 1)
     codec = hilcodec.Codec(1, 25)
@@ -107,7 +108,7 @@ def per_step_costs(n=5000):
 
 def _circle():
     from gcs.experiment import load_config
-    return load_config(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"))
+    return load_config(os.path.join(configs_dir(), "experiments", "paper_circle.yaml"))
 
 
 def inprocess(durations, repeat=3):
@@ -141,7 +142,7 @@ def campaign_case(runs, duration, out_dir, workers=1):
     os.makedirs(d)
     cfg = os.path.join(d, "bench.yaml")
     with open(cfg, "w") as f:
-        yaml.safe_dump({"experiment": os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"),
+        yaml.safe_dump({"experiment": os.path.join(configs_dir(), "experiments", "paper_circle.yaml"),
                         "seeds": list(range(1, runs + 1)), "controllers": ["ISMC"], "duration": duration}, f)
     t = time.perf_counter()
     r = run_campaign(cfg, d, workers=workers, log=lambda s: None)
@@ -172,7 +173,7 @@ def lockstep(duration, out_dir, tag="bench"):
     from gcs.experiment import load_config
     from gcs.launcher import Pair
     from gcs.trajectories import mission_items
-    cfg = load_config(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"))
+    cfg = load_config(os.path.join(configs_dir(), "experiments", "paper_circle.yaml"))
     tlog = os.path.join(out_dir, f"{tag}.tlog")
     pair = Pair(sitl_config=cfg["sitl_path"], truth=os.path.join(out_dir, f"{tag}.truth.npy"))
     c = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=tlog, peer=pair.gcs_peer)

@@ -10,6 +10,9 @@ import numpy as np
 
 from fc.common.files import write_atomic
 
+from . import markdown as md
+from .analysis import metric_unit
+
 GROUPS = ("attitude", "altitude", "translation")
 INDICES = ("IAE", "ISE", "ITAE", "ITSE")
 METRICS = tuple(f"{g}_{k}" for g in GROUPS for k in INDICES) + ("energy",)
@@ -86,13 +89,13 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
     for pt, ctrls in an["points"].items():
         if len(an["points"]) > 1:
             lines += [f"## Grid point {pt}", ""]
-        lines += ["| Controller | metric | mean [95 % CI] | median | std |", "|---|---|---|---|---|"]
+        lines += md.header("Controller", "metric", "unit", "mean [95 % CI]", "median", "std")
         for c, ms in ctrls.items():
             for m in ("attitude_ISE", "altitude_ISE", "translation_ISE", "attitude_IAE", "altitude_IAE",
                       "translation_IAE", "energy"):
                 v = ms[m]
-                lines.append(f"| {c} | {m} | {_f(v['mean'])} [{_f(v['ci95'][0])}, {_f(v['ci95'][1])}] | "
-                             f"{_f(v['median'])} | {_f(v['std'])} |")
+                lines.append(md.row(c, m, metric_unit(m), f"{_f(v['mean'])} [{_f(v['ci95'][0])}, {_f(v['ci95'][1])}]",
+                                    _f(v["median"]), _f(v["std"])))
         lines.append("")
     lines += ["## The paper's claims", ""]
     if claims_note:
@@ -109,8 +112,8 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
             vs = "; ".join(f"vs {c['b']}: {_f(c['median_difference'])}, r {c.get('rank_biserial', 0):+.2f}, "
                            f"p {_f(c['p_holm'])}" for c in cl["vs"])
             pt = f" [{cl['point']}]" if len(an["points"]) > 1 else ""
-            lines.append(f"| {cl['text']} ({cl['metric']}){pt} | {cl['source']} | {paper} | {ours} | {vs} | "
-                         f"**{cl['verdict']}** |")
+            lines.append(md.row(f"{cl['text']} ({cl['metric']}, {metric_unit(cl['metric'])}){pt}", cl["source"],
+                                paper, ours, vs, f"**{cl['verdict']}**"))
         lines.append("")
     if checks:
         lines += ["## The same runs over MAVLink", "",
@@ -128,11 +131,11 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
     lines += ["## Files", "", "- `runs.parquet`, `runs.jsonl`: one row per run (pandas: "
               "`pd.read_parquet('runs.parquet')`)", "- `campaign.json`: the statistics, comparisons and claims",
               "- `campaign_boxplots.png`: the distributions over the seeds", ""]
-    md = os.path.join(out_dir, "campaign.md")
-    write_atomic(md, ("\n".join(lines) + "\n").encode(), fsync=False)
+    path = os.path.join(out_dir, "campaign.md")
+    write_atomic(path, ("\n".join(lines) + "\n").encode(), fsync=False)
     png = os.path.join(out_dir, "campaign_boxplots.png")
     boxplots(runs, s, png)
-    return [md, png]
+    return [path, png]
 
 
 def boxplots(runs, s, path):
@@ -148,7 +151,9 @@ def boxplots(runs, s, path):
         for j, m in enumerate(ms):
             ax = axs[i][j]
             data = [[r[m] for r in runs if r["point"] == pt and r["controller"] == c] for c in s["controllers"]]
-            bp = ax.boxplot(data, showmeans=True, patch_artist=True)
+            bp = ax.boxplot(data, showmeans=True, patch_artist=True,
+                            medianprops={"color": "black", "lw": 1.6},       # seen on a box of any colour
+                            meanprops={"marker": "^", "markerfacecolor": "white", "markeredgecolor": "black"})
             ax.set_xticks(range(1, len(s["controllers"]) + 1), s["controllers"])
             for patch, c in zip(bp["boxes"], s["controllers"]):
                 patch.set_facecolor(sty(c).get("color", "tab:blue"))
@@ -157,6 +162,7 @@ def boxplots(runs, s, path):
                 ax.plot(np.full(len(d), k + 1) + np.linspace(-0.12, 0.12, len(d)), d, ".", ms=3,
                         color=sty(c).get("color", "k"))
             ax.set_title(f"{m}" + (f" [{pt}]" if len(pts) > 1 else ""), fontsize=10)
+            ax.set_ylabel(metric_unit(m), fontsize=9)
             ax.set_yscale("log")
     fig.suptitle(f"{s['name']}: {len(s['seeds'])} gust seeds, {s['duration']:g} s runs "
                  "(box: quartiles, line: median, triangle: mean)", fontsize=11)

@@ -98,8 +98,15 @@ def lines(c: dict) -> list:
     for g in c["gains"]:
         out.append(f"  {who(g['loops'])}: {_one(g)}")
     for g in c["outer"]:
-        tag = "" if g["stable"] else " UNSTABLE"
-        out.append(f"  outer {'/'.join(g['loops'])} (outside the LMI, as in the paper){tag}: {_one(g)}")
+        name = f"outer {'/'.join(g['loops'])}"
+        if not g["stable"]:
+            out.append(f"  {name}: k = ({g['k1']:.6g}, {g['k2']:.6g}) UNSTABLE: refused")
+        elif g["certified"]:
+            out.append(f"  {name} (needs only stability; also {_one(g)})")
+        else:
+            out.append(f"  {name}: k = ({g['k1']:.6g}, {g['k2']:.6g}) stable, which is what an outer loop needs "
+                       f"(outside the LMI, as in the paper); not certified at this alpha: "
+                       f"{g.get('why_not') or g['status']}")
     return out
 
 

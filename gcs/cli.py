@@ -98,7 +98,8 @@ def cmd_synth(a) -> int:
                 P = r["P"]
                 norm = (f" (normalised {r['k1_normalised']:.6g}, {r['k2_normalised']:.6g})"
                         if "k1_normalised" in r else "")
-                print(f"  {label:9s} k1 = {r['k1']:.6g}  k2 = {r['k2']:.6g}{norm}  "
+                verdict = "CERTIFIED  " if a.verify else ""
+                print(f"  {label:9s} {verdict}k1 = {r['k1']:.6g}  k2 = {r['k2']:.6g}{norm}  "
                       f"P = [[{P[0][0]:.4g}, {P[0][1]:.4g}], [{P[1][0]:.4g}, {P[1][1]:.4g}]]  "
                       f"max eig W = {r['max_eig_W']:.3g}  margin t = {r['margin']:.3g} "
                       f"(t/eps = {r['margin_rel']:.3g})  ||x||^2 <= {r['ultimate_bound_sq']:.4g}  "
@@ -115,7 +116,13 @@ def cmd_synth(a) -> int:
                "at every alpha, eps > 0; try a smaller alpha or a larger eps)")
         print(f"gcs synth: {msg}", file=sys.stderr)
         return 1
+    if a.verify and not a.json:
+        print(f"gcs synth: k = ({a.verify[0]:g}, {a.verify[1]:g}) certified by (34) at alpha = {alpha:g}, "
+              f"eps = {eps:g}")
     return 0
+
+
+ANALYZE_SLACK = 0.05      # s: the last telemetry sample may fall this short of the mission's end
 
 
 def cmd_analyze(a) -> int:
@@ -135,6 +142,16 @@ def cmd_analyze(a) -> int:
         if duration is None:
             source = "the whole log (it does not say where its mission ends)"
     res = {"log": a.log, "duration": duration, "duration_from": source, **analyze(log, duration)}
+    # a log cut short (a killed run, a copy in progress) or a --duration beyond the log: the
+    # indices cover less than was asked, which a script must not take for the mission's
+    res["complete"] = duration is None or res["mission_time"] >= duration - ANALYZE_SLACK
+    short = None
+    if not res["complete"]:
+        short = (f"the log ends at {res['mission_time']:.2f} s of mission time, but "
+                 + (f"--duration asks for {duration:g} s" if source == "--duration" else
+                    f"its mission is {duration:g} s long (the FC's t_end)")
+                 + f": the indices cover [0, {res['mission_time']:.2f}] s only")
+        res["warning"] = short
     if a.json:
         print(json.dumps(_clean(res), indent=2))
     else:
@@ -142,11 +159,16 @@ def cmd_analyze(a) -> int:
         for grp in ("attitude", "altitude", "translation"):
             r = res.get(grp)
             if r:
-                print(f"  {grp:12s} " + "  ".join(f"{k} {r[k]:.5g}" for k in ("IAE", "ISE", "ITAE", "ITSE")))
+                from .analysis import index_unit
+                print(f"  {grp:12s} " + "  ".join(f"{k} {r[k]:.5g} {index_unit(grp, k)}"
+                                                  for k in ("IAE", "ISE", "ITAE", "ITSE")))
         if res.get("energy") is not None:
             from .analysis import ENERGY_UNIT
             print(f"  energy       {res['energy']:.5g} {ENERGY_UNIT} (eq. 71: the FC's 1 kHz integral), "
                   f"{res['energy_sampled']:.5g} from the telemetry samples")
+    if short:
+        print(f"gcs analyze: WARNING: {short} (exit 1)", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -300,7 +322,21 @@ def cmd_launch(a) -> int:
     if not (math.isfinite(a.speed) and a.speed > 0):
         print(f"gcs launch: --speed must be a number > 0, got {a.speed}", file=sys.stderr)
         return 2
-    pair = Pair(gcs=a.gcs, hil_port=a.hil_port, storage=a.storage or "default", sitl_config=a.config,
+    import socket
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.bind(("127.0.0.1", a.hil_port))
+    except OSError as e:
+        print(f"gcs launch: UDP port {a.hil_port} (the HIL link) cannot be used: {e.strerror} (another "
+              "`gcs launch` or `fcu` running? stop it, or give this one another: --hil-port N)", file=sys.stderr)
+        return 1
+    finally:
+        probe.close()
+    from fc.cli import default_storage
+    storage = a.storage or default_storage(1)
+    print(f"gcs launch: parameters kept in {storage}" + ("" if a.storage else " (--storage FILE to choose)"),
+          flush=True)
+    pair = Pair(gcs=a.gcs, hil_port=a.hil_port, storage=storage, sitl_config=a.config,
                 link_timeout=30, realtime=not a.fast, speed=a.speed, fc_out=None, sitl_out=None,
                 signing_key=a.signing_key)
     print(f"gcs launch: fc sends its GCS link to {a.gcs} (point QGroundControl or "
@@ -319,7 +355,7 @@ def cmd_launch(a) -> int:
         code = pair.exited()[1]
         print(f"gcs launch: a process exited (code {code}); stopping the other", file=sys.stderr)
     except KeyboardInterrupt:
-        pass
+        code = 130                  # interrupted: the convention of every command
     finally:
         pair.stop()
     print("gcs launch: stopped", flush=True)
@@ -430,7 +466,9 @@ def main(argv=None) -> int:
     be.add_argument("--out", default=None, help="where the bench logs go (default: a temp dir)")
     be.add_argument("--log", default=None, help="also time `gcs analyze` on this log")
     be.set_defaults(func=lambda a: __import__("gcs.bench", fromlist=["main"]).main(a))
-    a = ap.parse_args(argv)
+    a, extra = ap.parse_known_args(argv)
+    if extra:       # said by the subcommand, with its own usage (a typo in its flag: --durtion)
+        sub.choices[a.cmd].error(f"unrecognized arguments: {' '.join(extra)}")
     if a.cmd == "synth":
         for name in ("delta", "gain_cap", "x0", "mass"):
             v = getattr(a, name)

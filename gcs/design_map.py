@@ -15,12 +15,11 @@ import time
 
 import numpy as np
 
-from fc.common.files import write_atomic
+from fc.common.files import configs_dir, write_atomic
 
 from . import lmi
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-DEFAULT_GAINS = os.path.join(ROOT, "configs", "gains", "table2.yaml")
+DEFAULT_GAINS = os.path.join(configs_dir(), "gains", "table2.yaml")
 PAPER_POINT = (0.89, 0.05)
 
 
@@ -113,7 +112,7 @@ def figure(m, path):
         if bad.any():
             aa, ee = np.meshgrid(A, E)
             ax.plot(aa[bad], ee[bad], "x", color="tab:red", ms=5, label="not certified")
-            ax.legend(loc="lower right", fontsize=8)
+            ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.1), fontsize=8, frameon=False)   # below: off the data
         ax.plot(*PAPER_POINT, "*", color="w", mec="k", ms=14)
         ax.annotate(" paper (0.89, 0.05)", PAPER_POINT, fontsize=8)
         ax.set_yscale("log")
@@ -149,7 +148,7 @@ def figure(m, path):
         else:
             axs[1, 1].plot([], [], color=f"C{i}", ls="--",
                            label=f"{n} ({gg['k1']:g}, {gg['k2']:g}): alpha < {a_max:.3g}")
-    axs[1, 1].legend(loc="upper right", fontsize=7)
+    axs[1, 1].legend(loc="upper left", bbox_to_anchor=(0.0, -0.1), fontsize=7, frameon=False)
     fig.suptitle("Proposition 2 over alpha and eps: " + m["objective"], fontsize=11)
     fig.savefig(path, dpi=110)
     plt.close(fig)

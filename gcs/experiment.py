@@ -127,8 +127,16 @@ def load_config(path: str) -> dict:
     files = g.get("file", [])
     files = [files] if isinstance(files, str) else list(files)
     out["gains_paths"] = [rel(f) for f in files]
+    from fc.params import ParamError, ParamStore
     for f in out["gains_paths"]:          # later files add to / override earlier ones
-        for k, v in _load_yaml(f).items():
+        content = _load_yaml(f)
+        try:                              # each file's own values, checked against the file
+            check = ParamStore()
+            for k, v in gains_to_params(content).items():
+                check.set(k, v)
+        except (ParamError, TypeError, ValueError) as e:
+            raise ConfigError(f"gain file {f}: {e}") from None
+        for k, v in content.items():
             if isinstance(v, dict):
                 gains.setdefault(k, {}).update(v)
             else:
@@ -141,7 +149,6 @@ def load_config(path: str) -> dict:
         out["params"] = {**gains_to_params(gains), **{str(k): float(v) for k, v in params.items()}}
     except (TypeError, ValueError, KeyError) as e:
         raise ConfigError(f"{path}: bad gains or params: {e}") from None
-    from fc.params import ParamError, ParamStore
     store = ParamStore()
     for k, v in out["params"].items():
         try:
@@ -245,9 +252,18 @@ def start_run(cfg, ctrl: str, out_dir: str, seed: int, log=print):
     return pair, client
 
 
+ETA_AFTER = 3.0             # s of flight wall time before the run's end is estimated and said
+RUN_OVERHEAD = 10.0         # s a run takes besides its flight (processes, parameters, the log)
+
+
+def _span(s: float) -> str:
+    return f"{s:.0f} s" if s < 90 else f"{s / 60:.0f} min"
+
+
 def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
-            items=None, phases=None, started=None) -> dict:
-    """One controller's run through three processes. Returns its summary dict."""
+            items=None, phases=None, started=None, runs_after: int = 0) -> dict:
+    """One controller's run through three processes. Returns its summary dict. runs_after: how
+    many runs follow it (for the estimate of the experiment's end, said early)."""
     from .trajectories import mission_items
     tr = cfg["trajectory"]
     if items is None:
@@ -300,6 +316,7 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
         phases.done("mission upload")
         t_fly = time.monotonic()
         last_t, next_report = -1.0, 0.1 * duration
+        eta_said = False
         while True:
             m = client.recv(["DEBUG_FLOAT_ARRAY"], timeout=10.0, cond=lambda m: m.name == "CTRL",
                             linger=0.02)
@@ -307,9 +324,17 @@ def fly_one(cfg, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
                 alive()
                 raise ExperimentError(f"{ctrl}: telemetry stopped at mission time {last_t:.2f} s")
             last_t = m.data[0]
+            w = time.monotonic() - t_fly
+            rtf = last_t / max(w, 1e-9)
+            if not eta_said and w >= ETA_AFTER and last_t > 0 and last_t < 0.5 * duration:
+                eta_said = True         # how long it will take, early (a busy machine is slower)
+                left = (duration - last_t) / rtf
+                log(f"gcs: {ctrl}: flying at {rtf:.1f}x real time: this run ends in about {_span(left)}"
+                    + (f", the experiment in about {_span(left + runs_after * (duration / rtf + RUN_OVERHEAD))}"
+                       if runs_after else ""))
             if last_t >= next_report - 1e-6:
-                w = time.monotonic() - t_fly
-                log(f"gcs: {ctrl}: t = {last_t:6.1f} / {duration:g} s  ({last_t / max(w, 1e-9):.2f}x real time)")
+                log(f"gcs: {ctrl}: t = {last_t:6.1f} / {duration:g} s  ({rtf:.2f}x real time, "
+                    f"about {_span(max(0.0, duration - last_t) / max(rtf, 1e-9))} left)")
                 next_report += 0.1 * duration
             if last_t >= duration - 1e-6:
                 break
@@ -378,7 +403,7 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
     for i, c in enumerate(ctrls):
         try:
             results[c] = fly_one(cfg, c, out_dir, duration, seed, log, phases=phases,
-                                 started=first if i == 0 else None)
+                                 started=first if i == 0 else None, runs_after=len(ctrls) - 1 - i)
         except GcsError as e:
             raise ExperimentError(f"{c}: {e}") from None
     from . import report

@@ -11,6 +11,7 @@ interval with its min-max band, beside a 40 ms window at full rate.
 """
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -22,6 +23,33 @@ INPUTS = (("u_z", "$u_z$ (N)"), ("tau_phi", "$\\tau_\\phi$ (N m)"), ("tau_theta"
           ("tau_psi", "$\\tau_\\psi$ (N m)"))
 SUBS = (("z", "z"), ("phi", "\\phi"), ("theta", "\\theta"), ("psi", "\\psi"))
 ZOOM = 0.040            # s of full-rate data in the right-hand panels
+START_S = 1.0           # s: the first steps from the start's offset set no scale (said when off it)
+ATT_MIN_SPAN = 0.02     # rad: the smallest span of an attitude axis
+
+
+def min_span(ax, span):
+    """Widen ax's y-limits about their middle to at least span (constant data stays a line)."""
+    y0, y1 = ax.get_ylim()
+    if y1 - y0 < span:
+        mid = 0.5 * (y0 + y1)
+        ax.set_ylim(mid - span / 2, mid + span / 2)
+
+
+def axes_record(fig) -> list:
+    """What each 2D axes of fig shows: its limits and each line's data (for the tests)."""
+    out = []
+    for a in fig.axes:
+        if a.name != "rectilinear":
+            continue
+        lines = [(np.asarray(ln.get_xdata(), float), np.asarray(ln.get_ydata(), float)) for ln in a.get_lines()]
+        for col in a.collections:           # the min-max bands (fill_between), not the shaded spans
+            if type(col).__name__ in ("PolyCollection", "FillBetweenPolyCollection"):
+                for path in col.get_paths():
+                    v = np.asarray(path.vertices, float)
+                    if len(v):
+                        lines.append((v[:, 0], v[:, 1]))
+        out.append({"ylim": a.get_ylim(), "xlim": a.get_xlim(), "ylabel": a.get_ylabel(), "lines": lines})
+    return out
 
 
 def sty(c, **over):
@@ -141,6 +169,8 @@ def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
         p = os.path.join(out_dir, name)
         fig.subplots_adjust(**{"left": 0.08, "right": 0.98, "top": 0.93, "bottom": 0.08, "hspace": 0.25,
                                "wspace": 0.22, **margins})
+        if plotted is not None:
+            P.setdefault("axes", {})[name] = axes_record(fig)
         fig.savefig(p, dpi=110, pil_kwargs={"compress_level": 1})
         plt.close(fig)
         written.append(p)
@@ -200,9 +230,10 @@ def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
                 ax[i, j].plot(ta[sel], L["att"][sel, i], color=col, ls="-", lw=0.9, label=c if (i, j) == (0, 0) else None)
                 ax[i, j].plot(ta[sel], L["att_ref"][sel, i], color=col, ls="--", lw=0.7, alpha=0.7)
     for i, n in enumerate(("\\phi", "\\theta", "\\psi")):
-        ax[i, 0].set_ylabel(f"${n}$ (rad)")
         for j in range(2):
+            ax[i, j].set_ylabel(f"${n}$ (rad)")
             ax[i, j].grid(alpha=0.3)
+            min_span(ax[i, j], ATT_MIN_SPAN)    # float noise (1e-8 rad) drawn as a flat line
         _shade(ax[i, 0], win)
     ax[0, 0].legend(fontsize=8)
     ax[0, 0].set_title(title("attitude", "Attitude (solid) and the outer loop's command (dashed); "
@@ -211,20 +242,23 @@ def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
     for j in range(2):
         ax[2, j].set_xlabel("t (s)")
     ax[2, 0].set_xlim(0, T)
-    save(fig, "attitude.png", left=0.085, wspace=0.15)
+    save(fig, "attitude.png", left=0.085, wspace=0.3)
 
     # Fig. 6: 3D paths
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(111, projection="3d")
-    ref_done = False
-    for c, L in logs.items():
+    if logs:
+        L = next(iter(logs.values()))
+        m = mission(L["pos_t"])
+        r = L["ref"][m]
+        ax.plot(r[:, 0], r[:, 1], r[:, 2], "k--", lw=0.8, label="reference", zorder=10)
+    n = len(logs)
+    for k, (c, L) in enumerate(logs.items()):
         m = mission(L["pos_t"])
         p = L["pos"][m]
-        ax.plot(p[:, 0], p[:, 1], p[:, 2], **sty(c, lw=1.0, label=c))
-        if not ref_done:
-            r = L["ref"][m]
-            ax.plot(r[:, 0], r[:, 1], r[:, 2], "k--", lw=0.8, label="reference")
-            ref_done = True
+        # the first drawn widest: where paths coincide (the gust lap), each stays visible
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], **sty(c, lw=0.8 + 1.6 * (n - 1 - k) / max(n - 1, 1),
+                                                 alpha=0.85, label=c))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -278,9 +312,34 @@ def _fast_figure(plt, save, name, rows, series, T, win, z0, what, out):
             out.setdefault(c, {})[key] = {"envelope": ev, "zoom_t": t[zm], "zoom": y[zm]}
     for i, (key, label) in enumerate(rows):
         ax[i, 0].set_ylabel(label)
+        ax[i, 1].set_ylabel(label)
         _shade(ax[i, 0], win)
         for j in range(2):
             ax[i, j].grid(alpha=0.3)
+        # the scale of the flight, not of its first steps (the PD's 250 N m at t = 0 would make
+        # the +-3.5 N m of the rest a flat line): limits from t >= START_S, the start's peak said
+        lo, hi, peak = math.inf, -math.inf, None
+        for c, (t, ys) in series.items():
+            y = ys[key]
+            if y is None or not np.isfinite(y).any():
+                continue
+            late = t >= min(START_S, T / 4)
+            if late.any():
+                lo, hi = min(lo, np.nanmin(y[late])), max(hi, np.nanmax(y[late]))
+            early = ~late & np.isfinite(y)
+            if early.any():
+                j = int(np.argmax(np.abs(np.where(early, y, 0.0))))
+                if peak is None or abs(y[j]) > abs(peak[1]):
+                    peak = (t[j], y[j], c)
+        if math.isfinite(lo):
+            pad = 0.08 * max(hi - lo, 1e-9)
+            ax[i, 0].set_ylim(lo - pad, hi + pad)
+            min_span(ax[i, 0], 1e-3)
+            y0, y1 = ax[i, 0].get_ylim()
+            if peak is not None and not y0 <= peak[1] <= y1:
+                ax[i, 0].text(0.01, 0.95, f"off scale before {START_S:g} s: {peak[2]} {peak[1]:.3g} at "
+                              f"t = {peak[0]:.3f} s", transform=ax[i, 0].transAxes, fontsize=7, va="top")
+            out.setdefault("_ylim", {})[key] = ax[i, 0].get_ylim()
     ax[0, 0].legend(fontsize=8, loc="upper right")
     ms = f"{every * 1e3:.0f} ms" if every else "each interval"
     ax[0, 0].set_title(f"{what}: the mean over every {ms} (line) and its min-max (band)", fontsize=10)
@@ -334,6 +393,7 @@ def sliding(plt, save, cfg, summary, logs, truths, T, win, z0, out):
             a.set_ylim(-lim, lim)       # the band's scale; the reaching phase may leave the plot
             zm = (t >= z0) & (t < z0 + ZOOM)
             b.step(t[zm], y[zm], where="post", color=col, lw=0.9)
+            b.set_ylabel(f"${tex}$ ({getattr(L, 'SIGMA_UNIT', {}).get('z' if sub == 'z' else 'angle', '')})", fontsize=9)
             for x in (a, b):
                 if band:
                     x.axhspan(-band, band, color="0.85", zorder=0)

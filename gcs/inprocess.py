@@ -17,7 +17,6 @@ the same from a kept truth log); gcs/campaign.py runs many on Dask.
 from __future__ import annotations
 
 import math
-import os
 import time
 
 import numpy as np
@@ -173,8 +172,7 @@ def warm() -> float:
     from fc import node  # noqa: F401  (the FC's exchange kernel and the HIL codec's, on import)
     from gcs.trajectories import Circle, mission_items
     from sitl.config import load
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    cfg = load(os.path.join(root, "configs", "sitl.yaml"))
+    cfg = load(None)            # the built-in vehicle: configs/sitl.yaml's (tested equal)
     simulate(cfg, {}, mission_items(Circle(), 1.0, 0.1, 10, 1), 0.01)
     return time.perf_counter() - t
 

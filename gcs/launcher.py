@@ -26,6 +26,7 @@ def env() -> dict:
     return e
 
 
+COMMAND = {"fc": "fcu", "sitl": "sitl"}     # the processes by the names of their commands
 _GIVEN = set()      # ports this process has handed out: never twice (two pairs started together)
 
 
@@ -167,7 +168,7 @@ class Pair:
             f = self.files.get(name)
             if f is not None:
                 f.flush()
-            raise LaunchError(f"{name} exited with code {code}:\n{_tail(f.name) if f else ''}")
+            raise LaunchError(f"{COMMAND[name]} exited with code {code}:\n{_tail(f.name) if f else ''}")
 
     def stop(self, timeout: float = 10.0) -> dict:
         """SIGINT to both (the simulator first); wait; kill what does not stop. Exit codes."""
@@ -179,7 +180,7 @@ class Pair:
             try:
                 codes[name] = p.wait(timeout)
             except subprocess.TimeoutExpired:
-                self.log(f"gcs: {name} did not stop within {timeout:g} s; killing it")
+                self.log(f"gcs: {COMMAND[name]} did not stop within {timeout:g} s; killing it")
                 p.kill()
                 codes[name] = p.wait()
         for f in self.files.values():

@@ -2,6 +2,8 @@
 promise (gcs/promise.py) checked against the run, from its truth log and the in-process replay."""
 from __future__ import annotations
 
+from . import markdown as md
+
 
 def _fmt(v):
     from .report import _fmt as f
@@ -63,12 +65,12 @@ def certificate_section(summary) -> list:
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c, p in rows:
         if "loops" not in p:
-            out.append(f"| {c} | - | | {p.get('why_not')} | | | | | | | | | |")
+            out.append(md.row(c, "-", "", p.get("why_not"), *[""] * 9))
             continue
         for loop, v in p["loops"].items():
             k = f"({v['k1']:.4g}, {v['k2']:.4g})"
             if "held" not in v:
-                out.append(f"| {c} | {loop} | {k} | no promise: {v.get('why_not')} | | | | | | | | | |")
+                out.append(md.row(c, loop, k, f"no promise: {v.get('why_not')}", *[""] * 9))
                 continue
             g = v.get("gust") or {}
             gh = {True: "yes", False: "**no**", None: "n/a"}[g.get("held")] if g else "n/a"

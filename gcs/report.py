@@ -9,6 +9,7 @@ import numpy as np
 from fc.common.files import write_atomic
 
 from . import analysis, promise_report
+from . import markdown as md
 
 PAPER = {
     "table3": {"title": "Table 3, attitude (e_phi, e_theta, e_psi)", "group": "attitude",
@@ -184,7 +185,9 @@ def open_constants(cfg) -> list:
     return [
         ("Coriolis term C(eta, eta') of eq. (2)", "C = 0 (treated as uncertainty by the paper)"),
         ("Ground contact", "vehicle rests at z = 0 until its thrust exceeds its weight"),
-        ("Actuator limits", f"thrust in [{s.vehicle.thrust_min:g}, {s.vehicle.thrust_max:g}] N, torques unlimited"),
+        ("Actuator limits", f"thrust in [{s.vehicle.thrust_min:g}, {s.vehicle.thrust_max:g}] N, torques within "
+                            + ("no limit" if math.isinf(s.vehicle.torque_max) else f"+-{s.vehicle.torque_max:g} N m")
+                            + " (the simulator's; the paper sets none)"),
         ("Gust seed", f"{cfg['seed']}"),
         ("Trajectory", ", ".join(f"{k} = {v}" for k, v in tr.items())),
         ("Yaw reference", f"{tr.get('yaw', 0.0)} rad"),
@@ -242,10 +245,10 @@ def write_report(cfg, summary, out_dir, log=print):
     tables = cfg.get("tables") or {}
     for key in ("attitude", "altitude", "translation"):
         pk = tables.get(key)
-        lines.append(f"## {key.capitalize()} error indices (eq. 70)")
+        lines.append(f"## {key.capitalize()} error indices (eq. 70), e in {analysis.ERROR_UNIT[key]}")
         lines.append("")
-        lines.append("| Controller | IAE | ISE | ITAE | ITSE | paper IAE | paper ISE | paper ITAE | paper ITSE |")
-        lines.append("|---|---|---|---|---|---|---|---|---|")
+        units = [f"{k} ({analysis.index_unit(key, k)})" for k in analysis.INDEX_NAMES]
+        lines += md.header("Controller", *units, *(f"paper {u}" for u in units))
         prow = PAPER[pk]["rows"] if pk in PAPER else {}
         for c, r in C.items():
             v = r.get(key) or {}
@@ -257,8 +260,8 @@ def write_report(cfg, summary, out_dir, log=print):
         lines.append("")
     if any(r.get("attitude_filtered") for r in C.values()):
         lines += ["Attitude against the command-filtered reference that the attitude loops track "
-                  "(our implementation detail, not a paper table):", "",
-                  "| Controller | IAE | ISE | ITAE | ITSE |", "|---|---|---|---|---|"]
+                  "(our implementation detail, not a paper table):", ""]
+        lines += md.header("Controller", *(f"{k} ({analysis.index_unit('attitude', k)})" for k in analysis.INDEX_NAMES))
         for c, r in C.items():
             v = r.get("attitude_filtered") or {}
             lines.append(f"| {c} | " + " | ".join(_fmt(v.get(k)) for k in analysis.INDEX_NAMES) + " |")
@@ -289,13 +292,17 @@ def write_report(cfg, summary, out_dir, log=print):
     lines += ["", "\"Calm\": after the 10 s climb, outside the gust window and the 10 s after it.", ""]
     sl = [(c, r["checks"]["sliding"]) for c, r in C.items() if "sliding" in r["checks"]]
     if sl:
-        lines += ["### Sliding variables", "",
-                  "| Controller | subsystem | band | first inside (s) | share inside after | max after 10 s |",
-                  "|---|---|---|---|---|---|"]
+        lines += ["### Sliding variables", "", "Each law's sliding variable in its own unit (the band and the "
+                  "maximum in the same).", ""]
+        lines += md.header("Controller", "subsystem", "unit", "band", "first inside (s)", "share inside after",
+                           "max after 10 s")
+        from fc import laws
         for c, d in sl:
             for sub, v in d.items():
-                lines.append(f"| {c} | {sub} | {_fmt(v['tolerance'])} | {_fmt(v['reached_at'])} | "
-                             f"{v['share_within_after']:.3f} | {_fmt(v['max_abs_after_10s'])} |")
+                L = laws.law_for(laws.IDS[c], sub)
+                unit = getattr(L, "SIGMA_UNIT", {}).get("z" if sub == "z" else "angle", "")
+                lines.append(md.row(c, sub, unit, _fmt(v["tolerance"]), _fmt(v["reached_at"]),
+                                    f"{v['share_within_after']:.3f}", _fmt(v["max_abs_after_10s"])))
         lines.append("")
     ag = [(c, r["checks"]["adaptive_gain"]) for c, r in C.items() if "adaptive_gain" in r["checks"]]
     if ag:
@@ -308,9 +315,9 @@ def write_report(cfg, summary, out_dir, log=print):
     lines += promise_report.certificate_section(summary)
     lines += ["## What differs from the paper, and why", ""]
     lines += comparison_notes(summary, tables)
-    lines += ["", "## Constants the paper leaves open", "", "| What | Value used |", "|---|---|"]
+    lines += ["", "## Constants the paper leaves open", ""] + md.header("What", "Value used")
     for k, v in summary["open_constants"]:
-        lines.append(f"| {k} | {v} |")
+        lines.append(md.row(k, v))
     figs = [os.path.basename(p) for p in written if p.endswith(".png")]
     if figs:
         lines += ["", "## Figures", ""]

@@ -12,9 +12,12 @@ fi
 SUM="$(cksum < "$ROOT/pyproject.toml" | cut -d' ' -f1)"
 STAMP="$VENV/.installed-$SUM${EXTRAS:+-$EXTRAS}"
 if [ ! -f "$STAMP" ]; then
-  echo "installing the project${EXTRAS:+ with [$EXTRAS]} into $VENV"
+  echo "installing the project${EXTRAS:+ with [$EXTRAS]} and its dependencies into $VENV"
+  echo "(from PyPI: about 1 GB once installed${EXTRAS:+, 2.5 GB with the test tools}; minutes on a fresh machine; pip's lines follow)"
   "$VENV/bin/python" -m pip install --quiet --upgrade pip
-  "$VENV/bin/python" -m pip install --quiet -e "$ROOT${EXTRAS:+[$EXTRAS]}"
+  "$VENV/bin/python" -m pip install --progress-bar off -e "$ROOT${EXTRAS:+[$EXTRAS]}" \
+    | grep --line-buffered -E "^(Collecting|Installing|Successfully)" || true
+  "$VENV/bin/python" -c "import fc, gcs, sitl" || { echo "the install failed (see pip's lines above)"; exit 1; }
   touch "$STAMP" "$VENV/.installed-$SUM"
 fi
 export PATH="$VENV/bin:$PATH"

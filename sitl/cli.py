@@ -64,8 +64,11 @@ def main(argv=None) -> int:
         if not 0 <= a.from_port < 65536:
             raise ValueError(f"--from-port {a.from_port}: not a UDP port")
         link = UdpLink(a.fc, sysid=1, compid=25, local_port=a.from_port)
-    except (ValueError, OSError) as e:
+    except ValueError as e:
         print(f"sitl: --fc: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"sitl: {e.strerror or e} (--from-port)", file=sys.stderr)
         return 2
     sim = Simulator(cfg, seed=a.seed)
     truth = TruthLog(a.truth, every=a.truth_every, max_bytes=a.truth_max_mb * 2 ** 20,

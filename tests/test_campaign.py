@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from e2e_helpers import ROOT, env
+from markdown_check import table_problems
 
 
 def _tiny(tmp_path, name="tiny.yaml", **over):
@@ -76,7 +77,8 @@ def test_grid_points_and_run_names(tmp_path):
     assert names == ["REF_BW=10,alpha=0.89,eps=0.05", "REF_BW=20,alpha=0.89,eps=0.05"]
     assert d["points"][0]["overrides"]["Z_K1"] == pytest.approx(9.2658, abs=1e-3)
     assert len({r["id"] for r in d["runs"]}) == 2 and d["runs"][0]["energy"] != d["runs"][1]["energy"]
-    assert "Grid point" in (tmp_path / "g" / "campaign.md").read_text()
+    text = (tmp_path / "g" / "campaign.md").read_text()
+    assert "Grid point" in text and not table_problems(text), table_problems(text)
     for bad in ({"params": {"NOPE": [1]}}, {"params": {"REF_BW": [1e9]}}, {"synth": {"alpha": -1, "eps": 0.05}},
                 {"sweep": 1}):
         p = subprocess.run([sys.executable, "-m", "gcs", "campaign", _tiny(tmp_path, "bad.yaml", grid=bad),
@@ -185,7 +187,8 @@ def test_a_sample_re_flown_over_mavlink_agrees(tmp_path):
     (c,) = d["mavlink_check"]
     assert c["truth_bit_identical"] and c["energy_equal_to_float32"] and c["truth_rows"] == 3001
     assert c["indices_worst_relative_difference"] < 1e-12
-    assert "The same runs over MAVLink" in (tmp_path / "m" / "campaign.md").read_text()
+    text = (tmp_path / "m" / "campaign.md").read_text()
+    assert "The same runs over MAVLink" in text and not table_problems(text), table_problems(text)
     jobs = [{"id": f"{i:02d}", "point": "base", "controller": c, "seed": i} for c in "AB" for i in range(3)]
     assert [j["controller"] for j in sample(jobs, 3)] == ["A", "B", "A"] and len(sample(jobs, 99)) == 6
 
@@ -241,3 +244,17 @@ def test_a_campaign_on_a_dask_scheduler_and_its_workers(tmp_path):
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+def test_the_campaign_report_is_markdown_a_parser_reads_with_units(tmp_path):
+    """campaign.md's tables (statistics, the paper's claims) parse into rows of their header's
+    width, with a unit for every metric; the box plots have theirs on the y axis."""
+    from gcs.campaign import run_campaign
+    d = run_campaign(f"{ROOT}/configs/experiments/paper_circle.yaml", str(tmp_path / "c"), seeds=[1, 2, 3],
+                     controllers=["PD", "DSMC", "ISMC"], duration=4.0, wind_window=[0.5, 3.5], serial=True,
+                     log=lambda s: None)
+    assert d["claims"]
+    text = (tmp_path / "c" / "campaign.md").read_text()
+    assert not table_problems(text), table_problems(text)
+    assert "| PD | attitude_ISE | rad^2 s |" in text and "| energy | N^2 s + (N m)^2 s |" in text
+    assert "(altitude_ISE, m^2 s)" in text

@@ -36,3 +36,34 @@ def test_the_commands_are_no_shell_builtins_and_answer_help():
     readme = open(os.path.join(ROOT, "README.md")).read()
     documented = set(re.findall(r"^\| `([a-z][\w-]*)[ `]", readme, re.M))   # the command table
     assert documented <= set(names), documented
+
+
+def test_gcs_launch_says_where_its_parameters_are_stops_with_130_and_names_a_busy_port(tmp_path):
+    """Ctrl-C ends `gcs launch` with 130, as every command; a second one on the same HIL port says
+    which port and which option moves it, before starting anything; the parameter file is the
+    environment's own (not one every clone shares), and said."""
+    import signal
+    import time
+    from gcs.launcher import env, free_udp_port
+    hil, g = free_udp_port(), free_udp_port()
+    args = [sys.executable, "-m", "gcs", "launch", "--fast", "--hil-port", str(hil), "--gcs", f"udpout:127.0.0.1:{g}",
+            "--storage", str(tmp_path / "fc.json")]
+    p = subprocess.Popen(args, env=env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         start_new_session=True)
+    try:
+        end = time.monotonic() + 60
+        seen = ""
+        while "lockstep running" not in seen and time.monotonic() < end:
+            seen += p.stdout.readline()
+        assert "lockstep running" in seen, seen
+        assert f"parameters kept in {tmp_path / 'fc.json'}" in seen
+        second = subprocess.run(args, env=env(), capture_output=True, text=True, timeout=60)
+        assert second.returncode == 1 and f"UDP port {hil} (the HIL link)" in second.stderr
+        assert "--hil-port" in second.stderr, second.stderr
+        os.killpg(p.pid, signal.SIGINT)             # Ctrl-C in its terminal: the whole group
+        assert p.wait(timeout=30) == 130
+    finally:
+        if p.poll() is None:
+            p.kill()
+    from fc.cli import default_storage
+    assert default_storage(1).startswith(sys.prefix) and "fc-sysid1.json" in default_storage(1)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from e2e_helpers import env as _env, fly
+from markdown_check import table_problems
 
 DURATION = 25.0
 
@@ -33,7 +34,11 @@ def test_results_schema_and_finite(circle_run):
         assert r["simulated_seconds"] == DURATION and r["wall_seconds"] > 0
         assert math.isfinite(r["energy"])
         assert r["exit_codes"] == {"sitl": 0, "fc": 0}
-    assert (out / "report.md").exists()
+    report = (out / "report.md").read_text()
+    assert not table_problems(report), table_problems(report)        # every table parses whole
+    assert "torques within +-1000 N m" in report and "torques unlimited" not in report
+    assert "| Controller | IAE (m s) | ISE (m^2 s) | ITAE (m s^2) | ITSE (m^2 s^2) |" in report
+    assert "IAE (rad s)" in report and "kappa >= \\|\\|Y\\|\\|^2" in report
     for f in ("fig3_disturbances.png", "fig4_translation_errors.png", "fig5_attitude.png",
               "fig6_paths_3d.png", "control_inputs.png", "sliding_variables.png"):
         assert (out / f).stat().st_size > 10_000
@@ -227,6 +232,26 @@ def test_figures_draw_what_really_happened(circle_run):
         s = P["sliding_variables"][c]
         assert s["source"].startswith("1 kHz"), s["source"]
         assert s["z"]["band"] > 0 and s["z"]["ylim"] < 20 * s["z"]["band"]      # the band's scale
+    # every axes of every figure shows its data at their own scale: the lines (after the first
+    # second, whose start transient may be off the scale, and said) lie inside the limits, the
+    # limits are not a spike's or float noise's (at most 20 x the data's spread, unless that is
+    # below the axis' least span), and every axes has a y label
+    for name, axes in P["axes"].items():
+        for k, a in enumerate(axes):
+            y0, y1 = a["ylim"]
+            ys = [y[(x >= 1.0) & np.isfinite(y)] for x, y in a["lines"] if len(y) > 1]
+            ys = [y for y in ys if len(y)]
+            if not ys:
+                continue
+            allv = np.concatenate(ys)
+            inside = ((allv >= y0 - 1e-12) & (allv <= y1 + 1e-12)).mean()
+            spread = np.percentile(allv, 99.5) - np.percentile(allv, 0.5)
+            assert inside >= 0.995, (name, k, a["ylabel"], inside, (y0, y1))
+            assert (y1 - y0) <= max(20 * spread, 0.03), (name, k, a["ylabel"], (y0, y1), spread)
+            assert (y1 - y0) >= 1e-3 or spread > 1e-6, (name, k, a["ylabel"], (y0, y1))   # noise: a flat line
+            assert a["ylabel"], (name, k)
+    ci = P["control_inputs"]["_ylim"]
+    assert ci["tau_theta"][1] - ci["tau_theta"][0] < 20           # +-3.5 N m shown, not the 245 N m start
 
 
 def test_experiment_refuses_uncertified_gains_unless_forced(tmp_path):

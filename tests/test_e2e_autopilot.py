@@ -292,4 +292,4 @@ def test_gcs_launch_runs_a_pair_and_stops_it(tmp_path):
         c.close()
     assert p.returncode == 0
     assert "Ctrl-C stops both" in out and "gcs launch: stopped" in out
-    assert "fc: stopped" in out and "sitl: stopped" in out
+    assert "fcu: stopped" in out and "sitl: stopped" in out

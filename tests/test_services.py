@@ -55,7 +55,7 @@ def test_params_list_read_and_set(fc):
 def test_a_refused_set_says_why_and_answers_with_the_value_in_force(fc):
     fc.send(fc.gs.param_set_encode(1, 1, b"Z_K1", -1.0, R.MAV_PARAM_TYPE_REAL32))
     out = fc.new()
-    assert fc.texts(out) == ["Refused: Z_K1: -1.0 outside [0, 10000] 1/s^2"]
+    assert fc.texts(out) == ["Refused: Z_K1: -1 outside [0, 10000] 1/s^2"]
     assert out[-1].get_type() == "PARAM_VALUE" and out[-1].param_value == f32(11.0762)
     fc.send(fc.gs.param_set_encode(1, 1, b"NOPE", 1.0, R.MAV_PARAM_TYPE_REAL32))
     assert fc.texts(fc.new()) == ["PARAM_SET: unknown parameter NOPE"]

@@ -19,6 +19,10 @@ import stat
 import tempfile
 
 
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
 class FileError(OSError):
     """A path that is not a file this suite reads or writes (message says why)."""
 
@@ -35,9 +39,9 @@ def _kind(mode: int) -> str:
     return "not a regular file"
 
 
-def _open_checked(path: str, flags: int, what: str) -> int:
+def _open_checked(path: str, flags: int, what: str, mode: int = 0o666) -> int:
     try:
-        fd = os.open(path, flags | os.O_NONBLOCK)
+        fd = os.open(path, flags | os.O_NONBLOCK, mode)
     except IsADirectoryError:
         raise FileError(f"{what} {path}: a directory, not a file") from None
     except OSError as e:
@@ -75,8 +79,13 @@ def write_atomic(path: str, data: bytes, fsync: bool = True) -> None:
     """data as the new content of path, atomically (see the module's docstring)."""
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
+    try:                                # the file's own mode, or a new file's (mkstemp's is 0600)
+        mode = os.stat(path).st_mode & 0o777
+    except OSError:
+        mode = 0o666 & ~_UMASK
     fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
     try:
+        os.fchmod(fd, mode)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
@@ -94,10 +103,20 @@ def write_atomic(path: str, data: bytes, fsync: bool = True) -> None:
 def open_output(path: str, what: str = "log", mode: str = "wb"):
     """A log file created or truncated for writing (mode "wb" or "w"), or FileError / OSError."""
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fd = _open_checked(path, os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW, what)
+    fd = _open_checked(path, os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW, what, 0o666)
     try:
         os.ftruncate(fd, 0)
     except BaseException:
         os.close(fd)
         raise
     return os.fdopen(fd, mode)
+
+
+def configs_dir() -> str:
+    """The configs/ folder: the checkout's (beside the packages), or an installed wheel's
+    (PREFIX/share/quad-smc-sitl/configs)."""
+    import sys
+    here = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "configs")
+    if os.path.isdir(here):
+        return here
+    return os.path.join(sys.prefix, "share", "quad-smc-sitl", "configs")

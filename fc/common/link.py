@@ -82,7 +82,8 @@ class UdpLink:
         except OSError as e:
             self.sock.close()
             where = port if self.kind == "udpin" else local_port
-            raise OSError(e.errno, f"{url}: cannot bind UDP port {where}: {e.strerror}") from None
+            why = "is in use by another process" if e.errno == 98 else f"cannot be bound: {e.strerror}"
+            raise OSError(e.errno, f"{url}: UDP port {where} {why}") from None
         self.fixed = False            # udpin given its peer: nobody else is ever heard
         if peer is not None and self.kind == "udpin":
             self.peer, self.fixed = (socket.gethostbyname(peer[0]), int(peer[1])), True

@@ -86,7 +86,7 @@ class Outbox:
         printable ASCII (a parameter name with ESC or CR / LF in it, say) is escaped, in the
         STATUSTEXT and in the FC's log alike."""
         text = printable(text)
-        self.log(f"fc: {text}")
+        self.log(f"fcu: {text}")
         data = text.encode("ascii")
         if len(data) <= 50:
             self.send(self.mav.statustext_encode(severity, data))
