@@ -290,6 +290,6 @@ def test_gcs_launch_runs_a_pair_and_stops_it(tmp_path):
         p.send_signal(signal.SIGINT)
         out, _ = p.communicate(timeout=20)
         c.close()
-    assert p.returncode == 0
+    assert p.returncode == 130          # interrupted, as every command
     assert "Ctrl-C stops both" in out and "gcs launch: stopped" in out
     assert "fcu: stopped" in out and "sitl: stopped" in out
