@@ -18,7 +18,7 @@ def default_storage(sysid: int) -> str:
     return os.path.join(base, "quad-smc-sitl", name)
 
 
-def main(argv=None) -> int:
+def _main(argv=None) -> int:
     ap = argparse.ArgumentParser(
         prog="fcu", description="Flight controller: the paper's PD / DSMC / ISMC behind a MAVLink "
         "autopilot (GCS link), stepped by the simulator's clock (HIL link).")
@@ -145,7 +145,16 @@ def main(argv=None) -> int:
           f"HIL link {a.hil} (port {hil.local_port})"
           + (f", from {peer[0]}:{peer[1]} only" if peer else ""), flush=True)
     node = Node(gcs, hil, params, log=lambda s: print(s, flush=True), storage=storage)
-    return serve(node, log=lambda s: print(s, flush=True))
+    return serve(node, log=lambda s: print(s, flush=True), restore_signals=False)
+
+
+def main(argv=None) -> int:
+    """The command; Ctrl-C before the loop has started (during the imports) is exit 130, quietly."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("fcu: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

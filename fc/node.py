@@ -100,7 +100,7 @@ def fc_exchange(buf, rx_pay, rx_f32, G, M, TX, TC, off, TY, src_t0_us, last_tu, 
     return 1, tu, s, ref, o, h, n, energy_step(E, o, h)
 
 
-def serve(node: Node, log=print, spin: float = 0.0003) -> int:
+def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = True) -> int:
     """Main loop: HIL states answered at once, GCS served between steps, until SIGINT/SIGTERM."""
     stop = {"flag": False}
 
@@ -233,8 +233,9 @@ def serve(node: Node, log=print, spin: float = 0.0003) -> int:
             # armed, the HIL session is never handed to another sender, however long it is silent
             hil_link.relock = math.inf if cmdr.armed else SIM_SILENCE
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+        if restore_signals:     # (the process keeps its handler to the end: a second SIGINT is no traceback)
+            for s, h in old.items():
+                signal.signal(s, h)
     said = []
     for name, link in (("HIL", hil_link), ("GCS", gcs)):
         n = [(link.foreign, "from others dropped"), (link.bad_packets, "not MAVLink"),

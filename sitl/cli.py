@@ -7,7 +7,7 @@ import sys
 from .config import ConfigError, load
 
 
-def main(argv=None) -> int:
+def _main(argv=None) -> int:
     ap = argparse.ArgumentParser(
         prog="sitl", description="Simulated quadrotor (the paper's model, RK4, Dryden gusts) "
         "stepping in lockstep with a flight controller over the MAVLink HIL link.")
@@ -79,7 +79,16 @@ def main(argv=None) -> int:
           f"HIL link {a.fc} (from port {link.local_port})", flush=True)
     return run_lockstep(sim, link, truth=truth, realtime=a.realtime, speed=a.speed,
                         link_timeout=a.link_timeout, resend=a.resend, duration=a.duration, progress=a.progress,
-                        log=lambda s: print(s, flush=True))
+                        log=lambda s: print(s, flush=True), restore_signals=False)
+
+
+def main(argv=None) -> int:
+    """The command; Ctrl-C before the loop has started (during the imports) is exit 130, quietly."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("sitl: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ from .simulator import Simulator
 def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = False,
                  speed: float = 1.0, link_timeout: float = 10.0, resend: float = 0.25,
                  duration: float | None = None, progress: float = 0.0, log=print,
-                 spin: float = 0.0005) -> int:
+                 spin: float = 0.0005, restore_signals: bool = True) -> int:
     """Lockstep loop. Returns an exit code: 0 on a clean stop, 1 when the FC link is lost."""
     stop = {"flag": False}
 
@@ -116,10 +116,11 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
             if truth is not None:       # while the FC computes its answer
                 truth.add(row)
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
         if truth is not None:
             truth.close()
+        if restore_signals:     # (a process keeps its handler to the end: a second Ctrl-C, or the
+            for s, h in old.items():    # launcher's SIGINT after the terminal's, is no traceback)
+                signal.signal(s, h)
     wall = time.monotonic() - wall0
     t = sim.time_usec / 1e6
     log(f"sitl: stopped at t = {t:.3f} s after {wall:.1f} s wall ({t / max(wall, 1e-9):.2f}x real time)"

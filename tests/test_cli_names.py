@@ -62,6 +62,9 @@ def test_gcs_launch_says_where_its_parameters_are_stops_with_130_and_names_a_bus
         assert "--hil-port" in second.stderr, second.stderr
         os.killpg(p.pid, signal.SIGINT)             # Ctrl-C in its terminal: the whole group
         assert p.wait(timeout=30) == 130
+        rest = p.stdout.read()
+        assert "Traceback" not in rest and "KeyboardInterrupt" not in rest, rest[-2000:]
+        assert "sitl: stopped" in rest and "fcu: stopped" in rest, rest[-2000:]
     finally:
         if p.poll() is None:
             p.kill()
