@@ -23,4 +23,4 @@ fi
 export PATH="$VENV/bin:$PATH"
 cd "$ROOT"
 # the compiled kernels: built once after an install or a change (~15 s), then loaded from the cache
-python -m gcs.inprocess
+python -m gcs.runs.inprocess

@@ -10,7 +10,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def env():
-    from gcs.launcher import env
+    from gcs.link.launcher import env
     return env()
 
 
@@ -46,8 +46,8 @@ def fly(tmp, experiment, controllers, duration, window, seed=4):
 def start_pair(storage=None, sitl_args=(), capture_sitl=False, link_timeout=5):
     """A live sitl + fc pair on free ports with a gcs Client on the GCS link, parameters fetched.
     Returns (client, pair): pair.fc, pair.sitl are the processes, pair.gcs_port, pair.hil_port."""
-    from gcs.client import Client
-    from gcs.launcher import Pair
+    from gcs.link.client import Client
+    from gcs.link.launcher import Pair
     pair = Pair(storage=storage, link_timeout=link_timeout, sitl_args=sitl_args, fc_out="pipe",
                 sitl_out="pipe" if capture_sitl else "devnull")
     c = Client(f"udpin:127.0.0.1:{pair.gcs_port}", peer=pair.gcs_peer)

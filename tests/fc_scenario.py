@@ -238,7 +238,7 @@ def plain_mission():
 
 
 def scenario(d: Driver):
-    from gcs.trajectories import Circle, mission_items
+    from gcs.config.trajectories import Circle, mission_items
     INT32 = R.MAV_PARAM_TYPE_INT32
     d.start()
     d.until(0.05)

@@ -21,13 +21,13 @@ DURATION, WINDOW, SEED, THIN = 6.0, (1.0, 4.0), 5, 100
 
 def fly(exp, knots, ctrl):
     sys.path.insert(0, ROOT)
-    from gcs.experiment import load_config
-    from gcs.inprocess import simulate
-    from gcs.trajectories import mission_items
+    from gcs.config.experiment import load as load_config
+    from gcs.runs.inprocess import simulate
+    from gcs.config.trajectories import mission_items
     cfg = load_config(os.path.join(ROOT, "configs", "experiments", f"{exp}.yaml"))
-    sc = dataclasses.replace(cfg["sitl"], wind=dataclasses.replace(cfg["sitl"].wind, window=WINDOW))
-    items = mission_items(cfg["trajectory_obj"], DURATION, 0.1, knots, 1)
-    r = simulate(sc, dict(cfg["params"], CTRL_TYPE=ctrl), items, DURATION, seed=SEED)
+    sc = dataclasses.replace(cfg.sitl, wind=dataclasses.replace(cfg.sitl.wind, window=WINDOW))
+    items = mission_items(cfg.trajectory_obj, DURATION, 0.1, knots, 1)
+    r = simulate(sc, dict(cfg.params, CTRL_TYPE=ctrl), items, DURATION, seed=SEED)
     truth = np.ascontiguousarray(np.asarray(r["truth"]).view("<f8").reshape(len(r["truth"]), -1))
     # the reference's first six columns (x, y, z, phi_c, theta_c, r_psi) are what was recorded;
     # later columns (the sliding variables) were added afterwards

@@ -28,7 +28,7 @@ def _rows(d):
 
 def test_a_campaign_on_two_dask_workers_equals_it_run_serially_and_resumes(tmp_path):
     import pandas as pd
-    from gcs.campaign import run_campaign
+    from gcs.runs.campaign import run_campaign
     cfg = _tiny(tmp_path)
     a = run_campaign(cfg, str(tmp_path / "dask"), workers=2, log=lambda s: None)
     b = run_campaign(cfg, str(tmp_path / "serial"), serial=True, log=lambda s: None)
@@ -50,16 +50,16 @@ def test_a_campaign_on_two_dask_workers_equals_it_run_serially_and_resumes(tmp_p
 
 
 def test_streamed_scores_equal_the_kept_truths(tmp_path):
-    from gcs.experiment import load_config, set_wind_window
-    from gcs.inprocess import score, simulate
-    from gcs.trajectories import mission_items
+    from gcs.config.experiment import load as load_config
+    from gcs.runs.inprocess import score, simulate
+    from gcs.config.trajectories import mission_items
     cfg = load_config(f"{ROOT}/configs/experiments/paper_circle.yaml")
-    set_wind_window(cfg, (1.0, 4.0))
-    tr = cfg["trajectory"]
-    items = mission_items(cfg["trajectory_obj"], 6.0, tr["sample_dt"], tr["knots_xy"], tr.get("knots_z", 1))
+    cfg = cfg.with_wind_window((1.0, 4.0))
+    tr = cfg.trajectory
+    items = mission_items(cfg.trajectory_obj, 6.0, tr["sample_dt"], tr["knots_xy"], tr.get("knots_z", 1))
     for ctrl in (0, 2, 3):
-        kept = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=ctrl), items, 6.0, seed=4)
-        lean = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=ctrl), items, 6.0, seed=4, keep_truth=False)
+        kept = simulate(cfg.sitl, dict(cfg.params, CTRL_TYPE=ctrl), items, 6.0, seed=4)
+        lean = simulate(cfg.sitl, dict(cfg.params, CTRL_TYPE=ctrl), items, 6.0, seed=4, keep_truth=False)
         assert lean["scores"] == kept["scores"] and "truth" not in lean
         ref = score(kept, 6.0)
         for g in ("attitude", "altitude", "translation"):
@@ -69,7 +69,7 @@ def test_streamed_scores_equal_the_kept_truths(tmp_path):
 
 
 def test_grid_points_and_run_names(tmp_path):
-    from gcs.campaign import run_campaign
+    from gcs.runs.campaign import run_campaign
     cfg = _tiny(tmp_path, controllers=["PD"], seeds=[5], grid={"params": {"REF_BW": [10, 20]},
                                                                 "synth": {"alpha": 0.89, "eps": 0.05}})
     d = run_campaign(cfg, str(tmp_path / "g"), serial=True, log=lambda s: None)
@@ -89,7 +89,7 @@ def test_grid_points_and_run_names(tmp_path):
 
 def test_statistics():
     from scipy import stats as st
-    from gcs import stats
+    from gcs.analysis import stats
     v = [1.0, 2.0, 3.0, 4.0]
     s = stats.summary(v)
     h = st.t.ppf(0.975, 3) * np.std(v, ddof=1) / 2
@@ -108,12 +108,12 @@ def test_statistics():
 
 
 def test_claims_of_the_paper():
-    from gcs.claims import CLAIMS, for_experiment
+    from gcs.analysis.claims import CLAIMS, for_experiment
     c41 = for_experiment("paper_circle", ["PD", "DSMC", "ISMC"])
     assert {c["best"] for c in c41} == {"ISMC", "DSMC", "PD"} and len(c41) == 10
     assert not for_experiment("paper_circle", ["PD", "ISMC"])[0]["among"] != ["PD", "ISMC"]
     assert len(for_experiment("paper_rose", ["ISMC", "ASMC", "HINF"])) == 10
-    assert all(c["metric"] in __import__("gcs.campaign", fromlist=["METRICS"]).METRICS for c in CLAIMS)
+    assert all(c["metric"] in __import__("gcs.runs.campaign", fromlist=["METRICS"]).METRICS for c in CLAIMS)
 
 
 def test_campaign_bad_arguments(tmp_path):
@@ -132,15 +132,15 @@ def test_compiled_kernels_equal_the_same_code_interpreted(tmp_path):
     log, bit for bit, compiled or not (PD, ISMC, ASMC, H-infinity)."""
     script = (
         "import sys, numpy as np, dataclasses\n"
-        "from gcs.experiment import load_config\n"
-        "from gcs.inprocess import simulate\n"
-        "from gcs.trajectories import mission_items\n"
+        "from gcs.config.experiment import load as load_config\n"
+        "from gcs.runs.inprocess import simulate\n"
+        "from gcs.config.trajectories import mission_items\n"
         f"cfg = load_config('{ROOT}/configs/experiments/paper_rose.yaml')\n"
-        "sc = dataclasses.replace(cfg['sitl'], wind=dataclasses.replace(cfg['sitl'].wind, window=(0.5, 2.0)))\n"
-        "items = mission_items(cfg['trajectory_obj'], 2.5, 0.1, 3, 1)\n"
+        "sc = dataclasses.replace(cfg.sitl, wind=dataclasses.replace(cfg.sitl.wind, window=(0.5, 2.0)))\n"
+        "items = mission_items(cfg.trajectory_obj, 2.5, 0.1, 3, 1)\n"
         "out = {}\n"
         "for c in (0, 2, 3, 4):\n"
-        "    r = simulate(sc, dict(cfg['params'], CTRL_TYPE=c), items, 2.5, seed=7)\n"
+        "    r = simulate(sc, dict(cfg.params, CTRL_TYPE=c), items, 2.5, seed=7)\n"
         "    out[str(c)] = np.asarray(r['truth']).view('<f8').reshape(len(r['truth']), -1)\n"
         "    out['e' + str(c)] = np.array([r['energy']])\n"
         "np.savez(sys.argv[1], **out)\n")
@@ -180,8 +180,8 @@ def test_a_campaign_shorter_than_the_gust_window_says_so_and_the_window_can_move
 def test_a_sample_re_flown_over_mavlink_agrees(tmp_path):
     """--mavlink N: N runs flown again through sitl + fc over MAVLink; the truth logs are the
     in-process ones bit for bit, the FC's energy the campaign's to float32 rounding."""
-    from gcs.campaign import run_campaign
-    from gcs.reflight import sample
+    from gcs.runs.campaign import run_campaign
+    from gcs.runs.reflight import sample
     d = run_campaign(_tiny(tmp_path, controllers=["ISMC"], seeds=[2], duration=3.0, wind_window=[0.5, 2.0]),
                      str(tmp_path / "m"), serial=True, mavlink=1, log=lambda s: None)
     (c,) = d["mavlink_check"]
@@ -194,19 +194,19 @@ def test_a_sample_re_flown_over_mavlink_agrees(tmp_path):
 
 
 def test_kept_truths_are_the_runs(tmp_path):
-    from gcs.campaign import run_campaign
-    from gcs.experiment import load_config, set_wind_window
-    from gcs.inprocess import simulate
-    from gcs.trajectories import mission_items
+    from gcs.runs.campaign import run_campaign
+    from gcs.config.experiment import load as load_config
+    from gcs.runs.inprocess import simulate
+    from gcs.config.trajectories import mission_items
     d = run_campaign(_tiny(tmp_path, controllers=["PD"], seeds=[6], duration=2.0), str(tmp_path / "k"),
                      serial=True, keep_truth=True, log=lambda s: None)
     (r,) = d["runs"]
     kept = np.load(tmp_path / "k" / r["truth"])
     cfg = load_config(f"{ROOT}/configs/experiments/paper_circle.yaml")
-    set_wind_window(cfg, (1.0, 4.0))
-    tr = cfg["trajectory"]
-    items = mission_items(cfg["trajectory_obj"], 2.0, tr["sample_dt"], tr["knots_xy"], tr.get("knots_z", 1))
-    alone = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=0), items, 2.0, seed=6)
+    cfg = cfg.with_wind_window((1.0, 4.0))
+    tr = cfg.trajectory
+    items = mission_items(cfg.trajectory_obj, 2.0, tr["sample_dt"], tr["knots_xy"], tr.get("knots_z", 1))
+    alone = simulate(cfg.sitl, dict(cfg.params, CTRL_TYPE=0), items, 2.0, seed=6)
     assert np.array_equal(kept, alone["truth"]) and r["energy"] == alone["energy"]
 
 
@@ -215,7 +215,7 @@ def test_a_campaign_on_a_dask_scheduler_and_its_workers(tmp_path):
     (here all on loopback): the same rows as the serial campaign."""
     import socket
     import time as _time
-    from gcs.campaign import run_campaign
+    from gcs.runs.campaign import run_campaign
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -249,7 +249,7 @@ def test_a_campaign_on_a_dask_scheduler_and_its_workers(tmp_path):
 def test_the_campaign_report_is_markdown_a_parser_reads_with_units(tmp_path):
     """campaign.md's tables (statistics, the paper's claims) parse into rows of their header's
     width, with a unit for every metric; the box plots have theirs on the y axis."""
-    from gcs.campaign import run_campaign
+    from gcs.runs.campaign import run_campaign
     d = run_campaign(f"{ROOT}/configs/experiments/paper_circle.yaml", str(tmp_path / "c"), seeds=[1, 2, 3],
                      controllers=["PD", "DSMC", "ISMC"], duration=4.0, wind_window=[0.5, 3.5], serial=True,
                      log=lambda s: None)

@@ -44,7 +44,7 @@ def test_gcs_launch_says_where_its_parameters_are_stops_with_130_and_names_a_bus
     environment's own (not one every clone shares), and said."""
     import signal
     import time
-    from gcs.launcher import env, free_udp_port
+    from gcs.link.launcher import env, free_udp_port
     hil, g = free_udp_port(), free_udp_port()
     args = [sys.executable, "-m", "gcs", "launch", "--fast", "--hil-port", str(hil), "--gcs", f"udpout:127.0.0.1:{g}",
             "--storage", str(tmp_path / "fc.json")]

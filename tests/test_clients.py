@@ -14,8 +14,8 @@ import time
 import pytest
 
 from e2e_helpers import ROOT
-from gcs.client import Client
-from gcs.launcher import Pair, free_udp_port
+from gcs.link.client import Client
+from gcs.link.launcher import Pair, free_udp_port
 
 HERE = os.path.join(ROOT, "tests", "clients")
 
@@ -201,7 +201,7 @@ def test_gcs_against_mavsdk_server_components():
         assert c.set_param("TEST_F", 2.5) == 2.5
         assert c.set_param("TEST_I", 7) == 7
         from fc.mission import Item
-        from gcs.client import mavlink as R
+        from gcs.link.client import mavlink as R
         F = R.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
         items = [Item(0, F, R.MAV_CMD_NAV_TAKEOFF, 1, 1, 0, 0, 0, 0, 0, 0, 5.0),
                  Item(1, F, R.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, 473977420, 85455940, 5.0),

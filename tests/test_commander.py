@@ -8,7 +8,7 @@ from fc.commander import (ACCEPTED, AUTO, DENIED, HOLD, LAND, OFFBOARD, RTL, TAK
                           TEMPORARILY_REJECTED, WARNING, Commander)
 from fc.params import ParamStore
 from fc.setpoints import Hold, MinJerkPath
-from gcs.trajectories import Circle, mission_items
+from gcs.config.trajectories import Circle, mission_items
 from fc.mission import trajectory_from_items
 
 GROUND = (2.0, 3.0, 0.0) + (0.0,) * 9

@@ -13,7 +13,7 @@ hinf_Y = hinf.Y68
 
 def ASMCLaw(lam, ks, kap1, kap2, eps1):
     return SubsystemLaw(asmc, asmc.gains(lam, ks, kap1, kap2, eps1))
-from gcs.trajectories import Rose
+from gcs.config.trajectories import Rose
 
 
 def test_asmc_gain_rises_outside_the_band_and_decays_inside():

@@ -1,4 +1,5 @@
 """End to end: real sitl + fc processes over MAVLink/UDP on free ports, short missions."""
+import dataclasses
 import json
 import math
 import os
@@ -154,8 +155,8 @@ def test_in_process_run_equals_the_three_process_run(circle_run, ctrl, cid):
     through sim_exchange; the in-process loop calls the kernels one by one, as the slow paths do.)"""
     from sitl.config import load
     from sitl.truthlog import load as load_truth
-    from gcs.inprocess import simulate
-    from gcs.trajectories import Circle, mission_items
+    from gcs.runs.inprocess import simulate
+    from gcs.config.trajectories import Circle, mission_items
     out, res, _, _ = circle_run
     cfg = load(str(out.parent / "sitl.yaml"))
     params = dict(res["parameters"], CTRL_TYPE=cid)
@@ -175,8 +176,8 @@ def test_in_process_run_equals_the_three_process_run(circle_run, ctrl, cid):
 
 def test_lean_tlog_reader_equals_pymavlink(circle_run, tmp_path):
     """The struct reader behind `gcs analyze` gives pymavlink's values, also on a damaged log."""
-    from gcs import tlogread
-    from gcs.analysis import TLOG_TYPES, read_tlog_pymavlink
+    from gcs.link import tlogread
+    from gcs.analysis.tlog import TLOG_TYPES, read_tlog_pymavlink
     out_path = circle_run[0] / "ISMC.tlog"
     raw = out_path.read_bytes()
     cut = 0                                           # a record boundary near the middle
@@ -215,13 +216,16 @@ def test_figures_draw_what_really_happened(circle_run):
     """The ISMC's yaw torque alternates +-7 N m every millisecond with a mean near 0: the control
     inputs figure must show that (its 50 Hz telemetry showed a constant), from the truth log, only
     over the mission; the sliding variables come from a replay identical to the flight."""
-    from gcs import figures
-    from gcs.experiment import load_config
+    from gcs.analysis.results import ExperimentResult
+    from gcs.config.experiment import load as load_config
+    from gcs.report import figures
+    from gcs.runs.experiment import figure_data
     out, res, _, _ = circle_run
-    cfg = load_config(str(out.parent / "exp.yaml"))
-    cfg["controllers"] = list(res["controllers"])
+    exp = load_config(str(out.parent / "exp.yaml")).with_controllers(list(res["controllers"]))
+    exp = dataclasses.replace(exp, seed=res["seed"])
+    summary = ExperimentResult.from_dict(res)
     P = {}
-    figures.make_all(cfg, res, str(out), plotted=P)
+    figures.make_all(exp, summary, str(out), figure_data(exp, summary, str(out)), plotted=P)
     ev = P["control_inputs"]["ISMC"]["tau_psi"]["envelope"]
     assert np.abs(ev["mean"][len(ev["mean"]) // 4:]).max() < 1.5
     assert ev["min"].min() < -6.5 and ev["max"].max() > 6.5

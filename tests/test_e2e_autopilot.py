@@ -8,8 +8,8 @@ import time
 import pytest
 
 from e2e_helpers import env, start_pair as _start, stop_pair
-from gcs.client import Client, GcsError, mavlink
-from gcs.launcher import free_udp_port
+from gcs.link.client import Client, GcsError, mavlink
+from gcs.link.launcher import free_udp_port
 from fc.mission import Item
 from fc.modes import HOLD, MISSION, OFFBOARD
 
@@ -144,7 +144,7 @@ def test_gcs_params_upload_verifies_the_gains_first(pair):
     assert p.returncode == 1 and "nothing uploaded" in p.stderr and "phi" in p.stderr
     p = gcs("upload", str(bad), "--force")
     assert p.returncode == 0 and "--force" in p.stderr
-    from gcs.client import Client
+    from gcs.link.client import Client
     c2 = Client(url)
     try:
         c2.wait_heartbeat(timeout=10)

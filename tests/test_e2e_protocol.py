@@ -6,8 +6,8 @@ import time
 import pytest
 
 from fc.modes import MISSION
-from gcs.client import GcsError, mavlink
-from gcs.trajectories import Circle, mission_items
+from gcs.link.client import GcsError, mavlink
+from gcs.config.trajectories import Circle, mission_items
 
 from e2e_helpers import start_pair, stop_pair
 
@@ -86,7 +86,7 @@ def test_a_resent_state_is_answered_again_without_a_second_step(tmp_path):
     """The simulator resends a state when the answer is late or lost: the FC must answer it
     with the same controls and not step its controller (integrals, filters) twice."""
     from fc.common import hilcodec
-    from gcs.launcher import Pair
+    from gcs.link.launcher import Pair
     pair = Pair(fc_out="pipe")
     h = pair.hil_port
     gs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

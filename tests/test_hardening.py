@@ -119,7 +119,7 @@ def test_a_mission_item_at_an_absurd_altitude_is_refused_and_the_old_mission_kep
         assert _upload(fc, bad) == R.MAV_MISSION_INVALID_PARAM7, z
     assert fc.node.services[3].items == good
     # a timed mission too
-    from gcs.trajectories import Circle, mission_items
+    from gcs.config.trajectories import Circle, mission_items
     timed = mission_items(Circle(), 2.0, 0.5, 1, 1)
     timed[2] = Item(**{**timed[2].__dict__, "z": -1e30})
     assert _upload(fc, timed) == R.MAV_MISSION_INVALID_PARAM7
@@ -143,7 +143,7 @@ def test_a_waypoint_yaw_of_36000_deg_is_flown_as_none_at_all():
 
 def test_a_timed_mission_yaw_is_wrapped_and_unwrapped_the_short_way():
     from fc.mission import trajectory_from_items
-    from gcs.trajectories import Circle, mission_items
+    from gcs.config.trajectories import Circle, mission_items
     items = mission_items(Circle(), 2.0, 0.5, 1, 1)
     yaws = [36000.0, 179.0, -179.0, 0.0, 720.5]
     items = items[:1] + [Item(**{**it.__dict__, "param4": y}) for it, y in zip(items[1:], yaws)]
@@ -333,7 +333,7 @@ def test_a_storage_load_from_a_fifo_at_run_time_fails_at_once(tmp_path):
 
 
 def test_a_huge_telemetry_log_is_read_in_bounded_memory(tmp_path):
-    from gcs import tlogread
+    from gcs.link import tlogread
     p = tmp_path / "zeros.tlog"
     with open(p, "wb") as f:
         f.truncate(64 << 20)                    # 64 MiB of zeros (sparse)
@@ -380,7 +380,7 @@ def test_a_control_step_that_fails_all_the_same_is_said_and_the_fc_goes_on():
     from fc.common import hil
     from fc.common.link import UdpLink
     from fc.node import Node, serve
-    from gcs.launcher import free_udp_port
+    from gcs.link.launcher import free_udp_port
     g, h = free_udp_port(), free_udp_port()
     gs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     gs.bind(("127.0.0.1", g))

@@ -18,8 +18,8 @@ from fake_fc import R
 from fc import signing
 from fc.common import hil
 from fc.modes import HOLD, MODE_NAMES
-from gcs.client import Client
-from gcs.launcher import free_udp_port
+from gcs.link.client import Client
+from gcs.link.launcher import free_udp_port
 from test_signing import captured_set
 
 HOVER = [2.0, 3.0, 0.0] + [0.0] * 9

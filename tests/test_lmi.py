@@ -5,7 +5,7 @@ import sys
 import numpy as np
 import pytest
 
-from gcs.lmi import LmiError, synthesize, verify, w_matrix
+from gcs.design.lmi import LmiError, synthesize, verify, w_matrix
 
 
 def test_table2_gains_are_certified():
@@ -74,7 +74,7 @@ def test_certificates_have_a_margin_checked_without_the_synthesis_code():
     """The margin: the largest t with P >= t I and W <= -t I. Re-derived here with numpy alone at
     the P the solver returns: every eigenvalue of W at most -t, of P at least t."""
     import numpy as np
-    from gcs.lmi import MARGIN_REL_MIN, margin
+    from gcs.design.lmi import MARGIN_REL_MIN, margin
     t, P = margin(11.0762, 7.9104, 0.89, 0.05)
     assert t == pytest.approx(0.01225, abs=2e-4)                # Table 2
     Acl = np.array([[0.0, 1.0], [-11.0762, -7.9104]])
@@ -118,7 +118,7 @@ def _cvxpy_min_gain(alpha, eps, q=1.0):
 
 @pytest.mark.parametrize("k", [(11.0762, 7.9104), (9.26577, 11.1155), (2.0, 2.4), (50.0, 3.0)])
 def test_the_direct_solver_agrees_with_cvxpy(k):
-    from gcs.lmi import margin
+    from gcs.design.lmi import margin
     assert margin(*k, 0.89, 0.05)[0] == pytest.approx(_cvxpy_margin(*k, 0.89, 0.05), rel=1e-4, abs=1e-7)
 
 
@@ -134,7 +134,7 @@ def test_the_synthesis_agrees_with_cvxpy_and_the_physical_form_is_the_same_loop(
 
 def test_feasibility_is_exactly_the_decay_test():
     """(34) has a solution iff every closed-loop pole decays faster than alpha / 2, whatever eps."""
-    from gcs.lmi import decay_check
+    from gcs.design.lmi import decay_check
     rng = np.random.default_rng(3)
     n = 0
     for _ in range(60):
@@ -150,7 +150,7 @@ def test_feasibility_is_exactly_the_decay_test():
 
 
 def test_objectives_do_what_they_say():
-    from gcs.lmi import OBJECTIVES
+    from gcs.design.lmi import OBJECTIVES
     g = synthesize(0.89, 0.05, objective="min-gain")
     b = synthesize(0.89, 0.05, objective="min-bound", gain_cap=100)
     m = synthesize(0.89, 0.05, objective="max-margin", gain_cap=50)
@@ -169,7 +169,7 @@ def test_objectives_do_what_they_say():
 
 def test_reach_time_of_eq36():
     import math
-    from gcs.lmi import reach_time
+    from gcs.design.lmi import reach_time
     a, e, d, V0, g = 0.89, 0.05, 2.0, 3.0, 0.1
     T = reach_time(a, e, d, V0, g)
     lim = e * d / a
@@ -180,7 +180,7 @@ def test_reach_time_of_eq36():
 
 
 def test_design_map_and_its_region():
-    from gcs.lmi import design_map
+    from gcs.design.lmi import design_map
     m = design_map([0.5, 2.0, 3.9], [0.01, 0.1], {"n": 1.0},
                    {"t2": (11.0762, 7.9104, 1.0), "y": (2.0, 5.0, 1.0)}, delta=2.0)
     assert len(m["synthesis"]["n"]) == 3 and len(m["synthesis"]["n"][0]) == 2

@@ -11,9 +11,9 @@ from numpy.lib.recfunctions import repack_fields
 
 from e2e_helpers import Background
 from fc.modes import MISSION
-from gcs.client import Client
-from gcs.launcher import Pair, free_udp_port
-from gcs.trajectories import Circle, mission_items
+from gcs.link.client import Client
+from gcs.link.launcher import Pair, free_udp_port
+from gcs.config.trajectories import Circle, mission_items
 
 DURATION = 2.0
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from fc.params import INT32, PARAMS, ParamError, ParamStore, f32
-from gcs.analysis import energy, indices
+from gcs.analysis.indices import energy, indices
 
 
 def test_defaults_are_table2():

@@ -12,14 +12,14 @@ import dataclasses, json, sys
 import numpy as np
 from fc import laws
 from fc.params import BY_NAME, PARAMS
-from gcs.experiment import load_config
-from gcs.inprocess import simulate
-from gcs.trajectories import mission_items
+from gcs.config.experiment import load as load_config
+from gcs.runs.inprocess import simulate
+from gcs.config.trajectories import mission_items
 cfg = load_config(sys.argv[1])
-sc = dataclasses.replace(cfg["sitl"], wind=dataclasses.replace(cfg["sitl"].wind, window=(1.0, 3.0)))
-items = mission_items(cfg["trajectory_obj"], 4.0, 0.1, 10, 1)
-runs = {c: simulate(sc, dict(cfg["params"], CTRL_TYPE=c), items, 4.0, seed=2) for c in (0, 5)}
-tweaked = simulate(sc, dict(cfg["params"], CTRL_TYPE=5, Z_TOY_KP=6.0), items, 4.0, seed=2)
+sc = dataclasses.replace(cfg.sitl, wind=dataclasses.replace(cfg.sitl.wind, window=(1.0, 3.0)))
+items = mission_items(cfg.trajectory_obj, 4.0, 0.1, 10, 1)
+runs = {c: simulate(sc, dict(cfg.params, CTRL_TYPE=c), items, 4.0, seed=2) for c in (0, 5)}
+tweaked = simulate(sc, dict(cfg.params, CTRL_TYPE=5, Z_TOY_KP=6.0), items, 4.0, seed=2)
 t = {c: np.asarray(r["truth"]).view("<f8") for c, r in runs.items()}
 print(json.dumps({"names": laws.NAMES, "ctrl_type": [p.max for p in PARAMS if p.name == "CTRL_TYPE"][0],
                   "toy_params": [p.name for p in PARAMS if "TOY" in p.name],

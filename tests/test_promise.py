@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs import promise
+from gcs.analysis import promise
 
 
 def _fly(k1, k2, zeta, h=1e-3, T=30.0, x0=(0.5, -0.2)):

@@ -18,7 +18,7 @@ from fc.common import hil
 from fc.common.link import MAX_PER_DATAGRAM, UdpLink
 from fc.mission import Item
 from fc.params import ParamError, ParamStore
-from gcs.launcher import free_udp_port
+from gcs.link.launcher import free_udp_port
 
 GROUND = tuple(HOVER)
 
@@ -63,7 +63,7 @@ def test_each_datagram_is_parsed_on_its_own():
 
 
 def test_the_ground_station_parses_each_datagram_on_its_own():
-    from gcs.client import Client
+    from gcs.link.client import Client
     port = free_udp_port()
     c = Client(f"udpin:127.0.0.1:{port}")
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -155,7 +155,7 @@ def test_a_file_loads_what_is_valid_and_reports_the_rest(tmp_path):
 
 def _fc_on_storage(path, use):
     """An fc process started on the storage file path; use(client) while it runs; its output."""
-    from gcs.client import Client
+    from gcs.link.client import Client
     g, h = free_udp_port(), free_udp_port()
     fc = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{h}", "--gcs",
                            f"udpout:127.0.0.1:{g}", "--storage", str(path)], env=env(),
@@ -367,7 +367,7 @@ def test_sitl_steps_only_on_the_answer_to_its_state():
 
 def test_children_die_with_their_parent():
     code = ("import sys, time; sys.path.insert(0, %r)\n"
-            "from gcs.launcher import Pair\n"
+            "from gcs.link.launcher import Pair\n"
             "p = Pair(sitl_args=('--no-wind',), link_timeout=60).start()\n"
             "print(p.fc.pid, p.sitl.pid, flush=True)\n"
             "time.sleep(60)\n") % ROOT

@@ -9,7 +9,7 @@ from fake_fc import HOVER, R, FakeFC
 from fc.modes import HOLD, TAKEOFF
 from fc.mission import Item
 from fc.params import PARAMS, ParamStore, f32
-from gcs.trajectories import Circle, mission_items
+from gcs.config.trajectories import Circle, mission_items
 
 
 GROUND = tuple(HOVER)          # the fake vehicle starts on the ground

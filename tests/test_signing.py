@@ -10,8 +10,8 @@ import pytest
 
 from e2e_helpers import env
 from fc import signing
-from gcs.client import Client, GcsError
-from gcs.launcher import free_udp_port
+from gcs.link.client import Client, GcsError
+from gcs.link.launcher import free_udp_port
 
 
 def test_key_files():

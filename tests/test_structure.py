@@ -56,5 +56,5 @@ def test_the_kernel_cache_is_named_by_every_kernel_source(tmp_path):
     law = tmp_path / "fc" / "laws" / "dsmc.py"
     law.write_text(law.read_text().replace("sigma = k1 * e + k2 * ed + w", "sigma = k1 * e + (k2 * ed + w)"))
     b = fp()
-    (tmp_path / "gcs" / "params_file.py").write_text("# a comment\n" + (tmp_path / "gcs" / "params_file.py").read_text())
+    (tmp_path / "gcs" / "link" / "params_file.py").write_text("# a comment\n" + (tmp_path / "gcs" / "link" / "params_file.py").read_text())
     assert a != b and fp() == b and len(a) == 16

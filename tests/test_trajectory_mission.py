@@ -4,14 +4,14 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fc.mission import Item, MissionInvalid, MissionServer, trajectory_from_items
 from fc.trajectory import Trajectory
-from gcs.trajectories import Circle, mission_items
+from gcs.config.trajectories import Circle, mission_items
 
 
 @pytest.mark.parametrize("name,knots,samples", [("circle", 10, 50001), ("rose", 3, 25001)])
 def test_reconstructed_within_1mm_and_1pct(name, knots, samples):
     """The mission's samples (0.1 mm quantised) rebuilt by the FC's splines: position within
     1 mm, velocity and acceleration within 1 % of their range, over the whole 500 s."""
-    from gcs.trajectories import Rose
+    from gcs.config.trajectories import Rose
     c = Circle() if name == "circle" else Rose()
     traj, _, _ = trajectory_from_items(mission_items(c, 500.0, 0.1, knots, 1))
     t = np.linspace(0, 500, samples)
@@ -168,7 +168,7 @@ def test_lsq_spline_equals_scipys(n, m):
 def test_piece_hint_gives_the_binary_searchs_piece():
     """traj_eval remembers the last piece per axis; any hint gives the same values."""
     import random
-    from gcs.trajectories import Rose
+    from gcs.config.trajectories import Rose
     a, _, _ = trajectory_from_items(mission_items(Rose(), 30.0, 0.1, 3, 1))
     b, _, _ = trajectory_from_items(mission_items(Rose(), 30.0, 0.1, 3, 1))
     rnd = random.Random(2)

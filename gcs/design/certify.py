@@ -8,10 +8,14 @@ but does not decide (the FC only needs it stable). `gcs params upload`, `gcs par
 """
 from __future__ import annotations
 
-from fc import gaincheck, laws
-from fc.params import defaults
+import warnings
+from dataclasses import dataclass, field
 
-from . import lmi
+from fc import gaincheck, laws
+from fc.params import ParamError, defaults, gains_to_params
+from gcs.design import lmi
+from gcs.errors import ExperimentError
+from sitl.config import load_yaml_mapping
 
 
 def certify(values: dict, alpha: float, eps: float, controllers=None) -> dict:
@@ -43,8 +47,6 @@ def certify(values: dict, alpha: float, eps: float, controllers=None) -> dict:
 
 def gain_file(path: str) -> dict:
     """A gain file (configs/gains/*.yaml) -> parameter values; ValueError with the reason."""
-    from fc.params import ParamError, gains_to_params
-    from sitl.config import load_yaml_mapping
     g = load_yaml_mapping(path, "gain file", ValueError)
     try:
         return gains_to_params(g)
@@ -56,8 +58,6 @@ def before_upload(current: dict, values: dict, alpha=None, eps=None, only_if_cha
     """The certificate of the gains in force once `values` are uploaded over `current` (the
     autopilot's), at alpha / eps (default the merged LMI_ALPHA / LMI_EPS); None when
     only_if_changed and no controller's gains change. ValueError for values that are no gains."""
-    import warnings
-    from fc.params import defaults
     base = defaults()
     merged = {**base, **current, **values}
     try:
@@ -120,3 +120,45 @@ def refusal(c: dict, hint: str = UPLOAD_HINT) -> str:
             for g in c["unstable_outer"]]
     return (f"gains not certified by Proposition 2 at alpha = {c['alpha']:g}, eps = {c['eps']:g}: "
             + "; ".join(why) + (f" ({hint})" if hint else ""))
+
+
+@dataclass(frozen=True)
+class Certificates:
+    """What an experiment's gains came to before anything flies: `record` (results.json's
+    gain_certificates: the synthesis and the check), `lines` (said, logged, written into each
+    tlog), and `params`, the parameter values the runs must set because of it (synthesised
+    gains, the FC's LMI_ALPHA / LMI_EPS, LMI_ARM_CHK = 0 when forced)."""
+    record: dict = field(default_factory=dict)
+    lines: tuple = ()
+    params: dict = field(default_factory=dict)
+    forced: str | None = None          # the refusal that --force overrode
+
+
+def before_flight(params: dict, controllers, check=None, synth=None, force=False) -> Certificates:
+    """Check (or synthesise) an experiment's LMI gains: `check` / `synth` as its config says
+    ({alpha, eps}); ExperimentError with the reason when they are not certified, unless force."""
+    warnings.filterwarnings("ignore")
+    record, over = {}, {}
+    if synth:
+        a, e = float(synth["alpha"]), float(synth["eps"])
+        r = lmi.synthesize(a, e)
+        if not r.get("feasible"):
+            raise ExperimentError(f"gain synthesis infeasible at alpha = {a}, eps = {e}")
+        for p in ("Z", "PHI", "THE", "PSI"):
+            over[f"{p}_K1"], over[f"{p}_K2"] = r["k1"], r["k2"]
+        record["synth"] = r
+    out_lines, forced = [], None
+    if check:
+        a, e = float(check["alpha"]), float(check["eps"])
+        c = certify({**params, **over}, a, e, controllers=controllers)
+        over["LMI_ALPHA"], over["LMI_EPS"] = a, e        # the FC's own check agrees
+        out_lines = lines(c)
+        if not c["ok"]:
+            if not force:
+                raise ExperimentError(refusal(c, "--force flies them anyway, with the FC's LMI_ARM_CHK = 0"))
+            over["LMI_ARM_CHK"] = 0
+            out_lines.append("--force: flying gains that are not certified (LMI_ARM_CHK = 0)")
+            forced = refusal(c, None)
+        record["check"] = c
+        record["lines"] = out_lines
+    return Certificates(record, tuple(out_lines), over, forced)

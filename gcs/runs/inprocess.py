@@ -11,8 +11,9 @@ simulator is armed on the first step, which is when the mission starts in `gcs e
 (tests/test_e2e.py), and it is the loop `run_kernel` that numba compiles around the very
 kernels the processes call one by one.
 
-`simulate` runs one mission, its error indices streamed as it flies (`score_step`; `score` gives
-the same from a kept truth log); gcs/campaign.py runs many on Dask.
+`simulate` runs one mission, its error indices (every declared one, gcs.analysis.indices)
+streamed as it flies (`score_step`; `score` gives the same from a kept truth log);
+gcs.runs.campaign runs many on Dask.
 """
 from __future__ import annotations
 
@@ -28,6 +29,9 @@ from fc.common.jit import kernel
 from fc.mission import trajectory_from_items
 from fc.params import ParamStore
 from fc.trajectory import traj_eval
+from gcs.analysis.indices import INDEX_NAMES, INDICES, P_EXP, Q_EXP, indices, wrap
+from gcs.config.trajectories import Circle, mission_items
+from sitl.config import load as load_sitl
 from sitl.simulator import NOISE_BLOCK, Simulator, sim_apply
 from sitl.truthlog import DTYPE, FIELDS, ROW_S, ROW_TF
 
@@ -37,23 +41,30 @@ N_REF = 16          # per step: reference x, y, z, the attitude command phi_c, t
 
 
 # the streamed scores (S of run_kernel): [0] samples so far, [1] the last t, [2:5] the last |e| and
-# [5:8] the last |e|^2 of attitude, altitude, translation, then [8 + 4 g + i] index i (IAE, ISE,
-# ITAE, ITSE) of group g: the trapezoid rule of gcs.analysis.indices, one step at a time
-SCORE_LEN = 20
+# [5:8] the last |e|^2 of attitude, altitude, translation, then [8 + K g + i] the declared index i
+# (gcs.analysis.indices.INDICES, K of them) of group g: the trapezoid rule of
+# gcs.analysis.indices.indices, one step at a time, for t^q |e|^p with the exponents PE, QE
+K_INDICES = len(INDICES)
+SCORE_LEN = 8 + 3 * K_INDICES
 _TWO_PI = 2.0 * math.pi
 
 
+@kernel(inline=True)
+def _f(pe, qe, t, n1, n2):
+    """t^q |e|^p as gcs.analysis.indices.integrand computes it (the same operations)."""
+    w = n2 if pe == 2.0 else (n1 if pe == 1.0 else n1 ** pe)
+    return w if qe == 0.0 else (t * w if qe == 1.0 else t ** qe * w)
+
+
 @kernel
-def _trap(S, o, t0, t1, a0, a1, b0, b1):
+def _trap(S, o, PE, QE, t0, t1, a0, a1, b0, b1):
     dt = t1 - t0
-    S[o] += 0.5 * (a1 + a0) * dt
-    S[o + 1] += 0.5 * (b1 + b0) * dt
-    S[o + 2] += 0.5 * (t1 * a1 + t0 * a0) * dt
-    S[o + 3] += 0.5 * (t1 * b1 + t0 * b0) * dt
+    for i in range(len(PE)):
+        S[o + i] += 0.5 * (_f(PE[i], QE[i], t1, a1, b1) + _f(PE[i], QE[i], t0, a0, b0)) * dt
 
 
 @kernel
-def score_step(S, t, ea0, ea1, ea2, ex, ey, ez):
+def score_step(S, PE, QE, t, ea0, ea1, ea2, ex, ey, ez):
     """One sample of the error indices, streamed: attitude (ea0..2), altitude (ez), translation."""
     ea2 = (ea2 + math.pi) % _TWO_PI - math.pi
     n2a = ea0 * ea0 + ea1 * ea1 + ea2 * ea2
@@ -62,9 +73,10 @@ def score_step(S, t, ea0, ea1, ea2, ex, ey, ez):
     n1a, n1z, n1t = math.sqrt(n2a), math.sqrt(n2z), math.sqrt(n2t)
     if S[0] > 0:
         t0 = S[1]
-        _trap(S, 8, t0, t, S[2], n1a, S[5], n2a)
-        _trap(S, 12, t0, t, S[3], n1z, S[6], n2z)
-        _trap(S, 16, t0, t, S[4], n1t, S[7], n2t)
+        k = len(PE)
+        _trap(S, 8, PE, QE, t0, t, S[2], n1a, S[5], n2a)
+        _trap(S, 8 + k, PE, QE, t0, t, S[3], n1z, S[6], n2z)
+        _trap(S, 8 + 2 * k, PE, QE, t0, t, S[4], n1t, S[7], n2t)
     S[0] += 1.0
     S[1] = t
     S[2], S[3], S[4] = n1a, n1z, n1t
@@ -72,11 +84,11 @@ def score_step(S, t, ea0, ea1, ea2, ex, ey, ez):
 
 
 @kernel
-def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows, refs, keep, S):
+def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows, refs, keep, S, PE, QE):
     """Steps k0 .. k0 + n - 1 of the simulator (P, X, I: sitl.simulator.Simulator's arrays; noise:
     their n unit draws) under the FC's control; fills rows (n x 26, the truth log) and refs
     (n x N_REF) if keep, else writes every row into rows[0]; streams the error indices into S
-    (SCORE_LEN, see above) either way. Returns the energy."""
+    (SCORE_LEN, see above; PE, QE the indices' exponents) either way. Returns the energy."""
     h = h_us * 1e-6
     for j in range(n):
         k = k0 + j
@@ -92,7 +104,7 @@ def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows,
         # the simulator's step, armed from step 0
         row = rows[j] if keep else rows[0]
         sim_apply(P, X, I, noise, u, True, row)
-        score_step(S, row[ROW_TF], row[ROW_S + 6] - o[OUT_CMD_ATT], row[ROW_S + 7] - o[OUT_CMD_ATT + 1],
+        score_step(S, PE, QE, row[ROW_TF], row[ROW_S + 6] - o[OUT_CMD_ATT], row[ROW_S + 7] - o[OUT_CMD_ATT + 1],
                    row[ROW_S + 8] - o[OUT_REF_ATT + 2], row[ROW_S] - ref[0], row[ROW_S + 1] - ref[1],
                    row[ROW_S + 2] - ref[2])
         if keep:
@@ -130,7 +142,7 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
         sim.refill()
         rw, rf = (rows[k0:k0 + m], refs[k0:k0 + m]) if keep_truth else (rows, refs)
         energy = run_kernel(k0, m, h_us, sim.P, sim.X, sim.I, sim.noise, energy, ctrl.G, ctrl.M,
-                            traj.X, traj.C, traj.off, traj.Y, rw, rf, keep_truth, S)
+                            traj.X, traj.C, traj.off, traj.Y, rw, rf, keep_truth, S, P_EXP, Q_EXP)
     s = sim.state
     wall = time.perf_counter() - t0
     res = {"steps": n, "wall_seconds": wall, "simulated_seconds": n * h_us * 1e-6,
@@ -146,7 +158,7 @@ def streamed_scores(S, energy) -> dict:
     """The indices run_kernel streamed, in score()'s layout."""
     out = {}
     for g, grp in enumerate(("attitude", "altitude", "translation")):
-        out[grp] = {k: float(S[8 + 4 * g + i]) for i, k in enumerate(("IAE", "ISE", "ITAE", "ITSE"))}
+        out[grp] = {k: float(S[8 + K_INDICES * g + i]) for i, k in enumerate(INDEX_NAMES)}
     out["energy"] = float(energy)
     return out
 
@@ -155,7 +167,6 @@ def score(res: dict, duration: float | None = None) -> dict:
     """The error indices of gcs.analysis from a kept run, sampled at every step (1 kHz):
     translation and altitude against the reference, attitude against the outer loop's command
     (what ATTITUDE_TARGET carries), and the control energy."""
-    from .analysis import indices, wrap
     d, ref = res["truth"], res["reference"]
     t = d["t_flight"]
     sel = t <= duration + 1e-9 if duration else np.ones(len(t), bool)
@@ -169,10 +180,8 @@ def warm() -> float:
     """Compile (or load from the cache) every kernel: those the processes use and this loop.
     Returns the seconds it took (about 15 s after an install or a change, 1-2 s after)."""
     t = time.perf_counter()
-    from fc import node  # noqa: F401  (the FC's exchange kernel and the HIL codec's, on import)
-    from gcs.trajectories import Circle, mission_items
-    from sitl.config import load
-    cfg = load(None)            # the built-in vehicle: configs/sitl.yaml's (tested equal)
+    import fc.node  # noqa: F401  (the FC's exchange kernel and the HIL codec's, on import: its point)
+    cfg = load_sitl(None)            # the built-in vehicle: configs/sitl.yaml's (tested equal)
     simulate(cfg, {}, mission_items(Circle(), 1.0, 0.1, 10, 1), 0.01)
     return time.perf_counter() - t
 

@@ -7,7 +7,7 @@ Wilcoxon signed-rank tests, Holm-corrected): holds, reversed or not significant.
 """
 from __future__ import annotations
 
-from .report import PAPER, PAPER_ENERGY
+from gcs.config.paper import PAPER, PAPER_ENERGY
 
 INDEX = ("IAE", "ISE", "ITAE", "ITSE")
 

@@ -15,3 +15,16 @@ def row(*cells) -> str:
 def header(*names) -> list:
     """A table's header and its rule."""
     return [row(*names), "|" + "---|" * len(names)]
+
+
+def num(v) -> str:
+    """A number as the reports print it: n/a for none, 4 significant digits, or scientific
+    notation beyond 1e5 and below 1e-3."""
+    if v is None:
+        return "n/a"
+    if v == 0:
+        return "0"
+    a = abs(v)
+    if a >= 1e5 or a < 1e-3:
+        return f"{v:.3e}"
+    return f"{v:.4g}"

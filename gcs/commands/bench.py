@@ -18,12 +18,33 @@ import subprocess
 import sys
 import time
 
+import platform
+import tempfile
+import threading
+import timeit
+
+import yaml
+
+from fc import gaincheck
+from fc.common import hil, hilcodec
 from fc.common.files import configs_dir
+from fc.control import FlightController
+from fc.mission import trajectory_from_items
+from fc.modes import MISSION
+from fc.params import ParamStore, defaults
+from gcs.config.experiment import load as load_config
+from gcs.config.trajectories import Circle, mission_items
+from gcs.link.client import Client
+from gcs.link.launcher import Pair, env
+from gcs.runs.campaign import run_campaign
+from gcs.runs.inprocess import simulate
+from sitl.config import load
+from sitl.dynamics import rk4_k
+from sitl.wind import DrydenGust
 
 
 
 def _env():
-    from gcs.launcher import env
     return env()
 
 
@@ -64,14 +85,6 @@ def udp_round_trip(n=20000, size=100, polling=False):
 
 
 def per_step_costs(n=5000):
-    from fc.common import hil, hilcodec
-    from fc.control import FlightController
-    from fc.mission import trajectory_from_items
-    from fc.params import ParamStore
-    from sitl.config import load
-    from sitl.dynamics import rk4_k
-    from sitl.wind import DrydenGust
-    from gcs.trajectories import Circle, mission_items
     cfg = load(os.path.join(configs_dir(), "sitl.yaml"))
     mav, sink = hil.make_mav(1, 25)
     rx, _ = hil.make_mav(1, 1)
@@ -107,7 +120,6 @@ def per_step_costs(n=5000):
 
 
 def _circle():
-    from gcs.experiment import load_config
     return load_config(os.path.join(configs_dir(), "experiments", "paper_circle.yaml"))
 
 
@@ -115,16 +127,14 @@ def inprocess(durations, repeat=3):
     """ISMC runs of the circle for each duration (compiled and warmed up first), the durations
     taken in turn `repeat` times (so that a drift of the machine's speed hits them alike);
     the best of each."""
-    from gcs.inprocess import simulate
-    from gcs.trajectories import mission_items
-    cfg = _circle()
-    params = dict(cfg["params"], CTRL_TYPE=2)
-    items = {d: mission_items(cfg["trajectory_obj"], d, 0.1, 10, 1) for d in durations}
-    simulate(cfg["sitl"], params, items[durations[0]], 0.01, keep_truth=False)   # load the loop
+    exp = _circle()
+    params = dict(exp.params, CTRL_TYPE=2)
+    items = {d: mission_items(exp.trajectory_obj, d, 0.1, 10, 1) for d in durations}
+    simulate(exp.sitl, params, items[durations[0]], 0.01, keep_truth=False)   # load the loop
     best = {}
     for _ in range(repeat):
         for d in durations:
-            r = simulate(cfg["sitl"], params, items[d], d, keep_truth=False)
+            r = simulate(exp.sitl, params, items[d], d, keep_truth=False)
             if d not in best or r["wall_seconds"] < best[d]["wall_seconds"]:
                 best[d] = r
     return [{"simulated_seconds": r["simulated_seconds"], "wall_seconds": r["wall_seconds"],
@@ -135,8 +145,6 @@ def inprocess(durations, repeat=3):
 def campaign_case(runs, duration, out_dir, workers=1):
     """`gcs campaign` of `runs` ISMC runs of the circle (seeds 1..runs) on a local Dask cluster of
     `workers` processes, start to finish (the cluster's start included)."""
-    import yaml
-    from gcs.campaign import run_campaign
     d = os.path.join(out_dir, f"campaign_{workers}w_{duration:g}s")
     shutil.rmtree(d, ignore_errors=True)
     os.makedirs(d)
@@ -168,14 +176,9 @@ def _rss_mb(pid):
 
 def lockstep(duration, out_dir, tag="bench"):
     """A flight of the circle (ISMC) through real processes: RTF, start-up and memory."""
-    from fc.modes import MISSION
-    from gcs.client import Client
-    from gcs.experiment import load_config
-    from gcs.launcher import Pair
-    from gcs.trajectories import mission_items
-    cfg = load_config(os.path.join(configs_dir(), "experiments", "paper_circle.yaml"))
+    exp = load_config(os.path.join(configs_dir(), "experiments", "paper_circle.yaml"))
     tlog = os.path.join(out_dir, f"{tag}.tlog")
-    pair = Pair(sitl_config=cfg["sitl_path"], truth=os.path.join(out_dir, f"{tag}.truth.npy"))
+    pair = Pair(sitl_config=exp.sitl_path, truth=os.path.join(out_dir, f"{tag}.truth.npy"))
     c = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=tlog, peer=pair.gcs_peer)
     t0 = time.perf_counter()
     pair.start_fc()
@@ -189,9 +192,9 @@ def lockstep(duration, out_dir, tag="bench"):
         res["sitl_to_first_state_s"] = time.perf_counter() - t1
         c.capabilities()
         c.fetch_params()
-        for k, v in dict(cfg["params"], CTRL_TYPE=2).items():
+        for k, v in dict(exp.params, CTRL_TYPE=2).items():
             c.set_param(k, v)
-        c.upload_mission(mission_items(cfg["trajectory_obj"], duration, 0.1, 10, 1))
+        c.upload_mission(mission_items(exp.trajectory_obj, duration, 0.1, 10, 1))
         c.set_mode(MISSION)
         c.arm(True)
         tf = time.perf_counter()
@@ -234,7 +237,6 @@ def timed_cmd(args):
 
 def pairs(duration, out_dir):
     """Two lockstep pairs flying at the same time."""
-    import threading
     res = {}
 
     def one(i):
@@ -252,8 +254,6 @@ def pairs(duration, out_dir):
 
 def run(duration=500.0, short=50.0, inproc_duration=500.0, campaign_runs=8, out_dir=None,
         log=print, log_file=None) -> dict:
-    import platform
-    import tempfile
     out_dir = out_dir or tempfile.mkdtemp(prefix="bench-")
     os.makedirs(out_dir, exist_ok=True)
     log(f"gcs bench: machine {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
@@ -303,9 +303,6 @@ def run(duration=500.0, short=50.0, inproc_duration=500.0, campaign_runs=8, out_
     r["synth_cli_s"], _ = timed_cmd(["synth", "--alpha", "0.89", "--eps", "0.05", "--json"])
     r["synth_map_20x20_s"], _ = timed_cmd(["synth", "--alpha", "0.1:4:20", "--eps", "0.005:1:20",
                                            "--out", os.path.join(out_dir, "design_map")])
-    import timeit
-    from fc import gaincheck
-    from fc.params import defaults
     p = defaults()
     r["prearm_gain_check_us"] = min(timeit.repeat(lambda: gaincheck.check(p), number=200, repeat=3)) / 200 * 1e6
     r["analyze_cli_s"], _ = timed_cmd(["analyze", tlog, "--json"])

@@ -1,67 +1,16 @@
-"""A campaign's statistics (per point, controller and metric; paired comparisons; the paper's
-claims) and its report: campaign.md and campaign_boxplots.png."""
+"""A campaign's report: campaign.md (its statistics, comparisons and the paper's claims, from
+gcs.analysis.campaign) and campaign_boxplots.png."""
 from __future__ import annotations
 
-import itertools
 import math
 import os
 
 import numpy as np
 
 from fc.common.files import write_atomic
-
-from . import markdown as md
-from .analysis import metric_unit
-
-GROUPS = ("attitude", "altitude", "translation")
-INDICES = ("IAE", "ISE", "ITAE", "ITSE")
-METRICS = tuple(f"{g}_{k}" for g in GROUPS for k in INDICES) + ("energy",)
-
-def analyse(rows: list, s: dict, claims_ok: bool) -> dict:
-    """Statistics per point, controller and metric; paired comparisons (Holm over all of them);
-    the paper's claims (only if claims_ok)."""
-    from . import stats
-    from .claims import for_experiment
-    by = {}
-    for r in rows:
-        by.setdefault(r["point"], {}).setdefault(r["controller"], {})[r["seed"]] = r
-    out = {"points": {}, "comparisons": [], "claims": []}
-    for pt, ctrls in by.items():
-        out["points"][pt] = {c: {m: stats.summary([rs[sd][m] for sd in sorted(rs)]) for m in METRICS}
-                             for c, rs in ctrls.items()}
-        names = list(ctrls)
-        for a, b in itertools.combinations(names, 2):
-            common = sorted(set(ctrls[a]) & set(ctrls[b]))
-            if len(common) < 2:
-                continue
-            for m in METRICS:
-                d = stats.paired([ctrls[a][sd][m] for sd in common], [ctrls[b][sd][m] for sd in common])
-                out["comparisons"].append({"point": pt, "a": a, "b": b, "metric": m, **d})
-    adj = stats.holm([c["p"] for c in out["comparisons"]]) if out["comparisons"] else []
-    for c, p in zip(out["comparisons"], adj):
-        c["p_holm"] = p
-    if not claims_ok:
-        return out
-    comp = {(c["point"], c["a"], c["b"], c["metric"]): c for c in out["comparisons"]}
-    for pt in by:
-        for cl in for_experiment(s["experiment"], by[pt]):
-            vs = []
-            for o in cl["among"]:
-                if o == cl["best"]:
-                    continue
-                c = comp.get((pt, cl["best"], o, cl["metric"]))
-                if c is None:
-                    c2 = comp.get((pt, o, cl["best"], cl["metric"]))
-                    if c2 is None:
-                        continue
-                    c = dict(c2, a=cl["best"], b=o, median_difference=-c2["median_difference"],
-                             mean_difference=-c2["mean_difference"],
-                             rank_biserial=-c2.get("rank_biserial", 0.0))
-                vs.append(c)
-            ours = {c: out["points"][pt][c][cl["metric"]] for c in cl["among"]}
-            out["claims"].append({**cl, "point": pt, "ours": ours, "vs": vs,
-                                  "verdict": stats.verdict(cl["best"], vs)})
-    return out
+from gcs.analysis.indices import GROUPS, SUMMARY, metric_unit
+from gcs.report import markdown as md
+from gcs.report.style import sty
 
 
 def _f(v):
@@ -72,10 +21,11 @@ def _f(v):
 
 
 def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -> list:
-    lines = [f"# Campaign: {s['name']}", "",
-             f"Experiment `{s['experiment']}`: {', '.join(s['controllers'])} x {len(s['seeds'])} gust seeds "
-             f"({s['seeds'][0]}..{s['seeds'][-1]}) x {len(s['points'])} grid point(s) = {res['runs']} runs of "
-             f"{s['duration']:g} s, on {res['backend']}; {res['wall_seconds']:.1f} s wall start to finish, "
+    """campaign.md and campaign_boxplots.png into out_dir; s: the campaign (gcs.config.campaign.Campaign)."""
+    lines = [f"# Campaign: {s.name}", "",
+             f"Experiment `{s.experiment}`: {', '.join(s.controllers)} x {len(s.seeds)} gust seeds "
+             f"({s.seeds[0]}..{s.seeds[-1]}) x {len(s.points)} grid point(s) = {res['runs']} runs of "
+             f"{s.duration:g} s, on {res['backend']}; {res['wall_seconds']:.1f} s wall start to finish, "
              f"{res['simulated_seconds_per_wall_second']:.0f} simulated s per wall s"
              + (f" ({res['reused']} runs reused from an earlier run of this campaign)" if res.get("reused") else "") + ".",
              "", "Each run: the in-process loop of the sitl and fc kernels (bit for bit the three-process "
@@ -91,8 +41,7 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
             lines += [f"## Grid point {pt}", ""]
         lines += md.header("Controller", "metric", "unit", "mean [95 % CI]", "median", "std")
         for c, ms in ctrls.items():
-            for m in ("attitude_ISE", "altitude_ISE", "translation_ISE", "attitude_IAE", "altitude_IAE",
-                      "translation_IAE", "energy"):
+            for m in SUMMARY:
                 v = ms[m]
                 lines.append(md.row(c, m, metric_unit(m), f"{_f(v['mean'])} [{_f(v['ci95'][0])}, {_f(v['ci95'][1])}]",
                                     _f(v["median"]), _f(v["std"])))
@@ -142,29 +91,28 @@ def boxplots(runs, s, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from .figures import sty
-    ms = ("attitude_ISE", "altitude_ISE", "translation_ISE", "energy")
+    ms = SUMMARY[:len(GROUPS)] + ("energy",)     # the first summary index of each group, and the energy
     pts = list(dict.fromkeys(r["point"] for r in runs))
     fig, axs = plt.subplots(len(pts), len(ms), figsize=(4 * len(ms), 3.6 * len(pts)), squeeze=False,
                             constrained_layout=True)
     for i, pt in enumerate(pts):
         for j, m in enumerate(ms):
             ax = axs[i][j]
-            data = [[r[m] for r in runs if r["point"] == pt and r["controller"] == c] for c in s["controllers"]]
+            data = [[r[m] for r in runs if r["point"] == pt and r["controller"] == c] for c in s.controllers]
             bp = ax.boxplot(data, showmeans=True, patch_artist=True,
                             medianprops={"color": "black", "lw": 1.6},       # seen on a box of any colour
                             meanprops={"marker": "^", "markerfacecolor": "white", "markeredgecolor": "black"})
-            ax.set_xticks(range(1, len(s["controllers"]) + 1), s["controllers"])
-            for patch, c in zip(bp["boxes"], s["controllers"]):
+            ax.set_xticks(range(1, len(s.controllers) + 1), s.controllers)
+            for patch, c in zip(bp["boxes"], s.controllers):
                 patch.set_facecolor(sty(c).get("color", "tab:blue"))
                 patch.set_alpha(0.35)
-            for k, (d, c) in enumerate(zip(data, s["controllers"])):
+            for k, (d, c) in enumerate(zip(data, s.controllers)):
                 ax.plot(np.full(len(d), k + 1) + np.linspace(-0.12, 0.12, len(d)), d, ".", ms=3,
                         color=sty(c).get("color", "k"))
             ax.set_title(f"{m}" + (f" [{pt}]" if len(pts) > 1 else ""), fontsize=10)
             ax.set_ylabel(metric_unit(m), fontsize=9)
             ax.set_yscale("log")
-    fig.suptitle(f"{s['name']}: {len(s['seeds'])} gust seeds, {s['duration']:g} s runs "
+    fig.suptitle(f"{s.name}: {len(s.seeds)} gust seeds, {s.duration:g} s runs "
                  "(box: quartiles, line: median, triangle: mean)", fontsize=11)
     fig.savefig(path, dpi=100)
     plt.close(fig)

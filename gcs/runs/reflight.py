@@ -6,7 +6,10 @@ import os
 
 import numpy as np
 
-from .campaign_report import GROUPS, INDICES
+from gcs.analysis.indices import GROUPS, INDEX_NAMES
+from gcs.runs.flight import fly_one
+from gcs.runs.inprocess import score, simulate
+from sitl.truthlog import load as load_truth
 
 
 def sample(jobs, n: int) -> list:
@@ -25,41 +28,31 @@ def sample(jobs, n: int) -> list:
     return out
 
 
-def reflown(cfg, s, jobs, rows, n, out_dir, log=print) -> list:
+def reflown(exp, s, jobs, rows, n, out_dir, log=print) -> list:
     """Fly a sample of the campaign's runs through three processes (sitl + fc over MAVLink, as
     `gcs experiment`) and compare: the 1 kHz truth log with the in-process run's (bit for bit), the
     indices scored from it with the campaign's, and the FC's energy (float32 over MAVLink)."""
-    import copy
-    from fc.laws import IDS
-    from sitl.truthlog import load as load_truth
-    from .experiment import fly_one
-    from .inprocess import score, simulate
-    from .trajectories import mission_items
     out = []
-    tr = cfg["trajectory"]
-    items = mission_items(cfg["trajectory_obj"], s["duration"], float(tr.get("sample_dt", 0.1)),
-                          int(tr.get("knots_xy", 10)), int(tr.get("knots_z", 1)))
+    items = exp.items(s.duration)
     for job in sample(jobs, n):
         d = os.path.join(out_dir, "mavlink", job["id"])
         os.makedirs(d, exist_ok=True)
-        c = copy.copy(cfg)
-        c["params"] = dict(cfg["params"], **job["overrides"])
-        c.pop("certificate_lines", None)
+        c = exp.with_params(**job["overrides"])
         log(f"gcs campaign: re-flying {job['controller']} seed {job['seed']} [{job['point']}] over MAVLink "
             f"(three processes) into {d}")
-        r3 = fly_one(c, job["controller"], d, s["duration"], job["seed"], log=lambda m: None, items=items)
+        r3 = fly_one(c, job["controller"], d, s.duration, job["seed"], log=lambda m: None, items=items)
+        r3 = r3.to_dict()
         truth = load_truth(os.path.join(d, f"{job['controller']}.truth.npy"))
-        truth = truth[(truth["t_flight"] >= 0) & (truth["t_flight"] <= s["duration"] + 1e-9)]
-        ip = simulate(cfg["sitl"], dict(c["params"], CTRL_TYPE=IDS[job["controller"]]), items,
-                      s["duration"], seed=job["seed"])
+        truth = truth[(truth["t_flight"] >= 0) & (truth["t_flight"] <= s.duration + 1e-9)]
+        ip = simulate(exp.sitl, c.params_for(job["controller"]), items, s.duration, seed=job["seed"])
         m = min(len(truth), len(ip["truth"]))
         cols = ("px", "py", "pz", "vx", "vy", "vz", "phi", "theta", "psi", "u_z", "tau_phi", "tau_theta",
                 "tau_psi", "delta_x", "delta_y", "delta_z")
         same = m > 1 and all(np.array_equal(truth[k][:m], ip["truth"][k][:m]) for k in cols)
-        sc = score({"truth": truth[:m], "reference": ip["reference"][:m], "energy": ip["energy"]}, s["duration"])
+        sc = score({"truth": truth[:m], "reference": ip["reference"][:m], "energy": ip["energy"]}, s.duration)
         row = rows[job["id"]]
         worst = max(abs(sc[g][k] - row[f"{g}_{k}"]) / max(abs(row[f"{g}_{k}"]), 1e-300)
-                    for g in GROUPS for k in INDICES)
+                    for g in GROUPS for k in INDEX_NAMES)
         e32 = float(np.float32(row["energy"]))
         tl = {f"{g}_ISE": r3.get(g, {}).get("ISE") for g in GROUPS}
         out.append({"id": job["id"], "controller": job["controller"], "seed": job["seed"], "point": job["point"],

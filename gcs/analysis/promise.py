@@ -24,11 +24,16 @@ is shown beside it, with whether the bound computed from it held.
 """
 from __future__ import annotations
 
+import glob
 import math
+import os
 
 import numpy as np
 
-from . import lmi
+from fc.gaincheck import nominal_gains
+from fc.params import defaults
+from gcs.design import lmi
+from sitl.truthlog import load as load_truth
 
 T0 = 10.0          # s of mission: the window starts after the climb
 LOOPS = ("z", "phi", "theta", "psi", "x", "y")
@@ -45,14 +50,11 @@ def gust_delta(truth, mass: float) -> float:
 def delta_from_runs(path: str, mass: float):
     """delta = max ||Delta / M||^2 over the truth logs of a run's folder (or one .truth.npy), and
     the files read; ValueError with the reason."""
-    import glob
-    import os
-    from sitl.truthlog import load
     files = sorted(glob.glob(os.path.join(path, "*.truth.npy"))) if os.path.isdir(path) else [path]
     if not files:
         raise ValueError(f"{path}: no *.truth.npy in this folder")
     try:
-        return max(gust_delta(load(f, mmap=True), mass) for f in files), files
+        return max(gust_delta(load_truth(f, mmap=True), mass) for f in files), files
     except (OSError, ValueError, KeyError) as e:
         raise ValueError(f"{path}: not a truth log ({e})") from None
 
@@ -134,8 +136,6 @@ def check(t, e, ed, edd, k1, k2, alpha, eps, t0=T0, gust=None) -> dict:
 def run_promises(truth, ref, params: dict, alpha: float, eps: float, h: float, mass: float,
                  t0: float = T0) -> dict:
     """Every loop's check for one run (truth log rows and the replay's reference rows alike)."""
-    from fc.gaincheck import nominal_gains
-    from fc.params import defaults
     p = defaults()
     p.update(params)
     K = nominal_gains(p)
@@ -150,3 +150,20 @@ def run_promises(truth, ref, params: dict, alpha: float, eps: float, h: float, m
             g = float(np.max((col / mass) ** 2)) if len(col) else 0.0
         out[loop] = check(t, *sig[loop], *K[loop], alpha, eps, t0, g)
     return out
+
+
+def promise_of(exp, ctrl: str, truth, replay, duration: float) -> dict:
+    """The predicted-against-measured check of one run of exp (gcs.config.experiment.Experiment):
+    its truth rows over the mission and the in-process replay that reproduced them (t, reference
+    rows: gcs.runs.replay), or the reason there is none."""
+    if replay is None:
+        return {"why_not": "the in-process replay does not reproduce the truth log"}
+    n = len(replay[0])
+    chk = exp.gains_check or {}
+    p = exp.params_for(ctrl)
+    base = defaults()
+    alpha = float(chk.get("alpha", p.get("LMI_ALPHA", base["LMI_ALPHA"])))
+    eps = float(chk.get("eps", p.get("LMI_EPS", base["LMI_EPS"])))
+    t0 = min(T0, duration / 2.0)
+    return {"alpha": alpha, "eps": eps, "t0": t0,
+            "loops": run_promises(truth[:n], replay[1], p, alpha, eps, exp.sitl.step, exp.sitl.vehicle.mass, t0)}

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import stats as sstats
 
 LEVEL = 0.95
 ALPHA = 0.05
@@ -28,8 +29,7 @@ def summary(values) -> dict:
            "median": float(np.median(v)) if n else math.nan,
            "min": float(v.min()) if n else math.nan, "max": float(v.max()) if n else math.nan}
     if n > 1:
-        from scipy import stats
-        h = stats.t.ppf(0.5 + LEVEL / 2, n - 1) * out["std"] / math.sqrt(n)
+        h = sstats.t.ppf(0.5 + LEVEL / 2, n - 1) * out["std"] / math.sqrt(n)
         out["ci95"] = [out["mean"] - h, out["mean"] + h]
     else:
         out["ci95"] = [out["mean"], out["mean"]]
@@ -38,7 +38,6 @@ def summary(values) -> dict:
 
 def paired(a, b) -> dict:
     """A against B over the same seeds (a[i], b[i] from seed i)."""
-    from scipy import stats
     a, b = np.asarray(a, float), np.asarray(b, float)
     if a.shape != b.shape or len(a) == 0:
         raise ValueError("paired: the two samples must be of the same seeds")
@@ -50,9 +49,9 @@ def paired(a, b) -> dict:
     if len(nz) == 0:
         out.update({"p": 1.0, "rank_biserial": 0.0, "W_plus": 0.0, "W_minus": 0.0})
         return out
-    ranks = stats.rankdata(np.abs(nz))
+    ranks = sstats.rankdata(np.abs(nz))
     wp, wm = float(ranks[nz > 0].sum()), float(ranks[nz < 0].sum())
-    res = stats.wilcoxon(a, b, zero_method="wilcox", alternative="two-sided")
+    res = sstats.wilcoxon(a, b, zero_method="wilcox", alternative="two-sided")
     out.update({"p": float(res.pvalue), "W_plus": wp, "W_minus": wm,
                 "rank_biserial": (wp - wm) / (wp + wm)})
     return out

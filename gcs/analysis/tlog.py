@@ -1,89 +1,21 @@
-"""Error indices (eq. 70) and control energy (eq. 71), from arrays or from a telemetry log.
-
-    IAE = int |e| dt,  ISE = int |e|^2 dt,  ITAE = int t |e| dt,  ITSE = int t |e|^2 dt
-    E_u = int u^T u dt,  u = (u_z, tau_phi, tau_theta, tau_psi)
-
-|e| is the Euclidean norm of the error vector: attitude (e_phi, e_theta, e_psi) [Table 3]
-against ATTITUDE_TARGET, i.e. the outer loop's r_phi, r_theta of eqs. (19), (14) as the paper
-defines them ("attitude_filtered": against the command-filtered reference, from CTRL),
-altitude e_z [Table 4], translation (e_x, e_y, e_z) [Table 5]. Integrals are trapezoidal over the
-samples, with t counted from the start of the mission.
+"""A telemetry log as arrays, and its error indices and energy (gcs.analysis.indices).
 
 `load_tlog` reads any .tlog with the standard messages (LOCAL_POSITION_NED with
 POSITION_TARGET_LOCAL_NED, ATTITUDE with ATTITUDE_TARGET, matched by time_boot_ms); the FC's
 DEBUG_FLOAT_ARRAY "CTRL" adds the mission clock, the exact control inputs, the sliding variables
-and the FC's 1 kHz energy integral when present.
+and the FC's 1 kHz energy integral when present. `analyze` gives every declared index of every
+group over [0, duration] of mission time, and the energy.
 """
 from __future__ import annotations
 
 import functools
-import math
 import os
 
 import numpy as np
 
-INDEX_NAMES = ("IAE", "ISE", "ITAE", "ITSE")
-# the error's unit in each group (attitude in rad, positions in m) and each index's, t in s
-ERROR_UNIT = {"attitude": "rad", "attitude_filtered": "rad", "altitude": "m", "translation": "m"}
-_INDEX_POWERS = {"IAE": (1, 1), "ISE": (2, 1), "ITAE": (1, 2), "ITSE": (2, 2)}
-
-
-def index_unit(group: str, index: str) -> str:
-    """The unit of an error index: unit(group) ^ p s ^ q (IAE rad s, ISE m^2 s, ITAE m s^2, ITSE m^2 s^2)."""
-    pe, pt = _INDEX_POWERS[index]
-    u = ERROR_UNIT[group]
-    return f"{u}{'^2' if pe == 2 else ''} s{'^2' if pt == 2 else ''}"
-
-
-def metric_unit(metric: str) -> str:
-    """The unit of a campaign metric: GROUP_INDEX (attitude_ISE) or energy."""
-    if metric == "energy":
-        return ENERGY_UNIT
-    group, _, index = metric.rpartition("_")
-    return index_unit(group, index)
-
-
-def _trapz(y, t):
-    y = np.asarray(y, dtype=float)
-    t = np.asarray(t, dtype=float)
-    if len(t) < 2:
-        return 0.0
-    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
-
-
-def indices(t, e) -> dict:
-    """t: N times (s from mission start); e: N x k errors (or N). Returns the four indices."""
-    t = np.asarray(t, dtype=float)
-    e = np.asarray(e, dtype=float)
-    if e.ndim == 1:
-        e = e[:, None]
-    if len(t) != len(e):
-        raise ValueError("indices: t and e lengths differ")
-    n2 = np.sum(e * e, axis=1)
-    n1 = np.sqrt(n2)
-    return {"IAE": _trapz(n1, t), "ISE": _trapz(n2, t), "ITAE": _trapz(t * n1, t),
-            "ITSE": _trapz(t * n2, t)}
-
-
-# E_u = int (u_z^2 + tau_phi^2 + tau_theta^2 + tau_psi^2) dt sums N^2 s (thrust, N) and (N m)^2 s
-# (torques, N m), as eq. (71) does: the one way its unit is written.
-ENERGY_UNIT = "N^2 s + (N m)^2 s"
-
-
-def energy(t, u) -> float:
-    """Eq. (71) from samples u (N x 4) at times t, by the trapezoid rule (the FC's own integral,
-    over every 1 kHz step, is fc.control.energy_step)."""
-    u = np.asarray(u, dtype=float)
-    return _trapz(np.sum(u * u, axis=1), t)
-
-
-def hover_energy_floor(mass: float, g: float, T: float) -> float:
-    """Eq. (71) for hover thrust alone over T seconds: (M g)^2 T."""
-    return (mass * g) ** 2 * T
-
-
-def wrap(a):
-    return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
+from fc.telemetry import CTRL_FIELDS
+from gcs.analysis.indices import energy, indices, wrap
+from gcs.link import tlogread
 
 
 def _quat_to_euler(q):
@@ -112,7 +44,6 @@ def load_tlog(path: str) -> dict:
 
 @functools.lru_cache(maxsize=8)
 def _load_tlog(path: str, size: int, mtime_ns: int) -> dict:
-    from . import tlogread
     try:
         msgs = tlogread.read(path, TLOG_TYPES)
     except OSError as e:
@@ -125,7 +56,7 @@ TLOG_TYPES = ("LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED", "ATTITUDE", "AT
 
 
 def read_tlog_pymavlink(path: str) -> dict:
-    """The same messages as gcs.tlogread.read, through pymavlink's reader (the reference)."""
+    """The same messages as gcs.link.tlogread.read, through pymavlink's reader (the reference)."""
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil
     try:
@@ -162,7 +93,6 @@ def _from_messages(path: str, msgs: dict) -> dict:
     if not pt or not lp:
         raise LogError(f"{path}: no LOCAL_POSITION_NED / POSITION_TARGET_LOCAL_NED pairs: "
                        "not a flight log, or no mission was flown")
-    from fc.telemetry import CTRL_FIELDS
     out = {"path": path}
     # mission clock: from the FC's CTRL array when present, else the first position target
     if ctrl:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from fc.common.files import FileError, read_regular, write_atomic
+from fc.params import BY_NAME, PARAMS
 
 MAX_BYTES = 1 << 20         # a parameter file is a few kB
 
@@ -62,3 +63,10 @@ def read(path: str) -> dict:
             raise ParamFileError(f"{path}:{n}: {name}: {val!r} is not a finite number")
         out[name] = int(num) if num == int(num) and "." not in val and "e" not in val.lower() else num
     return out
+
+
+def write_fc_params(path, values: dict, sysid=1, compid=1):
+    """The FC's parameters as a QGroundControl / MAVProxy-loadable file (tab separated, with each
+    parameter's declared type)."""
+    types = {n: PARAMS[BY_NAME[n]].type for n in values if n in BY_NAME}
+    write(path, values, types, "qgc", sysid, compid)

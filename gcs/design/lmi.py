@@ -49,7 +49,12 @@ from __future__ import annotations
 
 import math
 
+import clarabel
 import numpy as np
+from scipy import sparse
+from scipy.optimize import minimize
+
+from fc.gaincheck import decay as _decay
 
 A = np.array([[0.0, 1.0], [0.0, 0.0]])
 MARGIN = 1e-7
@@ -117,8 +122,6 @@ def _svec(M):
 def _sdp(c, lmis, lin=()):
     """Minimise c^T x subject to F0 + sum_i x_i F_i >= 0 for each (F0, [F_1 .. F_n]) in lmis and
     g^T x <= h for each (g, h) in lin. Returns (status, x or None); status as cvxpy names them."""
-    import clarabel
-    from scipy import sparse
     n = len(c)
     rows, b, cones = [], [], []
     if lin:
@@ -148,7 +151,6 @@ def decay_check(k1: float, k2: float, alpha: float, q: float = 1.0) -> dict:
     """(34) holds for some P iff every pole of A - B K has real part < -alpha / 2 (module
     docstring): the decay of the slowest pole, the slack against alpha / 2, the verdict. Plain
     arithmetic (the FC's pre-arm check); for any eps."""
-    from fc.gaincheck import decay as _decay
     decay = _decay(q * k1, q * k2)
     slack = decay - alpha / 2.0
     return {"decay": decay, "slack": slack, "ok": bool(slack > 0)}
@@ -325,7 +327,6 @@ def synthesize(alpha: float, eps: float, q: float = 1.0, objective: str = "min-g
 
 def _max_margin(K, alpha, eps, q, cap):
     """Local search of the K with the largest margin t, ||K|| <= cap, from K."""
-    from scipy.optimize import minimize
     K = np.asarray(K, float)
     if np.hypot(*K) > cap:
         K = K * (cap / np.hypot(*K))

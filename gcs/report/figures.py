@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import analysis
+from fc import laws
+from fc.paramspec import input_gain
+from gcs.report.style import sty
 
-_CYCLE = ("tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
 INPUTS = (("u_z", "$u_z$ (N)"), ("tau_phi", "$\\tau_\\phi$ (N m)"), ("tau_theta", "$\\tau_\\theta$ (N m)"),
           ("tau_psi", "$\\tau_\\psi$ (N m)"))
 SUBS = (("z", "z"), ("phi", "\\phi"), ("theta", "\\theta"), ("psi", "\\psi"))
@@ -52,17 +54,7 @@ def axes_record(fig) -> list:
     return out
 
 
-def sty(c, **over):
-    """Line style of a controller (its plug-in's PLOT, fc/laws), with overrides."""
-    from fc import laws
-    L = laws.BY_NAME.get(c)
-    d = dict(L.PLOT) if L is not None else {"ls": "-", "color": _CYCLE[hash(c) % len(_CYCLE)]}
-    d.update(over)
-    return d
-
-
 def _laws(c):
-    from fc import laws
     return laws.laws_of(laws.IDS[c]) if c in laws.IDS else []
 
 
@@ -95,66 +87,28 @@ def zoom_start(T: float, win) -> float:
     return max(0.0, T / 2.0)
 
 
-def _truth(out_dir, r, T):
-    from sitl.truthlog import load
-    p = os.path.join(out_dir, r["truth"])
-    if not os.path.exists(p):
-        return None
-    d = load(p, mmap=True)
-    return d[(d["t_flight"] >= 0) & (d["t_flight"] <= T + 1e-9)]
+@dataclass
+class FigureData:
+    """What the figures draw, made by the orchestrator (gcs.runs.experiment): each run's telemetry
+    log (gcs.analysis.tlog.load_tlog), its 1 kHz truth rows over the mission (or None), and its
+    sliding variables at 1 kHz from the in-process replay that reproduced the flight (t, n x 4;
+    None: the telemetry's samples are drawn instead)."""
+    logs: dict
+    truths: dict
+    sliding: dict = field(default_factory=dict)
 
 
-_REPLAYS = {}
-
-
-def replay(cfg, summary, ctrl, truth):
-    """ctrl's flight replayed in process at 1 kHz: (t, reference rows of gcs.inprocess.N_REF
-    columns), kept only if it reproduces the truth log bit for bit, else None. One replay per
-    run (the figures and the promise table share it)."""
-    key = (cfg["path"], ctrl, summary["seed"], summary["duration"], len(truth))
-    if key in _REPLAYS:
-        return _REPLAYS[key]
-    from fc.laws import IDS
-    from .inprocess import simulate
-    from .trajectories import mission_items
-    tr, T = cfg["trajectory"], summary["duration"]
-    items = mission_items(cfg["trajectory_obj"], T, float(tr.get("sample_dt", 0.1)),
-                          int(tr.get("knots_xy", 10)), int(tr.get("knots_z", 1)))
-    r = simulate(cfg["sitl"], dict(cfg["params"], CTRL_TYPE=IDS[ctrl]), items, T, seed=summary["seed"])
-    rep = r["truth"]
-    n = min(len(rep), len(truth))
-    cols = ("px", "py", "pz", "vx", "vy", "vz", "phi", "theta", "psi", "u_z", "tau_phi", "tau_theta", "tau_psi")
-    out = None
-    if n >= 2 and all(np.array_equal(rep[k][:n], truth[k][:n]) for k in cols):
-        out = rep["t_flight"][:n], r["reference"][:n]
-    _REPLAYS[key] = out         # kept until the report is written (clear_replays): 68 MB per 500 s run
-    return out
-
-
-def clear_replays():
-    _REPLAYS.clear()
-
-
-def replay_sliding(cfg, summary, ctrl, truth):
-    """The sliding variables of ctrl's flight at 1 kHz (t, n x 4), from an in-process replay that
-    reproduces the truth log bit for bit; None if it does not (then the telemetry is used)."""
-    r = replay(cfg, summary, ctrl, truth)
-    return None if r is None else (r[0], r[1][:, 6:10])
-
-
-def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
+def make_all(exp, summary, out_dir, data: FigureData, plotted: dict | None = None) -> list:
     """Write every figure into out_dir; `plotted`, if given, receives the data drawn (for tests)."""
     plt = _plt()
     P = plotted if plotted is not None else {}
-    C = summary["controllers"]
-    T = summary["duration"]
-    win = summary["wind"]["window"] if summary["wind"]["enabled"] else None
+    T = summary.duration
+    win = summary.wind["window"] if summary.wind["enabled"] else None
     if win and win[0] >= T:
         win = None      # the gust window lies beyond this (short) mission
-    logs = {c: analysis.load_tlog(os.path.join(out_dir, r["tlog"])) for c, r in C.items()}
-    truths = {c: _truth(out_dir, r, T) for c, r in C.items()}
+    logs, truths = data.logs, data.truths
     written = []
-    labels = cfg.get("figures") or {}
+    labels = exp.figures or {}
     z0 = zoom_start(T, win)
 
     def title(key, text):
@@ -190,7 +144,7 @@ def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
         ax[0].set_ylabel("force (N)")
         ax[1].set_ylabel("gust (m/s)")
         ax[1].set_xlabel("t (s)")
-        note = (summary.get("gusts") or {}).get("note")
+        note = (summary.gusts or {}).get("note")
         ax[0].set_title(title("disturbances", "Disturbances applied to the vehicle")
                         + ("\n(" + note.split(":")[0] + ")" if note else ""), fontsize=10)
         for a in ax:
@@ -269,7 +223,7 @@ def make_all(cfg, summary, out_dir, plotted: dict | None = None) -> list:
     _fast_figure(plt, save, "control_inputs.png", INPUTS,
                  {c: (d["t_flight"], {k: d[k] for k, _ in INPUTS}) for c, d in truths.items() if d is not None},
                  T, win, z0, "Control inputs applied (truth log, 1 kHz)", P.setdefault("control_inputs", {}))
-    sliding(plt, save, cfg, summary, logs, truths, T, win, z0, P.setdefault("sliding_variables", {}))
+    sliding(plt, save, exp, data, T, win, z0, P.setdefault("sliding_variables", {}))
     # the laws' auxiliary outputs (the ASMC's adaptive gains): smooth, telemetry samples suffice
     for c in [c for c in logs if any(L.AUX for L in _laws(c)) and "ctrl" in logs[c]]:
         k = logs[c]["ctrl"]
@@ -350,11 +304,10 @@ def _fast_figure(plt, save, name, rows, series, T, win, z0, what, out):
     save(fig, name, left=0.07, wspace=0.12, top=0.94)
 
 
-def sliding(plt, save, cfg, summary, logs, truths, T, win, z0, out):
+def sliding(plt, save, exp, data, T, win, z0, out):
     """The sliding variables of the laws that have one, one column pair per controller (their
     units differ), with the band each law settles in."""
-    from fc.paramspec import input_gain
-    from .report import full_params
+    logs = data.logs
     ctrls = [c for c in logs if any(L.SIGMA for L in _laws(c)) and "ctrl" in logs[c]]
     if not ctrls:
         return
@@ -362,10 +315,9 @@ def sliding(plt, save, cfg, summary, logs, truths, T, win, z0, out):
     fig, ax = plt.subplots(4, 2 * len(ctrls), figsize=(width, 9), sharex="col",
                            gridspec_kw={"width_ratios": [3, 1] * len(ctrls)})
     ax = np.atleast_2d(ax)
-    p = full_params(cfg["params"])
-    from fc import laws
+    p = exp.full_params()
     for j, c in enumerate(ctrls):
-        rep = replay_sliding(cfg, summary, c, truths[c]) if truths.get(c) is not None else None
+        rep = data.sliding.get(c)
         if rep is not None:
             t, S = rep
             src = "1 kHz, in-process replay identical to the flight"
@@ -386,7 +338,7 @@ def sliding(plt, save, cfg, summary, logs, truths, T, win, z0, out):
             ev = envelope(t, y)
             a.fill_between(ev["t"], ev["min"], ev["max"], color=col, alpha=0.25, lw=0)
             a.plot(ev["t"], ev["mean"], color=col, lw=0.9)
-            band = L.band(p, sub, input_gain(p, sub), cfg["sitl"].step) if hasattr(L, "band") else None
+            band = L.band(p, sub, input_gain(p, sub), exp.sitl.step) if hasattr(L, "band") else None
             after = t >= min(2.0, T / 4)
             lim = np.nanmax(np.abs(y[after])) if after.any() else np.nanmax(np.abs(y))
             lim = max(lim, band or 0.0) * 1.3 or 1.0

@@ -1,53 +1,25 @@
-"""report.md's section on the gains: the certificates verified before flying, and each loop's
-promise (gcs/promise.py) checked against the run, from its truth log and the in-process replay."""
+"""report.md's section on the gains: the certificates verified before flying (gcs.design.certify),
+and each loop's promise (gcs.analysis.promise) checked against the run."""
 from __future__ import annotations
 
-from . import markdown as md
-
-
-def _fmt(v):
-    from .report import _fmt as f
-    return f(v)
-
-
-def promise_of(cfg, summary_stub, ctrl, truth_path, duration):
-    """The predicted-against-measured check of one run (gcs/promise.py), from the truth log and
-    the in-process replay; None, with the reason, if the replay does not reproduce the log."""
-    from sitl.truthlog import load
-    from . import figures, promise
-    from fc.laws import IDS
-    d = load(truth_path, mmap=True)
-    d = d[(d["t_flight"] >= 0) & (d["t_flight"] <= duration + 1e-9)]
-    rep = figures.replay(cfg, summary_stub, ctrl, d)
-    if rep is None:
-        return {"why_not": "the in-process replay does not reproduce the truth log"}
-    n = len(rep[0])
-    chk = cfg.get("gains_check") or {}
-    p = dict(cfg["params"], CTRL_TYPE=IDS[ctrl])
-    from fc.params import defaults
-    base = defaults()
-    alpha = float(chk.get("alpha", p.get("LMI_ALPHA", base["LMI_ALPHA"])))
-    eps = float(chk.get("eps", p.get("LMI_EPS", base["LMI_EPS"])))
-    t0 = min(promise.T0, duration / 2.0)
-    return {"alpha": alpha, "eps": eps, "t0": t0,
-            "loops": promise.run_promises(d[:n], rep[1], p, alpha, eps, cfg["sitl"].step,
-                                          cfg["sitl"].vehicle.mass, t0)}
+from gcs.design.certify import lines as cert_lines
+from gcs.design.lmi import GAMMA
+from gcs.report import markdown as md
+from gcs.report.markdown import num as _fmt
 
 
 def certificate_section(summary) -> list:
     """The gain certificates (verified before flying) and each loop's promise against the run."""
-    from .lmi import GAMMA
-    certs = summary.get("gain_certificates") or {}
+    certs = summary.gain_certificates or {}
     out = ["## Gain certificates (Proposition 2) and their promise, checked in flight", ""]
     chk = certs.get("check")
     if chk:
-        from .certify import lines as cert_lines
-        out += ["Verified before upload (`gcs/certify.py`; certified means: " + chk["rule"] + "):", "", "```"]
+        out += ["Verified before upload (`gcs/design/certify.py`; certified means: " + chk["rule"] + "):", "", "```"]
         out += (certs.get("lines") or cert_lines(chk)) + ["```", ""]
     else:
         out += ["The experiment's config asks for no certificate (gains: check); the FC's pre-arm "
                 "check ran on its own LMI_ALPHA.", ""]
-    rows = [(c, r["promise"]) for c, r in summary["controllers"].items() if r.get("promise")]
+    rows = [(c, r.promise) for c, r in summary.controllers.items() if r.promise]
     if not rows:
         return out
     p0 = next((p for _, p in rows if "loops" in p), None)

@@ -1,0 +1,56 @@
+"""A campaign's statistics: per grid point, controller and metric (every declared index of every
+group, and the energy: gcs.analysis.indices.METRICS) over the seeds; paired comparisons between
+controllers, Holm-corrected over all of them; and the paper's claims with their verdicts."""
+from __future__ import annotations
+
+import itertools
+
+from gcs.analysis import stats
+from gcs.analysis.claims import for_experiment
+from gcs.analysis.indices import METRICS
+
+
+def analyse(rows: list, c, claims_ok: bool) -> dict:
+    """Statistics per point, controller and metric (gcs.analysis.indices.METRICS); paired
+    comparisons (Holm over all of them); the paper's claims (only if claims_ok). c: the campaign
+    (gcs.config.campaign.Campaign)."""
+    by = {}
+    for r in rows:
+        by.setdefault(r["point"], {}).setdefault(r["controller"], {})[r["seed"]] = r
+    out = {"points": {}, "comparisons": [], "claims": []}
+    for pt, ctrls in by.items():
+        out["points"][pt] = {k: {m: stats.summary([rs[sd][m] for sd in sorted(rs)]) for m in METRICS}
+                             for k, rs in ctrls.items()}
+        names = list(ctrls)
+        for a, b in itertools.combinations(names, 2):
+            common = sorted(set(ctrls[a]) & set(ctrls[b]))
+            if len(common) < 2:
+                continue
+            for m in METRICS:
+                d = stats.paired([ctrls[a][sd][m] for sd in common], [ctrls[b][sd][m] for sd in common])
+                out["comparisons"].append({"point": pt, "a": a, "b": b, "metric": m, **d})
+    adj = stats.holm([c["p"] for c in out["comparisons"]]) if out["comparisons"] else []
+    for cmp_, p in zip(out["comparisons"], adj):
+        cmp_["p_holm"] = p
+    if not claims_ok:
+        return out
+    comp = {(x["point"], x["a"], x["b"], x["metric"]): x for x in out["comparisons"]}
+    for pt in by:
+        for cl in for_experiment(c.experiment, by[pt]):
+            vs = []
+            for o in cl["among"]:
+                if o == cl["best"]:
+                    continue
+                x = comp.get((pt, cl["best"], o, cl["metric"]))
+                if x is None:
+                    x2 = comp.get((pt, o, cl["best"], cl["metric"]))
+                    if x2 is None:
+                        continue
+                    x = dict(x2, a=cl["best"], b=o, median_difference=-x2["median_difference"],
+                             mean_difference=-x2["mean_difference"],
+                             rank_biserial=-x2.get("rank_biserial", 0.0))
+                vs.append(x)
+            ours = {k: out["points"][pt][k][cl["metric"]] for k in cl["among"]}
+            out["claims"].append({**cl, "point": pt, "ours": ours, "vs": vs,
+                                  "verdict": stats.verdict(cl["best"], vs)})
+    return out

@@ -1,0 +1,246 @@
+"""report.md of an experiment: our tables beside the paper's, the checks, the gains' certificates
+and promise, what differs and why, the constants the paper leaves open, and the figures. It
+writes what the orchestrator (gcs.runs.experiment) computed and passes: it flies nothing."""
+from __future__ import annotations
+
+import math
+import os
+
+from fc import laws
+from fc.laws import ismc
+from fc.paramspec import SUBSYSTEMS
+from fc.params import defaults
+from fc.common.files import write_atomic
+from gcs.analysis.indices import ENERGY_UNIT, ERROR_UNIT, GROUPS, INDEX_NAMES, index_unit
+from gcs.config.paper import PAPER, PAPER_ENERGY, paper_value
+from gcs.report import figures, promise as promise_report
+from gcs.report import markdown as md
+from gcs.report.markdown import num as _fmt
+
+
+def open_constants(exp) -> list:
+    """The constants the paper leaves open, with the values this experiment used (what, value)."""
+    s = exp.sitl
+    w = s.wind
+    p = exp.params
+    tr = exp.trajectory
+    return [
+        ("Coriolis term C(eta, eta') of eq. (2)", "C = 0 (treated as uncertainty by the paper)"),
+        ("Ground contact", "vehicle rests at z = 0 until its thrust exceeds its weight"),
+        ("Actuator limits", f"thrust in [{s.vehicle.thrust_min:g}, {s.vehicle.thrust_max:g}] N, torques within "
+                            + ("no limit" if math.isinf(s.vehicle.torque_max) else f"+-{s.vehicle.torque_max:g} N m")
+                            + " (the simulator's; the paper sets none)"),
+        ("Gust seed", f"{exp.seed}"),
+        ("Trajectory", ", ".join(f"{k} = {v}" for k, v in tr.items())),
+        ("Yaw reference", f"{tr.get('yaw', 0.0)} rad"),
+        ("r', r'' of the attitude reference", f"second-order command filter, {p.get('REF_BW', 20.0):g} rad/s, "
+                                              f"damping {p.get('REF_ZETA', 1.0):g}"),
+        ("Feed-forward", "PD attitude laws carry r'' (eqs. 15, 20); altitude PD, DSMC and ISMC carry none"),
+        ("Outer-loop inversion", "exact inverse of (11), (16); continuous part of u_zz; tilt limit "
+                                 f"{p.get('TILT_MAX', 80.0):g} deg"),
+        ("Trajectory transport", f"mission waypoints every {tr.get('sample_dt', 0.1)} s; x/y spline knot "
+                                 f"every {tr.get('knots_xy', 10)} samples, z every {tr.get('knots_z', 1)}"),
+        ("Telemetry rate", f"{p.get('TLM_RATE', 50.0):g} Hz of simulation time"),
+        ("LMI objective (gcs synth)", "smallest gain: min kappa >= ||Y||^2 with X = P^-1 >= I"),
+    ] + w.describe() + law_constants(exp.controllers, exp.full_params())
+
+
+def law_constants(controllers, p) -> list:
+    """The rows each controller's laws add to the open constants (fc/laws, open_constants)."""
+    used = dict.fromkeys(L for c in controllers if c in laws.IDS for L in laws.laws_of(laws.IDS[c]))
+    return [row for L in laws.LAWS if L in used for row in L.open_constants(p)]
+
+
+def write_report(exp, summary, out_dir, figure_data, log=print):
+    """report.md and the figures into out_dir. summary: gcs.analysis.results.ExperimentResult;
+    figure_data: what the figures draw (gcs.report.figures.FigureData), made by the
+    orchestrator: nothing here flies or replays anything."""
+    written = []
+    try:
+        written += figures.make_all(exp, summary, out_dir, figure_data)
+    except Exception as e:  # figures are an extra: the report says what failed
+        log(f"gcs: figures failed: {e}")
+        summary.notes.append(f"figures failed: {e}")
+    C = summary.controllers
+    lines = [f"# {summary.title or summary.experiment}", ""]
+    lines += [f"Mission {summary.duration:g} s per controller, RK4 step {summary.step * 1e3:g} ms, "
+              f"gust seed {summary.seed}. Each run is three processes (`sitl`, `fc`, `gcs`) over "
+              "MAVLink 2 / UDP; indices are computed from the telemetry logs (`gcs analyze`), "
+              "t counted from the mission start.", ""]
+    g = summary.gusts or {}
+    if g.get("note"):
+        lines += [f"**Note: {g['note']}.**", ""]
+    if abs(summary.duration - 500.0) > 1e-9:
+        lines += [f"The paper's numbers are for 500 s missions; these runs are {summary.duration:g} s. "
+                  "The indices integrate over the mission (ITAE and ITSE weigh late errors by t), so "
+                  "only 500 s runs compare with the paper's digits; shorter ones, orders at most.", ""]
+    tables = exp.tables or {}
+    for key in GROUPS:
+        pk = tables.get(key)
+        lines.append(f"## {key.capitalize()} error indices (eq. 70), e in {ERROR_UNIT[key]}")
+        lines.append("")
+        units = [f"{k} ({index_unit(key, k)})" for k in INDEX_NAMES]
+        lines += md.header("Controller", *units, *(f"paper {u}" for u in units))
+        for c, r in C.items():
+            v = r.indices(key) or {}
+            lines.append(md.row(c, *(_fmt(v.get(k)) for k in INDEX_NAMES),
+                                *(_fmt(paper_value(pk, c, k)) for k in INDEX_NAMES)))
+        if pk in PAPER:
+            lines.append(f"\nPaper: {PAPER[pk]['title']}.")
+        lines.append("")
+    if any(r.indices("attitude_filtered") for r in C.values()):
+        lines += ["Attitude against the command-filtered reference that the attitude loops track "
+                  "(our implementation detail, not a paper table):", ""]
+        lines += md.header("Controller", *(f"{k} ({index_unit('attitude', k)})" for k in INDEX_NAMES))
+        for c, r in C.items():
+            v = r.indices("attitude_filtered") or {}
+            lines.append(md.row(c, *(_fmt(v.get(k)) for k in INDEX_NAMES)))
+        lines.append("")
+    ek = tables.get("energy")
+    lines += ["## Control energy (eq. 71), u = (u_z, tau_phi, tau_theta, tau_psi)", "",
+              f"E_u in {ENERGY_UNIT}: thrust in N and torques in N m, squared and summed as "
+              f"eq. (71) does. Hover floor (M g)^2 T = {_fmt(summary.hover_energy_floor)} N^2 s.", "",
+              "| Controller | E_u (FC, 1 kHz) | E_u (telemetry samples) | E_u applied (truth log) | paper |",
+              "|---|---|---|---|---|"]
+    for c, r in C.items():
+        tl = r.truth_log or {}
+        pe = PAPER_ENERGY.get(ek, {}).get(c)
+        lines.append(f"| {c} | {_fmt(r.energy)} | {_fmt(r.scores.get('energy_sampled'))} | "
+                     f"{_fmt(tl.get('energy_applied'))} | {_fmt(pe)} |")
+    lines += ["", "## Checks", "",
+              "| Controller | max \\|e\\| after 10 s (m) | same, outside gusts | after 60 s | max \\|e_z\\| calm (m) | "
+              "rms e_z calm (m) | max \\|e_z\\| in gusts (m) | wall (s) | real-time factor |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for c, r in C.items():
+        k = r.checks
+        lines.append(f"| {c} | {_fmt(k.get('max_position_error_after_10s'))} | "
+                     f"{_fmt(k.get('max_position_error_after_10s_outside_gusts'))} | "
+                     f"{_fmt(k.get('max_position_error_after_60s'))} | "
+                     f"{_fmt(k.get('max_abs_ez_calm'))} | {_fmt(k.get('rms_ez_calm'))} | "
+                     f"{_fmt(k.get('max_abs_ez_in_gust_window'))} | {r.flight['wall_seconds']:.1f} | "
+                     f"{r.flight['real_time_factor']:.2f} |")
+    lines += ["", "\"Calm\": after the 10 s climb, outside the gust window and the 10 s after it.", ""]
+    sl = [(c, r.checks["sliding"]) for c, r in C.items() if "sliding" in r.checks]
+    if sl:
+        lines += ["### Sliding variables", "", "Each law's sliding variable in its own unit (the band and the "
+                  "maximum in the same).", ""]
+        lines += md.header("Controller", "subsystem", "unit", "band", "first inside (s)", "share inside after",
+                           "max after 10 s")
+        for c, d in sl:
+            for sub, v in d.items():
+                L = laws.law_for(laws.IDS[c], sub)
+                unit = getattr(L, "SIGMA_UNIT", {}).get("z" if sub == "z" else "angle", "")
+                lines.append(md.row(c, sub, unit, _fmt(v["tolerance"]), _fmt(v["reached_at"]),
+                                    f"{v['share_within_after']:.3f}", _fmt(v["max_abs_after_10s"])))
+        lines.append("")
+    ag = [(c, r.checks["adaptive_gain"]) for c, r in C.items() if "adaptive_gain" in r.checks]
+    if ag:
+        lines += ["### ASMC adaptive gains (eq. 66)", "", "| subsystem | max | mean | final |",
+                  "|---|---|---|---|"]
+        for c, d in ag:
+            for sub, v in d.items():
+                lines.append(f"| {sub} | {_fmt(v['max'])} | {_fmt(v['mean'])} | {_fmt(v['final'])} |")
+        lines.append("")
+    lines += promise_report.certificate_section(summary)
+    lines += ["## What differs from the paper, and why", ""]
+    lines += comparison_notes(summary, tables)
+    lines += ["", "## Constants the paper leaves open", ""] + md.header("What", "Value used")
+    for k, v in summary.open_constants:
+        lines.append(md.row(k, v))
+    figs = [os.path.basename(p) for p in written if p.endswith(".png")]
+    if figs:
+        lines += ["", "## Figures", ""]
+        for f in figs:
+            lines.append(f"![{f}]({f})")
+    if summary.notes:
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in summary.notes]
+    path = os.path.join(out_dir, "report.md")
+    write_atomic(path, ("\n".join(lines) + "\n").encode(), fsync=False)
+    return written + [path]
+
+
+def ismc_switching_amplitudes(summary) -> dict:
+    """Physical amplitude of the ISMC switching input u2 per channel (N for z, N m for angles)."""
+    p = defaults(**summary.parameters)
+    return {sub: ismc.physical_amplitude(p, sub) for sub in SUBSYSTEMS}
+
+
+def _order(C, key, idx="ISE"):
+    vals = [(r.indices(key)[idx], c) for c, r in C.items() if r.indices(key)]
+    return [c for _, c in sorted(vals)]
+
+
+def comparison_notes(summary, tables) -> list:
+    """What our numbers say beside the paper's: orderings and ratios computed, reasons stated."""
+    C = summary.controllers
+    out = []
+    for key in ("attitude", "altitude", "translation"):
+        pk = tables.get(key)
+        if pk not in PAPER:
+            continue
+        ours = _order(C, key)
+        paper = [c for _, c in sorted((v[1], c) for c, v in PAPER[pk]["rows"].items() if c in C)]
+        out.append(f"- {key.capitalize()} ISE ordering, best first: ours {' < '.join(ours)}; paper "
+                   f"{' < '.join(paper)}{' (same)' if ours == paper else ' (differs)'}.")
+    ek = tables.get("energy")
+    floor = summary.hover_energy_floor
+    if ek in PAPER_ENERGY:
+        ours = [c for _, c in sorted((r.energy, c) for c, r in C.items() if r.energy is not None)]
+        paper = [c for _, c in sorted((v, c) for c, v in PAPER_ENERGY[ek].items() if c in C)]
+        out.append(f"- Energy ordering, lowest first: ours {' < '.join(ours)}; paper {' < '.join(paper)}"
+                   f"{' (same)' if ours == paper else ' (differs)'}. Relative to the hover floor: "
+                   + ", ".join(f"{c} {100 * (r.energy / floor - 1):+.1f} %" for c, r in C.items()
+                               if r.energy is not None) + ".")
+    if "PD" in C and "DSMC" in C and C["PD"].indices("altitude") and C["DSMC"].indices("altitude"):
+        ratio = C["DSMC"].indices("altitude")["ISE"] / max(C["PD"].indices("altitude")["ISE"], 1e-300)
+        out.append(f"- DSMC vs PD altitude ISE: ratio {ratio:.2f} (paper 0.006). On sigma = 0 the DSMC "
+                   "is exactly the PD law u = -(k1 e + k2 e') with the same gains (Section 3.1), and "
+                   "the altitude PD has no feed-forward either, so a faithful DSMC tracks altitude like "
+                   "the PD; its switching acts only on sigma's reaching phase and chattering band.")
+    if "ISMC" in C and C["ISMC"].indices("altitude") and tables.get("altitude") == "table4":
+        others = [C[c].indices("altitude")["ISE"] for c in C if c != "ISMC" and C[c].indices("altitude")]
+        if others:
+            ratio = C["ISMC"].indices("altitude")["ISE"] / max(min(others), 1e-300)
+            gusts = (summary.gusts or {}).get("seconds_in_mission", 1.0) > 0
+            out.append(f"- ISMC altitude ISE is {ratio:.3g} times the best of the others (paper: the "
+                       "ISMC's altitude error is large, Table 4). With the literal reading of (56) its "
+                       "altitude switching amplitude is M * 10 m/s^2 = 16 N, larger than the gust "
+                       "forces, so the integral surface holds e_z at the nominal response "
+                       + ("and rejects the gusts; the price is energy." if gusts else
+                          "(no gust acted in this run: it says nothing here about rejecting them)."))
+        if C["ISMC"].energy is not None:
+            amps = ismc_switching_amplitudes(summary)
+            sq = sum(a * a for a in amps.values())
+            out.append(f"- ISMC energy {C['ISMC'].energy:.4g} over {summary.duration:g} s vs the "
+                       f"paper's {PAPER_ENERGY.get(ek, {}).get('ISMC', float('nan')):.4g} over 500 s: the switching term "
+                       "of each channel is on for the whole flight, amplitudes "
+                       + ", ".join(f"{k} {v:.3g}" for k, v in amps.items())
+                       + f" (N, N m), which adds about {sq:.0f} N^2 on average, "
+                       f"{sq * summary.duration:.3g} over the mission. Yaw is excited only by the "
+                       "float32 rounding of the HIL messages (C = 0, no gust torques), which is enough "
+                       "to make its sign term switch.")
+    if C and all(r.indices("attitude") for r in C.values()):
+        out.append("- Attitude indices are dominated by the first seconds: the vehicle starts 4.2 m "
+                   "from the reference and the outer loop commands a step of about 0.5 rad at t = 0 "
+                   "(eq. 14), which every attitude loop tracks with a lag; only the PD carries the r'' "
+                   "feed-forward of eqs. (15), (20), the sliding-mode and H-infinity laws carry none.")
+    k = [r.checks.get("max_position_error_after_10s") for r in C.values()]
+    k2 = [r.checks.get("max_position_error_after_10s_outside_gusts") for r in C.values()]
+    if all(v is not None for v in k + k2):
+        out.append(f"- After the climb, the largest position error is {max(k):.3g} m; outside the gust "
+                   f"window and the 10 s after it, {max(k2):.3g} m. The x/y outer loop is a PD "
+                   "(k = (2, 2.4), (2, 5)) with the r'' feed-forward and no integral action, so a "
+                   "steady gust force F shifts the vehicle by about F / (M k1).")
+    if tables.get("translation") == "table5":
+        T = summary.duration
+        ours = {c: math.sqrt(r.indices("translation")["ISE"] / T) for c, r in C.items() if r.indices("translation")}
+        paper = {c: math.sqrt(v[1] / 500.0) for c, v in PAPER["table5"]["rows"].items()}
+        out.append("- Size of the translation errors: RMS |e| = sqrt(ISE / T) is "
+                   + ", ".join(f"{c} {v:.3g} m" for c, v in ours.items()) + " for us, "
+                   + ", ".join(f"{c} {v:.3g} m" for c, v in paper.items()) + " in the paper's Table 5. "
+                   "The paper does not give the rose's size or speed (ours: configs/trajectories/rose.yaml); "
+                   "our outer loop carries the reference acceleration r'' as feed-forward, so most of "
+                   "our error is the initial 4.2 m offset and the gust window, not tracking lag.")
+    out.append("- Orders of magnitude, not digits: one gust realisation of an unknown seed, a gust "
+               "force model the paper does not state, and a reference filter of our choice.")
+    return out

@@ -1,0 +1,152 @@
+"""`gcs experiment`: one mission per controller through real sitl + fc processes, then what the
+report shows. The orchestrator: it reads the description (gcs.config.experiment), certifies the
+gains before anything starts (gcs.design.certify), flies each controller (gcs.runs.flight),
+checks each run against its log, its truth log and, from one in-process replay per run
+(gcs.runs.replay), its promise; then hands the results and the figures' data to the report
+(gcs.report.experiment), which computes nothing, and writes DIR/results.json."""
+from __future__ import annotations
+
+import dataclasses
+import os
+
+from fc.signing import SigningError, load_key
+from gcs.analysis.checks import checks, truth_summary
+from gcs.analysis.indices import hover_energy_floor
+from gcs.analysis.promise import promise_of
+from gcs.analysis.results import ExperimentResult
+from gcs.analysis.tlog import load_tlog
+from gcs.config.experiment import load, make_out_dir
+from gcs.config.paper import PAPER, PAPER_ENERGY
+from gcs.config.trajectories import check_duration, check_seed
+from gcs.design.certify import before_flight
+from gcs.errors import ConfigError, ExperimentError
+from gcs.link.client import GcsError
+from gcs.link.jsonio import json_safe, write_json
+from gcs.report import experiment as report
+from gcs.report.figures import FigureData
+from gcs.runs.flight import Phases, fly_one, start_run
+from gcs.runs.replay import Replays
+from sitl.truthlog import load as load_truth
+
+
+def mission_rows(path: str, duration: float):
+    """A truth log's rows over the mission, [0, duration] of flight time (None: no log)."""
+    if not os.path.exists(path):
+        return None
+    d = load_truth(path, mmap=True)
+    return d[(d["t_flight"] >= 0) & (d["t_flight"] <= duration + 1e-9)]
+
+
+def results_of(exp, runs: dict, certs: dict, duration: float, seed: int, out_dir: str, replays: Replays):
+    """The experiment's results (gcs.analysis.results), and the figures' data: every run's log
+    read once, checked; its truth log summarised; its promise checked on its replay."""
+    veh = exp.sitl.vehicle
+    logs, truths, sliding = {}, {}, {}
+    for c, r in runs.items():
+        log = logs[c] = load_tlog(os.path.join(out_dir, r.flight["tlog"]))
+        r.checks = checks(log, exp, c, duration)
+        tp = os.path.join(out_dir, r.flight["truth"])
+        d = truths[c] = mission_rows(tp, duration)
+        if d is not None:
+            r.truth_log = truth_summary(tp, duration, veh.mass, veh.g)
+            try:
+                r.promise = promise_of(exp, c, d, replays.of(c, d), duration)
+            except Exception as e:   # an extra: the report says what failed
+                r.promise = {"why_not": f"the check failed: {e}"}
+            sliding[c] = replays.sliding(c, d)
+        # as results.json will say them (non-finite numbers as null): the report reads these
+        r.scores, r.checks = json_safe(r.scores), json_safe(r.checks)
+        r.truth_log, r.promise = json_safe(r.truth_log), json_safe(r.promise)
+    gust_s, gust_note = exp.gust_coverage(duration)
+    summary = ExperimentResult(
+        experiment=exp.name, title=exp.title, config=exp.path, duration=duration, seed=seed,
+        step=exp.sitl.step, controllers=runs, gain_certificates=json_safe(certs), parameters=dict(exp.params),
+        wind=exp.sitl.wind.as_dict(), hover_energy_floor=hover_energy_floor(veh.mass, veh.g, duration),
+        paper={"tables": {k: v for k, v in PAPER.items()}, "energy": PAPER_ENERGY},
+        open_constants=json_safe(report.open_constants(exp)), gusts={"seconds_in_mission": gust_s, "note": gust_note})
+    return summary, FigureData(logs, truths, sliding)
+
+
+def figure_data(exp, summary, out_dir: str) -> FigureData:
+    """What the figures of a finished experiment draw, from its folder: the logs, the truth rows
+    over the mission, the sliding variables of one replay per run (to draw them again)."""
+    replays = Replays(exp, summary.seed, summary.duration)
+    logs, truths, sliding = {}, {}, {}
+    for c, r in summary.controllers.items():
+        logs[c] = load_tlog(os.path.join(out_dir, r.flight["tlog"]))
+        d = truths[c] = mission_rows(os.path.join(out_dir, r.flight["truth"]), summary.duration)
+        if d is not None:
+            sliding[c] = replays.sliding(c, d)
+    return FigureData(logs, truths, sliding)
+
+
+def certificates(exp, force: bool, log):
+    """The gains certified (or synthesised) before any process starts: (the experiment with the
+    parameters that follows from it, the record for results.json, the lines for the logs)."""
+    c = before_flight(exp.params, exp.controllers, exp.gains_check, exp.gains_synth, force)
+    synth = c.record.get("synth")
+    if synth:
+        log(f"gcs: synthesised k1 = {synth['k1']:.6g}, k2 = {synth['k2']:.6g} (alpha "
+            f"{float(exp.gains_synth['alpha'])}, eps {float(exp.gains_synth['eps'])})")
+    if c.forced:
+        log(f"gcs: --force: {c.forced}")
+    for line in c.lines:
+        log(f"gcs: {line.strip()}")
+    return exp.with_params(**c.params), c.record, c.lines
+
+
+def run_experiment(config_path: str, out_dir: str, duration=None, controllers=None, seed=None,
+                   log=lambda s: print(s, flush=True), wind_window=None, t0=None, signing_key=None,
+                   force=False) -> dict:
+    phases = Phases(t0)
+    exp = load(config_path)
+    if signing_key:                 # the runs' GCS links signed with this key (fc/signing.py)
+        try:
+            load_key(signing_key)
+        except SigningError as e:
+            raise ConfigError(str(e)) from None
+    exp = exp.with_wind_window(wind_window)
+    try:
+        duration = check_duration(duration if duration is not None else exp.duration, exp.sample_dt,
+                                  "--duration" if duration is not None else "duration")
+        seed = check_seed(seed if seed is not None else exp.seed, "--seed" if seed is not None else "seed")
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    exp = dataclasses.replace(exp.with_controllers(controllers or exp.controllers), seed=seed)
+    ctrls = exp.controllers
+    make_out_dir(out_dir)
+    log(f"gcs: experiment {exp.name}: {', '.join(ctrls)}; {duration:g} s each, seed {seed}; "
+        f"output in {out_dir}")
+    _, note = exp.gust_coverage(duration)
+    if note:
+        log(f"gcs: note: {note}")
+    phases.done("start-up and config")
+    exp, certs, lines = certificates(exp, force, log)     # before any process starts: nothing flies if refused
+    phases.done("gain certificates")
+    items = exp.items(duration)
+    first = start_run(exp, ctrls[0], out_dir, seed, log, signing_key)
+    runs = {}
+    for i, c in enumerate(ctrls):
+        try:
+            runs[c] = fly_one(exp, c, out_dir, duration, seed, log, items=items, phases=phases,
+                              started=first if i == 0 else None, runs_after=len(ctrls) - 1 - i,
+                              notes=lines, signing_key=signing_key)
+        except GcsError as e:
+            raise ExperimentError(f"{c}: {e}") from None
+    replays = Replays(exp, seed, duration, items)
+    summary, data = results_of(exp, runs, certs, duration, seed, out_dir, replays)
+    phases.done("results")
+    written = report.write_report(exp, summary, out_dir, data, log)
+    del replays, data
+    phases.done("figures and report")
+    total = phases.total()
+    summary.wall_time = {"seconds": total, "real_time_factor": duration * len(ctrls) / total,
+                         "phases": [{"phase": n, "seconds": s} for n, s in phases.rows]}
+    out = summary.to_dict()
+    path = os.path.join(out_dir, "results.json")
+    write_json(path, out, indent=2, safe=False)
+    for p in [path] + written:
+        log(f"gcs: wrote {p}")
+    log(f"gcs: {total:.1f} s in all for {duration * len(ctrls):g} s of flight "
+        f"({duration * len(ctrls) / total:.1f}x real time): {phases.line()}")
+    return out
