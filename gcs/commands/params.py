@@ -2,6 +2,7 @@
 QGroundControl / MAVProxy files, and a gain file up; gains certified first (gcs.design.certify)."""
 from __future__ import annotations
 
+import math
 import sys
 
 from fc.signing import SigningError
