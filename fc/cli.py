@@ -46,7 +46,7 @@ def _main(argv=None) -> int:
     a = ap.parse_args(argv)
     from .common.link import UdpLink
     from .node import Node, serve
-    from .params import ParamError, ParamStore
+    from .param_table import ParamError, ParamStore
     if not 1 <= a.sysid <= 255:
         print("fcu: --sysid must be in 1..255", file=sys.stderr)
         return 2

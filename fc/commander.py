@@ -37,19 +37,16 @@ from __future__ import annotations
 import math
 import time
 
-from . import gaincheck
+from . import navigator
 from .control import NAMES
 from .flight import Flight
-from .limits import why_not_position, wrap_pi
-from .mission import plan_plain
+from .gaincheck import GainCheck
+from .mavconst import (ACCEPTED, DENIED, FAILED, FORCE_DISARM, INFO, TEMPORARILY_REJECTED,  # noqa: F401
+                       UNSUPPORTED, WARNING)
+from .mission_state import Mission
 from .modes import AUTO, HOLD, LAND, MODE_NAMES, OFFBOARD, RTL, TAKEOFF, decode  # noqa: F401
-from .setpoints import Hold, MinJerkPath, Offboard
+from .setpoints import MinJerkPath
 from .trajectory import Trajectory
-FORCE_DISARM = 21196
-CUSTOM_MODE_ENABLED = 1                      # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-# MAV_RESULT and MAV_SEVERITY values
-ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
-ERROR, WARNING, INFO = 3, 4, 6
 
 
 class Commander:
@@ -58,33 +55,29 @@ class Commander:
         self.emit = emit
         self.clock = clock
         self.flight = Flight(params, emit, clock)
-        self.items = []               # the mission: its items, and if timed its trajectory
-        self.traj = None
-        self.t_first = 0.0
-        self.dt_wp = 0.0
+        self.mission = Mission()      # the mission: its items, current item and progress
+        self.modes = navigator.modes()
         self.mode = HOLD
         self.armed = False
-        self.running = False          # a mission is being flown
-        self.land_at_end = False
         self.pending = None           # action to start on the next HIL step
-        self.t0_us = 0
         self.home_local = (0.0, 0.0, 0.0)
         self.offboard = None
         self.last_sp_wall = None
         self.sp = None
         self.takeoff_alt = None
         self.home_set = False
-        self.cur_seq = 0              # the mission's current item (where MISSION resumes)
-        self.started = False          # the mission has been started since it was uploaded / set
-        self.finished = False         # ... and has reached its end
-        self.gain_check = gaincheck.check(params.gains())   # the pre-arm check of the gains
+        self.gain_check = GainCheck(params, self.text)      # the pre-arm check of the gains
         self.arm_checks = []          # the services' own pre-arm checks: () -> a refusal or None
 
     def connect(self, emit):
         """Where the events go (the router, once the services exist): the flight's too."""
         self.emit = self.flight.emit = emit
-        if not self.gain_check["ok"]:
-            self.text(self.gain_check["text"], WARNING)
+        self.gain_check.say_if_failing()
+
+    def subscribers(self) -> list:
+        """What follows the parameters (their on_params(store), in this order): the flight's
+        controller, then the gain check."""
+        return [self.flight, self.gain_check]
 
     def text(self, text: str, severity=INFO):
         self.emit(("text", text, severity))
@@ -105,40 +98,15 @@ class Commander:
         return "takeoff" if self.mode == TAKEOFF else "in_air"
 
     # ---------------------------------------------------------------- requests
-    def set_gains(self, params):
-        """New parameter values (ValueError if the controller cannot take them); then the pre-arm
-        gain check, said when it fails and when it passes again."""
-        values = params.gains()
-        self.flight.ctrl.set_gains(values)
-        was = self.gain_check["ok"]
-        self.gain_check = gaincheck.check(values)
-        if not self.gain_check["ok"]:
-            self.text(self.gain_check["text"], WARNING)
-        elif not was:
-            self.text(self.gain_check["text"])
-
     def can_change_mission(self):
-        if self.running:
+        if self.mission.running:
             return False, "a mission is being flown"
         return True, ""
 
     def mission_changed(self, items, traj, t_first, dt):
-        self.items = list(items)
-        self.traj = traj
-        self.t_first, self.dt_wp = t_first, dt
-        self.cur_seq, self.started, self.finished = 0, False, False
+        self.mission.changed(items, traj, t_first, dt)
         if not items and self.mode == AUTO and not self.armed:
             self.mode = HOLD
-
-    def mission_state(self) -> str:
-        """none, not_started, active, paused or complete (MISSION_CURRENT.mission_state)."""
-        if not self.items:
-            return "none"
-        if self.finished:
-            return "complete"
-        if self.running:
-            return "active"
-        return "paused" if self.started else "not_started"
 
     def setpoint(self, sp, now: float):
         """An offboard setpoint (pos, vel, acc, yaw, yaw_rate; None where not given), at wall time now."""
@@ -159,17 +127,17 @@ class Commander:
                 if why:
                     self.text(f"Arming denied: {why}", WARNING)
                     return DENIED
-            if self.mode == AUTO and not self.items:
+            if self.mode == AUTO and not self.mission.items:
                 self.text("Arming denied: AUTO mode without a mission", WARNING)
                 return DENIED
             if self.mode == OFFBOARD and not self.setpoints_fresh():
                 self.text("Arming denied: no offboard setpoints", WARNING)
                 return DENIED
-            if not self.gain_check["ok"]:
+            if not self.gain_check.ok:
                 if force:
                     self.text("Arming forced with gains that fail the pre-arm check", WARNING)
                 elif self.params.get("LMI_ARM_CHK"):
-                    self.text("Arming denied: " + self.gain_check["text"], WARNING)
+                    self.text("Arming denied: " + self.gain_check.text, WARNING)
                     return DENIED
             self.armed = True
             st = self.flight.last_state
@@ -177,9 +145,10 @@ class Commander:
                 self._set_home(st)
             self.text(f"Armed ({NAMES.get(self.params.get('CTRL_TYPE'), '?')}, {MODE_NAMES[self.mode]})")
             if self.mode == AUTO:
-                if self.finished:           # a mission flown to its end flies again from the start
-                    self.cur_seq, self.finished = 0, False
-                self.pending = ("mission", self._resume_seq())
+                m = self.mission
+                if m.finished:              # a mission flown to its end flies again from the start
+                    m.cur_seq, m.finished = 0, False
+                self.pending = ("mission", m.resume_seq())
             elif self.mode in (OFFBOARD, TAKEOFF, LAND, RTL):
                 self.pending = ("mode", self.mode)
             return ACCEPTED
@@ -193,7 +162,7 @@ class Commander:
 
     def _disarm(self, why):
         self.armed = False
-        self.running = False
+        self.mission.running = False
         self.pending = None
         self.flight.source = None
         if self.mode != AUTO:
@@ -210,7 +179,7 @@ class Commander:
 
     def set_mode(self, mode: int):
         name = MODE_NAMES[mode]
-        if mode == AUTO and not self.items:
+        if mode == AUTO and not self.mission.items:
             self.text("MISSION refused: no mission", WARNING)
             return DENIED
         if mode == OFFBOARD and not self.setpoints_fresh():
@@ -223,27 +192,24 @@ class Commander:
             if self.mode == TAKEOFF:
                 return ACCEPTED
             return self.takeoff(None)
-        if mode == self.mode and (mode != AUTO or self.running or not self.armed):
+        if mode == self.mode and (mode != AUTO or self.mission.running or not self.armed):
             return ACCEPTED
         self.mode = mode
         self.text(f"Mode {name}")
         if self.armed:
             if mode == AUTO:
-                if self.finished:
+                if self.mission.finished:
                     self.text("Mission complete: holding its end (start it again to fly it again)")
                     self.pending = ("mode", HOLD)
                 else:
-                    self.pending = ("mission", self._resume_seq())
+                    self.pending = ("mission", self.mission.resume_seq())
             else:
                 self.pending = ("mode", mode)
         return ACCEPTED
 
-    def _resume_seq(self):
-        return self.cur_seq if 0 <= self.cur_seq < len(self.items) else 0
-
     def mission_start(self, first=0.0, last=-1.0):
         """MAV_CMD_MISSION_START: fly the mission from item first (params as sent: floats)."""
-        n = len(self.items)
+        n = len(self.mission.items)
         if not n:
             self.text("Mission start denied: no mission", WARNING)
             return DENIED
@@ -258,67 +224,27 @@ class Commander:
             self.text("Mission start denied: not armed", WARNING)
             return DENIED
         self.mode = AUTO
-        self.finished = False
-        self.cur_seq = int(first)
+        self.mission.finished = False
+        self.mission.cur_seq = int(first)
         self.pending = ("mission", int(first))
         return ACCEPTED
 
     def set_current(self, seq: int):
         """The mission's current item was set to seq: a mission in flight starts again there, a
         paused or complete one will resume there."""
-        self.cur_seq = seq
-        self.finished = False
-        if self.running:
+        m = self.mission
+        m.cur_seq = seq
+        m.finished = False
+        if m.running:
             self.pending = ("mission", seq)
 
     def takeoff(self, rel_alt):
-        """Climb to rel_alt m above home (None: MIS_TAKEOFF_ALT), then HOLD."""
-        lo, hi = 0.2, 100.0
-        g = self.params.get
-        if rel_alt is None:
-            rel_alt = g("MIS_TAKEOFF_ALT")
-        if not (math.isfinite(rel_alt) and lo <= rel_alt <= hi):
-            amsl = g("HOME_ALT") + self.home_local[2]
-            self.text(f"Takeoff refused: {rel_alt + amsl:.1f} m AMSL is {rel_alt:+.1f} m from home "
-                      f"({amsl:.1f} m AMSL), not {lo:g} to {hi:g} m above it (NAV_TAKEOFF param7 is "
-                      "AMSL; NaN for MIS_TAKEOFF_ALT)", WARNING)
-            return DENIED
-        if self.armed and not self.flight.landed:
-            self.text("Takeoff refused: already in the air", WARNING)
-            return DENIED
-        self.takeoff_alt = rel_alt
-        if self.mode != TAKEOFF:
-            self.text("Mode TAKEOFF")
-        self.mode = TAKEOFF
-        self.running = False
-        if self.armed:
-            self.pending = ("mode", TAKEOFF)
-        return ACCEPTED
+        """Climb to rel_alt m above home (None: MIS_TAKEOFF_ALT), then HOLD (fc/navigator/takeoff.py)."""
+        return self.modes[TAKEOFF].request(self, rel_alt)
 
     def reposition(self, pos, yaw, speed=None):
         """MAV_CMD_DO_REPOSITION: fly to pos (paper frame; None parts: keep) in HOLD and hold."""
-        if not self.armed or self.flight.landed:
-            self.text("Reposition refused: not flying (take off first)", WARNING)
-            return DENIED
-        s = self.flight.last_state
-        tgt = tuple(s[i] if pos[i] is None else pos[i] for i in range(3))
-        why = why_not_position(tgt)
-        if why is None and not 0.2 <= tgt[2] - self.home_local[2] <= 500:
-            why = f"{tgt[2] - self.home_local[2]:.4g} m above home, not 0.2 to 500 m"
-        if why is not None:
-            self.text(f"Reposition refused: the point is {why}", WARNING)
-            return DENIED
-        if yaw is not None:
-            if not math.isfinite(yaw):
-                yaw = None
-            else:
-                yaw = wrap_pi(yaw)
-        if self.mode != HOLD:
-            self.text("Mode HOLD")
-        self.mode = HOLD
-        self.running = False
-        self.pending = ("goto", (tgt, yaw, speed))
-        return ACCEPTED
+        return self.modes[HOLD].reposition(self, pos, yaw, speed)
 
     def new_session(self):
         """A new simulator on the HIL link, or the same one restarted (disarmed only: the node
@@ -337,7 +263,7 @@ class Commander:
             return
         mode = {"hold": HOLD, "rtl": RTL, "land": LAND}[action]
         self.text(f"{why}: {MODE_NAMES[mode]} (failsafe)", WARNING)
-        self.running = False
+        self.mission.running = False
         self.mode = mode
         self.pending = ("mode", mode)
 
@@ -348,107 +274,49 @@ class Commander:
 
     # ---------------------------------------------------------------- the flight, step by step
     def _begin(self, s):
+        """The pending action, at state s: the mode asked for entered (fc/navigator)."""
         kind, arg = self.pending
         self.pending = None
-        f = self.flight
-        on_ground = f.landed
-        here = (s[0], s[1], s[2])
-        g = self.params.get
-        if kind == "goto":
-            self.running = False
-            tgt, yaw, speed = arg
-            path = MinJerkPath(here, s[8]).add(tgt, speed or g("MIS_SPEED"), yaw)
-            self.flight.start(s, path, reset_ctrl=False)
-            return
         if kind == "mission":
-            self.running = True
-            self.started = True
-            self.finished = False
-            self.cur_seq = arg
-            self.t0_us = f.t_us
-            f.energy = 0.0
-            self.emit(("mission_started", arg))
-            self.land_at_end = False
-            if self.traj is not None:
-                first = arg
-                if first > 1:   # MISSION_SET_CURRENT / start from item: jump in time
-                    self.t0_us -= int((self.t_first + (first - 1) * self.dt_wp) * 1e6)
-                f.start(s, self.traj, reset_ctrl=on_ground)
-                f.src_t0_us = self.t0_us
-                self.text(f"Mission started ({NAMES[g('CTRL_TYPE')]})")
-            else:
-                path, land = plan_plain(self.items, here, s[8], self.origin(),
-                                        g("MIS_SPEED"), g("LAND_SPEED"), start_seq=arg,
-                                        takeoff_alt=g("MIS_TAKEOFF_ALT") if on_ground else None,
-                                        home_local=self.home_local, rtl_alt=g("RTL_RETURN_ALT"))
-                self.land_at_end = land
-                self.flight.start(s, path, reset_ctrl=on_ground)
-                self.text(f"Mission started: {path.duration:.0f} s of legs")
+            self.modes[AUTO].activate(self, s, arg)
             return
-        self.running = False
-        mode = arg
-        if mode == HOLD:
-            if on_ground:
-                f.source = None         # idle on the ground
-            else:
-                self.flight.start(s, Hold(here, s[8]), reset_ctrl=False)
-        elif mode == TAKEOFF:
-            alt = self.takeoff_alt or g("MIS_TAKEOFF_ALT")
-            path = MinJerkPath(here, s[8]).add((s[0], s[1], self.home_local[2] + alt), g("MIS_SPEED"))
-            self.flight.start(s, path, reset_ctrl=on_ground)
-            self.takeoff_alt = None
-        elif mode == LAND:
-            path = MinJerkPath(here, s[8]).add((s[0], s[1], -0.3), g("LAND_SPEED"))
-            self.flight.start(s, path, reset_ctrl=on_ground)
-        elif mode == RTL:
-            hx, hy, _ = self.home_local
-            up = max(s[2], self.home_local[2] + g("RTL_RETURN_ALT"))
-            path = MinJerkPath(here, s[8]).add((s[0], s[1], up), g("MIS_SPEED")) \
-                .add((hx, hy, up), g("MIS_SPEED")).add((hx, hy, -0.3), g("LAND_SPEED"))
-            self.flight.start(s, path, reset_ctrl=on_ground)
-        elif mode == OFFBOARD:
-            ob = Offboard(here, s[8])
-            if self.sp:
-                ob.update(f.sim_t, *self.sp)
-            self.offboard = ob
-            self.flight.start(s, ob, reset_ctrl=on_ground)
+        self.mission.running = False
+        if kind == "goto":
+            self.modes[HOLD].activate(self, s, arg)
+        else:
+            self.modes[arg].activate(self, s)
+
+    def landing_done(self, s):
+        """A landing flown to its end (LAND, RTL, or a mission's): disarmed once on the ground."""
+        m = self.mission
+        if self.flight.landed:
+            if m.running:
+                self.emit(("mission_landed",))
+                m.running = False
+                m.finished = True
+            self._disarm("Landed: disarmed")
 
     def _transitions(self, s):
-        """Ends of legs, missions, takeoff and landing; the offboard loss failsafe."""
+        """Ends of legs, missions, takeoff and landing; each mode's own checks (the offboard loss)."""
         f = self.flight
         src = f.source
         t = f.ref_time()
-        if self.mode == OFFBOARD and src is self.offboard and src is not None:
-            if src.last_t is not None and f.sim_t - src.last_t > self.params.get("OFB_LOSS_T"):
-                self.text("Offboard setpoints lost: HOLD", WARNING)
-                self.mode = HOLD
-                self.flight.start(s, Hold((s[0], s[1], s[2]), s[8]), reset_ctrl=False)
+        m = self.mission
+        if self.modes[self.mode].step(self, s):
             return
-        dur = getattr(src, "duration", 0.0)
-        if self.running and isinstance(src, MinJerkPath):
+        if m.running and isinstance(src, MinJerkPath):
             leg = src.leg_at(t)
-            if leg is not None and leg.seq >= 0 and leg.seq != self.cur_seq:
-                self.cur_seq = leg.seq
+            if leg is not None and leg.seq >= 0 and leg.seq != m.cur_seq:
+                m.cur_seq = leg.seq
                 self.emit(("leg", leg.seq))
-        if t < dur:
+        if t < getattr(src, "duration", 0.0):
             return
-        if self.mode in (LAND, RTL) or (self.running and self.land_at_end):
-            if f.landed:
-                if self.running:
-                    self.emit(("mission_landed",))
-                    self.running = False
-                    self.finished = True
-                self._disarm("Landed: disarmed")
-            return
-        if self.mode == TAKEOFF:
-            self.mode = HOLD
-            self.text("Takeoff complete: HOLD")
-            self.flight.start(s, Hold(src.end, src.end_yaw), reset_ctrl=False)
-        elif self.mode == HOLD and isinstance(src, MinJerkPath):
-            self.flight.start(s, Hold(src.end, src.end_yaw), reset_ctrl=False)   # reposition done
-        elif self.running and isinstance(src, MinJerkPath) and not self.finished:
-            self.finished = True
-            self.emit(("path_done",))
+        if self.mode in (LAND, RTL) or (m.running and m.land_at_end):
+            self.landing_done(s)
+        elif self.mode in (TAKEOFF, HOLD):
+            self.modes[self.mode].done(self, s, src)
+        else:           # a mission flown to its end is the mission's, whatever was asked meanwhile
+            self.modes[AUTO].done(self, s, src)
 
     def on_state(self, time_usec: int, s):
         """One control step at simulation time time_usec; returns (u, armed) to send back.
@@ -475,8 +343,9 @@ class Commander:
         f = self.flight
         if f.out is not None:
             self._transitions(s)
-            if self.running and self.traj is not None and f.source is self.traj:
+            m = self.mission
+            if m.running and m.traj is not None and f.source is m.traj:
                 tm = f.ref_time()
-                if tm >= self.traj.duration:
-                    self.finished = True
+                if tm >= m.traj.duration:
+                    m.finished = True
                 self.emit(("timed", tm))

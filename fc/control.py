@@ -25,7 +25,7 @@ import numpy as np
 from . import laws
 from .common.jit import kernel
 from .laws import B_GAINS, B_KIND, B_PHYSICAL, G_BLOCK, M_BLOCK, law_step
-from .paramspec import SUBSYSTEMS, input_gain
+from .param_decl import SUBSYSTEMS, input_gain
 
 NAMES = laws.NAMES
 # G: header
@@ -69,7 +69,7 @@ def energy_step(E, u, h):
 
 def pack_gains(p) -> np.ndarray:
     """The constants of control_step from the parameter values p (a mapping name -> value with
-    every parameter, fc.params); raises ValueError for gains a law cannot take."""
+    every parameter, fc.param_table); raises ValueError for gains a law cannot take."""
     G = np.zeros(G_LEN)
     ctrl = int(p["CTRL_TYPE"])
     G[G_CTRL] = ctrl

@@ -53,6 +53,10 @@ class Flight:
     def sim_alive(self) -> bool:
         return self.t_us is not None and self.clock() - (self.last_hil_wall or -1e9) <= SIM_SILENCE
 
+    def on_params(self, store):
+        """New parameter values: the controller's gains (ValueError if it cannot take them)."""
+        self.ctrl.set_gains(store.gains())
+
     def new_session(self):
         """Another simulator, or the same one restarted (only while disarmed): its clock is its
         own, so no step is measured across the two (the next h is the last one)."""

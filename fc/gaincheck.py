@@ -20,7 +20,9 @@ from __future__ import annotations
 
 import math
 
-from .paramspec import PREFIX, SUBSYSTEMS, input_gain      # light: the ground station's LMI code imports this
+from .mavconst import INFO, WARNING
+
+from .param_decl import PREFIX, SUBSYSTEMS, input_gain      # light: the ground station's LMI code imports this
 
 LMI_LOOPS = SUBSYSTEMS
 OUTER_LOOPS = ("x", "y")
@@ -79,3 +81,33 @@ def summary(loops, failed, alpha) -> str:
     slow = min((n for n in loops if loops[n]["lmi"]), key=lambda n: loops[n]["decay"])
     return (f"Gains certified by (34) at LMI_ALPHA {alpha:g}: slowest {slow} decays "
             f"{loops[slow]['decay']:.3g}/s > {alpha / 2:.3g}/s")
+
+
+class GainCheck:
+    """The pre-arm check kept up with the parameters (a subscriber: on_params): said when the
+    gains fail it and when they pass again; `ok`, `text` and `result` (check's) for arming,
+    SYS_STATUS's pre-arm bit and MAV_CMD_RUN_PREARM_CHECKS."""
+
+    def __init__(self, params, say):
+        self.say = say                  # say(text, severity)
+        self.result = check(params.gains())
+
+    @property
+    def ok(self) -> bool:
+        return self.result["ok"]
+
+    @property
+    def text(self) -> str:
+        return self.result["text"]
+
+    def say_if_failing(self):
+        if not self.ok:
+            self.say(self.text, WARNING)
+
+    def on_params(self, store):
+        was = self.ok
+        self.result = check(store.gains())
+        if not self.ok:
+            self.say(self.text, WARNING)
+        elif not was:
+            self.say(self.text, INFO)

@@ -1,6 +1,6 @@
 """The ranges a value must lie in before the FC takes it (pure): the mission area, what the vehicle
 can fly, and the widths of the integers it is later packed into. Every setpoint, mission item and
-command is checked against these where it enters (fc/services, fc/mission.py, fc/commander.py)
+command is checked against these where it enters (fc/services, fc/mission_encoding.py, fc/commander.py)
 and refused with a reason, the old state kept; angles are wrapped, never refused.
 
   the mission area   within AREA_RADIUS (10 km) of the local origin (HOME_LAT / HOME_LON), where

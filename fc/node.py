@@ -35,11 +35,11 @@ from .common.jit import kernel
 from .common.link import UdpLink
 from .control import control_step, energy_step
 from .flight import SIM_SILENCE
-from .params import ParamStore
+from .param_table import ParamStore
 from .router import Router
 from .services import SERVICES
 from .services.base import Context, Outbox, R
-from .telemetry import Packer
+from .telemetry_format import Packer
 from .trajectory import traj_eval
 
 MAX_STEP_US = 100_000       # the largest simulation step a state may follow the last one by

@@ -4,7 +4,7 @@ Horizontal positions arrive quantised to 0.1 mm (MISSION_ITEM_INT local x, y are
 an interpolating spline would turn that quantisation into acceleration noise of order
 1e-4 m * 6 / dt^2. So each axis is fitted by a least-squares cubic spline with a knot every
 `m` samples (m = 1: the interpolating not-a-knot spline). The mission's timing item carries
-m for the horizontal axes and for z / yaw (fc/mission.py).
+m for the horizontal axes and for z / yaw (fc/mission_encoding.py).
 
 Evaluation is Horner on the piecewise-polynomial form, a compiled kernel (traj_eval); before the first sample the
 reference holds the first point, after the last it holds the last point (zero derivatives).

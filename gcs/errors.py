@@ -10,3 +10,7 @@ class ExperimentError(RuntimeError):
 class ConfigError(ExperimentError):
     """Bad input: arguments, config files (exit status 2)."""
     code = 2
+
+
+class GcsError(RuntimeError):
+    """The link: the autopilot refused a request or stopped answering it."""

@@ -4,7 +4,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fc.common.hil import make_mav
 from fc.node import Node
-from fc.params import ParamStore
+from fc.param_table import ParamStore
 
 R = mavlink
 

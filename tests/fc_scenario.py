@@ -225,7 +225,7 @@ class Driver:
 
 
 def plain_mission():
-    from fc.mission import Item
+    from fc.mission_encoding import Item
     F = R.MAV_FRAME_LOCAL_NED
 
     def it(seq, cmd, x=0.0, y=0.0, z=0.0, p1=0.0, p2=0.0, p4=float("nan"), frame=F):

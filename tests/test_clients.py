@@ -36,7 +36,7 @@ def test_mavsdk_python_4(fc_pair):
     r = json.loads(lines[-1])
     assert "error" not in r, r
     assert r["connected"]
-    from fc.params import INT32, PARAMS
+    from fc.param_table import INT32, PARAMS
     assert r["int_params"] == sum(p.type == INT32 for p in PARAMS) and r["float_params"] >= 60   # bytewise ints understood
     assert r["Z_K1"] == 12.0 and r["CTRL_TYPE"] == 1
     assert r["position_ned"] == pytest.approx([2.0, -3.0, 0.0], abs=1e-3)
@@ -200,7 +200,7 @@ def test_gcs_against_mavsdk_server_components():
         assert params["TEST_F"] == 1.5 and params["TEST_I"] == 3
         assert c.set_param("TEST_F", 2.5) == 2.5
         assert c.set_param("TEST_I", 7) == 7
-        from fc.mission import Item
+        from fc.mission_encoding import Item
         from gcs.link.client import mavlink as R
         F = R.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
         items = [Item(0, F, R.MAV_CMD_NAV_TAKEOFF, 1, 1, 0, 0, 0, 0, 0, 0, 5.0),

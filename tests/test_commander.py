@@ -4,12 +4,13 @@ import math
 
 import pytest
 
-from fc.commander import (ACCEPTED, AUTO, DENIED, HOLD, LAND, OFFBOARD, RTL, TAKEOFF,
-                          TEMPORARILY_REJECTED, WARNING, Commander)
-from fc.params import ParamStore
+from fc.commander import Commander
+from fc.mavconst import ACCEPTED, DENIED, TEMPORARILY_REJECTED, WARNING
+from fc.modes import AUTO, HOLD, LAND, OFFBOARD, RTL, TAKEOFF
+from fc.param_table import ParamStore
 from fc.setpoints import Hold, MinJerkPath
 from gcs.config.trajectories import Circle, mission_items
-from fc.mission import trajectory_from_items
+from fc.mission_encoding import trajectory_from_items
 
 GROUND = (2.0, 3.0, 0.0) + (0.0,) * 9
 CUSTOM = 1
@@ -66,7 +67,7 @@ def test_auto_needs_a_mission_and_arming_in_auto_starts_it(cm):
     assert cm.request_mode(CUSTOM, 4, 4) == ACCEPTED and cm.mode == AUTO      # PX4's AUTO.MISSION
     assert cm.arm(True) == ACCEPTED and cm.pending == ("mission", 0)
     fly(cm, 1)
-    assert cm.running and cm.flight.source is traj and cm.pending is None
+    assert cm.mission.running and cm.flight.source is traj and cm.pending is None
     assert ("mission_started", 0) in cm.events and texts(cm)[-1] == "Mission started (PD)"
     assert cm.fast_step() is not None               # plain steps of a timed mission: the fast path
     fly(cm, 5)
@@ -173,11 +174,11 @@ def test_gains_the_controller_cannot_take_are_refused(cm):
     p.set("Z_G1", 0.0)
     p.set("Z_G2", 0.0)
     with pytest.raises(ValueError, match="G must not be zero"):
-        cm.set_gains(p)
+        cm.flight.on_params(p)
 
 
 def test_plain_mission_reports_its_legs_and_lands(cm):
-    from fc.mission import Item
+    from fc.mission_encoding import Item
     F = 1   # MAV_FRAME_LOCAL_NED
     items = [Item(0, F, 22, 0, 1, 0, 0, 0, math.nan, 20000, -30000, -1.0),      # takeoff to 1 m
              Item(1, F, 21, 0, 1, 0, 0, 0, math.nan, 0, 0, 0.0)]               # land
@@ -186,15 +187,15 @@ def test_plain_mission_reports_its_legs_and_lands(cm):
     cm.set_mode(AUTO)
     cm.arm(True)
     fly(cm, 1)
-    assert cm.land_at_end and ("mission_started", 0) in cm.events and cm.mission_state() == "active"
+    assert cm.mission.land_at_end and ("mission_started", 0) in cm.events and cm.mission.state() == "active"
     fly(cm, int(cm.flight.source.duration * 1000) + 2)
     assert [e for e in cm.events if e[0] == "leg"] == [("leg", 1)]
-    assert ("mission_landed",) in cm.events and not cm.armed and not cm.running
-    assert cm.mission_state() == "complete"
+    assert ("mission_landed",) in cm.events and not cm.armed and not cm.mission.running
+    assert cm.mission.state() == "complete"
 
 
 def test_leaving_mission_pauses_and_coming_back_resumes_at_the_current_item(cm):
-    from fc.mission import Item
+    from fc.mission_encoding import Item
     F = 1
     air = (2.0, 3.0, 1.0) + (0.0,) * 9
     items = [Item(0, F, 16, 0, 1, 0, 0, 0, math.nan, 20000, 30000, -1.0),
@@ -205,17 +206,17 @@ def test_leaving_mission_pauses_and_coming_back_resumes_at_the_current_item(cm):
     cm.arm(True)
     assert cm.set_mode(AUTO) == ACCEPTED
     fly(cm, 1, air)
-    cm.cur_seq = 1                                  # as the legs would have it
+    cm.mission.cur_seq = 1                                  # as the legs would have it
     assert cm.request_mode(CUSTOM, 4, 3) == ACCEPTED and cm.mode == HOLD    # MAVSDK's pause
     fly(cm, 1, air)
-    assert not cm.running and cm.mission_state() == "paused"
+    assert not cm.mission.running and cm.mission.state() == "paused"
     assert cm.request_mode(CUSTOM, 4, 4) == ACCEPTED and cm.pending == ("mission", 1)
     fly(cm, 1, air)
-    assert cm.running and ("mission_started", 1) in cm.events
+    assert cm.mission.running and ("mission_started", 1) in cm.events
 
 
 def test_mission_start_checks_its_items(cm):
-    from fc.mission import Item
+    from fc.mission_encoding import Item
     items = [Item(0, 1, 16, 0, 1, 0, 0, 0, math.nan, 20000, 30000, -1.0)]
     cm.mission_changed(items, None, 0.0, 0.0)
     fly(cm, 1)

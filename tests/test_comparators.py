@@ -6,7 +6,7 @@ import pytest
 
 from fc.laws import asmc, hinf
 from fc.laws.base import SubsystemLaw
-from fc.params import defaults
+from fc.param_table import defaults
 
 hinf_Y = hinf.Y68
 

@@ -6,7 +6,7 @@ import pytest
 from fc.control import FlightController
 from fc.laws import asmc, dsmc, hinf, ismc, pd
 from fc.laws.base import SubsystemLaw, sign
-from fc.params import defaults
+from fc.param_table import defaults
 
 PD, DSMC, ISMC, ASMC, HINF = (L.ID for L in (pd, dsmc, ismc, asmc, hinf))
 

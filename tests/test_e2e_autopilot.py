@@ -10,7 +10,7 @@ import pytest
 from e2e_helpers import env, start_pair as _start, stop_pair
 from gcs.link.client import Client, GcsError, mavlink
 from gcs.link.launcher import free_udp_port
-from fc.mission import Item
+from fc.mission_encoding import Item
 from fc.modes import HOLD, MISSION, OFFBOARD
 
 R = mavlink

@@ -43,7 +43,7 @@ def test_bad_mission_refused_and_old_mission_kept(pair):
     good = mission_items(Circle(), 3.0, 0.5, 1, 1)
     c.upload_mission(good)
     bad = list(good)
-    from fc.mission import Item
+    from fc.mission_encoding import Item
     bad[0] = Item(**{**bad[0].__dict__, "param1": 0.0})
     with pytest.raises(GcsError, match="MAV_MISSION_INVALID_PARAM1"):
         c.upload_mission(bad)

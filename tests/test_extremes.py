@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from closed_loop import Loop
 from fake_fc import R
-from fc.params import PARAMS, ParamError, ParamStore
+from fc.param_table import PARAMS, ParamError, ParamStore
 from test_fuzz import CLASSES, COMMANDS, SERVED, field
 
 NAN = math.nan

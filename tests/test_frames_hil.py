@@ -123,7 +123,7 @@ def test_lean_codec_matches_pymavlink_byte_for_byte():
 
 def test_telemetry_packer_matches_pymavlink_byte_for_byte():
     """The FC's lean packer for its streams gives pymavlink's frames and shares its sequence."""
-    from fc.telemetry import Packer
+    from fc.telemetry_format import Packer
     mav, sink = hil.make_mav(1, 1)
     names = ["LOCAL_POSITION_NED", "ATTITUDE", "POSITION_TARGET_LOCAL_NED", "ATTITUDE_TARGET",
              "DEBUG_FLOAT_ARRAY", "GLOBAL_POSITION_INT"]

@@ -8,7 +8,7 @@ import pytest
 from pymavlink.dialects.v20 import common as R
 
 from fc import gaincheck
-from fc.params import defaults
+from fc.param_table import defaults
 
 
 def _int(v):
@@ -109,7 +109,7 @@ def test_warn_only_and_force(fc):
 
 def test_a_stored_failing_set_is_said_at_start():
     from fake_fc import FakeFC
-    from fc.params import ParamStore
+    from fc.param_table import ParamStore
     p = ParamStore()
     p.set("PHI_K1", 0.5)
     f = FakeFC(params=p)

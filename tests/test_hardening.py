@@ -12,8 +12,8 @@ import pytest
 from closed_loop import Loop
 from fake_fc import HOVER, R, FakeFC
 from fc.common.files import FileError, read_regular, write_atomic
-from fc.mission import Item
-from fc.params import ParamStore
+from fc.mission_encoding import Item
+from fc.param_table import ParamStore
 
 NAN = math.nan
 G_REL, G_INT, LOCAL, MISSION_F = (R.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, R.MAV_FRAME_GLOBAL_INT,
@@ -142,7 +142,7 @@ def test_a_waypoint_yaw_of_36000_deg_is_flown_as_none_at_all():
 
 
 def test_a_timed_mission_yaw_is_wrapped_and_unwrapped_the_short_way():
-    from fc.mission import trajectory_from_items
+    from fc.mission_encoding import trajectory_from_items
     from gcs.config.trajectories import Circle, mission_items
     items = mission_items(Circle(), 2.0, 0.5, 1, 1)
     yaws = [36000.0, 179.0, -179.0, 0.0, 720.5]
@@ -299,7 +299,7 @@ def test_only_regular_files_are_read_and_writes_are_atomic_and_clean(tmp_path, m
     with pytest.raises(FileError, match="over 100 bytes"):
         read_regular(str(big), 100)
     # a parameter storage at a FIFO: refused at once, not waited on
-    from fc.params import ParamError
+    from fc.param_table import ParamError
     with pytest.raises(ParamError, match="a FIFO"):
         ParamStore().load_file(str(fifo))
     # the temporary file: unpredictable, in the same folder; a symlink planted at the old name is

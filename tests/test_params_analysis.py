@@ -4,7 +4,7 @@ import struct
 import numpy as np
 import pytest
 
-from fc.params import INT32, PARAMS, ParamError, ParamStore, f32
+from fc.param_table import INT32, PARAMS, ParamError, ParamStore, f32
 from gcs.analysis.indices import energy, indices
 
 

@@ -11,7 +11,7 @@ SCRIPT = r"""
 import dataclasses, json, sys
 import numpy as np
 from fc import laws
-from fc.params import BY_NAME, PARAMS
+from fc.param_table import BY_NAME, PARAMS
 from gcs.config.experiment import load as load_config
 from gcs.runs.inprocess import simulate
 from gcs.config.trajectories import mission_items

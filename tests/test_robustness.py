@@ -16,8 +16,8 @@ from e2e_helpers import ROOT, env
 from fake_fc import HOVER, R, FakeFC
 from fc.common import hil
 from fc.common.link import MAX_PER_DATAGRAM, UdpLink
-from fc.mission import Item
-from fc.params import ParamError, ParamStore
+from fc.mission_encoding import Item
+from fc.param_table import ParamError, ParamStore
 from gcs.link.launcher import free_udp_port
 
 GROUND = tuple(HOVER)
@@ -235,7 +235,7 @@ def test_mission_frame_items_without_a_position(fc):
     assert fc.command(R.MAV_CMD_COMPONENT_ARM_DISARM, 1) == R.MAV_RESULT_ACCEPTED
     assert fc.command(R.MAV_CMD_MISSION_START, 0, 0) == R.MAV_RESULT_ACCEPTED
     fc.step(5000)                                   # flown, no exception: it holds where it is
-    assert fc.cmdr.armed and fc.cmdr.running
+    assert fc.cmdr.armed and fc.cmdr.mission.running
 
 
 def test_mission_start_far_beyond_the_mission_is_refused_in_flight(fc):
@@ -245,7 +245,7 @@ def test_mission_start_far_beyond_the_mission_is_refused_in_flight(fc):
     for first in (1e30, 1e6, -5, 0.5):            # (NaN reads as 0, as in every integral param)
         assert fc.command(R.MAV_CMD_MISSION_START, first, 0) == R.MAV_RESULT_DENIED
     fc.step(10)
-    assert fc.cmdr.armed and not fc.cmdr.running
+    assert fc.cmdr.armed and not fc.cmdr.mission.running
 
 
 # ---------------------------------------------------------------- the simulator's actuators, truth log

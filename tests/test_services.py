@@ -7,8 +7,8 @@ import pytest
 
 from fake_fc import HOVER, R, FakeFC
 from fc.modes import HOLD, TAKEOFF
-from fc.mission import Item
-from fc.params import PARAMS, ParamStore, f32
+from fc.mission_encoding import Item
+from fc.param_table import PARAMS, ParamStore, f32
 from gcs.config.trajectories import Circle, mission_items
 
 
@@ -185,7 +185,7 @@ def _upload(fc, items):
 def test_mission_upload_download_and_current(fc):
     items = mission_items(Circle(), 2.0, 0.5, 1, 1)
     assert _upload(fc, items) == R.MAV_MISSION_ACCEPTED
-    assert fc.cmdr.items and fc.cmdr.traj is not None                  # the commander knows it
+    assert fc.cmdr.mission.items and fc.cmdr.mission.traj is not None                  # the commander knows it
     assert "Mission accepted: 5 timed waypoints, 2.0 s" in fc.texts(fc.all())
     fc.send(fc.gs.mission_request_list_encode(1, 1, 0))
     assert fc.new("MISSION_COUNT")[-1].count == len(items)
@@ -241,7 +241,7 @@ def test_plain_mission_reports_every_item_do_items_and_the_last(fc):
     for _ in range(100):                # the vehicle at the reference, as if flown perfectly
         fc.step(100, state)
         state = tuple(fc.node.commander.flight.ref[0]) + (0.0,) * 9
-        if fc.node.commander.finished:
+        if fc.node.commander.mission.finished:
             break
     out = fc.new("MISSION_ITEM_REACHED", "MISSION_CURRENT")
     assert [m.seq for m in out if m.get_type() == "MISSION_ITEM_REACHED"] == [0, 1, 2, 3]

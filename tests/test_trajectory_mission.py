@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.mission import Item, MissionInvalid, MissionServer, trajectory_from_items
+from fc.mission_encoding import Item, MissionInvalid, trajectory_from_items
+from fc.services.mission_protocol import MissionServer
 from fc.trajectory import Trajectory
 from gcs.config.trajectories import Circle, mission_items
 

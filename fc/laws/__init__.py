@@ -9,7 +9,7 @@ A controller is a module with (see pd.py, the smallest):
     PHYSICAL           True if step() returns the physical input (a torque), else v = q u
     SIGMA, AUX         what its sliding variable and its auxiliary output are (or None);
                        SIGMA_UNIT {"z": unit, "angle": unit} of the sliding variable (figures)
-    PARAMS             its per-subsystem parameter declarations (fc.paramspec)
+    PARAMS             its per-subsystem parameter declarations (fc.param_decl)
     GLOBAL_PARAMS      its other parameter declarations
     SUBSYSTEM_LAWS     {subsystem: law module} where another law flies a subsystem (HINF: z by PD)
     CONFIG             its sections in the gain files (configs/gains/*.yaml)
@@ -37,7 +37,7 @@ from __future__ import annotations
 import importlib
 
 from ..common.jit import kernel, plugin_modules
-from ..paramspec import SUBSYSTEMS
+from ..param_decl import SUBSYSTEMS
 from . import asmc, dsmc, hinf, ismc, pd
 from .base import MAX_GAINS, MAX_MEMORY
 

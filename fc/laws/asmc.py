@@ -17,7 +17,7 @@ The adaptive gain nu is the law's auxiliary output (telemetry CTRL nu_*).
 from __future__ import annotations
 
 from ..common.jit import kernel
-from ..paramspec import Spec, name, per_subsystem
+from ..param_decl import Spec, name, per_subsystem
 from .base import sign
 
 ID = 3

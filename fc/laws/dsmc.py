@@ -12,7 +12,7 @@ sigma settles in a discrete band of width about rho h.
 from __future__ import annotations
 
 from ..common.jit import kernel
-from ..paramspec import Spec, name, per_subsystem
+from ..param_decl import Spec, name, per_subsystem
 from .base import NAN, sign
 
 ID = 1

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from ..common.jit import kernel
-from ..paramspec import ANGLES, Spec, name, per_subsystem
+from ..param_decl import ANGLES, Spec, name, per_subsystem
 from . import pd
 from .base import NAN
 

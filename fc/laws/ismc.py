@@ -15,7 +15,7 @@ the surface there (ANCHOR), the other memories are kept so that the input stays 
 from __future__ import annotations
 
 from ..common.jit import kernel
-from ..paramspec import INT32, Param, Spec, inertia, input_gain, name, per_subsystem
+from ..param_decl import INT32, Param, Spec, inertia, input_gain, name, per_subsystem
 from .base import NAN, sign
 
 ID = 2

@@ -11,7 +11,7 @@ parameters <SUB>_K1, <SUB>_K2 that PD, DSMC and ISMC share (declared with the co
 from __future__ import annotations
 
 from ..common.jit import kernel
-from ..paramspec import name
+from ..param_decl import name
 from .base import NAN
 
 ID = 0
@@ -23,7 +23,7 @@ ANCHOR = None            # no memory that a new reference restarts
 PHYSICAL = False         # v is the normalised input; the physical one is v / q
 SIGMA = None             # no sliding variable
 AUX = None               # no auxiliary output
-PARAMS = ()              # k1, k2 are core parameters (fc/params.py)
+PARAMS = ()              # k1, k2 are core parameters (fc/param_table.py)
 GLOBAL_PARAMS = ()
 SUBSYSTEM_LAWS = {}
 CONFIG = {}

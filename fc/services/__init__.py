@@ -5,11 +5,11 @@ from .commands import Commands
 from .failsafe import Failsafes
 from .missions import Missions
 from .offboard import OffboardSetpoints
-from .params import Params
-from .signing import Signing
+from .param_protocol import Params
+from .signing_setup import Signing
 from .status import Status
 from .streams import Streams
-from .telemetry import Telemetry
+from .flight_telemetry import Telemetry
 from .timesync import Time
 
 SERVICES = [Status, Time, Params, Missions, Commands, Streams, Telemetry, OffboardSetpoints, Signing,

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..limits import saturate_field
-from ..params import printable
+from ..param_table import printable
 
 R = mavlink
 
@@ -101,7 +101,7 @@ class Outbox:
 
 @dataclass
 class Context:
-    """What a service is given: the parameters (fc.params.ParamStore), the commander, the outbox,
+    """What a service is given: the parameters (fc.param_table.ParamStore), the commander, the outbox,
     the router (set once every service is built), the wall clock and the log."""
     params: object
     commander: object

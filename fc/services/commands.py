@@ -16,7 +16,8 @@ from __future__ import annotations
 import math
 
 from .. import geo
-from ..commander import ACCEPTED, DENIED, FORCE_DISARM, LAND, RTL, UNSUPPORTED
+from ..mavconst import ACCEPTED, DENIED, FORCE_DISARM, UNSUPPORTED
+from ..modes import LAND, RTL
 from ..common import frames
 from ..modes import split
 from .base import R, Service
@@ -73,7 +74,7 @@ class Commands(Service):
         if c.armed:
             return DENIED
         g = c.gain_check
-        self.out.text(g["text"], R.MAV_SEVERITY_INFO if g["ok"] else R.MAV_SEVERITY_WARNING)
+        self.out.text(g.text, R.MAV_SEVERITY_INFO if g.ok else R.MAV_SEVERITY_WARNING)
         return ACCEPTED
 
     def set_mode(self, cmd, p, m, now):

@@ -1,4 +1,4 @@
-"""The mission microservice: the protocol (fc.mission.MissionServer: upload, download, clear,
+"""The mission microservice: the protocol (fc/services/mission_protocol.py: upload, download, clear,
 retries, error codes, the previous mission kept on failure), the current item
 (MISSION_SET_CURRENT, MAV_CMD_DO_SET_MISSION_CURRENT, the MISSION_CURRENT stream) and the
 progress of the mission being flown: MISSION_ITEM_REACHED and MISSION_CURRENT as its legs are
@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import math
 
-from ..commander import ACCEPTED, AUTO, DENIED
-from ..mission import MissionServer
+from ..mavconst import ACCEPTED, DENIED
+from ..modes import AUTO
 from .base import R, Service
+from .mission_protocol import MissionServer
 
 STATES = {"none": R.MISSION_STATE_NO_MISSION, "not_started": R.MISSION_STATE_NOT_STARTED,
           "active": R.MISSION_STATE_ACTIVE, "paused": R.MISSION_STATE_PAUSED,
@@ -35,20 +36,12 @@ class Missions(Service):
     def __init__(self, ctx):
         super().__init__(ctx)
         c = ctx.commander
-        self.server = MissionServer(self.mav, self._new_mission, c.can_change_mission, home=c.origin)
-        self.traj = None
-        self.t_first = self.dt = 0.0
-        self.cur_wp = -1              # the current item
-        self.done = False             # the mission being flown is complete
+        self.mission = c.mission      # the one mission (fc/mission_state.py): its progress is kept there
+        self.server = MissionServer(self.mav, c.mission_changed, c.can_change_mission, home=c.origin)
 
     @property
     def items(self):
         return self.server.items
-
-    def _new_mission(self, items, traj, t_first, dt):
-        self.traj, self.t_first, self.dt = traj, t_first, dt
-        self.cur_wp, self.done = -1, False
-        self.ctx.commander.mission_changed(items, traj, t_first, dt)
 
     def _texts(self):
         while self.server.text:
@@ -67,10 +60,10 @@ class Missions(Service):
         return now if self.server.up is not None else math.inf
 
     def mission_current(self):
-        c = self.ctx.commander
+        c, m = self.ctx.commander, self.mission
         n = len(self.items)
-        seq = min(max(self.cur_wp if self.cur_wp >= 0 else c.cur_seq, 0), max(n - 1, 0))
-        state = STATES[c.mission_state()]
+        seq = min(max(m.cur_wp if m.cur_wp >= 0 else m.cur_seq, 0), max(n - 1, 0))
+        state = STATES[m.state()]
         self.out.send(self.mav.mission_current_encode(seq, n, state, 1 if c.mode == AUTO else 2))
 
     # ---------------------------------------------------------------- the current item
@@ -80,8 +73,8 @@ class Missions(Service):
                           R.MAV_SEVERITY_WARNING)
             return DENIED
         seq = int(seq)
-        self.cur_wp = seq
-        self.done = False
+        self.mission.cur_wp = seq
+        self.mission.done = False
         self.ctx.commander.set_current(seq)
         self.mission_current()
         return ACCEPTED
@@ -94,8 +87,8 @@ class Missions(Service):
 
     # ---------------------------------------------------------------- progress (commander events)
     def started(self, first=0):
-        self.cur_wp = first
-        self.done = False
+        self.mission.cur_wp = first
+        self.mission.done = False
         self.mission_current()
 
     def _reached(self, seq):
@@ -103,23 +96,25 @@ class Missions(Service):
 
     def _advance(self, seq):
         """The mission moved on to item seq: the items before it (from the current one) were reached."""
-        for k in range(max(self.cur_wp, 0), seq):
+        m = self.mission
+        for k in range(max(m.cur_wp, 0), seq):
             self._reached(k)
-        self.cur_wp = seq
+        m.cur_wp = seq
         self.mission_current()
 
     def leg(self, seq):
-        if seq > self.cur_wp:
+        if seq > self.mission.cur_wp:
             self._advance(seq)
 
     def _end(self, text=None):
-        if self.done:
+        m = self.mission
+        if m.done:
             return
-        self.done = True
+        m.done = True
         n = len(self.items)
-        for k in range(max(self.cur_wp, 0), n):
+        for k in range(max(m.cur_wp, 0), n):
             self._reached(k)
-        self.cur_wp = n - 1
+        m.cur_wp = n - 1
         self.mission_current()
         if text:
             self.out.text(text)
@@ -131,12 +126,13 @@ class Missions(Service):
         self._end("Mission complete: holding the last waypoint")
 
     def timed(self, tm):
-        if self.dt <= 0:
+        m = self.mission
+        if m.dt <= 0:
             return
         n_items = len(self.server.items)
-        wp = int(math.floor((tm - self.t_first) / self.dt + 1e-9)) + 1
+        wp = int(math.floor((tm - m.t_first) / m.dt + 1e-9)) + 1
         wp = max(1, min(wp, n_items - 1))
-        if wp > self.cur_wp:
+        if wp > m.cur_wp:
             self._advance(wp)
-        if tm >= self.traj.duration and self.cur_wp == n_items - 1:
+        if tm >= m.traj.duration and m.cur_wp == n_items - 1:
             self._end("Mission complete: holding the last waypoint")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 
 from .. import geo, protocol_version
-from ..commander import ACCEPTED, TEMPORARILY_REJECTED
+from ..mavconst import ACCEPTED, TEMPORARILY_REJECTED
 from ..common import frames
 from .base import R, Service
 
@@ -74,7 +74,7 @@ class Status(Service):
     def sys_status(self):
         alive = self.ctx.commander.flight.sim_alive()
         healthy = SENSORS if alive else 0
-        if alive and self.ctx.commander.gain_check["ok"]:
+        if alive and self.ctx.commander.gain_check.ok:
             healthy |= R.MAV_SYS_STATUS_PREARM_CHECK     # QGroundControl's "Ready To Fly"
         self.out.send(self.mav.sys_status_encode(SENSORS | R.MAV_SYS_STATUS_PREARM_CHECK,
                                                  SENSORS | R.MAV_SYS_STATUS_PREARM_CHECK, healthy,

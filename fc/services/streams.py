@@ -6,7 +6,7 @@ goes out in one datagram, and on most 1 kHz steps one comparison says nothing is
 from __future__ import annotations
 
 from .. import protocol_version
-from ..commander import ACCEPTED, UNSUPPORTED
+from ..mavconst import ACCEPTED, UNSUPPORTED
 from .base import R, Service
 
 TLM = "TLM_RATE"        # an interval of 1 / TLM_RATE

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from fc import laws
-from fc.paramspec import SUBSYSTEMS, input_gain
+from fc.param_decl import SUBSYSTEMS, input_gain
 from gcs.analysis.indices import energy, hover_energy_floor
 from sitl.truthlog import load as load_truth
 

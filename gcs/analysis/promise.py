@@ -31,7 +31,7 @@ import os
 import numpy as np
 
 from fc.gaincheck import nominal_gains
-from fc.params import defaults
+from fc.param_table import defaults
 from gcs.design import lmi
 from sitl.truthlog import load as load_truth
 

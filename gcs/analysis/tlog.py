@@ -13,7 +13,7 @@ import os
 
 import numpy as np
 
-from fc.telemetry import CTRL_FIELDS
+from fc.telemetry_format import CTRL_FIELDS
 from gcs.analysis.indices import energy, indices, wrap
 from gcs.link import tlogread
 

@@ -29,9 +29,9 @@ from fc import gaincheck
 from fc.common import hil, hilcodec
 from fc.common.files import configs_dir
 from fc.control import FlightController
-from fc.mission import trajectory_from_items
+from fc.mission_encoding import trajectory_from_items
 from fc.modes import MISSION
-from fc.params import ParamStore, defaults
+from fc.param_table import ParamStore, defaults
 from gcs.config.experiment import load as load_config
 from gcs.config.trajectories import Circle, mission_items
 from gcs.link.client import Client

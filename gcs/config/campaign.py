@@ -18,7 +18,7 @@ import os
 from dataclasses import dataclass
 from types import MappingProxyType
 
-from fc.params import BY_NAME, ParamError, ParamStore
+from fc.param_table import BY_NAME, ParamError, ParamStore
 from gcs.config.experiment import Experiment, load as load_experiment, load_yaml
 from gcs.config.trajectories import SEED_MAX, check_duration, check_seed
 from gcs.errors import ConfigError

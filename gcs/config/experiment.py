@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 
 from fc.laws import IDS as CTRL_IDS
-from fc.params import ParamError, ParamStore, defaults, gains_to_params
+from fc.param_table import ParamError, ParamStore, defaults, gains_to_params
 from gcs.config.trajectories import check_duration, check_seed, from_dict, mission_items
 from gcs.errors import ConfigError
 from sitl.config import ConfigError as SitlConfigError
@@ -63,7 +63,7 @@ class Experiment:
 
     # ------------------------------------------------------------------ what a run needs
     def items(self, duration: float | None = None) -> list:
-        """The timed mission every run of this experiment flies (fc/mission.py's encoding)."""
+        """The timed mission every run of this experiment flies (fc/mission_encoding.py's encoding)."""
         return mission_items(self.trajectory_obj, self.duration if duration is None else duration,
                              self.sample_dt, self.knots_xy, self.knots_z)
 

@@ -3,7 +3,7 @@
 circle (eq. 69):  r_x = R cos(w t), r_y = R sin(w t), r_z = H / (1 + exp(-a (t - t_c)))
                   paper: R = 5 m, w = 0.15 rad/s, H = 4 m, a = 0.9 1/s, t_c = 5 s; yaw 0.
 
-A trajectory is sampled every dt into the mission encoding of fc/mission.py: a timing item
+A trajectory is sampled every dt into the mission encoding of fc/mission_encoding.py: a timing item
 (MAV_CMD_USER_1) and one MAV_CMD_NAV_WAYPOINT per sample in MAV_FRAME_LOCAL_NED.
 """
 from __future__ import annotations
@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fc.mission import CMD_TRAJ_TIMING, MAX_ITEMS, Item
-from fc.params import f32
+from fc.mission_encoding import CMD_TRAJ_TIMING, MAX_ITEMS, Item
+from fc.param_table import f32
 
 MAV_FRAME_MISSION = 2
 MAV_FRAME_LOCAL_NED = 1

@@ -12,7 +12,7 @@ import warnings
 from dataclasses import dataclass, field
 
 from fc import gaincheck, laws
-from fc.params import ParamError, defaults, gains_to_params
+from fc.param_table import ParamError, defaults, gains_to_params
 from gcs.design import lmi
 from gcs.errors import ExperimentError
 from sitl.config import load_yaml_mapping

@@ -9,6 +9,7 @@ from __future__ import annotations
 import collections
 import os
 import select
+import socket
 import struct
 import time
 
@@ -23,17 +24,15 @@ import fc.protocol_version  # noqa: E402,F401  (registers PROTOCOL_VERSION with 
 from fc.common.files import open_output  # noqa: E402
 from fc.common.link import UdpLink, parse_datagram  # noqa: E402
 from fc.modes import split  # noqa: E402
-from fc.signing import refresh  # noqa: E402
+from fc.signing import enable, load_key, refresh  # noqa: E402
+from gcs.errors import GcsError  # noqa: E402,F401  (the link's failures, raised here)
+from gcs.link import mission_transfer  # noqa: E402
 
 _MAP = mavlink.mavlink_map
 _mcrf4xx = crc16.mcrf4xx
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
-
-
-class GcsError(RuntimeError):
-    pass
 
 
 def f32(x):
@@ -87,14 +86,12 @@ class Client:
             self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid,
                                                    dialect="common")
         if signing_key:         # a key file (fc/signing.py): sign what we send, accept only signed
-            from fc.signing import enable, load_key
             key = load_key(signing_key)
             enable(self.conn.mav, key, read_only=())
             self.conn.mav.signing.link_id = 1
             if isinstance(self.conn, _UdpConn):     # only a signed message finds the autopilot
                 enable(self.conn._probe, key, read_only=())
         try:
-            import socket
             self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         except Exception:
             pass
@@ -322,58 +319,10 @@ class Client:
 
     # -------------------------------------------------------------- missions
     def upload_mission(self, items, timeout=3.0, progress=None):
-        ts, tc = self.target
-        mt = mavlink.MAV_MISSION_TYPE_MISSION
-        n = len(items)
-        self.conn.mav.mission_count_send(ts, tc, n, mt)
-        sent_any = False
-        next_report = 0.0
-        tries = 0
-        while True:
-            m = self.recv(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], timeout=timeout)
-            if m is None:
-                tries += 1
-                if tries > 3:
-                    raise GcsError("mission upload: the autopilot stopped answering")
-                if not sent_any:
-                    self.conn.mav.mission_count_send(ts, tc, n, mt)
-                continue
-            tries = 0
-            if m.get_type() == "MISSION_ACK":
-                if m.type != mavlink.MAV_MISSION_ACCEPTED:
-                    name = mavlink.enums["MAV_MISSION_RESULT"][m.type].name
-                    why = f" ({self.texts[-1]})" if self.texts else ""
-                    raise GcsError(f"mission upload refused: {name}{why}")
-                return n
-            if not 0 <= m.seq < n:
-                continue
-            sent_any = True
-            it = items[m.seq]
-            self.conn.mav.send(it.to_msg(self.conn.mav, ts, tc))
-            if progress and m.seq / n >= next_report:
-                progress(m.seq, n)
-                next_report += 0.25
+        return mission_transfer.upload(self, items, timeout=timeout, progress=progress)
 
     def download_mission(self, timeout=2.0):
-        from fc.mission import Item
-        ts, tc = self.target
-        mt = mavlink.MAV_MISSION_TYPE_MISSION
-        self.conn.mav.mission_request_list_send(ts, tc, mt)
-        m = self.recv(["MISSION_COUNT"], timeout=timeout)
-        if m is None:
-            raise GcsError("mission download: no MISSION_COUNT")
-        items = []
-        for seq in range(m.count):
-            for _ in range(5):
-                self.conn.mav.mission_request_int_send(ts, tc, seq, mt)
-                it = self.recv(["MISSION_ITEM_INT"], timeout=timeout, cond=lambda x: x.seq == seq)
-                if it is not None:
-                    items.append(Item.from_msg(it))
-                    break
-            else:
-                raise GcsError(f"mission download: item {seq} never came")
-        self.conn.mav.mission_ack_send(ts, tc, mavlink.MAV_MISSION_ACCEPTED, mt)
-        return items
+        return mission_transfer.download(self, timeout=timeout)
 
     def note(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO):
         """Write text into the tlog as this ground station's own STATUSTEXT (system 255), in

@@ -4,6 +4,7 @@ run this checkout's code (its root first on PYTHONPATH), unbuffered; they stop w
 (the simulator first), and are killed if they do not stop within the timeout."""
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import socket
@@ -65,7 +66,6 @@ def die_with_parent():
     (Linux PR_SET_PDEATHSIG), so that a `kill -9` of `gcs experiment` does not leave `fc` and
     `sitl` running (and a truth log growing). Elsewhere: nothing (the children stop on a lost link)."""
     if sys.platform.startswith("linux"):
-        import ctypes
         try:
             ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)   # PR_SET_PDEATHSIG
         except (OSError, AttributeError):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from fc.common.files import FileError, read_regular, write_atomic
-from fc.params import BY_NAME, PARAMS
+from fc.param_table import BY_NAME, PARAMS
 
 MAX_BYTES = 1 << 20         # a parameter file is a few kB
 

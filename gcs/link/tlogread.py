@@ -15,6 +15,8 @@ from __future__ import annotations
 import struct
 
 from fastcrc import crc16
+
+from fc.common.files import open_regular
 from pymavlink.dialects.v20 import common as mavlink
 
 _mcrf4xx = crc16.mcrf4xx
@@ -73,7 +75,6 @@ def read(path: str, names) -> dict:
     """{name: [(tlog timestamp us, {field: value}), ...]} for the messages named, file order.
     The file is streamed (CHUNK bytes at a time); only a regular file is read (a FIFO or a
     device raises fc.common.files.FileError, an OSError). Raises OSError if it cannot be read."""
-    from fc.common.files import open_regular
     specs = dict(_spec(n) for n in names)
     out = {s.name: [] for s in specs.values()}
     unpack_ts = struct.Struct(">Q").unpack_from

@@ -8,8 +8,8 @@ import os
 
 from fc import laws
 from fc.laws import ismc
-from fc.paramspec import SUBSYSTEMS
-from fc.params import defaults
+from fc.param_decl import SUBSYSTEMS
+from fc.param_table import defaults
 from fc.common.files import write_atomic
 from gcs.analysis.indices import ENERGY_UNIT, ERROR_UNIT, GROUPS, INDEX_NAMES, index_unit
 from gcs.config.paper import PAPER, PAPER_ENERGY, paper_value

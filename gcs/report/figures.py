@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fc import laws
-from fc.paramspec import input_gain
+from fc.param_decl import input_gain
 from gcs.report.style import sty
 
 INPUTS = (("u_z", "$u_z$ (N)"), ("tau_phi", "$\\tau_\\phi$ (N m)"), ("tau_theta", "$\\tau_\\theta$ (N m)"),

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import logging
 import itertools
 import json
 import math
@@ -225,7 +226,6 @@ class Progress:
 # ------------------------------------------------------------------ running them
 
 def _local_cluster(workers: int):
-    import logging
     from dask.distributed import Client, LocalCluster        # (heavy, and only here)
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                            dashboard_address=None, silence_logs=logging.ERROR)

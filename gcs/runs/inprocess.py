@@ -26,8 +26,8 @@ from fc.common import hil
 from fc.control import (OUT_CMD_ATT, OUT_REF_ATT, OUT_REF_ATT_RATE, OUT_SIGMA, FlightController, control_reset, control_step,
                         energy_step)
 from fc.common.jit import kernel
-from fc.mission import trajectory_from_items
-from fc.params import ParamStore
+from fc.mission_encoding import trajectory_from_items
+from fc.param_table import ParamStore
 from fc.trajectory import traj_eval
 from gcs.analysis.indices import INDEX_NAMES, INDICES, P_EXP, Q_EXP, indices, wrap
 from gcs.config.trajectories import Circle, mission_items

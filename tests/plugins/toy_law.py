@@ -6,7 +6,7 @@ this module in QUAD_LAWS; with the defaults equal to Table 2's it is the PD law,
 """
 from fc.common.jit import kernel
 from fc.laws.base import NAN
-from fc.paramspec import Spec, name, per_subsystem
+from fc.param_decl import Spec, name, per_subsystem
 
 ID = 5
 NAME = "TOY"

@@ -12,7 +12,7 @@ import math
 
 from .. import geo
 from ..common import frames
-from ..telemetry import CTRL_ARRAY_ID
+from ..telemetry_format import CTRL_ARRAY_ID
 from .base import R, Service
 
 

@@ -3,7 +3,7 @@
 The table is the core declarations below (the controller choice, the nominal gains k1, k2 of
 every subsystem and of the outer loop, the attitude filter, the vehicle, telemetry, missions,
 home), with each controller plug-in's own declarations (fc/laws/) in the registry's order.
-`python -m fc.params` prints it as the Markdown table of the README.
+`python -m fc.param_table` prints it as the Markdown table of the README.
 
 Types: REAL32 values are stored rounded to float32, so that what is read back over MAVLink is
 exactly what the controller uses. INT32 values travel bytewise in PARAM_VALUE.param_value (the
@@ -16,7 +16,7 @@ import struct
 
 from . import laws
 from .common.files import FileError, read_regular, write_atomic
-from .paramspec import INT32, PREFIX, REAL32, Param, Spec, f32, per_subsystem  # noqa: F401 (INT32, f32: re-exported)
+from .param_decl import INT32, PREFIX, REAL32, Param, Spec, f32, per_subsystem  # noqa: F401 (INT32, f32: re-exported)
 
 
 def _declare():
@@ -84,7 +84,7 @@ def _declare():
 PARAMS = _declare()
 BY_NAME = {p.name: i for i, p in enumerate(PARAMS)}
 if len(BY_NAME) != len(PARAMS):
-    raise ImportError("fc.params: a parameter is declared twice: "
+    raise ImportError("fc.param_table: a parameter is declared twice: "
                       + ", ".join(sorted({p.name for p in PARAMS if [q.name for q in PARAMS].count(p.name) > 1})))
 
 

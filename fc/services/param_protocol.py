@@ -11,8 +11,8 @@ A change is applied to the commander's controller and then to every service that
 on_params(); a ValueError there refuses the change and the old value stays in force."""
 from __future__ import annotations
 
-from ..commander import ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED, UNSUPPORTED
-from ..params import PARAMS, ParamError, ParamStore
+from ..mavconst import ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED, UNSUPPORTED
+from ..param_table import PARAMS, ParamError, ParamStore
 from .base import R, Service, param_name
 
 TYPE_NAMES = {R.MAV_PARAM_TYPE_INT32: "INT32", R.MAV_PARAM_TYPE_REAL32: "REAL32"}
@@ -51,8 +51,10 @@ class Params(Service):
             pass   # unknown name: no answer, as the spec says
 
     def apply(self):
-        """The values now in the store, to the controller and to every service."""
-        self.ctx.commander.set_gains(self.store)
+        """The values now in the store, to every subscriber: the flight's controller and the gain
+        check (the commander's), then each service that has on_params (ValueError: refused)."""
+        for sub in self.ctx.commander.subscribers():
+            sub.on_params(self.store)
         for s in self.ctx.router.services:
             if hasattr(s, "on_params"):
                 s.on_params(self.store)

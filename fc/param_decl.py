@@ -1,5 +1,5 @@
 """One parameter's declaration (name <= 16 characters, type, default, range, unit, description),
-and the helpers that declare one per subsystem. The FC's table (fc/params.py) is made of these,
+and the helpers that declare one per subsystem. The FC's table (fc/param_table.py) is made of these,
 from its own core declarations and from each controller plug-in's (fc/laws/)."""
 from __future__ import annotations
 
