@@ -27,13 +27,6 @@ def wrap_pi(a: float) -> float:
     return a - TWO_PI * math.floor((a + math.pi) / TWO_PI)
 
 
-def in_area(x, y, z=None) -> bool:
-    """(x, y, z) paper frame (z up, m from the origin; None parts not checked) inside the area."""
-    if x is not None and not (math.isfinite(x) and math.isfinite(y) and math.hypot(x, y) <= AREA_RADIUS):
-        return False
-    return z is None or (math.isfinite(z) and ALT_MIN <= z <= ALT_MAX)
-
-
 def area_text() -> str:
     return f"the area: {AREA_RADIUS / 1000:g} km around the origin, {ALT_MIN:g} to {ALT_MAX:g} m"
 

@@ -38,8 +38,6 @@ OFFBOARD = px4_mode(6)
 MISSION = AUTO
 MODE_NAMES = {HOLD: "HOLD", AUTO: "MISSION", OFFBOARD: "OFFBOARD", TAKEOFF: "TAKEOFF", LAND: "LAND",
               RTL: "RTL"}
-QGC_NAMES = {HOLD: "Hold", AUTO: "Mission", OFFBOARD: "Offboard", TAKEOFF: "Takeoff", LAND: "Land",
-             RTL: "Return"}
 NO_STICKS = {1, 2, 3, 5, 7, 8, 9}     # modes flown with a pilot's sticks: there is no RC input here
 
 

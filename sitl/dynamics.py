@@ -157,26 +157,6 @@ def airframe_step(vp, s, landed, u, d, h):
     return s, False, uc
 
 
-def clamp_input(veh: Vehicle, u):
-    """Actuator model: total thrust limited to [thrust_min, thrust_max], torques to +-torque_max."""
-    return clamp_k(veh.params, tuple(u))
-
-
-def derivative(veh: Vehicle, s, u, d):
-    """Right-hand side of eqs. (1) and (3). s: state, u: clamped input, d: force Delta (N)."""
-    return derivative_k(veh.params, tuple(s), tuple(u), tuple(d))
-
-
-def rk4_step(veh: Vehicle, s, u, d, h: float):
-    """One classical Runge-Kutta step of length h with u and d held constant."""
-    return list(rk4_k(veh.params, tuple(s), tuple(u), tuple(d), h))
-
-
-def hover_thrust(veh: Vehicle, phi: float = 0.0, theta: float = 0.0) -> float:
-    """Thrust that holds altitude at the given tilt (the pre-control of Section 2.1 with u_zz=0)."""
-    return veh.mass * veh.g / (math.cos(theta) * math.cos(phi))
-
-
 class Airframe:
     """The vehicle with its ground contact: integrates one step at a time.
 

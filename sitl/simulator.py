@@ -130,10 +130,6 @@ class Simulator:
         return int(self.I[I_K])
 
     @property
-    def k_arm(self):
-        return None if self.I[I_KARM] < 0 else int(self.I[I_KARM])
-
-    @property
     def time_usec(self) -> int:
         return int(self.I[I_K]) * self.h_us
 

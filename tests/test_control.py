@@ -5,7 +5,8 @@ import pytest
 
 from fc.control import FlightController
 from fc.laws import asmc, dsmc, hinf, ismc, pd
-from fc.laws.base import SubsystemLaw, sign
+from fc.laws.base import sign
+from harness import SubsystemLaw
 from fc.param_table import defaults
 
 PD, DSMC, ISMC, ASMC, HINF = (L.ID for L in (pd, dsmc, ismc, asmc, hinf))

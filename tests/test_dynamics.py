@@ -2,7 +2,8 @@ import math
 
 import pytest
 
-from sitl.dynamics import Airframe, Vehicle, derivative, hover_thrust, rk4_step
+from harness import derivative, hover_thrust, rk4_step
+from sitl.dynamics import Airframe, Vehicle
 
 VEH = Vehicle()
 

@@ -177,7 +177,8 @@ def test_in_process_run_equals_the_three_process_run(circle_run, ctrl, cid):
 def test_lean_tlog_reader_equals_pymavlink(circle_run, tmp_path):
     """The struct reader behind `gcs analyze` gives pymavlink's values, also on a damaged log."""
     from gcs.link import tlogread
-    from gcs.analysis.tlog import TLOG_TYPES, read_tlog_pymavlink
+    from gcs.analysis.tlog import TLOG_TYPES
+    from harness import read_tlog_pymavlink
     out_path = circle_run[0] / "ISMC.tlog"
     raw = out_path.read_bytes()
     cut = 0                                           # a record boundary near the middle

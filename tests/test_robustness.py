@@ -250,7 +250,8 @@ def test_mission_start_far_beyond_the_mission_is_refused_in_flight(fc):
 
 # ---------------------------------------------------------------- the simulator's actuators, truth log
 def test_actuators_are_limited():
-    from sitl.dynamics import Vehicle, clamp_input
+    from harness import clamp_input
+    from sitl.dynamics import Vehicle
     v = Vehicle.from_dict({"thrust_max": 100.0, "torque_max": 50.0})
     assert clamp_input(v, (1e30, -1e32, 1e31, 3.0)) == (100.0, -50.0, 50.0, 3.0)
     assert clamp_input(Vehicle.from_dict({"thrust_max": None, "torque_max": None}), (1e30, -1e32, 0, 0)) == \

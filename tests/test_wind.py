@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from sitl.wind import Disturbance, DrydenGust, WindConfig, mil8785c_low_altitude
+from harness import Disturbance
+from sitl.wind import DrydenGust, WindConfig, mil8785c_low_altitude
 
 
 def _series(cfg, h, n, seed=3):

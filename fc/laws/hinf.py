@@ -47,12 +47,6 @@ def linear(p, sub, q):
     return 2.0 * p[name(sub, "HI_B")] * q, p[name(sub, "HI_A")] * q
 
 
-def torque(p, e, ed):
-    """Eq. (67) per axis (phi, theta, psi), N m, for attitude errors e and error rates ed."""
-    Y = Y68(*e)
-    return tuple(p[name(sub, "HI_B")] * Y[i] - p[name(sub, "HI_A")] * ed[i] for i, sub in enumerate(ANGLES))
-
-
 def open_constants(p):
     return [("H-infinity (67)-(68)", "tau = b Y(e) - a e' with Y of (68) at the attitude errors, "
              "eta read as the attitude-rate error; altitude by the PD; " + "; ".join(

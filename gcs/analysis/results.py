@@ -7,8 +7,6 @@ from dataclasses import dataclass, field
 
 from gcs.link.jsonio import json_safe
 
-SCORE_KEYS = ("translation", "altitude", "samples", "mission_time", "attitude", "attitude_filtered",
-              "energy", "energy_sampled", "controller")
 FLIGHT_KEYS = ("wall_seconds", "flight_wall_seconds", "simulated_seconds", "real_time_factor",
                "exit_codes", "tlog", "truth", "messages_received")
 

@@ -55,28 +55,6 @@ TLOG_TYPES = ("LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED", "ATTITUDE", "AT
               "DEBUG_FLOAT_ARRAY")
 
 
-def read_tlog_pymavlink(path: str) -> dict:
-    """The same messages as gcs.link.tlogread.read, through pymavlink's reader (the reference)."""
-    os.environ.setdefault("MAVLINK20", "1")
-    from pymavlink import mavutil
-    try:
-        mlog = mavutil.mavlink_connection(path, dialect="common", robust_parsing=True)
-    except Exception as e:  # pymavlink raises many kinds on unreadable files
-        raise LogError(f"{path}: cannot open as a MAVLink log: {e}") from None
-    out = {t: [] for t in TLOG_TYPES}
-    while True:
-        try:
-            m = mlog.recv_match(type=list(TLOG_TYPES))
-        except Exception:
-            continue
-        if m is None:
-            break
-        d = m.to_dict()
-        d.pop("mavpackettype", None)
-        out[m.get_type()].append((int(round(m._timestamp * 1e6)), d))
-    return out
-
-
 def _from_messages(path: str, msgs: dict) -> dict:
     lp, pt, att, at, ctrl = {}, {}, {}, {}, []
     for _, m in msgs["LOCAL_POSITION_NED"]:

@@ -44,15 +44,6 @@ def free_udp_port() -> int:
             return port
 
 
-def free_udp_ports(n: int) -> list:
-    ports = []
-    while len(ports) < n:
-        p = free_udp_port()
-        if p not in ports:
-            ports.append(p)
-    return ports
-
-
 def _tail(path, n=8):
     try:
         with open(path) as f:

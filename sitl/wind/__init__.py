@@ -18,7 +18,7 @@ state it returns keeps x's length). Adding one: the module, and a line in MODELS
 name in the environment variable QUAD_WIND_MODELS).
 
 The disturbance's constants are a section of the simulator's array P (layout W_* below) and its
-state a section of X; `Disturbance` steps the same kernel on arrays of its own.
+state a section of X.
 """
 from __future__ import annotations
 
@@ -187,29 +187,3 @@ def disturbance_step(P, p, X, x, noise, j, t, vel):
         c = (P[p + W_C], P[p + W_C + 1], P[p + W_C + 2])
         return gust_force(c, P[p + W_R], g, vel), g
     return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-
-
-class Disturbance:
-    """Wind model + force model + window alone: step(t_flight, v) -> (Delta, gust)."""
-
-    BLOCK = 4096
-
-    def __init__(self, cfg: WindConfig, h: float, seed: int):
-        self.cfg = cfg
-        self.P, self.X, self.rng, self.draws = pack(cfg, h, seed)
-        self.noise = np.zeros((self.BLOCK, MAX_DRAWS))
-        self.j = self.BLOCK
-
-    def active(self, t: float) -> bool:
-        P = self.P
-        return window_active(P[W_ENABLED] != 0.0, P[W_WINDOWED] != 0.0, P[W_T_ON], P[W_T_OFF], t)
-
-    def step(self, t: float, vel):
-        """Advance the wind one step; returns (force Delta (N), gust velocity (m/s))."""
-        if self.j >= self.BLOCK:
-            self.noise[:, :self.draws] = self.rng.standard_normal((self.BLOCK, self.draws))
-            self.j = 0
-        d, g = disturbance_step(self.P, 0, self.X, 0, self.noise, self.j, float(t),
-                                tuple(float(v) for v in vel))
-        self.j += 1
-        return d, g
