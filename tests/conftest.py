@@ -17,3 +17,21 @@ def fc():
     f.step(1)
     f.new()
     return f
+
+
+# The layers of the suite (pyproject.toml registers the markers; scripts/test --quick runs what is
+# neither): a test that starts a process must say so, or the quick layer would not stay quick.
+# Every subprocess a test starts goes through Popen; one started by a test not marked `process`
+# fails that test with the reason.
+@pytest.fixture(autouse=True)
+def _processes_are_marked(request, monkeypatch):
+    if request.node.get_closest_marker("process") is not None:
+        return
+    import multiprocessing.process
+    import subprocess
+
+    def refuse(self, *args, **kwargs):
+        raise AssertionError(f"{request.node.nodeid} starts a process but is not marked "
+                             "@pytest.mark.process (tests/conftest.py)")
+    monkeypatch.setattr(subprocess.Popen, "__init__", refuse)
+    monkeypatch.setattr(multiprocessing.process.BaseProcess, "start", refuse)

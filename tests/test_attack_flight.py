@@ -3,6 +3,7 @@ and absurd MAVLink arriving on every port of `fc`, `sitl` and the ground station
 processes' first datagram (tests/attacker.py), with the simulator stopped (SIGSTOP) for longer
 than the FC's silence rule meanwhile, completes, and its truth log, indices and energy equal, to
 the last bit, the clean flight's."""
+import pytest
 import json
 import os
 import signal
@@ -15,6 +16,8 @@ from numpy.lib.recfunctions import repack_fields
 
 from attacker import Attacker, ports_of
 from e2e_helpers import ROOT, env
+
+pytestmark = pytest.mark.process   # starts real processes (tests/conftest.py)
 
 EXP = os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml")
 WALL = {"wall_seconds", "flight_wall_seconds", "real_time_factor", "messages_received"}   # wall-clock ones

@@ -1,9 +1,12 @@
 """`gcs bench` runs and prints one JSON object with the figures (no timed assertions)."""
+import pytest
 import json
 import subprocess
 import sys
 
 from e2e_helpers import env
+
+pytestmark = pytest.mark.process   # starts real processes (tests/conftest.py)
 
 
 def test_bench_prints_its_figures(tmp_path):

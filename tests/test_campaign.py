@@ -5,6 +5,7 @@ import sys
 
 import numpy as np
 import pytest
+from cli_inprocess import call
 
 from e2e_helpers import ROOT, env
 from markdown_check import table_problems
@@ -26,6 +27,7 @@ def _rows(d):
     return sorted(tuple(r[k] for k in keep) for r in d["runs"])
 
 
+@pytest.mark.process
 def test_a_campaign_on_two_dask_workers_equals_it_run_serially_and_resumes(tmp_path):
     import pandas as pd
     from gcs.runs.campaign import run_campaign
@@ -68,6 +70,7 @@ def test_streamed_scores_equal_the_kept_truths(tmp_path):
         assert lean["scores"]["energy"] == kept["energy"]
 
 
+@pytest.mark.process
 def test_grid_points_and_run_names(tmp_path):
     from gcs.runs.campaign import run_campaign
     cfg = _tiny(tmp_path, controllers=["PD"], seeds=[5], grid={"params": {"REF_BW": [10, 20]},
@@ -122,11 +125,11 @@ def test_campaign_bad_arguments(tmp_path):
                              (["--seeds", "x"], 2, "--seeds"),
                              (["--workers", "0"], 2, "--workers"),
                              (["--controllers", "FOO"], 2, "unknown controller")):
-        p = subprocess.run([sys.executable, "-m", "gcs", "campaign", cfg, "--out", str(tmp_path), *args],
-                           capture_output=True, text=True, env=env(), timeout=120)
+        p = call("gcs", "campaign", cfg, "--out", str(tmp_path), *args)      # tests/cli_inprocess.py
         assert p.returncode == code and text in p.stderr and "Traceback" not in p.stderr, p.stderr
 
 
+@pytest.mark.process
 def test_compiled_kernels_equal_the_same_code_interpreted(tmp_path):
     """QUAD_NO_JIT=1 runs the kernels as plain Python: a run with gusts gives the same truth
     log, bit for bit, compiled or not (PD, ISMC, ASMC, H-infinity)."""
@@ -156,6 +159,7 @@ def test_compiled_kernels_equal_the_same_code_interpreted(tmp_path):
     assert np.abs(runs["0"]["2"][:, 21:24]).max() > 0       # the gusts acted
 
 
+@pytest.mark.process
 def test_a_campaign_shorter_than_the_gust_window_says_so_and_the_window_can_move(tmp_path):
     cfg = f"{ROOT}/configs/experiments/paper_circle.yaml"
     base = [sys.executable, "-m", "gcs", "campaign", cfg, "--controllers", "PD", "--seeds", "1-2",
@@ -177,6 +181,7 @@ def test_a_campaign_shorter_than_the_gust_window_says_so_and_the_window_can_move
     assert p.returncode == 2 and "--wind-window" in p.stderr
 
 
+@pytest.mark.process
 def test_a_sample_re_flown_over_mavlink_agrees(tmp_path):
     """--mavlink N: N runs flown again through sitl + fc over MAVLink; the truth logs are the
     in-process ones bit for bit, the FC's energy the campaign's to float32 rounding."""
@@ -210,6 +215,7 @@ def test_kept_truths_are_the_runs(tmp_path):
     assert np.array_equal(kept, alone["truth"]) and r["energy"] == alone["energy"]
 
 
+@pytest.mark.process
 def test_a_campaign_on_a_dask_scheduler_and_its_workers(tmp_path):
     """--scheduler: `dask scheduler` and two `dask worker` processes, as on a cluster of machines
     (here all on loopback): the same rows as the serial campaign."""

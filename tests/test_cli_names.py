@@ -1,11 +1,14 @@
 """Every command the README documents runs when typed in bash (and would in zsh): none is a shell
 builtin or keyword, and each answers --help under its own name."""
+import pytest
 import os
 import re
 import subprocess
 import sys
 
 from e2e_helpers import ROOT
+
+pytestmark = pytest.mark.process   # starts real processes (tests/conftest.py)
 
 # zsh's builtins and reserved words (zshbuiltins(1), zshmisc(1)) that bash's `type` cannot tell us
 ZSH = set("""- . : [ alias autoload bg bindkey break builtin bye cd chdir command compadd compgen

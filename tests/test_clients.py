@@ -17,6 +17,8 @@ from e2e_helpers import ROOT
 from gcs.link.client import Client
 from gcs.link.launcher import Pair, free_udp_port
 
+pytestmark = [pytest.mark.process, pytest.mark.realtime]   # starts real processes (tests/conftest.py)
+
 HERE = os.path.join(ROOT, "tests", "clients")
 
 
@@ -136,7 +138,9 @@ def test_mavsdk_mission_example(fc_pair):
     assert r["progress"][-1] == [6, 6] and steps["finished"]["progress"] == 6
     assert [c for c, _ in r["progress"]] == sorted(c for c, _ in r["progress"])     # never backwards
     modes = r["flight_modes"]
-    assert modes[:4] == ["MISSION", "HOLD", "MISSION", "RETURN_TO_LAUNCH"], modes
+    # the mode before the mission starts (HOLD) is seen too when the subscription is quick enough
+    assert "MISSION" in modes, modes
+    assert modes[modes.index("MISSION"):][:4] == ["MISSION", "HOLD", "MISSION", "RETURN_TO_LAUNCH"], modes
     assert steps["disarmed"]["landed_state"] == "ON_GROUND"
     assert 4.9 < r["max_rel_alt"] < 5.3                 # the mission's 5 m, climbed to first
 

@@ -10,9 +10,12 @@ import time
 
 import numpy as np
 import pytest
+from cli_inprocess import call
 
 from e2e_helpers import env as _env, fly
 from markdown_check import table_problems
+
+pytestmark = pytest.mark.process   # starts real processes (tests/conftest.py)
 
 DURATION = 25.0
 
@@ -275,8 +278,7 @@ def test_experiment_refuses_uncertified_gains_unless_forced(tmp_path):
     cfg = tmp_path / "slow.yaml"
     cfg.write_text(yaml.safe_dump(exp))
     args = [sys.executable, "-m", "gcs", "experiment", str(cfg), "--duration", "3", "--controllers", "PD"]
-    p = subprocess.run(args + ["--out", str(tmp_path / "refused")], capture_output=True, text=True,
-                       env=_env(), timeout=300)
+    p = call("gcs", *args[3:], "--out", str(tmp_path / "refused"))   # refused before any process starts
     assert p.returncode == 1 and "not certified" in p.stderr and "phi" in p.stderr, p.stderr
     assert "Traceback" not in p.stderr and not (tmp_path / "refused" / "PD.tlog").exists()
     p = subprocess.run(args + ["--out", str(tmp_path / "forced"), "--force"], capture_output=True,

@@ -13,6 +13,8 @@ from gcs.link.launcher import free_udp_port
 from fc.mission_encoding import Item
 from fc.modes import HOLD, MISSION, OFFBOARD
 
+pytestmark = pytest.mark.process   # starts real processes (tests/conftest.py)
+
 R = mavlink
 
 
@@ -285,7 +287,7 @@ def test_gcs_launch_runs_a_pair_and_stops_it(tmp_path):
         b = c.recv(["LOCAL_POSITION_NED"], timeout=10, cond=lambda m: m.time_boot_ms >= a.time_boot_ms + 2000)
         wall = time.monotonic() - t_a
         assert a is not None and b is not None
-        assert 1.5 < wall < 3.0          # 2 s of simulation took about 2 s: real time
+        assert 1.5 < wall < 4.0          # 2 s of simulation took about 2 s (real time; more on a loaded machine), not 0.1 s
     finally:
         p.send_signal(signal.SIGINT)
         out, _ = p.communicate(timeout=20)

@@ -11,6 +11,8 @@ from gcs.config.trajectories import Circle, mission_items
 
 from e2e_helpers import start_pair, stop_pair
 
+pytestmark = pytest.mark.process   # starts real processes (tests/conftest.py)
+
 
 @pytest.fixture()
 def pair():
@@ -73,6 +75,7 @@ def test_garbage_does_not_stop_the_fc(pair):
     assert c.recv(["LOCAL_POSITION_NED"], timeout=3) is not None
 
 
+@pytest.mark.realtime
 def test_sitl_stops_when_the_fc_is_lost(pair):
     c, fc, sitl, h, g = pair
     fc.kill()

@@ -5,6 +5,8 @@ import pytest
 
 from e2e_helpers import fly
 
+pytestmark = pytest.mark.process   # starts real processes (tests/conftest.py)
+
 DURATION = 25.0
 
 

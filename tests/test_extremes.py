@@ -45,6 +45,7 @@ def _store(**values):
     return s
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("end", ["min", "max"])
 def test_every_parameter_at_each_end_of_its_range_flies(end):
     refused = []

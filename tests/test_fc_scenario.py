@@ -6,6 +6,7 @@ CTRL gained its t_end field (the only difference: that field), and when the FC t
 and mode layout (modes, takeoff altitudes, mission progress and home as PX4 clients expect them;
 the script's mode requests in PX4's layout). Record it again only for a change
 meant to change what the FC says, and say so in the commit."""
+import pytest
 import gzip
 import json
 import os
@@ -13,6 +14,7 @@ import os
 import fc_scenario
 
 
+@pytest.mark.process
 def test_the_fc_says_what_it_said_before():
     with gzip.open(os.path.join(os.path.dirname(__file__), "data", "fc_scenario.json.gz"), "rt") as f:
         old = json.load(f)

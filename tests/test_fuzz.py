@@ -65,6 +65,7 @@ def fc():
     return f
 
 
+@pytest.mark.slow
 @settings(max_examples=int(os.environ.get("FUZZ_EXAMPLES", 1000)), deadline=None, suppress_health_check=list(HealthCheck))
 @given(msgs=st.lists(message(), min_size=1, max_size=8), air=st.booleans())
 def test_no_message_makes_a_handler_fail(fc, msgs, air):

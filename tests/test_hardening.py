@@ -170,13 +170,14 @@ def _item(seq, cmd, frame, with_pos):
     return Item(seq, frame, cmd, 0, 1, p1, p2, 0, NAN, x, y, z)
 
 
+@pytest.mark.slow
 def test_no_mission_of_items_with_or_without_a_position_crashes_the_fc_from_any_current_item():
     """Every pair of items (each command, each frame, with and without a position), made current
     at each item, started on the ground and in the air: accepted and flown, or refused at upload,
     never a failure (the case: a position-less item made current first, TypeError on arming)."""
     kinds = [(c, f, p) for c in NAV for f in (G_REL, G_INT, LOCAL, MISSION_F) for p in (True, False)
              if not (f == MISSION_F and p)]
-    pairs = list(itertools.product(kinds, repeat=2))[::7]        # a spread over the 780 pairs
+    pairs = list(itertools.product(kinds, repeat=2))[::13]       # a spread over all 3136 pairs (242; 13 is prime to the 56 kinds, so every second item occurs)
     flown = refused = 0
     for (a, b) in pairs:
         for cur in (0, 1):

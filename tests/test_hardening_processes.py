@@ -22,6 +22,8 @@ from gcs.link.client import Client
 from gcs.link.launcher import free_udp_port
 from test_signing import captured_set
 
+pytestmark = pytest.mark.process   # starts real processes (tests/conftest.py)
+
 HOVER = [2.0, 3.0, 0.0] + [0.0] * 9
 
 
@@ -87,6 +89,7 @@ def test_a_home_at_the_pole_stored_survives_restarts_with_the_simulator(tmp_path
 
 
 # ---------------------------------------------------------------- the HIL session
+@pytest.mark.realtime
 def test_a_stalled_simulator_keeps_its_session_while_armed_and_a_new_one_comes_only_disarmed():
     g, h, fc = _fcu()
     c = Client(f"udpin:127.0.0.1:{g}")
@@ -142,6 +145,7 @@ def test_with_hil_peer_only_that_simulator_drives_the_fc_even_before_it_speaks()
     assert "from others dropped" in out
 
 
+@pytest.mark.realtime
 def test_a_restarted_simulator_clock_starts_a_session_only_while_disarmed():
     g, h, fc = _fcu()
     c = Client(f"udpin:127.0.0.1:{g}")
@@ -272,6 +276,7 @@ def test_a_fifo_at_the_storage_or_key_path_never_hangs_the_fc(tmp_path):
 
 
 # ---------------------------------------------------------------- the data-link loss failsafe
+@pytest.mark.realtime
 def test_the_data_link_loss_failsafe_lands_a_vehicle_whose_ground_station_went_quiet():
     c, pair = start_pair(sitl_args=("--realtime", "--speed", "4", "--no-wind"))
     try:

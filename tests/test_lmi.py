@@ -47,6 +47,7 @@ def _gcs(*args):
                           timeout=120)
 
 
+@pytest.mark.process
 def test_cli_synth_json():
     p = _gcs("synth", "--alpha", "0.89", "--eps", "0.05", "--json")
     assert p.returncode == 0, p.stderr
@@ -57,6 +58,7 @@ def test_cli_synth_json():
         assert {"k1", "k2", "P", "ultimate_bound_sq"} <= set(s)
 
 
+@pytest.mark.process
 def test_cli_verify_and_errors():
     p = _gcs("synth", "--verify", "11.0762", "7.9104", "--alpha", "0.89", "--eps", "0.05", "--json")
     assert p.returncode == 0 and all(s["certified"] for s in json.loads(p.stdout)["subsystems"].values())
@@ -194,6 +196,7 @@ def test_design_map_and_its_region():
         design_map([0.0], [0.1], {"n": 1.0})
 
 
+@pytest.mark.process
 def test_cli_design_map(tmp_path):
     p = _gcs("synth", "--alpha", "0.5:3:3", "--eps", "0.01:0.1:2", "--out", str(tmp_path))
     assert p.returncode == 0, p.stderr
@@ -211,6 +214,7 @@ def test_cli_design_map(tmp_path):
         assert p.returncode == 2 and "Traceback" not in p.stderr, (args, p.stderr)
 
 
+@pytest.mark.process
 def test_cli_objectives_and_measured_delta(tmp_path):
     from sitl.truthlog import DTYPE
     rows = np.zeros(5, DTYPE)

@@ -1,6 +1,7 @@
 """Lockstep over a bad HIL link: a UDP proxy between `sitl` and `fc` that loses, duplicates,
 reorders and delays datagrams. The lockstep recovers (resends, answers to resends, stale answers
 ignored) without a deadlock, and the flight equals the clean one bit for bit."""
+import pytest
 import random
 import select
 import socket
@@ -14,6 +15,8 @@ from fc.modes import MISSION
 from gcs.link.client import Client
 from gcs.link.launcher import Pair, free_udp_port
 from gcs.config.trajectories import Circle, mission_items
+
+pytestmark = pytest.mark.process   # starts real processes (tests/conftest.py)
 
 DURATION = 2.0
 

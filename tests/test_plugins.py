@@ -31,13 +31,16 @@ print(json.dumps({"names": laws.NAMES, "ctrl_type": [p.max for p in PARAMS if p.
 """
 
 
-def _plugin_env():
+def _plugin_env(**plugins):
+    """The environment of a process that finds tests/plugins and loads the plug-ins named (by
+    default the toy law): QUAD_LAWS=toy_law, QUAD_INDICES=toy_index."""
     e = env()
     e["PYTHONPATH"] = os.path.join(ROOT, "tests", "plugins") + os.pathsep + e["PYTHONPATH"]
-    e["QUAD_LAWS"] = "toy_law"
+    e.update(plugins or {"QUAD_LAWS": "toy_law"})
     return e
 
 
+@pytest.mark.process
 def test_a_controller_from_the_test_tree_flies_in_process():
     p = subprocess.run([sys.executable, "-c", SCRIPT, f"{ROOT}/configs/experiments/paper_circle.yaml"],
                        capture_output=True, text=True, env=_plugin_env(), timeout=900)
@@ -50,6 +53,7 @@ def test_a_controller_from_the_test_tree_flies_in_process():
     assert r["final_z"] > 0.3                                     # it climbs with the mission
 
 
+@pytest.mark.process
 def test_a_campaign_knows_the_plugin_by_name(tmp_path):
     p = subprocess.run([sys.executable, "-m", "gcs", "campaign", f"{ROOT}/configs/experiments/paper_circle.yaml",
                         "--controllers", "TOY,PD", "--seeds", "1", "--duration", "2", "--out", str(tmp_path)],
@@ -83,16 +87,10 @@ print(json.dumps({"names": INDEX_NAMES, "metrics": METRICS, "summary": SUMMARY,
 """
 
 
-def _index_env():
-    e = env()
-    e["PYTHONPATH"] = os.path.join(ROOT, "tests", "plugins") + os.pathsep + e["PYTHONPATH"]
-    e["QUAD_INDICES"] = "toy_index"
-    return e
-
-
+@pytest.mark.process
 def test_an_index_from_the_test_tree_is_streamed_and_is_its_integral():
     p = subprocess.run([sys.executable, "-c", INDEX_SCRIPT, f"{ROOT}/configs/experiments/paper_circle.yaml"],
-                       capture_output=True, text=True, env=_index_env(), timeout=900)
+                       capture_output=True, text=True, env=_plugin_env(QUAD_INDICES="toy_index"), timeout=900)
     assert p.returncode == 0, p.stderr[-3000:]
     r = json.loads(p.stdout.strip().splitlines()[-1])
     assert r["names"] == ["IAE", "ISE", "ITAE", "ITSE", "ITTAE"]
@@ -107,7 +105,7 @@ def test_an_index_from_the_test_tree_is_streamed_and_is_its_integral():
 def test_an_index_from_the_test_tree_reaches_every_output(tmp_path):
     """The campaign's JSON and Markdown, an experiment's results.json and report, and `gcs
     analyze` show the toy index, from its declaration alone."""
-    e = _index_env()
+    e = _plugin_env(QUAD_INDICES="toy_index")
     p = subprocess.run([sys.executable, "-m", "gcs", "campaign", f"{ROOT}/configs/experiments/paper_circle.yaml",
                         "--controllers", "PD", "--seeds", "1,2", "--duration", "2", "--out", str(tmp_path / "c")],
                        capture_output=True, text=True, env=e, timeout=900)

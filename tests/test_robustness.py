@@ -173,6 +173,7 @@ def _fc_on_storage(path, use):
     return out
 
 
+@pytest.mark.process
 def test_fc_starts_on_a_garbage_storage_file_keeps_it_and_saves_again(tmp_path):
     p = tmp_path / "fc.json"
     p.write_bytes(b"\x00\xff" * 100)
@@ -277,6 +278,7 @@ def _state_frames(n, t0=0):
     return out
 
 
+@pytest.mark.process
 def test_fc_answers_only_its_simulator_and_only_a_clock_that_follows():
     g, h = free_udp_port(), free_udp_port()
     gsock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -325,6 +327,7 @@ def test_fc_answers_only_its_simulator_and_only_a_clock_that_follows():
     assert b"does not follow" in gcs_text, out
 
 
+@pytest.mark.process
 def test_sitl_steps_only_on_the_answer_to_its_state():
     port = free_udp_port()
     fcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -366,6 +369,7 @@ def test_sitl_steps_only_on_the_answer_to_its_state():
     assert "rejected controls" in out and "non-finite" in out and "datagrams from others" in out, out
 
 
+@pytest.mark.process
 def test_children_die_with_their_parent():
     code = ("import sys, time; sys.path.insert(0, %r)\n"
             "from gcs.link.launcher import Pair\n"
@@ -399,6 +403,7 @@ def test_a_storage_load_is_all_or_nothing(tmp_path):
     assert f.node.params.get("Z_K1") == 12.0
 
 
+@pytest.mark.process
 def test_links_reachable_from_other_hosts_are_warned_about():
     g = free_udp_port()
     p = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:0.0.0.0:{free_udp_port()}", "--gcs",
@@ -414,6 +419,7 @@ def test_links_reachable_from_other_hosts_are_warned_about():
     assert "WARNING: the HIL link listens on 0.0.0.0" in line
 
 
+@pytest.mark.process
 def test_fc_starts_on_a_storage_file_whose_values_make_no_controller(tmp_path):
     p = tmp_path / "fc.json"
     p.write_text(json.dumps({"CTRL_TYPE": 2, "Z_G1": 0.0, "Z_G2": 0.0}))     # ISMC without a surface

@@ -13,6 +13,8 @@ from fc import signing
 from gcs.link.client import Client, GcsError
 from gcs.link.launcher import free_udp_port
 
+pytestmark = pytest.mark.process   # starts real processes (tests/conftest.py)
+
 
 def test_key_files():
     assert signing.passphrase_key("hello") == __import__("hashlib").sha256(b"hello").digest()

@@ -1,5 +1,6 @@
 """The house keeps its shape: the README's parameter table is the declarations, sitl knows only
 what it shares with fc, and the kernel cache follows every kernel source."""
+import pytest
 import ast
 import pathlib
 import subprocess
@@ -40,6 +41,7 @@ def test_sitl_imports_only_what_it_shares_with_fc():
         assert "fc.<relative-above>" not in names, f
 
 
+@pytest.mark.process
 def test_the_kernel_cache_is_named_by_every_kernel_source(tmp_path):
     """A copy of the tree with one kernel changed (a law another file's kernel calls) gets
     another cache directory; an edit that touches no kernel source keeps it."""

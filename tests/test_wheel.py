@@ -3,6 +3,7 @@ virtual environment (its dependencies taken from the test environment's site-pac
 line, so nothing is downloaded), and run from a folder outside the tree: every sub-package is
 there, the configs are found where the wheel put them, and a short experiment flies through the
 installed commands."""
+import pytest
 import json
 import os
 import subprocess
@@ -11,6 +12,8 @@ import sysconfig
 import venv
 
 from e2e_helpers import ROOT
+
+pytestmark = pytest.mark.process   # starts real processes (tests/conftest.py)
 
 
 def test_a_wheel_installs_everything_and_flies(tmp_path):

@@ -1,17 +1,8 @@
 """`gcs campaign`: many in-process runs over controllers x gust seeds x grid points, on Dask.
 
-A campaign config (configs/campaigns/*.yaml) names an experiment and what to vary:
-
-    experiment: ../experiments/paper_circle.yaml    # vehicle, trajectory, gains, controllers
-    seeds: 1-32                                     # gust realisations (or a list)
-    controllers: [PD, DSMC, ISMC]                   # default: the experiment's
-    duration: 500                                   # default: the experiment's
-    grid:                                           # optional; the cross product is flown
-      params: {REF_BW: [10, 20]}                    # any declared FC parameter
-      synth: {alpha: [0.5, 0.89], eps: [0.05]}      # gcs synth points: their gains for z and angles
-    keep_truth: false                               # 1 kHz truth logs in DIR/truth/ (large)
-
-(An experiment config itself is accepted too: its controllers, seeds from --seeds.)
+What is flown is a campaign config (configs/campaigns/*.yaml, read by gcs.config.campaign: an
+experiment and what to vary over it, seeds, controllers, duration, a grid of parameters and synth
+points), or an experiment config itself (its controllers, seeds from --seeds).
 
 Each run is gcs.runs.inprocess.simulate (the sitl and fc kernels in one compiled loop, bit for bit the
 three-process run) scored as it flies (the error indices streamed step by step, no truth kept),
