@@ -403,20 +403,39 @@ def test_a_storage_load_is_all_or_nothing(tmp_path):
     assert f.node.params.get("Z_K1") == 12.0
 
 
+def test_a_port_handed_out_is_claimed_for_other_processes_until_the_claim_is_old(monkeypatch, tmp_path):
+    from gcs.link import launcher
+    monkeypatch.setattr(launcher, "PORT_DIR", str(tmp_path))
+    assert launcher._claim(40001) and not launcher._claim(40001)       # another process's now
+    old = time.time() - launcher.PORT_HOLD - 1
+    os.utime(tmp_path / "40001", (old, old))
+    assert launcher._claim(40001)                                       # an old claim is void
+    os.utime(tmp_path / "40001", (old, old))
+    (tmp_path / "40002").write_text("1")
+    launcher._prune_claims()
+    assert sorted(os.listdir(tmp_path)) == ["40002"]
+    monkeypatch.setattr(launcher, "_GIVEN", set())
+    ports = {launcher.free_udp_port() for _ in range(20)}
+    assert len(ports) == 20 and set(os.listdir(tmp_path)) >= {str(p) for p in ports}
+
+
 @pytest.mark.process
 def test_links_reachable_from_other_hosts_are_warned_about():
     g = free_udp_port()
     p = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"udpin:0.0.0.0:{free_udp_port()}", "--gcs",
                           f"udpout:127.0.0.1:{g}", "--no-storage"], env=env(), stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
-    time.sleep(0.5)
     end = time.monotonic() + 30
-    line = ""
-    while time.monotonic() < end and "WARNING" not in line:
+    lines = []
+    while time.monotonic() < end and not any("WARNING" in x for x in lines):
         line = p.stderr.readline()
+        if not line:                 # the fc has ended: what it said is the answer
+            break
+        lines.append(line)
     p.send_signal(signal.SIGTERM)
-    p.communicate(timeout=10)
-    assert "WARNING: the HIL link listens on 0.0.0.0" in line
+    out, err = p.communicate(timeout=10)
+    said = "".join(lines) + err
+    assert "WARNING: the HIL link listens on 0.0.0.0" in said, (p.returncode, said[-2000:])
 
 
 @pytest.mark.process

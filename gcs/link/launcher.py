@@ -10,6 +10,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 
 from fc.common.files import open_output
@@ -29,19 +30,65 @@ def env() -> dict:
 
 COMMAND = {"fc": "fcu", "sitl": "sitl"}     # the processes by the names of their commands
 _GIVEN = set()      # ports this process has handed out: never twice (two pairs started together)
+PORT_DIR = os.path.join(tempfile.gettempdir(), f"quad-smc-sitl-ports-{getattr(os, 'getuid', lambda: 0)()}")
+PORT_HOLD = 60.0    # s a claimed port stays another process's
 
 
 def free_udp_port() -> int:
-    """A UDP port free now on loopback, not one handed out before by this process (the kernel may
-    offer a closed probe's port again before the process it was meant for has bound it)."""
+    """A UDP port free now on loopback, handed out once: never twice by this process, and not
+    one another process on this machine took through this function in the last PORT_HOLD
+    seconds (the kernel may offer a closed probe's port again, to this process or another,
+    before the process it was meant for has bound it: two pairs started together, or the test
+    suite's parallel workers, would collide). The claims are files in PORT_DIR."""
+    if not _GIVEN:
+        _prune_claims()
     while True:
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
         s.close()
-        if port not in _GIVEN:
-            _GIVEN.add(port)
+        if port in _GIVEN:
+            continue
+        _GIVEN.add(port)
+        if _claim(port):
             return port
+
+
+def _prune_claims():
+    """Claims older than PORT_HOLD removed (once per process), so that PORT_DIR stays small."""
+    try:
+        os.makedirs(PORT_DIR, exist_ok=True)
+        now = time.time()
+        for name in os.listdir(PORT_DIR):
+            path = os.path.join(PORT_DIR, name)
+            try:
+                if now - os.lstat(path).st_mtime > PORT_HOLD:
+                    os.unlink(path)
+            except OSError:
+                pass
+    except OSError:
+        pass
+
+
+def _claim(port: int) -> bool:
+    path = os.path.join(PORT_DIR, str(port))
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY | os.O_NOFOLLOW, 0o600)
+        except FileExistsError:
+            try:
+                if time.time() - os.lstat(path).st_mtime < PORT_HOLD:
+                    return False
+                os.unlink(path)         # an old claim: its port was bound long ago, or never
+            except OSError:
+                return False
+            continue
+        except OSError:
+            return True                 # no claims possible here (read-only tmp): the probe alone
+        os.write(fd, str(os.getpid()).encode())
+        os.close(fd)
+        return True
+    return False
 
 
 def _tail(path, n=8):
