@@ -194,3 +194,22 @@ def test_a_vehicle_that_makes_no_physical_sense_is_refused_with_its_key(change, 
     with pytest.raises(VehicleError) as e:
         iris(**change)
     assert says in str(e.value), str(e.value)
+
+
+@pytest.mark.parametrize("experiment, controller", [
+    ("paper_circle", "PD"), ("paper_circle", "DSMC"), ("paper_circle", "ISMC"),
+    ("paper_rose", "ASMC"), ("paper_rose", "HINF")])
+def test_every_law_flies_the_iris_through_the_allocation_with_the_papers_gains(experiment, controller):
+    """Realistic motors, exact state, no wind: each law takes off from the paper's offset and
+    follows its mission on the Iris with the normalised gains of Table 2 (q = 1 / J of the
+    FC's model), the commands within 0..1. The ISMC's switching shows as chattering: its
+    commands vary by far more per second than the PD's, and its yaw saturates the rotors."""
+    from rotor_loop import fly
+    r = fly(ROOT, experiment, controller, 12.0)
+    assert r["finite"], r
+    assert r["err"][-2000:].max() < 0.3, r["err"][-2000:].max()      # on the path by 10 s
+    assert np.all(r["speeds"] <= 1100.0 + 1e-9) and np.all(r["speeds"] >= 100.0 - 1e-9)
+    if controller == "PD":
+        assert r["tv_per_s"] < 5 and r["saturated"] < 0.05
+    if controller == "ISMC":
+        assert r["tv_per_s"] > 100 and r["saturated"] > 0.1, (r["tv_per_s"], r["saturated"])
