@@ -4,7 +4,7 @@ command is checked against these where it enters (fc/services, fc/mission_encodi
 and refused with a reason, the old state kept; angles are wrapped, never refused.
 
   the mission area   within AREA_RADIUS (10 km) of the local origin (HOME_LAT / HOME_LON), where
-                     the flat-earth frame of fc/geo.py holds, and ALT_MIN .. ALT_MAX (m, z up)
+                     the flat-earth frame of fc/common/geo.py holds, and ALT_MIN .. ALT_MAX (m, z up)
                      from the origin's altitude (HOME_ALT)
   motion             speeds up to SPEED_MAX, accelerations up to ACCEL_MAX, yaw rates up to
                      YAW_RATE_MAX (PX4's MC_YAWRATE_MAX, 200 deg/s)

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from . import geo
+from .common import geo
 from .common import frames
 from .limits import ACCEL_MAX as MAX_ACCEL
 from .limits import AREA_RADIUS as MAX_RANGE

@@ -42,6 +42,10 @@ def _main(argv=None) -> int:
             if a.wind_window[1] < a.wind_window[0]:
                 raise ConfigError("--wind-window: T_OFF must be >= T_ON")
             cfg.wind.window = tuple(a.wind_window)
+        if cfg.rotor_level:
+            raise ConfigError(f"vehicle {cfg.vehicle.name or 'rotors'} is rotor-level: its motor "
+                              "commands do not travel on this HIL link yet (it carries thrust and "
+                              "torques); fly it in process (gcs campaign)")
         if a.speed <= 0:
             raise ConfigError("--speed must be > 0")
         if a.seed is not None and not 0 <= a.seed <= 2 ** 32 - 1:

@@ -1,11 +1,13 @@
 """Loading and checking the simulator's YAML configuration."""
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import yaml
 
 from .dynamics import Vehicle
+from .rotor_vehicle import RotorVehicle
 from .wind import WindConfig
 
 
@@ -21,11 +23,53 @@ class SitlConfig:
     initial_state: list
     wind: WindConfig
 
+    @property
+    def rotor_level(self) -> bool:
+        """Whether the vehicle is rotor-level (motor commands in) rather than the paper's."""
+        return isinstance(self.vehicle, RotorVehicle)
+
     def as_dict(self) -> dict:
         v = self.vehicle
-        return {"step": self.step, "seed": self.seed,
-                "vehicle": {k: getattr(v, k) for k in v.__dataclass_fields__},
+        if self.rotor_level:
+            vd = v.as_dict()
+        else:
+            vd = {k: getattr(v, k) for k in v.__dataclass_fields__}
+        return {"step": self.step, "seed": self.seed, "vehicle": vd,
                 "initial_state": self.initial_state, "wind": self.wind.as_dict()}
+
+
+def vehicle_from_dict(vd: dict):
+    """The paper's vehicle (Table 1's keys), or a rotor-level one: `preset: NAME` (the vehicle of
+    configs/vehicles/NAME.yaml, any other key given overriding its own, faults for example) or
+    `model: rotors` with the keys of sitl/rotor_vehicle.py."""
+    vd = dict(vd or {})
+    if "preset" in vd:
+        from fc.common.files import configs_dir
+        name = vd.pop("preset")
+        if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
+            raise ValueError(f"vehicle.preset: a name of configs/vehicles/, got {name!r}")
+        path = os.path.join(configs_dir(), "vehicles", f"{name}.yaml")
+        if not os.path.exists(path):
+            have = sorted(f[:-5] for f in os.listdir(os.path.dirname(path))
+                          if f.endswith(".yaml")) if os.path.isdir(os.path.dirname(path)) else []
+            raise ValueError(f"vehicle.preset: no vehicle {name!r} (configs/vehicles/ has: "
+                             f"{', '.join(have) or 'none'})")
+        base = load_yaml_mapping(path, "vehicle preset", error=ValueError).get("vehicle")
+        if not isinstance(base, dict):
+            raise ValueError(f"vehicle preset {path}: no vehicle: section")
+        vd = {**base, **vd}
+    model = vd.pop("model", "paper")
+    if model == "rotors":
+        if vd.pop("coriolis", "full") != "full":
+            raise ValueError("vehicle.coriolis: a rotor-level body has its full gyroscopic term")
+        return RotorVehicle.from_dict(vd)
+    if model != "paper":
+        raise ValueError(f"vehicle.model: 'paper' (Table 1, thrust and torques in) or 'rotors', "
+                         f"got {model!r}")
+    cor = vd.pop("coriolis", "none")
+    if cor != "none":
+        raise ValueError(f"vehicle.coriolis: only 'none' (C = 0) is modelled, got {cor!r}")
+    return Vehicle.from_dict(vd)
 
 
 def from_dict(d: dict | None) -> SitlConfig:
@@ -39,11 +83,7 @@ def from_dict(d: dict | None) -> SitlConfig:
             raise ValueError(f"step must be in (0, 0.1] s, got {step}")
         if abs(step * 1e6 - round(step * 1e6)) > 1e-6:
             raise ValueError("step must be a whole number of microseconds")
-        vd = dict(d.get("vehicle") or {})
-        cor = vd.pop("coriolis", "none")
-        if cor != "none":
-            raise ValueError(f"vehicle.coriolis: only 'none' (C = 0) is modelled, got {cor!r}")
-        veh = Vehicle.from_dict(vd)
+        veh = vehicle_from_dict(d.get("vehicle"))
         ini = d.get("initial") or {}
         pos = [float(x) for x in ini.get("position", [2.0, 3.0, 0.0])]
         eul = [float(x) for x in ini.get("euler", [0.0, 0.0, 0.0])]

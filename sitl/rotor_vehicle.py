@@ -182,6 +182,15 @@ class RotorVehicle:
                                f"{weight:.3g} N: it cannot take off")
         return v
 
+    def as_dict(self) -> dict:
+        """The description as JSON (what a run is named by, what results.json records)."""
+        return {"model": "rotors", "name": self.name, "source": self.source, "mass": self.mass,
+                "inertia": list(self.inertia), "g": self.g,
+                "rotors": [[r.x, r.y, r.spin] for r in self.rotors], "k_t": self.k_t, "k_q": self.k_q,
+                "time_constant_up": self.tau_up, "time_constant_down": self.tau_down,
+                "idle_speed": self.w_idle, "max_speed": self.w_max,
+                "faults": [[f.rotor, f.at, f.efficiency] for f in self.faults]}
+
     @property
     def n(self) -> int:
         return len(self.rotors)

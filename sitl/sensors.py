@@ -23,7 +23,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from fc.geo import ned_to_global
+from fc.common.geo import ned_to_global
 
 # HIL_SENSOR.fields_updated bits, as PX4's simulator interface reads them
 ACC_BITS, GYRO_BITS, MAG_BITS = 0b111, 0b111 << 3, 0b111 << 6

@@ -14,6 +14,7 @@ from fc.common.jit import kernel
 
 from . import wind
 from .dynamics import Airframe, airframe_step
+from .rotors import rotor_airframe_step
 from .truthlog import ROW_ARMED, ROW_DELTA, ROW_GUST, ROW_LANDED, ROW_LEN, ROW_S, ROW_T, ROW_TF, ROW_U
 
 
@@ -72,6 +73,46 @@ def sim_apply(P, X, I, noise, u, armed, row):
     I[I_K] = k + 1
 
 
+@kernel("void(float64[:], float64[:], int64[:], float64[:, :], float64[:], float64[:], float64[:], "
+        "boolean, float64[:])")
+def sim_apply_rotors(P, X, I, noise, R, W, cmd, armed, row):
+    """sim_apply for a rotor-level vehicle (sitl/rotors.py: R its parameters, W its rotor speeds,
+    advanced in place): the normalised motor commands cmd over [t_k, t_k + h] (the motors stop
+    unless armed); the truth row's inputs are the mean thrust and body torques the rotors gave."""
+    k = I[I_K]
+    if armed and I[I_KARM] < 0:
+        I[I_KARM] = k
+    started = I[I_KARM] >= 0
+    h = P[P_H]
+    s = (X[X_S], X[X_S + 1], X[X_S + 2], X[X_S + 3], X[X_S + 4], X[X_S + 5], X[X_S + 6], X[X_S + 7],
+         X[X_S + 8], X[X_S + 9], X[X_S + 10], X[X_S + 11])
+    landed = X[X_LANDED] != 0.0
+    if started:
+        tf = (k - I[I_KARM]) * h
+        j = I[I_NOISE]
+        I[I_NOISE] = j + 1
+        d, g = wind.disturbance_step(P, P_WIND, X, X_WIND, noise, j, tf, (s[3], s[4], s[5]))
+    else:
+        tf = -1.0
+        d = (0.0, 0.0, 0.0)
+        g = (0.0, 0.0, 0.0)
+    s1, landed1, uc = rotor_airframe_step(R, W, s, landed, cmd, armed, tf, d, h)
+    row[ROW_T] = k * h
+    row[ROW_TF] = tf
+    for i in range(12):
+        row[ROW_S + i] = s[i]
+        X[X_S + i] = s1[i]
+    for i in range(4):
+        row[ROW_U + i] = uc[i]
+    for i in range(3):
+        row[ROW_GUST + i] = g[i]
+        row[ROW_DELTA + i] = d[i]
+    row[ROW_LANDED] = 1.0 if landed else 0.0
+    row[ROW_ARMED] = 1.0 if armed else 0.0
+    X[X_LANDED] = 1.0 if landed1 else 0.0
+    I[I_K] = k + 1
+
+
 @kernel("UniTuple(int64, 2)(float64[:], float64[:], int64[:], float64[:, :], "
         + hilcodec.RO + ", uint8[:], float32[:], uint8[:], uint8[:], float32[:], float64[:], "
         "int64, int64, int64)")
@@ -104,15 +145,23 @@ class Simulator:
         self.cfg = cfg
         self.h = cfg.step
         self.h_us = int(round(cfg.step * 1e6))
-        air = Airframe(cfg.vehicle, cfg.initial_state, landed=True)
+        self.rotor_level = getattr(cfg, "rotor_level", False)
+        if self.rotor_level:              # sitl/rotors.py's arrays; the rotors at rest
+            s0 = tuple(float(x) for x in cfg.initial_state)
+            landed, vp = s0[2] <= 0.0, (0.0,) * 8
+            self.R = cfg.vehicle.params()
+            self.W = np.zeros(cfg.vehicle.n)
+        else:
+            air = Airframe(cfg.vehicle, cfg.initial_state, landed=True)
+            s0, landed, vp = air.s, air.landed, air.vp
         Pw, Xw, self.rng, draws = wind.pack(cfg.wind, cfg.step, cfg.seed if seed is None else seed)
         self.P = np.zeros(P_LEN)
-        self.P[P_VP:P_VP + 8] = air.vp
+        self.P[P_VP:P_VP + 8] = vp
         self.P[P_H] = float(cfg.step)
         self.P[P_WIND:] = Pw
         self.X = np.zeros(X_LEN)
-        self.X[X_S:X_S + 12] = air.s
-        self.X[X_LANDED] = 1.0 if air.landed else 0.0
+        self.X[X_S:X_S + 12] = s0
+        self.X[X_LANDED] = 1.0 if landed else 0.0
         self.X[X_WIND:] = Xw
         self.I = np.array([0, -1, self.h_us, NOISE_BLOCK], dtype=np.int64)
         self.draws = draws       # the wind model's draws fill the first columns of a block
@@ -142,9 +191,14 @@ class Simulator:
         return bool(self.X[X_LANDED])
 
     def apply(self, u, armed: bool):
-        """Apply input u over [t_k, t_k + h]; returns the truth row for t_k; advances k."""
+        """Apply input u over [t_k, t_k + h] (the paper's vehicle: thrust and torques; a rotor-level
+        one: a normalised command per motor); returns the truth row for t_k; advances k."""
         self.refill()
-        sim_apply(self.P, self.X, self.I, self.noise, tuple(u), bool(armed), self.row)
+        if self.rotor_level:
+            sim_apply_rotors(self.P, self.X, self.I, self.noise, self.R, self.W,
+                             np.asarray(u, dtype=np.float64), bool(armed), self.row)
+        else:
+            sim_apply(self.P, self.X, self.I, self.noise, tuple(u), bool(armed), self.row)
         return self.row.tolist()
 
     def exchange(self, buf: bytes, codec):

@@ -213,3 +213,65 @@ def test_every_law_flies_the_iris_through_the_allocation_with_the_papers_gains(e
         assert r["tv_per_s"] < 5 and r["saturated"] < 0.05
     if controller == "ISMC":
         assert r["tv_per_s"] > 100 and r["saturated"] > 0.1, (r["tv_per_s"], r["saturated"])
+
+
+# ---------------------------------------------------------------- in the simulator and in process
+def _iris_cfg(**wind):
+    from sitl.config import load
+    import dataclasses
+    cfg = load(os.path.join(ROOT, "configs", "sitl_iris.yaml"))
+    return dataclasses.replace(cfg, wind=dataclasses.replace(cfg.wind, **wind)) if wind else cfg
+
+
+@pytest.mark.parametrize("experiment, controller", [
+    ("paper_circle", "PD"), ("paper_circle", "ISMC"), ("paper_rose", "ASMC"), ("paper_rose", "HINF"),
+    ("paper_circle", "DSMC")])
+def test_the_in_process_runner_flies_the_iris_in_gusts(experiment, controller):
+    """configs/sitl_iris.yaml through gcs.runs.inprocess.simulate, the gusts moved into the run:
+    the same laws, the allocation, the float32 motor commands, the rotors; scored as any run.
+    Beside the paper's vehicle flown the same way: the motors' lag costs each law little on
+    this mission (its error within a quarter of the ideal vehicle's), and the ISMC's switching
+    shows as chattering of the motor commands (its rotors saturated a good part of the time)."""
+    from gcs.config.experiment import load
+    from gcs.runs.inprocess import simulate
+    from sitl.config import load as load_sitl
+    import dataclasses
+    exp = load(os.path.join(ROOT, "configs", "experiments", f"{experiment}.yaml"))
+    errs = {}
+    for name in ("sitl.yaml", "sitl_iris.yaml"):
+        cfg = load_sitl(os.path.join(ROOT, "configs", name))
+        cfg = dataclasses.replace(cfg, wind=dataclasses.replace(cfg.wind, window=(6.0, 12.0)))
+        r = simulate(cfg, exp.full_params(controller), exp.items(12.0), 12.0, seed=3)
+        d = r["truth"]
+        assert np.all(np.isfinite(d["px"])) and np.any(d["delta_x"] != 0)
+        e = np.hypot(d["px"] - r["reference"][:, 0], d["py"] - r["reference"][:, 1])
+        errs[name] = e[d["t_flight"] > 4.0].max()
+    assert errs["sitl_iris.yaml"] < 1.25 * errs["sitl.yaml"] + 0.05, errs
+    rot = r["rotors"]
+    assert all(100.0 <= w <= 1100.0 for w in rot["final_speeds"])
+    assert np.all(d["u_z"][d["t_flight"] > 1.0] > 0)          # the rotors' mean thrust is what is logged
+    if controller == "ISMC":
+        assert rot["command_variation_per_s"] > 100 and rot["saturated_fraction"] > 0.1, rot
+    if controller == "PD":
+        assert rot["command_variation_per_s"] < 10 and rot["saturated_fraction"] < 0.01, rot
+
+
+def test_a_rotor_level_vehicle_is_refused_where_the_hil_link_cannot_carry_it():
+    from cli_inprocess import call
+    p = call("sitl", "--config", os.path.join(ROOT, "configs", "sitl_iris.yaml"))
+    assert p.returncode == 2 and "rotor-level" in p.stderr and "gcs campaign" in p.stderr, p.stderr
+    p = call("gcs", "experiment", os.path.join(ROOT, "configs", "experiments", "iris_circle.yaml"),
+             "--out", os.path.join(ROOT, "build", "never"))
+    assert p.returncode == 2 and "rotor-level" in p.stderr, p.stderr
+    assert not os.path.exists(os.path.join(ROOT, "build", "never"))
+
+
+@pytest.mark.parametrize("vehicle, says", [
+    ({"preset": "nope"}, "no vehicle 'nope'"), ({"preset": "../iris"}, "a name of configs/vehicles/"),
+    ({"preset": "iris", "time_constant_up": -1}, "time_constant_up: must be > 0"),
+    ({"preset": "iris", "mass": 5.0}, "not above the weight"), ({"model": "jet"}, "'jet'")])
+def test_bad_vehicles_in_a_sitl_config_are_config_errors(vehicle, says):
+    from sitl.config import ConfigError, from_dict
+    with pytest.raises(ConfigError) as e:
+        from_dict({"vehicle": vehicle})
+    assert says in str(e.value), str(e.value)

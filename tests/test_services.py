@@ -358,7 +358,7 @@ def test_reposition_as_qgc_and_mavsdk_send_it(fc):
     fc.step(2, air)
     assert c.mode == HOLD and c.flight.ref[0] == pytest.approx((2.0, 3.0, 2.0))
     # MAVSDK's goto_location: COMMAND_INT, MAV_FRAME_GLOBAL_INT, AMSL, yaw in radians
-    from fc import geo
+    from fc.common import geo
     lat = int(round(geo.ned_to_global(5.0, 0.0, 0.0, c.origin())[0] * 1e7))      # 5 m north of the origin
     fc.send(fc.gs.command_int_encode(1, 1, R.MAV_FRAME_GLOBAL_INT, R.MAV_CMD_DO_REPOSITION, 0, 0,
                                      -1, 1, 0, math.pi / 2, lat, 85455940, 488.0 + 3.0))

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 
-from .. import geo
+from ..common import geo
 from ..mavconst import ACCEPTED, DENIED, FORCE_DISARM, UNSUPPORTED
 from ..modes import LAND, RTL
 from ..common import frames

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from .. import geo
+from ..common import geo
 from ..common import frames
 from ..telemetry_format import CTRL_ARRAY_ID
 from .base import R, Service

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import time
 
-from .. import geo, protocol_version
+from .. import protocol_version
+from ..common import geo
 from ..mavconst import ACCEPTED, TEMPORARILY_REJECTED
 from ..common import frames
 from .base import R, Service

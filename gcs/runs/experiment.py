@@ -106,6 +106,10 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
         except SigningError as e:
             raise ConfigError(str(e)) from None
     exp = exp.with_wind_window(wind_window)
+    if exp.sitl.rotor_level:
+        raise ConfigError(f"{exp.sitl_path}: vehicle {exp.sitl.vehicle.name or 'rotors'} is rotor-level: "
+                          "its motor commands do not travel on the HIL link yet (it carries thrust and "
+                          "torques); fly it in process: gcs campaign")
     try:
         duration = check_duration(duration if duration is not None else exp.duration, exp.sample_dt,
                                   "--duration" if duration is not None else "duration")

@@ -32,7 +32,8 @@ from fc.trajectory import traj_eval
 from gcs.analysis.indices import INDEX_NAMES, INDICES, P_EXP, Q_EXP, indices, wrap
 from gcs.config.trajectories import Circle, mission_items
 from sitl.config import load as load_sitl
-from sitl.simulator import NOISE_BLOCK, Simulator, sim_apply
+from fc import allocation
+from sitl.simulator import NOISE_BLOCK, Simulator, sim_apply, sim_apply_rotors
 from sitl.truthlog import DTYPE, FIELDS, ROW_S, ROW_TF
 
 N_REF = 16          # per step: reference x, y, z, the attitude command phi_c, theta_c, r_psi, the
@@ -119,10 +120,61 @@ def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows,
     return energy
 
 
+@kernel
+def run_kernel_rotors(k0, n, h_us, P, X, I, noise, R, W, A, jq, energy, G, M, TX, TC, off, TY, rows, refs,
+                      keep, S, PE, QE, f, work, cmd, stats):
+    """run_kernel for a rotor-level vehicle: each step the law's (u_z, tau) becomes the Euler-angle
+    accelerations tau / J of the FC's model (jq), the body torques of the airframe's inertia, and
+    normalised motor commands (fc/allocation.py, A), float32 as HIL_ACTUATOR_CONTROLS carries
+    them, into sim_apply_rotors. stats gathers the steps with a clipped rotor, the commands'
+    total variation and the steps."""
+    h = h_us * 1e-6
+    nr = len(cmd)
+    for j in range(n):
+        k = k0 + j
+        tu = k * h_us
+        sr = hil.roundtrip_state((X[0], X[1], X[2], X[3], X[4], X[5], X[6], X[7], X[8], X[9],
+                                  X[10], X[11]))
+        if k == 0:
+            control_reset(G, M, sr[6], sr[7])
+        ref = traj_eval(TX, TC, off, TY, tu * 1e-6)
+        o = control_step(G, M, sr, ref, h)
+        energy = energy_step(energy, o, h)
+        tau = allocation.body_torque((sr[6], sr[7], sr[8], sr[9], sr[10], sr[11]),
+                                     (o[1] / jq[0], o[2] / jq[1], o[3] / jq[2]), A)
+        for i in range(nr):
+            work[nr + i] = cmd[i]
+        if allocation.allocate(A, (o[0], tau[0], tau[1], tau[2]), f, work, cmd) != 0:
+            stats[0] += 1.0
+        for i in range(nr):
+            cmd[i] = hil._f32(cmd[i])
+            if k > 0:
+                stats[1] += abs(cmd[i] - work[nr + i])
+        stats[2] += 1.0
+        row = rows[j] if keep else rows[0]
+        sim_apply_rotors(P, X, I, noise, R, W, cmd, True, row)
+        score_step(S, PE, QE, row[ROW_TF], row[ROW_S + 6] - o[OUT_CMD_ATT], row[ROW_S + 7] - o[OUT_CMD_ATT + 1],
+                   row[ROW_S + 8] - o[OUT_REF_ATT + 2], row[ROW_S] - ref[0], row[ROW_S + 1] - ref[1],
+                   row[ROW_S + 2] - ref[2])
+        if keep:
+            rf = refs[j]
+            rf[0], rf[1], rf[2] = ref[0], ref[1], ref[2]
+            rf[3], rf[4], rf[5] = o[OUT_CMD_ATT], o[OUT_CMD_ATT + 1], o[OUT_REF_ATT + 2]
+            rf[6], rf[7], rf[8], rf[9] = (o[OUT_SIGMA], o[OUT_SIGMA + 1], o[OUT_SIGMA + 2],
+                                          o[OUT_SIGMA + 3])
+            for i in range(3):
+                rf[10 + i] = o[OUT_REF_ATT + i]
+                rf[13 + i] = o[OUT_REF_ATT_RATE + i]
+    return energy
+
+
 def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = None,
              keep_truth: bool = True) -> dict:
     """Fly the timed-trajectory mission `items` for `duration` s; returns truth rows and energy."""
     store = ParamStore()
+    rotor_level = getattr(sitl_cfg, "rotor_level", False)
+    if rotor_level:       # the FC told its vehicle's mass and gravity (the pre-control's M and g)
+        params = {"VEH_MASS": sitl_cfg.vehicle.mass, "VEH_GRAV": sitl_cfg.vehicle.g, **params}
     for k, v in params.items():
         store.set(k, v)
     ctrl = FlightController(store.gains())
@@ -134,6 +186,11 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
     refs = np.zeros((n if keep_truth else 1, N_REF))
     energy = 0.0
     S = np.zeros(SCORE_LEN)
+    if rotor_level:       # the FC's allocation knows its airframe (as PX4's CA_* parameters)
+        v = sitl_cfg.vehicle
+        A = allocation.allocation_params(v.effectiveness(), v.k_t, v.w_idle, v.w_max, v.inertia_matrix())
+        jq = (store.get("VEH_J_PHI"), store.get("VEH_J_THE"), store.get("VEH_J_PSI"))
+        f, work, cmd, stats = np.zeros(v.n), np.zeros(2 * v.n), np.zeros(v.n), np.zeros(3)
     t0 = time.perf_counter()
     # in blocks of NOISE_BLOCK steps, each with the block of unit draws the simulator takes:
     # the same sequence, and memory that does not grow with the mission
@@ -141,13 +198,22 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
         m = min(NOISE_BLOCK, n - k0)
         sim.refill()
         rw, rf = (rows[k0:k0 + m], refs[k0:k0 + m]) if keep_truth else (rows, refs)
-        energy = run_kernel(k0, m, h_us, sim.P, sim.X, sim.I, sim.noise, energy, ctrl.G, ctrl.M,
-                            traj.X, traj.C, traj.off, traj.Y, rw, rf, keep_truth, S, P_EXP, Q_EXP)
+        if rotor_level:
+            energy = run_kernel_rotors(k0, m, h_us, sim.P, sim.X, sim.I, sim.noise, sim.R, sim.W, A, jq,
+                                       energy, ctrl.G, ctrl.M, traj.X, traj.C, traj.off, traj.Y, rw, rf,
+                                       keep_truth, S, P_EXP, Q_EXP, f, work, cmd, stats)
+        else:
+            energy = run_kernel(k0, m, h_us, sim.P, sim.X, sim.I, sim.noise, energy, ctrl.G, ctrl.M,
+                                traj.X, traj.C, traj.off, traj.Y, rw, rf, keep_truth, S, P_EXP, Q_EXP)
     s = sim.state
     wall = time.perf_counter() - t0
     res = {"steps": n, "wall_seconds": wall, "simulated_seconds": n * h_us * 1e-6,
            "real_time_factor": n * h_us * 1e-6 / wall, "energy": energy, "final_state": list(s)}
     res["scores"] = streamed_scores(S, energy)
+    if rotor_level:
+        res["rotors"] = {"saturated_fraction": stats[0] / max(stats[2], 1.0),
+                         "command_variation_per_s": stats[1] / (n * h_us * 1e-6),
+                         "final_speeds": [float(x) for x in sim.W]}
     if keep_truth:
         res["truth"] = rows.view(DTYPE).ravel()
         res["reference"] = refs
