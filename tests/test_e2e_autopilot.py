@@ -287,7 +287,9 @@ def test_gcs_launch_runs_a_pair_and_stops_it(tmp_path):
         b = c.recv(["LOCAL_POSITION_NED"], timeout=10, cond=lambda m: m.time_boot_ms >= a.time_boot_ms + 2000)
         wall = time.monotonic() - t_a
         assert a is not None and b is not None
-        assert 1.5 < wall < 4.0          # 2 s of simulation took about 2 s (real time; more on a loaded machine), not 0.1 s
+        # 2 s of simulation took about 2 s of wall time: real time (behind it on a loaded machine,
+        # and ahead of it while catching up after), not the lockstep's 0.1 s
+        assert 1.0 < wall < 4.0, wall
     finally:
         p.send_signal(signal.SIGINT)
         out, _ = p.communicate(timeout=20)

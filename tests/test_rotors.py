@@ -275,3 +275,14 @@ def test_bad_vehicles_in_a_sitl_config_are_config_errors(vehicle, says):
     with pytest.raises(ConfigError) as e:
         from_dict({"vehicle": vehicle})
     assert says in str(e.value), str(e.value)
+
+
+def test_a_campaign_run_on_the_iris_records_how_its_motors_were_driven():
+    from gcs.config.experiment import load
+    from gcs.runs.campaign import fly as fly_run
+    exp = load(os.path.join(ROOT, "configs", "experiments", "iris_circle.yaml"))
+    shared = {"sitl_cfg": exp.sitl, "params": exp.full_params(), "items": exp.items(5.0), "duration": 5.0}
+    rows = {c: fly_run(shared, {"id": c, "point": "p", "controller": c, "seed": 1, "overrides": {}})
+            for c in ("PD", "ISMC")}
+    assert rows["ISMC"]["motor_command_variation_per_s"] > 100 > rows["PD"]["motor_command_variation_per_s"]
+    assert 0 < rows["ISMC"]["rotor_saturated_fraction"] < 1

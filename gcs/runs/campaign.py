@@ -123,6 +123,9 @@ def fly(shared: dict, job: dict) -> dict:
         for k in INDEX_NAMES:
             row[f"{g}_{k}"] = sc[g][k]
     row["energy"] = sc["energy"]
+    if "rotors" in r:        # a rotor-level vehicle: how hard its motors were driven
+        row["rotor_saturated_fraction"] = r["rotors"]["saturated_fraction"]
+        row["motor_command_variation_per_s"] = r["rotors"]["command_variation_per_s"]
     row["simulated_seconds"] = r["simulated_seconds"]
     row["run_seconds"] = r["wall_seconds"]
     row["wall_seconds"] = time.perf_counter() - t0

@@ -194,11 +194,16 @@ async def offboard_flow(drone):
     for name, (dn, de, d, yaw, wait) in {"up": (0, 0, -5.0, 0.0, 10), "north": (5, 0, -5.0, 90.0, 10),
                                           "east": (5, 10, -5.0, 90.0, 15), "low": (0, 10, -1.0, 180.0, 10)}.items():
         await offboard.set_position_ned(PositionNedYaw(n0 + dn, e0 + de, d, yaw))
-        for k in range(wait):
+        # the example's wait, and on a loaded machine (the simulated clock behind the wall's)
+        # up to as long again until the vehicle has settled within 3 cm of the setpoint
+        for k in range(2 * wait):
             await asyncio.sleep(1)
             if os.environ.get("TRACE"):
                 print(name, k, (await telemetry.attitude_euler()).yaw_deg, flush=True)
-        p = (await telemetry.position_velocity_ned()).position
+            p = (await telemetry.position_velocity_ned()).position
+            off = max(abs(p.north_m - n0 - dn), abs(p.east_m - e0 - de), abs(p.down_m - d))
+            if k + 1 >= wait and off < 0.03:
+                break
         att = await telemetry.attitude_euler()
         positions[name] = [round(p.north_m - n0, 2), round(p.east_m - e0, 2), round(p.down_m, 2),
                            round(att.yaw_deg, 1)]
