@@ -11,7 +11,8 @@ Models (those of PX4's Gazebo plugins, whose Iris numbers are the defaults, name
   level: z = -g in FRD), the gyroscope the body rates, the magnetometer the earth's field (a
   constant vector, given by its strength, declination and inclination) in the body frame, the
   barometer the ISA pressure at the altitude above the home's, the GPS the position with a
-  random walk and white noise, and the velocity with white noise, at its own rate and latency.
+  Gauss-Markov bias and white noise, and the velocity with white noise, at its own rate and
+  latency.
 
 Pure: numpy only, one Generator per simulator, seeded; nothing here talks to a socket.
 """
@@ -57,13 +58,16 @@ class SensorConfig:
     baro_drift: float = 0.0                    # Pa/s (baroDriftPaPerSec)
     gps_rate: float = 5.0                      # Hz
     gps_latency: float = 0.11                  # s
-    gps_xy_noise_density: float = 2e-4         # m / sqrt(Hz)
-    gps_z_noise_density: float = 4e-4
-    gps_xy_random_walk: float = 2.0            # m / s / sqrt(Hz)
-    gps_z_random_walk: float = 4.0
-    gps_vxy_noise_density: float = 0.2         # m/s / sqrt(Hz)
-    gps_vz_noise_density: float = 0.4
-    gps_correlation_time: float = 60.0         # s, the position error's (the plugin's)
+    # GPS errors, per fix (not the Gazebo plugin's numbers: it scales them by its step, which
+    # leaves centimetres): a slowly wandering bias of a single-frequency receiver's size
+    # (u-blox M8: 2.5 m CEP horizontal), white noise, and velocity noise
+    gps_xy_bias_sigma: float = 1.5             # m, stationary standard deviation of the bias
+    gps_z_bias_sigma: float = 3.0
+    gps_bias_correlation_time: float = 60.0    # s
+    gps_xy_sigma: float = 0.3                  # m, white, per fix
+    gps_z_sigma: float = 0.6
+    gps_vxy_sigma: float = 0.1                 # m/s, per fix
+    gps_vz_sigma: float = 0.15
 
     @classmethod
     def from_dict(cls, d: dict | None, where: str = "sensors") -> "SensorConfig":
@@ -195,12 +199,13 @@ class Sensors:
         c = self.cfg
         dt = 1.0 / c.gps_rate
         n = self.rng.standard_normal(9)
-        walk = (c.gps_xy_random_walk, c.gps_xy_random_walk, c.gps_z_random_walk)
-        white = (c.gps_xy_noise_density, c.gps_xy_noise_density, c.gps_z_noise_density)
-        for i in range(3):
-            self.gps_err[i] = _gauss_markov(self.gps_err[i], walk[i], c.gps_correlation_time, dt, n[i])
-        ned = np.array([s[0], -s[1], -s[2]]) + self.gps_err + np.array(white) / math.sqrt(dt) * n[3:6]
+        tau = c.gps_bias_correlation_time
+        phi = math.exp(-dt / tau)
+        for i, sig in enumerate((c.gps_xy_bias_sigma, c.gps_xy_bias_sigma, c.gps_z_bias_sigma)):
+            self.gps_err[i] = phi * self.gps_err[i] + sig * math.sqrt(1.0 - phi * phi) * n[i]
+        white = np.array((c.gps_xy_sigma, c.gps_xy_sigma, c.gps_z_sigma))
+        ned = np.array([s[0], -s[1], -s[2]]) + self.gps_err + white * n[3:6]
         lat, lon, alt = ned_to_global(ned[0], ned[1], ned[2], self.home)
-        vw = (c.gps_vxy_noise_density, c.gps_vxy_noise_density, c.gps_vz_noise_density)
-        vel = np.array([s[3], -s[4], -s[5]]) + np.array(vw) / math.sqrt(dt) * n[6:9]
+        vw = np.array((c.gps_vxy_sigma, c.gps_vxy_sigma, c.gps_vz_sigma))
+        vel = np.array([s[3], -s[4], -s[5]]) + vw * n[6:9]
         return lat, lon, alt, vel

@@ -14,9 +14,9 @@ def quiet(**keep):
     """A configuration with every noise and bias zero except those named."""
     zero = {f: 0.0 for f in ("gyro_noise_density", "gyro_random_walk", "gyro_turn_on_bias_sigma",
                              "accel_noise_density", "accel_random_walk", "accel_turn_on_bias_sigma",
-                             "mag_noise_density", "mag_random_walk", "baro_noise", "gps_xy_noise_density",
-                             "gps_z_noise_density", "gps_xy_random_walk", "gps_z_random_walk",
-                             "gps_vxy_noise_density", "gps_vz_noise_density")}
+                             "mag_noise_density", "mag_random_walk", "baro_noise", "gps_xy_bias_sigma",
+                             "gps_z_bias_sigma", "gps_xy_sigma", "gps_z_sigma", "gps_vxy_sigma",
+                             "gps_vz_sigma")}
     zero.update(keep)
     return SensorConfig.from_dict(zero)
 

@@ -1,0 +1,104 @@
+"""The FC's estimator (fc/estimator.py) on the simulator's sensor models (sitl/sensors.py):
+attitude and gyro bias converge at rest and track a turn, delayed GPS fixes are compensated,
+outliers are rejected by the innovation gate, silent sensors become unhealthy."""
+import math
+
+import numpy as np
+import pytest
+
+from fc.estimator import Estimator, EstimatorConfig
+from sitl.sensors import SensorConfig, Sensors
+
+
+def fly(state_at, T, sensors=None, est=None, glitch=None, stamp_now=False):
+    """Feed the estimator the sensors of the true states state_at(t) (paper frame, 12 states,
+    unaccelerated) for T s; returns (estimator, errors: [(t, roll, pitch, yaw, position NED)])."""
+    sn = sensors or Sensors(SensorConfig(), seed=11)
+    est = est or Estimator()
+    out = []
+    for k in range(int(T * 1000)):
+        t = k * 0.001
+        s = state_at(t)
+        if sn.due("imu", t):
+            acc, gyro = sn.imu(s, (0.0, 0.0, 0.0))
+            est.imu(t, acc, gyro)
+        if sn.due("mag", t):
+            est.mag(t, sn.mag(s))
+        if sn.due("baro", t):
+            _, alt, _ = sn.baro(t, s[2])
+            est.baro(t, alt)
+        if sn.due("gps", t):
+            for (tf, lat, lon, alt, vel) in sn.gps(t, s):
+                from fc.common.geo import global_to_ned
+                ned = np.array(global_to_ned(lat, lon, alt, sn.home))
+                if glitch and glitch[0] <= t < glitch[1]:
+                    ned = ned + np.array([50.0, 0.0, 0.0])
+                est.gps(t if stamp_now else tf, ned, vel, t_now=t)
+        if k % 100 == 0 and est.t is not None:
+            r, p, y = est.euler()
+            true = (s[6], -s[7], -s[8])            # roll, pitch, yaw of the paper's angles
+            pos = est.position - np.array([s[0], -s[1], -s[2]])
+            dyaw = (y - true[2] + math.pi) % (2 * math.pi) - math.pi
+            out.append((t, r - true[0], p - true[1], dyaw, pos))
+    return est, out
+
+
+def still(yaw_paper):
+    return lambda t: (0.0, 0.0, 0.0) + (0.0,) * 3 + (0.0, 0.0, yaw_paper) + (0.0,) * 3
+
+
+def test_at_rest_attitude_and_gyro_bias_converge():
+    sn = Sensors(SensorConfig(), seed=11)
+    est, err = fly(still(-math.radians(30)), 60.0, sensors=sn)
+    late = [e for e in err if e[0] > 40]
+    assert max(abs(e[1]) for e in late) < 0.01 and max(abs(e[2]) for e in late) < 0.01
+    assert max(abs(e[3]) for e in late) < 0.02
+    assert np.allclose(est.gyro_bias, sn.gyro_bias, atol=0.002), (est.gyro_bias, sn.gyro_bias)
+    bias = np.linalg.norm(sn.gps_err[:2])
+    assert max(np.linalg.norm(e[4][:2]) for e in late) < bias + 1.0     # the GPS's own error, no more
+
+
+def test_a_steady_turn_is_tracked():
+    rate = 0.5                                                    # rad/s, paper frame (z up)
+    est, err = fly(lambda t: (0.0,) * 8 + (rate * t, 0.0, 0.0, rate), 40.0)
+    late = [e for e in err if e[0] > 20]
+    assert max(abs(e[3]) for e in late) < 0.05 and max(abs(e[1]) for e in late) < 0.02
+
+
+def test_delayed_fixes_are_compensated():
+    """Flying north at 5 m/s with fixes 0.11 s old (perfect sensors otherwise): fused at their
+    time, the position has no lag; fused as if they were new, it falls behind."""
+    v = 5.0
+    traj = lambda t: (v * t, 0.0, 10.0, v, 0.0, 0.0) + (0.0,) * 6          # noqa: E731
+    zero = {k: 0.0 for k in ("gyro_noise_density", "gyro_random_walk", "gyro_turn_on_bias_sigma",
+                             "accel_noise_density", "accel_random_walk", "accel_turn_on_bias_sigma",
+                             "mag_noise_density", "mag_random_walk", "baro_noise", "gps_xy_bias_sigma",
+                             "gps_z_bias_sigma", "gps_xy_sigma", "gps_z_sigma", "gps_vxy_sigma",
+                             "gps_vz_sigma")}
+    lags = {}
+    for stamp_now in (False, True):
+        est = Estimator()
+        est.x[0] = (0.0, v)
+        est, err = fly(traj, 20.0, sensors=Sensors(SensorConfig.from_dict(zero), seed=12), est=est,
+                       stamp_now=stamp_now)
+        lags[stamp_now] = np.mean([e[4][0] for e in err if e[0] > 10])
+    assert abs(lags[False]) < 0.01 and lags[True] < -0.2, lags
+
+
+def test_a_gps_glitch_is_rejected_and_a_lasting_one_makes_the_gps_unhealthy():
+    """Fixes 50 m off for 6 s: every one rejected (the estimate coasts on the IMU, metres at most,
+    never the jump), the GPS unhealthy after ten in a row; good fixes again: taken, healthy."""
+    sn = Sensors(SensorConfig(), seed=11)
+    est, err = fly(still(0.0), 36.0, sensors=sn, glitch=(30.0, 36.0))
+    assert est.rejected_total["gps"] >= 25 and est.health(36.0)["gps"] is False
+    assert max(abs(e[4][0]) for e in err if e[0] > 30) < 10.0
+    est, err = fly(still(0.0), 50.0, sensors=Sensors(SensorConfig(), seed=11), glitch=(30.0, 36.0))
+    assert est.health(50.0)["gps"] is True
+    assert max(abs(e[4][0]) for e in err if e[0] > 45) < 3.0
+
+
+def test_a_silent_sensor_is_unhealthy():
+    est, _ = fly(still(0.0), 5.0)
+    h = est.health(5.0)
+    assert all(h.values()), h
+    assert est.health(5.0 + 0.6)["baro"] is False and est.health(5.0 + 0.6)["gps"] is True
