@@ -77,7 +77,6 @@ class EstimatorConfig:
     gps_pos_noise: float = 0.5    # m, one fix's position error (standard deviation)
     gps_vel_noise: float = 0.3    # m/s
     baro_noise: float = 0.5       # m
-    gps_latency: float = 0.11     # s
     history: float = 0.5          # s of predictions kept for delayed fixes
 
 

@@ -4,9 +4,8 @@ outliers are rejected by the innovation gate, silent sensors become unhealthy.""
 import math
 
 import numpy as np
-import pytest
 
-from fc.estimator import Estimator, EstimatorConfig
+from fc.estimator import Estimator
 from sitl.sensors import SensorConfig, Sensors
 
 
