@@ -158,14 +158,29 @@ async def takeoff_and_land_flow(drone):
     step("armed")
     await action.takeoff()
     step("takeoff")
-    await asyncio.sleep(8)
+
+    async def settled(off, least, most):
+        """The example's wait (least s), and on a loaded machine (the simulated clock behind the
+        wall's) up to `most` s until off() is within 4 cm."""
+        for k in range(most):
+            await asyncio.sleep(1)
+            if k + 1 >= least and await off() < 0.04:
+                return
+
+    async def alt_off():
+        return abs((await telemetry.position()).relative_altitude_m - 4.0)
+    await settled(alt_off, 8, 16)
     pos = await telemetry.position()
     step("flying", rel_alt=round(pos.relative_altitude_m, 2))
     here = pos
+    n0 = (await telemetry.position_velocity_ned()).position.north_m
     await action.goto_location(here.latitude_deg + 3 / 111195.0, here.longitude_deg,
                                here.absolute_altitude_m, 0.0)
     step("goto")
-    await asyncio.sleep(6)
+
+    async def goto_off():
+        return abs((await telemetry.position_velocity_ned()).position.north_m - (n0 + 3.0))
+    await settled(goto_off, 6, 12)
     pv = await telemetry.position_velocity_ned()
     step("at_goto", ned=[round(pv.position.north_m, 2), round(pv.position.east_m, 2), round(pv.position.down_m, 2)])
     await action.hold()
