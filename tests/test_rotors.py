@@ -286,3 +286,22 @@ def test_a_campaign_run_on_the_iris_records_how_its_motors_were_driven():
             for c in ("PD", "ISMC")}
     assert rows["ISMC"]["motor_command_variation_per_s"] > 100 > rows["PD"]["motor_command_variation_per_s"]
     assert 0 < rows["ISMC"]["rotor_saturated_fraction"] < 1
+
+
+def test_a_campaign_on_the_iris_reports_how_its_motors_were_driven(tmp_path):
+    """gcs campaign on a rotor-level vehicle (serial, in this process): campaign.md's table has
+    each controller's rotor saturation and motor-command variation, with their units, beside the
+    indices; the comparisons test them too."""
+    import json
+    from cli_inprocess import call
+    from markdown_check import table_problems
+    out = tmp_path / "c"
+    p = call("gcs", "campaign", os.path.join(ROOT, "configs", "experiments", "iris_circle.yaml"), "--seeds", "1-2",
+             "--duration", "5", "--serial", "--controllers", "PD,ISMC", "--out", str(out), timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    text = (out / "campaign.md").read_text()
+    assert not table_problems(text)
+    rows = [line for line in text.splitlines() if "motor_command_variation_per_s" in line and "| 1/s |" in line]
+    assert [r.split("|")[1].strip() for r in rows] == ["PD", "ISMC"], rows
+    an = json.loads((out / "campaign.json").read_text())
+    assert {"rotor_saturated_fraction", "motor_command_variation_per_s"} <= {c["metric"] for c in an["comparisons"]}

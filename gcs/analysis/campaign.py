@@ -7,7 +7,7 @@ import itertools
 
 from gcs.analysis import stats
 from gcs.analysis.claims import for_experiment
-from gcs.analysis.indices import METRICS
+from gcs.analysis.indices import METRICS, ROTOR_METRICS
 
 
 def analyse(rows: list, c, claims_ok: bool) -> dict:
@@ -17,16 +17,18 @@ def analyse(rows: list, c, claims_ok: bool) -> dict:
     by = {}
     for r in rows:
         by.setdefault(r["point"], {}).setdefault(r["controller"], {})[r["seed"]] = r
+    # and, for a rotor-level vehicle, how hard its motors were driven (in every row, or not at all)
+    metrics = METRICS + tuple(m for m in ROTOR_METRICS if rows and all(m in r for r in rows))
     out = {"points": {}, "comparisons": [], "claims": []}
     for pt, ctrls in by.items():
-        out["points"][pt] = {k: {m: stats.summary([rs[sd][m] for sd in sorted(rs)]) for m in METRICS}
+        out["points"][pt] = {k: {m: stats.summary([rs[sd][m] for sd in sorted(rs)]) for m in metrics}
                              for k, rs in ctrls.items()}
         names = list(ctrls)
         for a, b in itertools.combinations(names, 2):
             common = sorted(set(ctrls[a]) & set(ctrls[b]))
             if len(common) < 2:
                 continue
-            for m in METRICS:
+            for m in metrics:
                 d = stats.paired([ctrls[a][sd][m] for sd in common], [ctrls[b][sd][m] for sd in common])
                 out["comparisons"].append({"point": pt, "a": a, "b": b, "metric": m, **d})
     adj = stats.holm([c["p"] for c in out["comparisons"]]) if out["comparisons"] else []

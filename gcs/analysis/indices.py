@@ -77,10 +77,17 @@ def index_unit(group: str, index: str) -> str:
     return BY_NAME[index].unit(group)
 
 
+# a rotor-level vehicle's runs add how hard their motors were driven (gcs.runs.inprocess: the
+# share of steps with a clipped rotor, the motor commands' total variation per second)
+ROTOR_METRICS = {"rotor_saturated_fraction": "share of steps", "motor_command_variation_per_s": "1/s"}
+
+
 def metric_unit(metric: str) -> str:
-    """The unit of a campaign metric: GROUP_INDEX (attitude_ISE) or energy."""
+    """The unit of a campaign metric: GROUP_INDEX (attitude_ISE), energy, or a rotor metric."""
     if metric == "energy":
         return ENERGY_UNIT
+    if metric in ROTOR_METRICS:
+        return ROTOR_METRICS[metric]
     group, _, index = metric.rpartition("_")
     return index_unit(group, index)
 

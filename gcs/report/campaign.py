@@ -8,7 +8,7 @@ import os
 import numpy as np
 
 from fc.common.files import write_atomic
-from gcs.analysis.indices import GROUPS, SUMMARY, metric_unit
+from gcs.analysis.indices import GROUPS, ROTOR_METRICS, SUMMARY, metric_unit
 from gcs.report import markdown as md
 from gcs.report.style import sty
 
@@ -41,7 +41,7 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
             lines += [f"## Grid point {pt}", ""]
         lines += md.header("Controller", "metric", "unit", "mean [95 % CI]", "median", "std")
         for c, ms in ctrls.items():
-            for m in SUMMARY:
+            for m in SUMMARY + tuple(m for m in ROTOR_METRICS if m in ms):
                 v = ms[m]
                 lines.append(md.row(c, m, metric_unit(m), f"{_f(v['mean'])} [{_f(v['ci95'][0])}, {_f(v['ci95'][1])}]",
                                     _f(v["median"]), _f(v["std"])))
