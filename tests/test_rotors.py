@@ -305,3 +305,8 @@ def test_a_campaign_on_the_iris_reports_how_its_motors_were_driven(tmp_path):
     assert [r.split("|")[1].strip() for r in rows] == ["PD", "ISMC"], rows
     an = json.loads((out / "campaign.json").read_text())
     assert {"rotor_saturated_fraction", "motor_command_variation_per_s"} <= {c["metric"] for c in an["comparisons"]}
+    assert "rotor-level vehicle iris (4 rotors" in text and "no three-process counterpart" in text
+    assert an["vehicle"]["name"] == "iris"
+    p = call("gcs", "campaign", os.path.join(ROOT, "configs", "experiments", "iris_circle.yaml"), "--seeds", "1",
+             "--duration", "5", "--serial", "--mavlink", "1", "--out", str(tmp_path / "m"))
+    assert p.returncode == 2 and "cannot be re-flown over MAVLink yet" in p.stderr, p.stderr

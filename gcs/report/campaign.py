@@ -28,8 +28,12 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
              f"{s.duration:g} s, on {res['backend']}; {res['wall_seconds']:.1f} s wall start to finish, "
              f"{res['simulated_seconds_per_wall_second']:.0f} simulated s per wall s"
              + (f" ({res['reused']} runs reused from an earlier run of this campaign)" if res.get("reused") else "") + ".",
-             "", "Each run: the in-process loop of the sitl and fc kernels (bit for bit the three-process "
-             "flight), its error indices (eq. 70) streamed at 1 kHz against the reference the FC flies, "
+             "", "Each run: the in-process loop of the sitl and fc kernels ("
+             + (f"the rotor-level vehicle {res['vehicle']['name']} ({res['vehicle']['rotors']} rotors with "
+                "their motors' lag, from " + res['vehicle']['source'] + ") flown through the FC's control "
+                "allocation; not yet flown over MAVLink, so with no three-process counterpart"
+                if res.get("vehicle") else "bit for bit the three-process flight")
+             + "), its error indices (eq. 70) streamed at 1 kHz against the reference the FC flies, "
              "the energy of eq. (71). Statistics over the seeds: mean with its 95 % confidence interval "
              "(Student t), median, standard deviation. Comparisons paired by seed: Wilcoxon signed-rank "
              "test, effect size r (matched-pairs rank-biserial, negative: the first has less), p values "
