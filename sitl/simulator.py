@@ -29,12 +29,11 @@ I_K, I_KARM, I_HUS, I_NOISE, I_LEN = 0, 1, 2, 3, 4
 NOISE_BLOCK = 4096          # unit draws are taken in blocks; the sequence is one draw a step
 
 
-@kernel("void(float64[:], float64[:], int64[:], float64[:, :], UniTuple(float64, 4), boolean, float64[:])")
-def sim_apply(P, X, I, noise, u, armed, row):
-    """One simulator step on the arrays: input u over [t_k, t_k + h] (zero unless armed), with
-    the disturbance once the flight clock runs (from the first armed step); the truth row for
-    t_k written into row (sitl/truthlog.py: ROW_*), k advanced. The wind's unit draws come
-    from noise, I[I_NOISE] the next row of it (the caller refills the block when it is used up)."""
+@kernel(inline=True)
+def _step_begin(P, X, I, noise, armed):
+    """The start of a simulator step, whatever the vehicle: the flight clock started on the first
+    armed step, the state and ground contact read, the disturbance drawn once the clock runs.
+    Returns (k, h, state, landed, flight time or -1, disturbance force, gust)."""
     k = I[I_K]
     if armed and I[I_KARM] < 0:
         I[I_KARM] = k
@@ -43,10 +42,6 @@ def sim_apply(P, X, I, noise, u, armed, row):
     s = (X[X_S], X[X_S + 1], X[X_S + 2], X[X_S + 3], X[X_S + 4], X[X_S + 5], X[X_S + 6], X[X_S + 7],
          X[X_S + 8], X[X_S + 9], X[X_S + 10], X[X_S + 11])
     landed = X[X_LANDED] != 0.0
-    vp = (P[P_VP], P[P_VP + 1], P[P_VP + 2], P[P_VP + 3], P[P_VP + 4], P[P_VP + 5], P[P_VP + 6],
-          P[P_VP + 7])
-    if not armed:
-        u = (0.0, 0.0, 0.0, 0.0)
     if started:
         tf = (k - I[I_KARM]) * h
         j = I[I_NOISE]
@@ -56,7 +51,12 @@ def sim_apply(P, X, I, noise, u, armed, row):
         tf = -1.0
         d = (0.0, 0.0, 0.0)
         g = (0.0, 0.0, 0.0)
-    s1, landed1, uc = airframe_step(vp, s, landed, u, d, h)
+    return k, h, s, landed, tf, d, g
+
+
+@kernel(inline=True)
+def _step_end(X, I, row, k, h, tf, s, s1, landed, landed1, uc, g, d, armed):
+    """The end of a simulator step: the truth row for t_k, the new state, k advanced."""
     row[ROW_T] = k * h
     row[ROW_TF] = tf
     for i in range(12):
@@ -71,6 +71,21 @@ def sim_apply(P, X, I, noise, u, armed, row):
     row[ROW_ARMED] = 1.0 if armed else 0.0
     X[X_LANDED] = 1.0 if landed1 else 0.0
     I[I_K] = k + 1
+
+
+@kernel("void(float64[:], float64[:], int64[:], float64[:, :], UniTuple(float64, 4), boolean, float64[:])")
+def sim_apply(P, X, I, noise, u, armed, row):
+    """One simulator step on the arrays: input u over [t_k, t_k + h] (zero unless armed), with
+    the disturbance once the flight clock runs (from the first armed step); the truth row for
+    t_k written into row (sitl/truthlog.py: ROW_*), k advanced. The wind's unit draws come
+    from noise, I[I_NOISE] the next row of it (the caller refills the block when it is used up)."""
+    k, h, s, landed, tf, d, g = _step_begin(P, X, I, noise, armed)
+    vp = (P[P_VP], P[P_VP + 1], P[P_VP + 2], P[P_VP + 3], P[P_VP + 4], P[P_VP + 5], P[P_VP + 6],
+          P[P_VP + 7])
+    if not armed:
+        u = (0.0, 0.0, 0.0, 0.0)
+    s1, landed1, uc = airframe_step(vp, s, landed, u, d, h)
+    _step_end(X, I, row, k, h, tf, s, s1, landed, landed1, uc, g, d, armed)
 
 
 @kernel("void(float64[:], float64[:], int64[:], float64[:, :], float64[:], float64[:], float64[:], "
@@ -79,38 +94,9 @@ def sim_apply_rotors(P, X, I, noise, R, W, cmd, armed, row):
     """sim_apply for a rotor-level vehicle (sitl/rotors.py: R its parameters, W its rotor speeds,
     advanced in place): the normalised motor commands cmd over [t_k, t_k + h] (the motors stop
     unless armed); the truth row's inputs are the mean thrust and body torques the rotors gave."""
-    k = I[I_K]
-    if armed and I[I_KARM] < 0:
-        I[I_KARM] = k
-    started = I[I_KARM] >= 0
-    h = P[P_H]
-    s = (X[X_S], X[X_S + 1], X[X_S + 2], X[X_S + 3], X[X_S + 4], X[X_S + 5], X[X_S + 6], X[X_S + 7],
-         X[X_S + 8], X[X_S + 9], X[X_S + 10], X[X_S + 11])
-    landed = X[X_LANDED] != 0.0
-    if started:
-        tf = (k - I[I_KARM]) * h
-        j = I[I_NOISE]
-        I[I_NOISE] = j + 1
-        d, g = wind.disturbance_step(P, P_WIND, X, X_WIND, noise, j, tf, (s[3], s[4], s[5]))
-    else:
-        tf = -1.0
-        d = (0.0, 0.0, 0.0)
-        g = (0.0, 0.0, 0.0)
+    k, h, s, landed, tf, d, g = _step_begin(P, X, I, noise, armed)
     s1, landed1, uc = rotor_airframe_step(R, W, s, landed, cmd, armed, tf, d, h)
-    row[ROW_T] = k * h
-    row[ROW_TF] = tf
-    for i in range(12):
-        row[ROW_S + i] = s[i]
-        X[X_S + i] = s1[i]
-    for i in range(4):
-        row[ROW_U + i] = uc[i]
-    for i in range(3):
-        row[ROW_GUST + i] = g[i]
-        row[ROW_DELTA + i] = d[i]
-    row[ROW_LANDED] = 1.0 if landed else 0.0
-    row[ROW_ARMED] = 1.0 if armed else 0.0
-    X[X_LANDED] = 1.0 if landed1 else 0.0
-    I[I_K] = k + 1
+    _step_end(X, I, row, k, h, tf, s, s1, landed, landed1, uc, g, d, armed)
 
 
 @kernel("UniTuple(int64, 2)(float64[:], float64[:], int64[:], float64[:, :], "

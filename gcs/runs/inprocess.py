@@ -84,6 +84,23 @@ def score_step(S, PE, QE, t, ea0, ea1, ea2, ex, ey, ez):
     S[5], S[6], S[7] = n2a, n2z, n2t
 
 
+@kernel(inline=True)
+def _record(S, PE, QE, row, o, ref, refs, j, keep):
+    """After a step: its error indices streamed (score_step), and if keep its reference row."""
+    score_step(S, PE, QE, row[ROW_TF], row[ROW_S + 6] - o[OUT_CMD_ATT], row[ROW_S + 7] - o[OUT_CMD_ATT + 1],
+               row[ROW_S + 8] - o[OUT_REF_ATT + 2], row[ROW_S] - ref[0], row[ROW_S + 1] - ref[1],
+               row[ROW_S + 2] - ref[2])
+    if keep:
+        rf = refs[j]
+        rf[0], rf[1], rf[2] = ref[0], ref[1], ref[2]
+        rf[3], rf[4], rf[5] = o[OUT_CMD_ATT], o[OUT_CMD_ATT + 1], o[OUT_REF_ATT + 2]
+        rf[6], rf[7], rf[8], rf[9] = (o[OUT_SIGMA], o[OUT_SIGMA + 1], o[OUT_SIGMA + 2],
+                                      o[OUT_SIGMA + 3])
+        for i in range(3):
+            rf[10 + i] = o[OUT_REF_ATT + i]
+            rf[13 + i] = o[OUT_REF_ATT_RATE + i]
+
+
 @kernel
 def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows, refs, keep, S, PE, QE):
     """Steps k0 .. k0 + n - 1 of the simulator (P, X, I: sitl.simulator.Simulator's arrays; noise:
@@ -105,18 +122,7 @@ def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows,
         # the simulator's step, armed from step 0
         row = rows[j] if keep else rows[0]
         sim_apply(P, X, I, noise, u, True, row)
-        score_step(S, PE, QE, row[ROW_TF], row[ROW_S + 6] - o[OUT_CMD_ATT], row[ROW_S + 7] - o[OUT_CMD_ATT + 1],
-                   row[ROW_S + 8] - o[OUT_REF_ATT + 2], row[ROW_S] - ref[0], row[ROW_S + 1] - ref[1],
-                   row[ROW_S + 2] - ref[2])
-        if keep:
-            rf = refs[j]
-            rf[0], rf[1], rf[2] = ref[0], ref[1], ref[2]
-            rf[3], rf[4], rf[5] = o[OUT_CMD_ATT], o[OUT_CMD_ATT + 1], o[OUT_REF_ATT + 2]
-            rf[6], rf[7], rf[8], rf[9] = (o[OUT_SIGMA], o[OUT_SIGMA + 1], o[OUT_SIGMA + 2],
-                                          o[OUT_SIGMA + 3])
-            for i in range(3):
-                rf[10 + i] = o[OUT_REF_ATT + i]
-                rf[13 + i] = o[OUT_REF_ATT_RATE + i]
+        _record(S, PE, QE, row, o, ref, refs, j, keep)
     return energy
 
 
@@ -153,18 +159,7 @@ def run_kernel_rotors(k0, n, h_us, P, X, I, noise, R, W, A, jq, energy, G, M, TX
         stats[2] += 1.0
         row = rows[j] if keep else rows[0]
         sim_apply_rotors(P, X, I, noise, R, W, cmd, True, row)
-        score_step(S, PE, QE, row[ROW_TF], row[ROW_S + 6] - o[OUT_CMD_ATT], row[ROW_S + 7] - o[OUT_CMD_ATT + 1],
-                   row[ROW_S + 8] - o[OUT_REF_ATT + 2], row[ROW_S] - ref[0], row[ROW_S + 1] - ref[1],
-                   row[ROW_S + 2] - ref[2])
-        if keep:
-            rf = refs[j]
-            rf[0], rf[1], rf[2] = ref[0], ref[1], ref[2]
-            rf[3], rf[4], rf[5] = o[OUT_CMD_ATT], o[OUT_CMD_ATT + 1], o[OUT_REF_ATT + 2]
-            rf[6], rf[7], rf[8], rf[9] = (o[OUT_SIGMA], o[OUT_SIGMA + 1], o[OUT_SIGMA + 2],
-                                          o[OUT_SIGMA + 3])
-            for i in range(3):
-                rf[10 + i] = o[OUT_REF_ATT + i]
-                rf[13 + i] = o[OUT_REF_ATT_RATE + i]
+        _record(S, PE, QE, row, o, ref, refs, j, keep)
     return energy
 
 
