@@ -30,14 +30,16 @@ import numpy as np
 from fc.common.jit import kernel
 
 MAX_ROTORS = 8
-# the allocation's array: n, k_T, w_idle, w_max, J_b (3x3), then P (N x 4, row-major)
+# the allocation's array: n, k_T, w_idle, w_max, J_b (3x3), the laws' J (q = 1/J of each angle),
+# then P (N x 4, row-major)
 # kernel-constants
-A_N, A_KT, A_WIDLE, A_WMAX, A_J, A_P = 0, 1, 2, 3, 4, 13
+A_N, A_KT, A_WIDLE, A_WMAX, A_J, A_JQ, A_P = 0, 1, 2, 3, 4, 13, 16
 A_LEN = A_P + 4 * MAX_ROTORS
 
 
-def allocation_params(B, k_t: float, w_idle: float, w_max: float, inertia) -> np.ndarray:
-    """The array the kernels read, from the effectiveness B (4 x N) and the motor model."""
+def allocation_params(B, k_t: float, w_idle: float, w_max: float, inertia, jq=(1.0, 1.0, 1.0)) -> np.ndarray:
+    """The array the kernels read, from the effectiveness B (4 x N), the motor model, the body's
+    inertia and the J of the laws' model of each angle (the FC's VEH_J_*)."""
     B = np.asarray(B, dtype=float)
     n = B.shape[1]
     if B.shape[0] != 4 or not 3 <= n <= MAX_ROTORS:
@@ -45,6 +47,7 @@ def allocation_params(B, k_t: float, w_idle: float, w_max: float, inertia) -> np
     A = np.zeros(A_LEN)
     A[A_N], A[A_KT], A[A_WIDLE], A[A_WMAX] = n, k_t, w_idle, w_max
     A[A_J:A_J + 9] = np.asarray(inertia, dtype=float).reshape(9)
+    A[A_JQ:A_JQ + 3] = jq
     A[A_P:A_P + 4 * n] = np.linalg.pinv(B).reshape(-1)
     return A
 
@@ -166,3 +169,14 @@ def allocate(A, v, f, work, out):
         u = (math.sqrt(x / kt) - A[A_WIDLE]) / span
         out[i] = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
     return clipped
+
+
+@kernel("int64(float64[:], UniTuple(float64, 6), UniTuple(float64, 4), float64[:], float64[:])")
+def mix(A, eta, u, scratch, out):
+    """A law's u = (u_z, tau_phi, tau_theta, tau_psi) at the attitude and Euler rates eta to the
+    normalised motor commands in out: the Euler-angle accelerations the law meant (tau / J of
+    its model), the body torques that give them, the allocation (scratch: 3 x MAX_ROTORS
+    values). Returns allocate's clipped bits."""
+    tau = body_torque(eta, (u[1] / A[A_JQ], u[2] / A[A_JQ + 1], u[3] / A[A_JQ + 2]), A)
+    return allocate(A, (u[0], tau[0], tau[1], tau[2]), scratch[:MAX_ROTORS],
+                    scratch[MAX_ROTORS:2 * MAX_ROTORS], out)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 
+from .airframe import Mixer
 from .control import FlightController, Output, energy_step
 from .setpoints import Offboard
 from .trajectory import Trajectory
@@ -23,6 +24,7 @@ class Flight:
         self.emit = emit
         self.clock = clock
         self.ctrl = FlightController(params.gains())
+        self.mixer = Mixer(params)    # the airframe's motor outputs (none on the paper's vehicle)
         self.t_us = None              # last simulation time seen
         self.last_state = None
         self.landed = True
@@ -54,8 +56,10 @@ class Flight:
         return self.t_us is not None and self.clock() - (self.last_hil_wall or -1e9) <= SIM_SILENCE
 
     def on_params(self, store):
-        """New parameter values: the controller's gains (ValueError if it cannot take them)."""
+        """New parameter values: the controller's gains (ValueError if it cannot take them), the
+        airframe's mixer."""
         self.ctrl.set_gains(store.gains())
+        self.mixer.on_params(store)
 
     def new_session(self):
         """Another simulator, or the same one restarted (only while disarmed): its clock is its

@@ -29,6 +29,7 @@ import time
 
 import numpy as np
 
+from . import allocation
 from .commander import Commander
 from .common import hil, hilcodec
 from .common.jit import kernel
@@ -74,13 +75,14 @@ class Node:
 @kernel("Tuple((int64, int64, UniTuple(float64, 12), UniTuple(float64, 12), UniTuple(float64, 24), "
         "float64, int64, float64))(" + hilcodec.RO + ", uint8[:], float32[:], float64[:], float64[:], float64[:], "
         "float64[:, :], int64[:], float64[:], int64, int64, float64, float64, uint8[:], uint8[:], float32[:], "
-        "int64, int64, int64)")
+        "int64, int64, int64, float64[:], float64[:], float64[:])")
 def fc_exchange(buf, rx_pay, rx_f32, G, M, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
-                tx_f32, seq, sysid, compid):
+                tx_f32, seq, sysid, compid, A, scratch, cmd):
     """One plain step of a timed mission in one call: the simulator's ODOMETRY in buf parsed,
     the reference at the mission time, control_step, the energy E of eq. (71) advanced, and the
-    HIL_ACTUATOR_CONTROLS packed into out. Returns (kind, time_usec, state, reference, outputs,
-    h, frame length, energy): kind 1 stepped, 5 the state already answered (time_usec ==
+    HIL_ACTUATOR_CONTROLS packed into out: thrust and torques, or on a rotor-level airframe
+    (A: the mixer's allocation, A_N > 0) the motor outputs in cmd. Returns (kind, time_usec,
+    state, reference, outputs, h, frame length, energy): kind 1 stepped, 5 the state already answered (time_usec ==
     last_tu), 6 a time that does not follow last_tu, else unpack_state's code (0 not an
     ODOMETRY frame, 2 / 3 unusable): the Python path reports those."""
     code, tu, s = hilcodec.unpack_state(buf, rx_pay, rx_f32)
@@ -96,7 +98,11 @@ def fc_exchange(buf, rx_pay, rx_f32, G, M, TX, TC, off, TY, src_t0_us, last_tu, 
     h = (tu - last_tu) * 1e-6 if (last_tu >= 0 and tu > last_tu) else h_prev
     ref = traj_eval(TX, TC, off, TY, (tu - src_t0_us) * 1e-6)
     o = control_step(G, M, s, ref, h)
-    n = hilcodec.pack_controls(out, tx_pay, tx_f32, seq, sysid, compid, tu, (o[0], o[1], o[2], o[3]), True)
+    if A[allocation.A_N] > 0:
+        allocation.mix(A, (s[6], s[7], s[8], s[9], s[10], s[11]), (o[0], o[1], o[2], o[3]), scratch, cmd)
+        n = hilcodec.pack_motors(out, tx_pay, tx_f32, seq, sysid, compid, tu, cmd, True)
+    else:
+        n = hilcodec.pack_controls(out, tx_pay, tx_f32, seq, sysid, compid, tu, (o[0], o[1], o[2], o[3]), True)
     return 1, tu, s, ref, o, h, n, energy_step(E, o, h)
 
 
@@ -168,11 +174,13 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                         node.out.text(f"New simulator on the HIL link ({hil_link.peer[0]}:{hil_link.peer[1]}): "
                                       "a new session", R.MAV_SEVERITY_WARNING)
                 fast = cmdr.fast_step()
+                mixer = flight.mixer
                 if fast is not None:    # a plain step of a timed mission: one kernel call
                     kind, tu, s, rf, o, _, n, energy = fc_exchange(
                         np.frombuffer(d, np.uint8), *hilcodec._RX_STATE, *fast,
                         -1 if last_tu is None else last_tu, flight.h, flight.energy, codec._out,
-                        codec._cp, codec._cf, codec.seq, codec.sysid, codec.compid)
+                        codec._cp, codec._cf, codec.seq, codec.sysid, codec.compid, mixer.A, mixer.scratch,
+                        mixer.cmd)
                     if kind == 1:
                         codec.seq = (codec.seq + 1) & 0xFF
                         last_tu, last_answer = tu, codec._out[:n].tobytes()
@@ -215,7 +223,9 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                 except Exception as e:      # noqa: BLE001 - the autopilot must not stop
                     failed(e)
                     continue
-                last_tu, last_answer = tu, codec.controls(tu, u, armed)
+                mixer = flight.mixer
+                last_tu, last_answer = tu, (codec.motors(tu, mixer.motors(s, u, armed), armed) if mixer.n
+                                            else codec.controls(tu, u, armed))
                 hil_link.send_bytes(last_answer)
                 flight.last_hil_wall = now
                 try:

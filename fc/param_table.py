@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import struct
 
-from . import laws
+from . import airframe, laws
 from .common.files import FileError, read_regular, write_atomic
 from .param_decl import INT32, PREFIX, REAL32, Param, Spec, f32, per_subsystem  # noqa: F401 (INT32, f32: re-exported)
 
@@ -78,6 +78,7 @@ def _declare():
     P.append(Param("HOME_LON", INT32, 85455940, -1800000000, 1800000000, "degE7",
                    "longitude of the local origin"))
     P.append(Param("HOME_ALT", REAL32, 488.0, -500.0, 9000.0, "m", "altitude AMSL of the local origin"))
+    P += airframe.params()
     return P
 
 

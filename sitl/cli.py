@@ -42,10 +42,6 @@ def _main(argv=None) -> int:
             if a.wind_window[1] < a.wind_window[0]:
                 raise ConfigError("--wind-window: T_OFF must be >= T_ON")
             cfg.wind.window = tuple(a.wind_window)
-        if cfg.rotor_level:
-            raise ConfigError(f"vehicle {cfg.vehicle.name or 'rotors'} is rotor-level: its motor "
-                              "commands do not travel on this HIL link yet (it carries thrust and "
-                              "torques); fly it in process (gcs campaign)")
         if a.speed <= 0:
             raise ConfigError("--speed must be > 0")
         if a.seed is not None and not 0 <= a.seed <= 2 ** 32 - 1:
@@ -76,9 +72,12 @@ def _main(argv=None) -> int:
         return 2
     sim = Simulator(cfg, seed=a.seed)
     truth = TruthLog(a.truth, every=a.truth_every, max_bytes=a.truth_max_mb * 2 ** 20,
-                     log=lambda s: print(s, flush=True)) if a.truth else None
+                     log=lambda s: print(s, flush=True), n_rotors=sim.n_rotors) if a.truth else None
     seed = cfg.seed if a.seed is None else a.seed
-    print(f"sitl: h = {cfg.step * 1e3:g} ms, seed {seed}, wind "
+    v = cfg.vehicle
+    vehicle = (f"vehicle {v.name or 'rotors'}: {v.n} rotors, motor outputs on the HIL link"
+               if cfg.rotor_level else "the paper's vehicle: thrust and torques on the HIL link")
+    print(f"sitl: {vehicle}; h = {cfg.step * 1e3:g} ms, seed {seed}, wind "
           f"{'on, window %s s' % (list(cfg.wind.window) if cfg.wind.window else 'always') if cfg.wind.enabled else 'off'}; "
           f"HIL link {a.fc} (from port {link.local_port})", flush=True)
     return run_lockstep(sim, link, truth=truth, realtime=a.realtime, speed=a.speed,

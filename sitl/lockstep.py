@@ -71,12 +71,13 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                     continue
                 c = None
                 if kind == 3:
-                    reject("non-finite values")
+                    reject(hilcodec.MOTOR_RANGE if sim.rotor_level else "non-finite values")
                     continue
                 for m in link.parse(d):     # not our fast path: let pymavlink look at it
                     if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == sim.time_usec:
                         try:
-                            c = hil.decode_controls(m)
+                            c = (hil.decode_motors(m, sim.n_rotors) if sim.rotor_level
+                                 else hil.decode_controls(m))
                         except ValueError as e:
                             reject(str(e))
                 if c is not None and c[0] == sim.time_usec:

@@ -93,8 +93,14 @@ def sim_apply(P, X, I, noise, u, armed, row):
 def sim_apply_rotors(P, X, I, noise, R, W, cmd, armed, row):
     """sim_apply for a rotor-level vehicle (sitl/rotors.py: R its parameters, W its rotor speeds,
     advanced in place): the normalised motor commands cmd over [t_k, t_k + h] (the motors stop
-    unless armed); the truth row's inputs are the mean thrust and body torques the rotors gave."""
+    unless armed); the truth row's inputs are the mean thrust and body torques the rotors gave,
+    and it goes on with the commands and the rotor speeds at t_k (ROW_LEN + i, ROW_LEN + n + i)."""
     k, h, s, landed, tf, d, g = _step_begin(P, X, I, noise, armed)
+    n = len(W)
+    for i in range(n):
+        c = cmd[i]
+        row[ROW_LEN + i] = 0.0 if not (armed and c > 0.0) else (1.0 if c > 1.0 else c)  # as applied
+        row[ROW_LEN + n + i] = W[i]
     s1, landed1, uc = rotor_airframe_step(R, W, s, landed, cmd, armed, tf, d, h)
     _step_end(X, I, row, k, h, tf, s, s1, landed, landed1, uc, g, d, armed)
 
@@ -119,6 +125,25 @@ def sim_exchange(P, X, I, noise, buf, rx_pay, rx_f32, out, tx_pay, tx_f32, row, 
     return 1, n
 
 
+@kernel("UniTuple(int64, 2)(float64[:], float64[:], int64[:], float64[:, :], float64[:], float64[:], "
+        "float64[:], " + hilcodec.RO + ", uint8[:], float32[:], uint8[:], uint8[:], float32[:], "
+        "float64[:], int64, int64, int64)")
+def sim_exchange_rotors(P, X, I, noise, R, W, cmd, buf, rx_pay, rx_f32, out, tx_pay, tx_f32, row, seq,
+                        sysid, compid):
+    """sim_exchange for a rotor-level vehicle: the FC's motor outputs (one per rotor, into cmd)
+    applied with sim_apply_rotors. Codes as sim_exchange's (3: an output outside -1..1)."""
+    code, tu, armed = hilcodec.unpack_motors(buf, rx_pay, rx_f32, cmd)
+    if code != 1:
+        return code, 0
+    if tu != I[I_K] * I[I_HUS]:
+        return 4, 0
+    sim_apply_rotors(P, X, I, noise, R, W, cmd, armed, row)
+    s = (X[X_S], X[X_S + 1], X[X_S + 2], X[X_S + 3], X[X_S + 4], X[X_S + 5], X[X_S + 6], X[X_S + 7],
+         X[X_S + 8], X[X_S + 9], X[X_S + 10], X[X_S + 11])
+    n = hilcodec.pack_state(out, tx_pay, tx_f32, seq, sysid, compid, I[I_K] * I[I_HUS], s)
+    return 1, n
+
+
 class Simulator:
     """Vehicle + disturbance. The flight clock (gust clock) starts at the first armed step.
 
@@ -137,6 +162,7 @@ class Simulator:
             landed, vp = s0[2] <= 0.0, (0.0,) * 8
             self.R = cfg.vehicle.params()
             self.W = np.zeros(cfg.vehicle.n)
+            self.cmd = np.zeros(cfg.vehicle.n)
         else:
             air = Airframe(cfg.vehicle, cfg.initial_state, landed=True)
             s0, landed, vp = air.s, air.landed, air.vp
@@ -152,7 +178,8 @@ class Simulator:
         self.I = np.array([0, -1, self.h_us, NOISE_BLOCK], dtype=np.int64)
         self.draws = draws       # the wind model's draws fill the first columns of a block
         self.noise = np.zeros((NOISE_BLOCK, wind.MAX_DRAWS))
-        self.row = np.zeros(ROW_LEN)
+        self.n_rotors = cfg.vehicle.n if self.rotor_level else 0
+        self.row = np.zeros(ROW_LEN + 2 * self.n_rotors)     # the truth row (sitl/truthlog.py)
 
     def refill(self):
         """A new block of unit draws once the last is used up (drawn early, the same sequence)."""
@@ -191,9 +218,15 @@ class Simulator:
         """The fast lockstep path (sim_exchange): (code, next ODOMETRY frame or None)."""
         self.refill()
         rx_pay, rx_f32 = hilcodec._RX_CONTROLS
-        code, n = sim_exchange(self.P, self.X, self.I, self.noise, np.frombuffer(buf, np.uint8),
-                               rx_pay, rx_f32, codec._out, codec._sp, codec._sf, self.row,
-                               codec.seq, codec.sysid, codec.compid)
+        if self.rotor_level:
+            code, n = sim_exchange_rotors(self.P, self.X, self.I, self.noise, self.R, self.W, self.cmd,
+                                          np.frombuffer(buf, np.uint8), rx_pay, rx_f32, codec._out,
+                                          codec._sp, codec._sf, self.row, codec.seq, codec.sysid,
+                                          codec.compid)
+        else:
+            code, n = sim_exchange(self.P, self.X, self.I, self.noise, np.frombuffer(buf, np.uint8),
+                                   rx_pay, rx_f32, codec._out, codec._sp, codec._sf, self.row,
+                                   codec.seq, codec.sysid, codec.compid)
         if code != 1:
             return code, None
         codec.seq = (codec.seq + 1) & 0xFF

@@ -25,8 +25,25 @@ ROW_LEN = len(FIELDS)
 _HEADER_LEN = 2048  # bytes reserved for the .npy header (magic included)
 
 
-def _header(rows: int) -> bytes:
-    d = {"descr": np.lib.format.dtype_to_descr(DTYPE), "fortran_order": False, "shape": (rows,)}
+def fields(n_rotors: int = 0) -> list:
+    """The columns of a truth log: FIELDS, and for a rotor-level vehicle of n rotors each motor's
+    command as applied (0..1; cmd_1 .. cmd_n, in the airframe's motor order) and each rotor's
+    speed at t (w_1 .. w_n, rad/s)."""
+    return (list(FIELDS) + [f"cmd_{i}" for i in range(1, n_rotors + 1)]
+            + [f"w_{i}" for i in range(1, n_rotors + 1)])
+
+
+def dtype(n_rotors: int = 0) -> np.dtype:
+    return DTYPE if n_rotors == 0 else np.dtype([(f, "<f8") for f in fields(n_rotors)])
+
+
+def rotor_count(d) -> int:
+    """How many rotors a truth log's columns describe (0: the paper's vehicle)."""
+    return sum(1 for f in d.dtype.names if f.startswith("cmd_"))
+
+
+def _header(rows: int, dt=DTYPE) -> bytes:
+    d = {"descr": np.lib.format.dtype_to_descr(dt), "fortran_order": False, "shape": (rows,)}
     text = repr(d).encode("latin1")
     pad = _HEADER_LEN - 10 - len(text) - 1
     if pad < 0:
@@ -37,28 +54,29 @@ def _header(rows: int) -> bytes:
 
 class TruthLog:
     def __init__(self, path: str, every: int = 1, block: int = 5000, max_bytes: float = 2 ** 31,
-                 log=print):
+                 log=print, n_rotors: int = 0):
         self.path = path
+        self.dtype = dt = dtype(n_rotors)
         self.every = max(1, int(every))
-        self.max_rows = int(max_bytes // DTYPE.itemsize)   # bounded: a run left alone cannot fill the disk
+        self.max_rows = int(max_bytes // dt.itemsize)   # bounded: a run left alone cannot fill the disk
         self.full = False
         self.log = log
         self.f = open_output(path, "truth log")     # a FIFO or a symlink there: refused
-        self.f.write(_header(0))
+        self.f.write(_header(0, dt))
         self.rows = 0
-        self.buf = np.zeros(block, dtype=DTYPE).view("<f8").reshape(block, len(FIELDS))
+        self.buf = np.zeros(block, dtype=dt).view("<f8").reshape(block, len(dt.names))
         self.n = 0
         self.k = 0
 
     def add(self, row):
-        """row: a sequence of len(FIELDS) floats. Past max_bytes the log stops growing (said once)."""
+        """row: a sequence of len(fields(n_rotors)) floats. Past max_bytes the log stops growing (said once)."""
         self.k += 1
         if (self.k - 1) % self.every or self.full:
             return
         if self.rows + self.n >= self.max_rows:
             self.full = True
             self.log(f"sitl: truth log {self.path} reached its limit of {self.max_rows} rows "
-                     f"({self.max_rows * DTYPE.itemsize / 2 ** 20:.0f} MiB); no more rows are written")
+                     f"({self.max_rows * self.dtype.itemsize / 2 ** 20:.0f} MiB); no more rows are written")
             return
         self.buf[self.n] = row
         self.n += 1
@@ -74,7 +92,7 @@ class TruthLog:
             self.n = 0
         pos = self.f.tell()
         self.f.seek(0)
-        self.f.write(_header(self.rows))
+        self.f.write(_header(self.rows, self.dtype))
         self.f.seek(pos)
         self.f.flush()
 

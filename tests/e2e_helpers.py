@@ -14,10 +14,11 @@ def env():
     return env()
 
 
-def fly(tmp, experiment, controllers, duration, window, seed=4):
+def fly(tmp, experiment, controllers, duration, window, seed=4, sitl="sitl.yaml"):
     """Run `gcs experiment` on configs/experiments/<experiment>.yaml with the gust window moved
-    inside the short mission; returns (out_dir, results, stdout)."""
-    with open(os.path.join(ROOT, "configs", "sitl.yaml")) as f:
+    inside the short mission (and the simulator of configs/<sitl>); returns (out_dir, results,
+    stdout)."""
+    with open(os.path.join(ROOT, "configs", sitl)) as f:
         sitl = yaml.safe_load(f)
     sitl["wind"]["window"] = list(window)
     with open(tmp / "sitl.yaml", "w") as f:

@@ -241,7 +241,7 @@ def test_the_in_process_runner_flies_the_iris_in_gusts(experiment, controller):
     for name in ("sitl.yaml", "sitl_iris.yaml"):
         cfg = load_sitl(os.path.join(ROOT, "configs", name))
         cfg = dataclasses.replace(cfg, wind=dataclasses.replace(cfg.wind, window=(6.0, 12.0)))
-        r = simulate(cfg, exp.full_params(controller), exp.items(12.0), 12.0, seed=3)
+        r = simulate(cfg, exp.params_for(controller), exp.items(12.0), 12.0, seed=3)
         d = r["truth"]
         assert np.all(np.isfinite(d["px"])) and np.any(d["delta_x"] != 0)
         e = np.hypot(d["px"] - r["reference"][:, 0], d["py"] - r["reference"][:, 1])
@@ -256,14 +256,21 @@ def test_the_in_process_runner_flies_the_iris_in_gusts(experiment, controller):
         assert rot["command_variation_per_s"] < 10 and rot["saturated_fraction"] < 0.01, rot
 
 
-def test_a_rotor_level_vehicle_is_refused_where_the_hil_link_cannot_carry_it():
-    from cli_inprocess import call
-    p = call("sitl", "--config", os.path.join(ROOT, "configs", "sitl_iris.yaml"))
-    assert p.returncode == 2 and "rotor-level" in p.stderr and "gcs campaign" in p.stderr, p.stderr
-    p = call("gcs", "experiment", os.path.join(ROOT, "configs", "experiments", "iris_circle.yaml"),
-             "--out", os.path.join(ROOT, "build", "never"))
-    assert p.returncode == 2 and "rotor-level" in p.stderr, p.stderr
-    assert not os.path.exists(os.path.join(ROOT, "build", "never"))
+def test_the_in_process_runner_refuses_an_airframe_that_is_not_the_vehicles():
+    """The FC's airframe parameters (fc/airframe.py) must describe the simulator's vehicle: the
+    paper's parameters on the Iris, or a rotor-level airframe on the paper's vehicle, are
+    refused before anything flies, naming both."""
+    from gcs.config.experiment import load
+    from gcs.runs.inprocess import simulate
+    from sitl.config import load as load_sitl
+    exp = load(os.path.join(ROOT, "configs", "experiments", "iris_circle.yaml"))
+    paper = load_sitl(os.path.join(ROOT, "configs", "sitl.yaml"))
+    with pytest.raises(ValueError, match="CA_ROTOR_COUNT 4, the simulator's vehicle 0 rotors"):
+        simulate(paper, exp.params_for("PD"), exp.items(1.0), 1.0)
+    with pytest.raises(ValueError, match="CA_ROTOR_COUNT 0, the simulator's vehicle 4 rotors"):
+        simulate(exp.sitl, dict(exp.params_for("PD"), CA_ROTOR_COUNT=0), exp.items(1.0), 1.0)
+    with pytest.raises(ValueError, match="would refuse to arm: airframe: the rotors' thrust at full speed"):
+        simulate(exp.sitl, dict(exp.params_for("PD"), MOT_W_MAX=500.0), exp.items(1.0), 1.0)
 
 
 @pytest.mark.parametrize("vehicle, says", [
@@ -305,8 +312,5 @@ def test_a_campaign_on_the_iris_reports_how_its_motors_were_driven(tmp_path):
     assert [r.split("|")[1].strip() for r in rows] == ["PD", "ISMC"], rows
     an = json.loads((out / "campaign.json").read_text())
     assert {"rotor_saturated_fraction", "motor_command_variation_per_s"} <= {c["metric"] for c in an["comparisons"]}
-    assert "rotor-level vehicle iris (4 rotors" in text and "no three-process counterpart" in text
+    assert "rotor-level vehicle iris (4 rotors" in text and "motor outputs on the HIL link" in text
     assert an["vehicle"]["name"] == "iris"
-    p = call("gcs", "campaign", os.path.join(ROOT, "configs", "experiments", "iris_circle.yaml"), "--seeds", "1",
-             "--duration", "5", "--serial", "--mavlink", "1", "--out", str(tmp_path / "m"))
-    assert p.returncode == 2 and "cannot be re-flown over MAVLink yet" in p.stderr, p.stderr

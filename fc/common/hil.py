@@ -15,10 +15,15 @@ Simulator -> FC: ODOMETRY (MAVLink 2, id 331)
 
 FC -> simulator: HIL_ACTUATOR_CONTROLS (id 93)
     time_usec        the time_usec of the state it answers
+  the paper's vehicle (the FC's CA_ROTOR_COUNT = 0):
     controls[0]      total thrust u_z, N (along body -z FRD, i.e. upward), >= 0 after saturation
     controls[1..3]   generalized torques (roll, pitch, yaw) in NED/FRD sign convention, N m:
                      (tau_phi, -tau_theta, -tau_psi) of the paper's eq. (2)
     controls[4..15]  0
+  a rotor-level vehicle (CA_ROTOR_COUNT = N, fc/airframe.py), as PX4 sends motors:
+    controls[0..N-1] motor outputs 0..1 in the airframe's motor order (PX4's); the rest 0
+    (a value outside -1..1, the message's range, is refused: the FC flies another airframe)
+  both:
     mode             MAV_MODE_FLAG bits; MAV_MODE_FLAG_SAFETY_ARMED set when armed
     flags            HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP (1)
 """
@@ -98,6 +103,22 @@ def decode_controls(msg):
     if not all(math.isfinite(v) for v in u):
         raise ValueError("HIL_ACTUATOR_CONTROLS carries non-finite values")
     return msg.time_usec, u, bool(msg.mode & ARMED)
+
+
+def encode_motors(mav, sink, time_usec: int, cmd, armed: bool) -> bytes:
+    """Motor outputs 0..1 -> one HIL_ACTUATOR_CONTROLS datagram."""
+    controls = [float(c) for c in cmd] + [0.0] * (16 - len(cmd))
+    mav.send(mav.hil_actuator_controls_encode(time_usec, controls, ARMED if armed else 0, LOCKSTEP))
+    return sink.buf
+
+
+def decode_motors(msg, n: int):
+    """HIL_ACTUATOR_CONTROLS -> (time_usec, the first n motor outputs, armed)."""
+    c = [float(x) for x in msg.controls[:n]]
+    if not all(-1.0 <= v <= 1.0 for v in c):
+        from .hilcodec import MOTOR_RANGE
+        raise ValueError(MOTOR_RANGE)
+    return msg.time_usec, c, bool(msg.mode & ARMED)
 
 
 _F32 = __import__("struct").Struct("<f")

@@ -1,7 +1,7 @@
 """A lean MAVLink 2 codec for the two HIL messages of the 1 kHz lockstep.
 
 pymavlink builds a message object per packet; on the HIL link that costs ~25 us a message. This
-packs and parses ODOMETRY and HIL_ACTUATOR_CONTROLS in compiled kernels (fc/common/jit.py) that write
+packs and parses ODOMETRY and HIL_ACTUATOR_CONTROLS (thrust and torques, or motor outputs) in compiled kernels (fc/common/jit.py) that write
 and read the wire bytes directly: wire order, float32 fields, MAVLink 2 trailing-zero
 truncation, CRC-16/MCRF4XX with the message's CRC extra. The frames are byte for byte
 pymavlink's (tests/test_frames_hil.py). Anything else on the link is left to pymavlink.
@@ -137,6 +137,19 @@ def pack_controls(out, pay, f32, seq, sysid, compid, time_usec, u, armed):
     return _finish(out, pay, ACT_SIZE, seq, sysid, compid, ACT_ID, ACT_CRC)
 
 
+@kernel("int64(uint8[:], uint8[:], float32[:], int64, int64, int64, int64, float64[:], boolean)")
+def pack_motors(out, pay, f32, seq, sysid, compid, time_usec, cmd, armed):
+    """HIL_ACTUATOR_CONTROLS frame of the motor outputs cmd (0..1, the airframe's motor order,
+    as PX4 sends them) into out; the other controls 0. f32 = pay[16:80].view."""
+    _put_u64(pay, 0, time_usec)
+    _put_u64(pay, 8, 1)               # flags: HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+    n = len(cmd)
+    for i in range(16):
+        f32[i] = cmd[i] if i < n else 0.0
+    pay[80] = 128 if armed else 0     # mode: MAV_MODE_FLAG_SAFETY_ARMED
+    return _finish(out, pay, ACT_SIZE, seq, sysid, compid, ACT_ID, ACT_CRC)
+
+
 @kernel
 def _payload_k(buf, pay, msgid, size, extra):
     """Copy the zero-padded payload of a single-frame MAVLink 2 datagram with this msgid into
@@ -203,6 +216,21 @@ def unpack_controls(buf, pay, f32):
     return 1, _get_u64(pay, 0), u, (pay[80] & 128) != 0
 
 
+@kernel("Tuple((int64, int64, boolean))(" + RO + ", uint8[:], float32[:], float64[:])")
+def unpack_motors(buf, pay, f32, cmd):
+    """HIL_ACTUATOR_CONTROLS datagram -> (code, time_usec, armed), the first len(cmd) controls
+    (motor outputs) in cmd: code 0 not such a frame, 1 good, 3 a motor output non-finite or
+    outside -1..1 (the message's range: thrust in newtons is not a motor output)."""
+    if not _payload_k(buf, pay, ACT_ID, ACT_SIZE, ACT_CRC):
+        return 0, 0, False
+    for i in range(len(cmd)):
+        c = np.float64(f32[i])
+        if not (c >= -1.0 and c <= 1.0):
+            return 3, 0, False
+        cmd[i] = c
+    return 1, _get_u64(pay, 0), (pay[80] & 128) != 0
+
+
 def _scratch(size: int, off: int, nf: int):
     pay = np.zeros(size + 3, np.uint8)
     return pay, pay[off:off + 4 * nf].view(np.float32)
@@ -229,6 +257,13 @@ class Codec:
         """Paper-frame input -> HIL_ACTUATOR_CONTROLS frame (same as fc.common.hil.encode_controls)."""
         n = pack_controls(self._out, self._cp, self._cf, self.seq, self.sysid, self.compid,
                           time_usec, tuple(u), armed)
+        self.seq = (self.seq + 1) & 0xFF
+        return self._out[:n].tobytes()
+
+    def motors(self, time_usec: int, cmd, armed: bool) -> bytes:
+        """Motor outputs 0..1 -> HIL_ACTUATOR_CONTROLS frame (same as fc.common.hil.encode_motors)."""
+        n = pack_motors(self._out, self._cp, self._cf, self.seq, self.sysid, self.compid,
+                        time_usec, np.asarray(cmd, dtype=np.float64), armed)
         self.seq = (self.seq + 1) & 0xFF
         return self._out[:n].tobytes()
 
@@ -259,3 +294,18 @@ def parse_controls(buf: bytes):
     if code == 0:
         return None
     raise ValueError("HIL_ACTUATOR_CONTROLS carries non-finite values")
+
+
+def parse_motors(buf: bytes, n: int):
+    """HIL_ACTUATOR_CONTROLS datagram -> (time_usec, the first n motor outputs, armed), or None."""
+    cmd = np.zeros(n)
+    code, tu, armed = unpack_motors(np.frombuffer(buf, np.uint8), *_RX_CONTROLS, cmd)
+    if code == 1:
+        return tu, cmd, armed
+    if code == 0:
+        return None
+    raise ValueError(MOTOR_RANGE)
+
+
+MOTOR_RANGE = ("HIL_ACTUATOR_CONTROLS motor outputs non-finite or outside -1..1 (does the FC fly "
+               "this airframe? its CA_ROTOR_COUNT and CA_ROTOR* parameters)")

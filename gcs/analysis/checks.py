@@ -8,6 +8,7 @@ import numpy as np
 from fc import laws
 from fc.param_decl import SUBSYSTEMS, input_gain
 from gcs.analysis.indices import energy, hover_energy_floor
+from gcs.analysis.rotors import motor_summary
 from sitl.truthlog import load as load_truth
 
 
@@ -23,7 +24,8 @@ def sliding_reach(t, sigma, tol):
 
 
 def truth_summary(path, duration, mass, g):
-    """Energy of the applied input and the disturbance statistics from the truth log."""
+    """Energy of the applied input and the disturbance statistics from the truth log; on a
+    rotor-level vehicle how its motors were driven (gcs.analysis.rotors)."""
     d = load_truth(path, mmap=True)
     tf = d["t_flight"]
     sel = (tf >= 0) & (tf <= duration + 1e-9)
@@ -32,7 +34,9 @@ def truth_summary(path, duration, mass, g):
     t = d["t_flight"]
     F = np.stack([d["delta_x"], d["delta_y"], d["delta_z"]], axis=1)
     on = np.any(F != 0, axis=1)
+    motors = motor_summary(d, float(t[1] - t[0])) if len(t) > 1 else None
     return {"rows": int(len(d)), "energy_applied": energy(t, u),
+            **({"motors": motors} if motors else {}),
             "hover_floor": hover_energy_floor(mass, g, duration),
             "thrust_saturated_share": float(np.mean(d["u_z"] <= 0.0)) if len(d) else 0.0,
             "disturbance_rms": np.sqrt(np.mean(F[on] ** 2, axis=0)).tolist() if on.any() else [0, 0, 0],

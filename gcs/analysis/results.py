@@ -65,6 +65,7 @@ class ExperimentResult:
     gusts: dict
     wall_time: dict | None = None
     notes: list = field(default_factory=list)
+    vehicle: dict | None = None          # a rotor-level vehicle's description (None: the paper's)
 
     def to_dict(self) -> dict:
         d = {"gusts": self.gusts, "experiment": self.experiment, "title": self.title, "config": self.config,
@@ -75,6 +76,8 @@ class ExperimentResult:
              "open_constants": self.open_constants}
         if self.notes:
             d["notes"] = list(self.notes)
+        if self.vehicle:
+            d["vehicle"] = self.vehicle
         d = json_safe(d)
         if self.wall_time is not None:
             d["wall_time"] = self.wall_time
@@ -89,4 +92,4 @@ class ExperimentResult:
                    gain_certificates=d.get("gain_certificates") or {}, parameters=d.get("parameters") or {},
                    wind=d["wind"], hover_energy_floor=d["hover_energy_floor"], paper=d.get("paper") or {},
                    open_constants=d.get("open_constants") or [], gusts=d.get("gusts") or {},
-                   wall_time=d.get("wall_time"), notes=list(d.get("notes") or []))
+                   wall_time=d.get("wall_time"), notes=list(d.get("notes") or []), vehicle=d.get("vehicle"))

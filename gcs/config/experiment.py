@@ -23,6 +23,7 @@ import os
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+from fc.airframe import vehicle_params
 from fc.laws import IDS as CTRL_IDS
 from fc.param_table import ParamError, ParamStore, defaults, gains_to_params
 from gcs.config.trajectories import check_duration, check_seed, from_dict, mission_items
@@ -55,7 +56,8 @@ class Experiment:
     gains: MappingProxyType
     gains_check: MappingProxyType | None
     gains_synth: MappingProxyType | None
-    params: MappingProxyType          # every parameter the runs set (gains and the config's own)
+    params: MappingProxyType          # every parameter the runs set (gains, the config's own, and a
+                                      # rotor-level vehicle's airframe: fc/airframe.py)
     tables: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
     figures: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
     trajectory_path: str | None = None
@@ -197,6 +199,8 @@ def load(path: str) -> Experiment:
         params = {**gains_to_params(gains), **{str(k): float(v) for k, v in params.items()}}
     except (TypeError, ValueError, KeyError) as e:
         raise ConfigError(f"{path}: bad gains or params: {e}") from None
+    if sitl.rotor_level:        # the FC's airframe for the vehicle (what an airframe file is to PX4)
+        params = {**vehicle_params(sitl.vehicle.as_dict()), **params}
     store = ParamStore()
     for k, v in params.items():
         try:

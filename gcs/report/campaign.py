@@ -31,7 +31,7 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
              "", "Each run: the in-process loop of the sitl and fc kernels ("
              + (f"the rotor-level vehicle {res['vehicle']['name']} ({res['vehicle']['rotors']} rotors with "
                 "their motors' lag, from " + res['vehicle']['source'] + ") flown through the FC's control "
-                "allocation; not yet flown over MAVLink, so with no three-process counterpart"
+                "allocation; bit for bit the three-process flight, motor outputs on the HIL link"
                 if res.get("vehicle") else "bit for bit the three-process flight")
              + "), its error indices (eq. 70) streamed at 1 kHz against the reference the FC flies, "
              "the energy of eq. (71). Statistics over the seeds: mean with its 95 % confidence interval "

@@ -24,12 +24,8 @@ def open_constants(exp) -> list:
     w = s.wind
     p = exp.params
     tr = exp.trajectory
-    return [
-        ("Coriolis term C(eta, eta') of eq. (2)", "C = 0 (treated as uncertainty by the paper)"),
+    return vehicle_constants(s.vehicle, s.rotor_level) + [
         ("Ground contact", "vehicle rests at z = 0 until its thrust exceeds its weight"),
-        ("Actuator limits", f"thrust in [{s.vehicle.thrust_min:g}, {s.vehicle.thrust_max:g}] N, torques within "
-                            + ("no limit" if math.isinf(s.vehicle.torque_max) else f"+-{s.vehicle.torque_max:g} N m")
-                            + " (the simulator's; the paper sets none)"),
         ("Gust seed", f"{exp.seed}"),
         ("Trajectory", ", ".join(f"{k} = {v}" for k, v in tr.items())),
         ("Yaw reference", f"{tr.get('yaw', 0.0)} rad"),
@@ -43,6 +39,28 @@ def open_constants(exp) -> list:
         ("Telemetry rate", f"{p.get('TLM_RATE', 50.0):g} Hz of simulation time"),
         ("LMI objective (gcs synth)", "smallest gain: min kappa >= ||Y||^2 with X = P^-1 >= I"),
     ] + w.describe() + law_constants(exp.controllers, exp.full_params())
+
+
+def vehicle_constants(v, rotor_level: bool) -> list:
+    """The rows that say which vehicle flew: the paper's ideal actuators, or a rotor-level one."""
+    if not rotor_level:
+        return [("Coriolis term C(eta, eta') of eq. (2)", "C = 0 (treated as uncertainty by the paper)"),
+                ("Actuator limits", f"thrust in [{v.thrust_min:g}, {v.thrust_max:g}] N, torques within "
+                 + ("no limit" if math.isinf(v.torque_max) else f"+-{v.torque_max:g} N m")
+                 + " (the simulator's; the paper sets none)")]
+    J = v.inertia
+    return [("Vehicle", f"rotor-level: {v.name or 'rotors'}, {v.n} rotors, {v.mass:g} kg, inertia "
+             f"diag({J[0]:g}, {J[4]:g}, {J[8]:g}) kg m^2, from {v.source or 'its configuration'}"),
+            ("Motors", f"first-order lag, {v.tau_up * 1e3:g} ms up, {v.tau_down * 1e3:g} ms down; "
+             f"{v.w_idle:g}..{v.w_max:g} rad/s; thrust {v.k_t:g} w^2 N, drag torque {v.k_q:g} w^2 N m; "
+             f"hover at a command of {v.hover_command():.3f}"
+             + ("; faults: " + ", ".join(f"rotor {f.rotor} at {f.efficiency:g} from {f.at:g} s"
+                                         for f in v.faults) if v.faults else "")),
+            ("Rigid body", "Euler's equations with the full inertia (gyroscopic term included), "
+             "instead of eq. (2) with C = 0"),
+            ("Control allocation", "the laws' eta'' = tau / J to body torques of the airframe's inertia, "
+             "PX4's normal-mode desaturation (roll and pitch first, then yaw, thrust only lowered), "
+             "motor outputs 0..1 on the HIL link (fc/allocation.py)")]
 
 
 def law_constants(controllers, p) -> list:
@@ -64,6 +82,9 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
     C = summary.controllers
     lines = [f"# {summary.title or summary.experiment}", ""]
     lines += [f"Mission {summary.duration:g} s per controller, RK4 step {summary.step * 1e3:g} ms, "
+              + (f"on the rotor-level vehicle {summary.vehicle['name']} ({summary.vehicle['rotors']} rotors: "
+                 "motor outputs on the HIL link; see Constants), " if summary.vehicle else "")
+              +
               f"gust seed {summary.seed}. Each run is three processes (`sitl`, `fc`, `gcs`) over "
               "MAVLink 2 / UDP; indices are computed from the telemetry logs (`gcs analyze`), "
               "t counted from the mission start.", ""]
@@ -120,6 +141,7 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
                      f"{_fmt(k.get('max_abs_ez_in_gust_window'))} | {r.flight['wall_seconds']:.1f} | "
                      f"{r.flight['real_time_factor']:.2f} |")
     lines += ["", "\"Calm\": after the 10 s climb, outside the gust window and the 10 s after it.", ""]
+    lines += motors_section(C)
     sl = [(c, r.checks["sliding"]) for c, r in C.items() if "sliding" in r.checks]
     if sl:
         lines += ["### Sliding variables", "", "Each law's sliding variable in its own unit (the band and the "
@@ -157,6 +179,28 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
     path = os.path.join(out_dir, "report.md")
     write_atomic(path, ("\n".join(lines) + "\n").encode(), fsync=False)
     return written + [path]
+
+
+def motors_section(C) -> list:
+    """How hard each run drove its motors (a rotor-level vehicle's truth log: gcs.analysis.rotors)."""
+    runs = [(c, (r.truth_log or {}).get("motors")) for c, r in C.items()]
+    runs = [(c, m) for c, m in runs if m]
+    if not runs:
+        return []
+    lines = ["### Motors", "", "Saturated: a step with at least one motor command at 0 or 1 (the allocation "
+             "asked a motor for more than it has, or for less than idle). Chattering: the total variation "
+             "of the motor commands per second. The most saturated rotor: its share of steps at 0 and at "
+             "1 and its longest stretch at a limit.", ""]
+    lines += md.header("Controller", "steps saturated", "chattering (1/s)", "most saturated rotor",
+                       "at 0", "at 1", "longest at a limit (s)", "rotor speeds (rad/s)")
+    for c, m in runs:
+        w = max(m["per_rotor"], key=lambda r: (r["share_at_0"] + r["share_at_1"], r["longest_at_a_limit_s"]))
+        lo = min(r["speed_min"] for r in m["per_rotor"])
+        hi = max(r["speed_max"] for r in m["per_rotor"])
+        lines.append(md.row(c, f"{m['saturated_fraction']:.3f}", _fmt(m["command_variation_per_s"]),
+                            w["rotor"], f"{w['share_at_0']:.3f}", f"{w['share_at_1']:.3f}",
+                            _fmt(w["longest_at_a_limit_s"]), f"{lo:.0f} .. {hi:.0f}"))
+    return lines + [""]
 
 
 def ismc_switching_amplitudes(summary) -> dict:

@@ -20,6 +20,7 @@ import numpy as np
 from fc import laws
 from fc.param_decl import input_gain
 from gcs.report.style import sty
+from sitl.truthlog import rotor_count
 
 INPUTS = (("u_z", "$u_z$ (N)"), ("tau_phi", "$\\tau_\\phi$ (N m)"), ("tau_theta", "$\\tau_\\theta$ (N m)"),
           ("tau_psi", "$\\tau_\\psi$ (N m)"))
@@ -223,6 +224,14 @@ def make_all(exp, summary, out_dir, data: FigureData, plotted: dict | None = Non
     _fast_figure(plt, save, "control_inputs.png", INPUTS,
                  {c: (d["t_flight"], {k: d[k] for k, _ in INPUTS}) for c, d in truths.items() if d is not None},
                  T, win, z0, "Control inputs applied (truth log, 1 kHz)", P.setdefault("control_inputs", {}))
+    n_rot = max((rotor_count(d) for d in truths.values() if d is not None), default=0)
+    for name, col, label, what in (("motor_commands.png", "cmd", "motor {} (0..1)", "Motor commands as applied"),
+                                   ("rotor_speeds.png", "w", "rotor {} (rad/s)", "Rotor speeds")):
+        rows = [(f"{col}_{i}", label.format(i)) for i in range(1, n_rot + 1)]      # rotor-level only
+        if rows:
+            _fast_figure(plt, save, name, rows, {c: (d["t_flight"], {k: d[k] for k, _ in rows})
+                                                 for c, d in truths.items() if d is not None},
+                         T, win, z0, f"{what} (truth log, 1 kHz)", P.setdefault(name[:-4], {}))
     sliding(plt, save, exp, data, T, win, z0, P.setdefault("sliding_variables", {}))
     # the laws' auxiliary outputs (the ASMC's adaptive gains): smooth, telemetry samples suffice
     for c in [c for c in logs if any(L.AUX for L in _laws(c)) and "ctrl" in logs[c]]:

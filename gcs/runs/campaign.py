@@ -266,9 +266,6 @@ def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, d
     exp, s = load(config_path, seeds, controllers, duration, wind_window)
     s = dataclasses.replace(s, points=tuple(grid_points(s.grid)))
     mavlink = s.mavlink_sample if mavlink is None else int(mavlink)
-    if mavlink and exp.sitl.rotor_level:
-        raise ConfigError(f"--mavlink {mavlink}: vehicle {exp.sitl.vehicle.name or 'rotors'} is rotor-level "
-                          "and cannot be re-flown over MAVLink yet (the HIL link carries thrust and torques)")
     if keep_truth is not None:
         s = dataclasses.replace(s, keep_truth=bool(keep_truth))
     exp, _, _ = certificates(exp, False, lambda m: None)
@@ -321,7 +318,7 @@ def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, d
            "simulated_seconds_per_wall_second": sim / wall if wall > 0 else math.inf,
            "run_seconds_sum": sum(r["run_seconds"] for r in flown),
            "worker_rss_mb_max": max((r["worker_rss_mb"] for r in flown), default=None)}
-    if exp.sitl.rotor_level:        # said in the report: these runs have no MAVLink counterpart yet
+    if exp.sitl.rotor_level:        # said in the report: which vehicle flew
         res["vehicle"] = {"name": exp.sitl.vehicle.name or "rotors", "rotors": exp.sitl.vehicle.n,
                           "source": exp.sitl.vehicle.source}
     out = {"campaign": s.name, "config": s.config, "experiment": s.experiment,

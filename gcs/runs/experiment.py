@@ -63,7 +63,8 @@ def results_of(exp, runs: dict, certs: dict, duration: float, seed: int, out_dir
         step=exp.sitl.step, controllers=runs, gain_certificates=json_safe(certs), parameters=dict(exp.params),
         wind=exp.sitl.wind.as_dict(), hover_energy_floor=hover_energy_floor(veh.mass, veh.g, duration),
         paper={"tables": {k: v for k, v in PAPER.items()}, "energy": PAPER_ENERGY},
-        open_constants=json_safe(report.open_constants(exp)), gusts={"seconds_in_mission": gust_s, "note": gust_note})
+        open_constants=json_safe(report.open_constants(exp)), gusts={"seconds_in_mission": gust_s, "note": gust_note},
+        vehicle=dict(veh.as_dict(), rotors=veh.n, rotor_positions=veh.as_dict()["rotors"]) if exp.sitl.rotor_level else None)
     return summary, FigureData(logs, truths, sliding)
 
 
@@ -106,10 +107,6 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
         except SigningError as e:
             raise ConfigError(str(e)) from None
     exp = exp.with_wind_window(wind_window)
-    if exp.sitl.rotor_level:
-        raise ConfigError(f"{exp.sitl_path}: vehicle {exp.sitl.vehicle.name or 'rotors'} is rotor-level: "
-                          "its motor commands do not travel on the HIL link yet (it carries thrust and "
-                          "torques); fly it in process: gcs campaign")
     try:
         duration = check_duration(duration if duration is not None else exp.duration, exp.sample_dt,
                                   "--duration" if duration is not None else "duration")

@@ -32,9 +32,9 @@ from fc.trajectory import traj_eval
 from gcs.analysis.indices import INDEX_NAMES, INDICES, P_EXP, Q_EXP, indices, wrap
 from gcs.config.trajectories import Circle, mission_items
 from sitl.config import load as load_sitl
-from fc import allocation
+from fc import airframe, allocation
 from sitl.simulator import NOISE_BLOCK, Simulator, sim_apply, sim_apply_rotors
-from sitl.truthlog import DTYPE, FIELDS, ROW_S, ROW_TF
+from sitl.truthlog import ROW_S, ROW_TF, dtype, fields
 
 N_REF = 16          # per step: reference x, y, z, the attitude command phi_c, theta_c, r_psi, the
                     # sliding variables of z, phi, theta, psi (NaN for laws without one), and the
@@ -127,13 +127,13 @@ def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows,
 
 
 @kernel
-def run_kernel_rotors(k0, n, h_us, P, X, I, noise, R, W, A, jq, energy, G, M, TX, TC, off, TY, rows, refs,
-                      keep, S, PE, QE, f, work, cmd, stats):
-    """run_kernel for a rotor-level vehicle: each step the law's (u_z, tau) becomes the Euler-angle
-    accelerations tau / J of the FC's model (jq), the body torques of the airframe's inertia, and
-    normalised motor commands (fc/allocation.py, A), float32 as HIL_ACTUATOR_CONTROLS carries
-    them, into sim_apply_rotors. stats gathers the steps with a clipped rotor, the commands'
-    total variation and the steps."""
+def run_kernel_rotors(k0, n, h_us, P, X, I, noise, R, W, A, energy, G, M, TX, TC, off, TY, rows, refs,
+                      keep, S, PE, QE, scratch, cmd, prev, stats):
+    """run_kernel for a rotor-level vehicle: each step the law's (u_z, tau) goes through the FC's
+    mixer (fc/allocation.py: mix, A from the FC's airframe parameters) to normalised motor
+    commands, float32 as HIL_ACTUATOR_CONTROLS carries them, into sim_apply_rotors. stats
+    gathers the steps with a motor command at 0 or 1 (saturated), the commands' total
+    variation and the steps (gcs.analysis.rotors computes the same from a truth log)."""
     h = h_us * 1e-6
     nr = len(cmd)
     for j in range(n):
@@ -146,16 +146,19 @@ def run_kernel_rotors(k0, n, h_us, P, X, I, noise, R, W, A, jq, energy, G, M, TX
         ref = traj_eval(TX, TC, off, TY, tu * 1e-6)
         o = control_step(G, M, sr, ref, h)
         energy = energy_step(energy, o, h)
-        tau = allocation.body_torque((sr[6], sr[7], sr[8], sr[9], sr[10], sr[11]),
-                                     (o[1] / jq[0], o[2] / jq[1], o[3] / jq[2]), A)
+        allocation.mix(A, (sr[6], sr[7], sr[8], sr[9], sr[10], sr[11]), (o[0], o[1], o[2], o[3]),
+                       scratch, cmd)
+        sat = False
         for i in range(nr):
-            work[nr + i] = cmd[i]
-        if allocation.allocate(A, (o[0], tau[0], tau[1], tau[2]), f, work, cmd) != 0:
-            stats[0] += 1.0
-        for i in range(nr):
-            cmd[i] = hil._f32(cmd[i])
+            c = hil._f32(cmd[i])
+            cmd[i] = c
+            if c <= 0.0 or c >= 1.0:
+                sat = True
             if k > 0:
-                stats[1] += abs(cmd[i] - work[nr + i])
+                stats[1] += abs(c - prev[i])
+            prev[i] = c
+        if sat:
+            stats[0] += 1.0
         stats[2] += 1.0
         row = rows[j] if keep else rows[0]
         sim_apply_rotors(P, X, I, noise, R, W, cmd, True, row)
@@ -168,8 +171,8 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
     """Fly the timed-trajectory mission `items` for `duration` s; returns truth rows and energy."""
     store = ParamStore()
     rotor_level = getattr(sitl_cfg, "rotor_level", False)
-    if rotor_level:       # the FC told its vehicle's mass and gravity (the pre-control's M and g)
-        params = {"VEH_MASS": sitl_cfg.vehicle.mass, "VEH_GRAV": sitl_cfg.vehicle.g, **params}
+    if rotor_level:       # the FC's airframe parameters for its vehicle (as gcs experiment sets them)
+        params = {**airframe.vehicle_params(sitl_cfg.vehicle.as_dict()), **params}
     for k, v in params.items():
         store.set(k, v)
     ctrl = FlightController(store.gains())
@@ -177,15 +180,21 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
     n = int(round(duration / sitl_cfg.step)) + 1
     sim = Simulator(sitl_cfg, seed=seed)
     h_us = sim.h_us
-    rows = np.zeros((n if keep_truth else 1, len(FIELDS)))
+    rows = np.zeros((n if keep_truth else 1, len(fields(sim.n_rotors))))
     refs = np.zeros((n if keep_truth else 1, N_REF))
     energy = 0.0
     S = np.zeros(SCORE_LEN)
-    if rotor_level:       # the FC's allocation knows its airframe (as PX4's CA_* parameters)
-        v = sitl_cfg.vehicle
-        A = allocation.allocation_params(v.effectiveness(), v.k_t, v.w_idle, v.w_max, v.inertia_matrix())
-        jq = (store.get("VEH_J_PHI"), store.get("VEH_J_THE"), store.get("VEH_J_PSI"))
-        f, work, cmd, stats = np.zeros(v.n), np.zeros(2 * v.n), np.zeros(v.n), np.zeros(3)
+    if store.get("CA_ROTOR_COUNT") != sim.n_rotors:
+        raise ValueError(f"the FC's airframe has CA_ROTOR_COUNT {store.get('CA_ROTOR_COUNT')}, the "
+                         f"simulator's vehicle {sim.n_rotors} rotors" + (" (0: the paper's vehicle)"
+                                                                          if not sim.n_rotors else ""))
+    if rotor_level:       # the FC's mixer, from its airframe parameters (fc/airframe.py)
+        why = airframe.problems(store.gains())
+        if why:
+            raise ValueError(f"the FC would refuse to arm: airframe: {why}")
+        A = airframe.allocation_array(store.gains())
+        nr = sim.n_rotors
+        scratch, cmd, prev, stats = np.zeros(3 * allocation.MAX_ROTORS), np.zeros(nr), np.zeros(nr), np.zeros(3)
     t0 = time.perf_counter()
     # in blocks of NOISE_BLOCK steps, each with the block of unit draws the simulator takes:
     # the same sequence, and memory that does not grow with the mission
@@ -194,9 +203,9 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
         sim.refill()
         rw, rf = (rows[k0:k0 + m], refs[k0:k0 + m]) if keep_truth else (rows, refs)
         if rotor_level:
-            energy = run_kernel_rotors(k0, m, h_us, sim.P, sim.X, sim.I, sim.noise, sim.R, sim.W, A, jq,
+            energy = run_kernel_rotors(k0, m, h_us, sim.P, sim.X, sim.I, sim.noise, sim.R, sim.W, A,
                                        energy, ctrl.G, ctrl.M, traj.X, traj.C, traj.off, traj.Y, rw, rf,
-                                       keep_truth, S, P_EXP, Q_EXP, f, work, cmd, stats)
+                                       keep_truth, S, P_EXP, Q_EXP, scratch, cmd, prev, stats)
         else:
             energy = run_kernel(k0, m, h_us, sim.P, sim.X, sim.I, sim.noise, energy, ctrl.G, ctrl.M,
                                 traj.X, traj.C, traj.off, traj.Y, rw, rf, keep_truth, S, P_EXP, Q_EXP)
@@ -210,7 +219,7 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
                          "command_variation_per_s": stats[1] / (n * h_us * 1e-6),
                          "final_speeds": [float(x) for x in sim.W]}
     if keep_truth:
-        res["truth"] = rows.view(DTYPE).ravel()
+        res["truth"] = rows.view(dtype(sim.n_rotors)).ravel()
         res["reference"] = refs
     return res
 

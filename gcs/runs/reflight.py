@@ -48,6 +48,7 @@ def reflown(exp, s, jobs, rows, n, out_dir, log=print) -> list:
         m = min(len(truth), len(ip["truth"]))
         cols = ("px", "py", "pz", "vx", "vy", "vz", "phi", "theta", "psi", "u_z", "tau_phi", "tau_theta",
                 "tau_psi", "delta_x", "delta_y", "delta_z")
+        cols += tuple(f for f in ip["truth"].dtype.names if f.startswith(("cmd_", "w_")))   # rotor-level
         same = m > 1 and all(np.array_equal(truth[k][:m], ip["truth"][k][:m]) for k in cols)
         sc = score({"truth": truth[:m], "reference": ip["reference"][:m], "energy": ip["energy"]}, s.duration)
         row = rows[job["id"]]
