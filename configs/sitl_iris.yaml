@@ -1,6 +1,6 @@
 # The paper's Section 4 scenario flown by a vehicle that could exist: the Iris quadrotor, its
-# rotors with their motor dynamics (configs/vehicles/iris.yaml), in the paper's gusts. For now
-# in process only (gcs campaign): the HIL link carries thrust and torques.
+# rotors with their motor dynamics (configs/vehicles/iris.yaml), in the paper's gusts: the FC
+# sends motor outputs (its airframe parameters, fc/airframe.py, set by gcs from this vehicle).
 # Every number the paper leaves open is here, with the value used.
 step: 0.001            # s, RK4 step h (paper: 1 ms)
 seed: 1                # gust realisation (the paper's seed is unknown)

@@ -1,5 +1,5 @@
 # Section 4.1's experiment (PD, DSMC, ISMC on the circle of eq. 69, Dryden gusts) on the Iris:
-# rotors with motor dynamics instead of the paper's ideal actuators (gcs campaign only, for now).
+# rotors with motor dynamics instead of the paper's ideal actuators (motor outputs on the HIL link).
 name: iris_circle
 title: "Section 4.1 on a rotor-level vehicle (the Iris)"
 duration: 500.0                 # s of mission (paper: 500 s)

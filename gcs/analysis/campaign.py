@@ -17,10 +17,11 @@ def analyse(rows: list, c, claims_ok: bool) -> dict:
     by = {}
     for r in rows:
         by.setdefault(r["point"], {}).setdefault(r["controller"], {})[r["seed"]] = r
-    # and, for a rotor-level vehicle, how hard its motors were driven (in every row, or not at all)
-    metrics = METRICS + tuple(m for m in ROTOR_METRICS if rows and all(m in r for r in rows))
     out = {"points": {}, "comparisons": [], "claims": []}
     for pt, ctrls in by.items():
+        # and, on a rotor-level vehicle, how hard its motors were driven (in every row of the point)
+        rs_ = [r for rs in ctrls.values() for r in rs.values()]
+        metrics = METRICS + tuple(m for m in ROTOR_METRICS if all(m in r for r in rs_))
         out["points"][pt] = {k: {m: stats.summary([rs[sd][m] for sd in sorted(rs)]) for m in metrics}
                              for k, rs in ctrls.items()}
         names = list(ctrls)

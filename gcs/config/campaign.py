@@ -7,6 +7,7 @@
     grid:                                           # optional; the cross product is flown
       params: {REF_BW: [10, 20]}                    # any declared FC parameter
       synth: {alpha: [0.5, 0.89], eps: [0.05]}      # gcs synth points: their gains for z and angles
+      vehicle: [paper, iris]                        # the paper's ideal vehicle, presets of configs/vehicles/
     keep_truth: false                               # 1 kHz truth logs in DIR/truth/ (large)
 
 read into one frozen `Campaign` (an experiment config is accepted too: its controllers, seeds
@@ -14,14 +15,18 @@ from --seeds). The grid's points are made by gcs.runs.campaign (a synth point ne
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 from types import MappingProxyType
 
+from fc.airframe import vehicle_params
 from fc.param_table import BY_NAME, ParamError, ParamStore
 from gcs.config.experiment import Experiment, load as load_experiment, load_yaml
 from gcs.config.trajectories import SEED_MAX, check_duration, check_seed
 from gcs.errors import ConfigError
+from sitl.config import load as load_sitl, vehicle_from_dict
+from sitl.rotor_vehicle import RotorVehicle
 
 MAX_SEEDS = 100_000         # seeds in one campaign (32 settle the paper's claims)
 
@@ -81,9 +86,15 @@ def check_grid(grid) -> MappingProxyType:
     """The grid's form and its parameters' values (a synth point is checked when it is made)."""
     if not isinstance(grid, dict):
         raise ConfigError("grid: a mapping of params and / or synth")
-    bad = set(grid) - {"params", "synth"}
+    bad = set(grid) - {"params", "synth", "vehicle"}
     if bad:
-        raise ConfigError(f"grid: unknown key(s) {sorted(bad)} (known: params, synth)")
+        raise ConfigError(f"grid: unknown key(s) {sorted(bad)} (known: params, synth, vehicle)")
+    vs = grid.get("vehicle", [])
+    for i, v in enumerate(vs if isinstance(vs, list) else [vs]):
+        try:
+            point_vehicle(v)
+        except ValueError as e:
+            raise ConfigError(f"grid.vehicle[{i + 1}]: {e}") from None
     for name, vals in (grid.get("params") or {}).items():
         if name not in BY_NAME:
             raise ConfigError(f"grid.params: {name} is not an FC parameter")
@@ -93,6 +104,35 @@ def check_grid(grid) -> MappingProxyType:
             except (ParamError, TypeError, ValueError) as e:
                 raise ConfigError(f"grid.params.{name}: {e}") from None
     return MappingProxyType(dict(grid))
+
+
+def point_vehicle(spec):
+    """A grid point's vehicle: "paper" (Table 1's, the built-in simulator's), a preset's name
+    of configs/vehicles/, or a `vehicle:` mapping as a simulator config has it (ValueError)."""
+    if spec == "paper":
+        return load_sitl(None).vehicle
+    if isinstance(spec, str):
+        spec = {"preset": spec}
+    if not isinstance(spec, dict):
+        raise ValueError(f"'paper', a preset's name or a vehicle mapping, got {spec!r}")
+    return vehicle_from_dict(spec)
+
+
+def vehicle_name(spec) -> str:
+    """A grid point's name for its vehicle."""
+    if isinstance(spec, str):
+        return spec
+    return spec.get("preset", spec.get("name", "rotors")) + ("*" if set(spec) - {"preset"} else "")
+
+
+def with_vehicle(sitl_cfg, params: dict, spec):
+    """(the simulator config, the FC parameters) of a run on the grid point's vehicle: the
+    experiment's own airframe parameters replaced by the point's (fc/airframe.py)."""
+    v = point_vehicle(spec)
+    old = vehicle_params(sitl_cfg.vehicle.as_dict()) if sitl_cfg.rotor_level else {}
+    p = {k: x for k, x in params.items() if k not in old}
+    new = vehicle_params(v.as_dict()) if isinstance(v, RotorVehicle) else {}
+    return dataclasses.replace(sitl_cfg, vehicle=v), {**p, **new}
 
 
 def load(config_path: str, seeds=None, controllers=None, duration=None, wind_window=None):
@@ -133,4 +173,5 @@ def load(config_path: str, seeds=None, controllers=None, duration=None, wind_win
     return e, c
 
 
-__all__ = ["Campaign", "Experiment", "MAX_SEEDS", "check_grid", "load", "parse_seeds"]
+__all__ = ["Campaign", "Experiment", "MAX_SEEDS", "check_grid", "load", "parse_seeds", "point_vehicle",
+           "vehicle_name", "with_vehicle"]

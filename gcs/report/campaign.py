@@ -20,6 +20,34 @@ def _f(v):
     return f"{v:.3e}" if a and (a >= 1e5 or a < 1e-3) else f"{v:.4g}"
 
 
+def verdicts_across_points(an) -> list:
+    """Claim by claim, its verdict at each grid point with the claimed best's mean [95 % CI] and
+    the others' (a vehicle axis: how each verdict moves from the ideal vehicle to a realistic one)."""
+    pts = list(an["points"])
+    if len(pts) < 2 or not an["claims"]:
+        return []
+    by = {}
+    for cl in an["claims"]:
+        by.setdefault((cl["text"], cl["metric"]), {})[cl["point"]] = cl
+    lines = ["## How each verdict moves across the grid", "",
+             "Each claim at each point: its verdict, then the claimed best's mean [95 % CI] over the "
+             "seeds and the others'.", ""]
+    lines += md.header("Claim (metric)", *pts)
+    for (text, metric), at in by.items():
+        cells = []
+        for pt in pts:
+            cl = at.get(pt)
+            if cl is None:
+                cells.append("not flown")
+                continue
+            o = cl["ours"]
+            order = [cl["best"]] + [c for c in o if c != cl["best"]]
+            cells.append(f"**{cl['verdict']}**: " + "; ".join(
+                f"{c} {_f(o[c]['mean'])} [{_f(o[c]['ci95'][0])}, {_f(o[c]['ci95'][1])}]" for c in order if c in o))
+        lines.append(md.row(f"{text} ({metric}, {metric_unit(metric)})", *cells))
+    return lines + [""]
+
+
 def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -> list:
     """campaign.md and campaign_boxplots.png into out_dir; s: the campaign (gcs.config.campaign.Campaign)."""
     lines = [f"# Campaign: {s.name}", "",
@@ -29,7 +57,10 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
              f"{res['simulated_seconds_per_wall_second']:.0f} simulated s per wall s"
              + (f" ({res['reused']} runs reused from an earlier run of this campaign)" if res.get("reused") else "") + ".",
              "", "Each run: the in-process loop of the sitl and fc kernels ("
-             + (f"the rotor-level vehicle {res['vehicle']['name']} ({res['vehicle']['rotors']} rotors with "
+             + (f"at each grid point the vehicle it names ({', '.join(res['vehicles'])}; a rotor-level one "
+                "flown through the FC's control allocation, motor outputs on the HIL link), bit for bit the "
+                "three-process flight" if res.get("vehicles") else
+                f"the rotor-level vehicle {res['vehicle']['name']} ({res['vehicle']['rotors']} rotors with "
                 "their motors' lag, from " + res['vehicle']['source'] + ") flown through the FC's control "
                 "allocation; bit for bit the three-process flight, motor outputs on the HIL link"
                 if res.get("vehicle") else "bit for bit the three-process flight")
@@ -68,6 +99,7 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
             lines.append(md.row(f"{cl['text']} ({cl['metric']}, {metric_unit(cl['metric'])}){pt}", cl["source"],
                                 paper, ours, vs, f"**{cl['verdict']}**"))
         lines.append("")
+    lines += verdicts_across_points(an)
     if checks:
         lines += ["## The same runs over MAVLink", "",
                   "A sample re-flown through three processes (`sitl` + `fc` over MAVLink, as `gcs experiment`): "

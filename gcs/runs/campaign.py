@@ -35,7 +35,7 @@ import numpy as np
 from fc.laws import IDS
 from gcs.analysis.campaign import analyse
 from gcs.analysis.indices import GROUPS, INDEX_NAMES, METRICS  # noqa: F401 (METRICS re-exported)
-from gcs.config.campaign import Campaign, load, parse_seeds  # noqa: F401 (re-exported)
+from gcs.config.campaign import Campaign, load, parse_seeds, vehicle_name, with_vehicle  # noqa: F401 (re-exported)
 from gcs.config.experiment import make_out_dir
 from gcs.design.lmi import LmiError, synthesize
 from gcs.errors import ConfigError
@@ -57,6 +57,9 @@ def grid_points(grid) -> list:
     for name, vals in (grid.get("params") or {}).items():
         vals = vals if isinstance(vals, list) else [vals]
         axes.append([(f"{name}={v:g}", {name: float(v)}) for v in vals])
+    vs = grid.get("vehicle")
+    if vs is not None:      # the vehicle of the point's runs (with its airframe parameters)
+        axes.append([(f"vehicle={vehicle_name(v)}", {"vehicle": v}) for v in (vs if isinstance(vs, list) else [vs])])
     sy = grid.get("synth")
     if sy:
         try:
@@ -93,7 +96,10 @@ def run_id(s, controller, seed, point_overrides, base_params, window) -> str:
     """The hash of everything that determines a run's numbers."""
     key = {"experiment": s.experiment, "controller": controller, "seed": int(seed),
            "duration": s.duration, "window": list(window) if window else None,
-           "params": {k: float(v) for k, v in sorted({**base_params, **point_overrides}.items())}}
+           "params": {k: float(v) for k, v in sorted({**base_params, **point_overrides}.items())
+                      if k != "vehicle"}}
+    if "vehicle" in point_overrides:
+        key["vehicle"] = point_overrides["vehicle"]
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -112,11 +118,14 @@ def jobs_of(exp, s) -> list:
 
 def fly(shared: dict, job: dict) -> dict:
     """One run, scored as it flies; returns its row (plain values)."""
-    p = dict(shared["params"], **job["overrides"], CTRL_TYPE=IDS[job["controller"]])
+    ov = dict(job["overrides"])
+    cfg, params = shared["sitl_cfg"], shared["params"]
+    if "vehicle" in ov:
+        cfg, params = with_vehicle(cfg, params, ov.pop("vehicle"))
+    p = dict(params, **ov, CTRL_TYPE=IDS[job["controller"]])
     t0 = time.perf_counter()
     keep = bool(shared.get("truth_dir"))
-    r = simulate(shared["sitl_cfg"], p, shared["items"], shared["duration"], seed=job["seed"],
-                 keep_truth=keep)
+    r = simulate(cfg, p, shared["items"], shared["duration"], seed=job["seed"], keep_truth=keep)
     row = {"id": job["id"], "point": job["point"], "controller": job["controller"], "seed": job["seed"]}
     sc = r["scores"]
     for g in GROUPS:
@@ -318,7 +327,10 @@ def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, d
            "simulated_seconds_per_wall_second": sim / wall if wall > 0 else math.inf,
            "run_seconds_sum": sum(r["run_seconds"] for r in flown),
            "worker_rss_mb_max": max((r["worker_rss_mb"] for r in flown), default=None)}
-    if exp.sitl.rotor_level:        # said in the report: which vehicle flew
+    if s.grid.get("vehicle") is not None:      # said in the report: which vehicle flew
+        vs = s.grid["vehicle"]
+        res["vehicles"] = [vehicle_name(v) for v in (vs if isinstance(vs, list) else [vs])]
+    elif exp.sitl.rotor_level:
         res["vehicle"] = {"name": exp.sitl.vehicle.name or "rotors", "rotors": exp.sitl.vehicle.n,
                           "source": exp.sitl.vehicle.source}
     out = {"campaign": s.name, "config": s.config, "experiment": s.experiment,

@@ -2,13 +2,19 @@
 `gcs experiment`), compared with the in-process runs (`gcs campaign --mavlink N`)."""
 from __future__ import annotations
 
+import dataclasses
 import os
+from types import MappingProxyType
 
 import numpy as np
+import yaml
 
+from fc.common.files import configs_dir, write_atomic
 from gcs.analysis.indices import GROUPS, INDEX_NAMES
+from gcs.config.campaign import with_vehicle
 from gcs.runs.flight import fly_one
 from gcs.runs.inprocess import score, simulate
+from sitl.config import load_yaml_mapping
 from sitl.truthlog import load as load_truth
 
 
@@ -28,6 +34,22 @@ def sample(jobs, n: int) -> list:
     return out
 
 
+def point_experiment(exp, overrides: dict, d: str):
+    """The experiment of a grid point: its parameter overrides, and its vehicle (a simulator
+    config written into d with the point's `vehicle:`, the airframe parameters replaced)."""
+    ov = dict(overrides)
+    spec = ov.pop("vehicle", None)
+    if spec is None:
+        return exp.with_params(**ov)
+    cfg, params = with_vehicle(exp.sitl, dict(exp.params), spec)
+    raw = load_yaml_mapping(exp.sitl_path, "file", ValueError)
+    raw["vehicle"] = (load_yaml_mapping(os.path.join(configs_dir(), "sitl.yaml"), "file", ValueError)["vehicle"]
+                      if spec == "paper" else {"preset": spec} if isinstance(spec, str) else spec)
+    path = os.path.join(d, "sitl.yaml")
+    write_atomic(path, yaml.safe_dump(raw, sort_keys=False).encode())
+    return dataclasses.replace(exp, sitl=cfg, sitl_path=path, params=MappingProxyType({**params, **ov}))
+
+
 def reflown(exp, s, jobs, rows, n, out_dir, log=print) -> list:
     """Fly a sample of the campaign's runs through three processes (sitl + fc over MAVLink, as
     `gcs experiment`) and compare: the 1 kHz truth log with the in-process run's (bit for bit), the
@@ -37,14 +59,14 @@ def reflown(exp, s, jobs, rows, n, out_dir, log=print) -> list:
     for job in sample(jobs, n):
         d = os.path.join(out_dir, "mavlink", job["id"])
         os.makedirs(d, exist_ok=True)
-        c = exp.with_params(**job["overrides"])
+        c = point_experiment(exp, job["overrides"], d)
         log(f"gcs campaign: re-flying {job['controller']} seed {job['seed']} [{job['point']}] over MAVLink "
             f"(three processes) into {d}")
         r3 = fly_one(c, job["controller"], d, s.duration, job["seed"], log=lambda m: None, items=items)
         r3 = r3.to_dict()
         truth = load_truth(os.path.join(d, f"{job['controller']}.truth.npy"))
         truth = truth[(truth["t_flight"] >= 0) & (truth["t_flight"] <= s.duration + 1e-9)]
-        ip = simulate(exp.sitl, c.params_for(job["controller"]), items, s.duration, seed=job["seed"])
+        ip = simulate(c.sitl, c.params_for(job["controller"]), items, s.duration, seed=job["seed"])
         m = min(len(truth), len(ip["truth"]))
         cols = ("px", "py", "pz", "vx", "vy", "vz", "phi", "theta", "psi", "u_z", "tau_phi", "tau_theta",
                 "tau_psi", "delta_x", "delta_y", "delta_z")

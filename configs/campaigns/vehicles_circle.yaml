@@ -1,0 +1,10 @@
+# Section 4.1's claims on the paper's ideal vehicle and on a vehicle that could exist: the
+# same PD, DSMC and ISMC on the circle, 32 seeds, 500 s each, flown on both (a grid axis);
+# campaign.md's "How each verdict moves across the grid" gives each claim on each. The Iris is
+# PX4's Gazebo model (configs/vehicles/iris.yaml): rotors with motor lag, flown through the FC's
+# control allocation. `gcs campaign configs/campaigns/vehicles_circle.yaml --out results/vehicles_circle`.
+experiment: ../experiments/paper_circle.yaml
+seeds: 1-32
+duration: 500
+grid:
+  vehicle: [paper, iris]

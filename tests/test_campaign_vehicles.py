@@ -1,0 +1,59 @@
+"""A campaign's grid may name vehicles (gcs.config.campaign: grid.vehicle): each point's runs fly
+its vehicle with its airframe parameters, and campaign.md says claim by claim how each verdict
+moves from one vehicle to the other."""
+import json
+import os
+
+import pytest
+from cli_inprocess import call
+
+from markdown_check import table_problems
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_a_vehicle_point_swaps_the_vehicle_and_its_airframe_parameters():
+    from gcs.config.campaign import with_vehicle
+    from gcs.config.experiment import load
+    paper = load(os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"))
+    iris = load(os.path.join(ROOT, "configs", "experiments", "iris_circle.yaml"))
+    cfg, p = with_vehicle(paper.sitl, dict(paper.params), "iris")
+    assert cfg.rotor_level and p["CA_ROTOR_COUNT"] == 4 and p["VEH_MASS"] == 1.545
+    assert p == dict(iris.params)
+    cfg, p = with_vehicle(iris.sitl, dict(iris.params), "paper")
+    assert not cfg.rotor_level and p == dict(paper.params) and cfg.vehicle == paper.sitl.vehicle
+    cfg, p = with_vehicle(paper.sitl, dict(paper.params), {"preset": "iris", "time_constant_up": 0.05})
+    assert cfg.vehicle.tau_up == 0.05
+
+
+@pytest.mark.parametrize("grid, says", [
+    ({"vehicle": ["nope"]}, "grid.vehicle[1]: vehicle.preset: no vehicle 'nope'"),
+    ({"vehicle": [{"preset": "iris", "mass": 9.0}]}, "not above the weight"),
+    ({"vehicle": [3]}, "'paper', a preset's name or a vehicle mapping")])
+def test_a_bad_vehicle_point_is_refused_before_anything_flies(tmp_path, grid, says):
+    import yaml
+    c = tmp_path / "c.yaml"
+    c.write_text(yaml.safe_dump({"experiment": os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"),
+                                 "seeds": "1-2", "grid": grid}))
+    p = call("gcs", "campaign", str(c), "--out", str(tmp_path / "out"))
+    assert p.returncode == 2 and says in p.stderr, p.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_campaign_over_two_vehicles_says_how_each_verdict_moves(tmp_path):
+    out = tmp_path / "v"
+    p = call("gcs", "campaign", os.path.join(ROOT, "configs", "campaigns", "vehicles_circle.yaml"),
+             "--seeds", "1-3", "--duration", "6", "--wind-window", "2", "5", "--serial", "--out", str(out),
+             timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    an = json.loads((out / "campaign.json").read_text())
+    assert set(an["summary"]) == {"vehicle=paper", "vehicle=iris"} and an["vehicles"] == ["paper", "iris"]
+    assert "rotor_saturated_fraction" in an["summary"]["vehicle=iris"]["ISMC"]
+    assert "rotor_saturated_fraction" not in an["summary"]["vehicle=paper"]["ISMC"]
+    rows = {r["id"]: r for r in an["runs"]}
+    assert len(rows) == 18          # each point's runs are its own (the vehicle is in the run's name)
+    text = (out / "campaign.md").read_text()
+    assert not table_problems(text), table_problems(text)
+    sec = text[text.index("## How each verdict moves across the grid"):]
+    assert "| Claim (metric) | vehicle=paper | vehicle=iris |" in sec
+    assert sec.count("the DSMC uses the least energy (energy") == 1
