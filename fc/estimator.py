@@ -1,6 +1,7 @@
-"""The FC's state estimate from its sensors (HIL_SENSOR, HIL_GPS): what the laws will fly on when
-the vehicle has sensors instead of the simulator's true state. Pure (numpy); PX4's frames
-(NED world, FRD body).
+"""The FC's state estimate from its sensors (HIL_SENSOR, HIL_GPS): what the laws fly on when the
+vehicle has sensors instead of the simulator's true state. Kernels on flat arrays (so that the
+FC's lockstep step and the in-process runner call the same compiled code); PX4's frames (NED
+world, FRD body). `Estimator` wraps them for Python callers and the tests.
 
 Attitude: a complementary filter on the rotation group (Mahony's explicit filter): the gyro
 integrated, corrected towards the accelerometer's gravity direction (trusted only while the
@@ -11,228 +12,387 @@ correction's integral:
 
 Position and velocity: per NED axis a constant-acceleration-input Kalman filter, driven by the
 accelerometer rotated to NED (gravity removed), corrected by GPS position and velocity and by the
-barometer's height (with its offset). The GPS fix describes the vehicle `latency` seconds ago:
-the filter keeps its recent predictions and compares the fix with the prediction of the fix's
-time (delay compensation: the correction found there is applied now, exact for this linear
-filter's mean, as PX4's EKF2 fuses on a delayed horizon).
+barometer's height (with its offset). A GPS fix describes the vehicle some time ago (its
+latency): the filter keeps its recent predictions (HISTORY s, a ring) and compares the fix with
+the prediction of the fix's time (delay compensation: the correction found there is applied now
+and to the kept predictions, exact for this linear filter's mean, as PX4's EKF2 fuses on a
+delayed horizon).
 
 Innovation checks: a measurement whose innovation exceeds GATE standard deviations of its
 innovation's covariance is rejected and counted; a sensor whose last REJECT_LIMIT measurements
-were all rejected, or that has been silent for TIMEOUT, is unhealthy (`health()`).
+were all rejected, or that has been silent for its timeout, is unhealthy (`health`). The test
+ratios (innovation^2 / (gate^2 S)) of the last fusion of each kind are kept for
+ESTIMATOR_STATUS.
 """
 from __future__ import annotations
 
-import collections
 import math
-from dataclasses import dataclass
 
 import numpy as np
+
+from .common.jit import kernel
 
 G = 9.81
 ACC_TRUST = 0.15          # accelerometer used for attitude while | |f| - g | < 0.15 g
 GATE = 5.0                # innovation gate, standard deviations (PX4's EKF2 default for GPS: 5)
 REJECT_LIMIT = 10
-TIMEOUT = {"gps": 1.0, "baro": 0.5, "mag": 0.5, "imu": 0.1}
+SENSORS = ("imu", "gps", "baro", "mag")
+TIMEOUT = {"imu": 0.1, "gps": 1.0, "baro": 0.5, "mag": 0.5}
+HIST = 1024               # predictions kept at most (the ring); HISTORY s of them are used
+# kernel-constants
+# the configuration EC: gains, declination (rad), noises, the history's length (s)
+C_KP, C_KI, C_KMAG, C_DEC, C_ACC, C_GPSP, C_GPSV, C_BARO, C_HIST, C_LEN = range(10)
+# the state EX: quaternion, gyro bias, per NED axis (position, velocity), per axis P (2 x 2),
+# baro offset (NaN: none yet), last IMU time (NaN: none), aligned, pending magnetometer field and
+# its flag, last times of imu/gps/baro/mag, consecutive and total rejections of gps/baro/mag,
+# the last test ratios of gps position, gps velocity, baro, the ring's head and count
+E_Q, E_B, E_X, E_P, E_BOFF, E_T, E_AL, E_MAG, E_MAGSET, E_LAST, E_REJ, E_REJT, E_RATIO, E_HEAD, E_HN = (
+    0, 4, 7, 13, 25, 26, 27, 28, 31, 32, 36, 39, 42, 45, 46)
+E_LEN = 47
+K_GPS, K_BARO, K_MAG = 0, 1, 2          # rejection counters' order
+HW = 7                                   # a ring row: t, then position and velocity of each axis
 
 
+@kernel
 def quat_mul(a, b):
     w1, x1, y1, z1 = a
     w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    return (w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2)
 
 
-def quat_to_dcm(q):
-    """Body FRD -> NED rotation matrix of the unit quaternion q (w, x, y, z)."""
+@kernel
+def rotate(q, v):
+    """R(q) v: body FRD -> NED for the unit quaternion q (w, x, y, z)."""
     w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return ((1 - 2 * (y * y + z * z)) * v[0] + 2 * (x * y - w * z) * v[1] + 2 * (x * z + w * y) * v[2],
+            2 * (x * y + w * z) * v[0] + (1 - 2 * (x * x + z * z)) * v[1] + 2 * (y * z - w * x) * v[2],
+            2 * (x * z - w * y) * v[0] + 2 * (y * z + w * x) * v[1] + (1 - 2 * (x * x + y * y)) * v[2])
 
 
+@kernel
+def rotate_t(q, v):
+    """R(q)^T v: NED -> body."""
+    w, x, y, z = q
+    return ((1 - 2 * (y * y + z * z)) * v[0] + 2 * (x * y + w * z) * v[1] + 2 * (x * z - w * y) * v[2],
+            2 * (x * y - w * z) * v[0] + (1 - 2 * (x * x + z * z)) * v[1] + 2 * (y * z + w * x) * v[2],
+            2 * (x * z + w * y) * v[0] + 2 * (y * z - w * x) * v[1] + (1 - 2 * (x * x + y * y)) * v[2])
+
+
+@kernel
+def cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@kernel
 def quat_to_euler(q):
     """(roll, pitch, yaw) of q, Z-Y-X, rad."""
-    w, x, y, z = q
+    w, x, y, z = q[0], q[1], q[2], q[3]
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
     yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     return roll, pitch, yaw
 
 
+@kernel
 def euler_to_quat(roll, pitch, yaw):
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
-@dataclass(frozen=True)
+@kernel
+def _set_q(EX, q):
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    for i in range(4):
+        EX[E_Q + i] = q[i] / n
+
+
+@kernel
+def _q(EX):
+    return (EX[E_Q], EX[E_Q + 1], EX[E_Q + 2], EX[E_Q + 3])
+
+
+@kernel
+def est_reset(EX, H):
+    """The estimator before its first sample: level, at the origin, wide uncertainty."""
+    for i in range(E_LEN):
+        EX[i] = 0.0
+    EX[E_Q] = 1.0
+    for i in range(3):
+        EX[E_P + 4 * i] = 100.0
+        EX[E_P + 4 * i + 3] = 10.0
+        EX[E_LAST + i] = -math.inf
+    EX[E_LAST + 3] = -math.inf
+    EX[E_BOFF] = math.nan
+    EX[E_T] = math.nan
+    for i in range(len(H)):
+        H[i, 0] = -math.inf
+
+
+@kernel
+def _heading_error(EC, q, f):
+    """The yaw part of the correction (body frame): measured and predicted north, horizontal only."""
+    b = rotate(q, f)
+    hn = math.hypot(b[0], b[1])
+    if hn < 1e-6:
+        return 0.0, 0.0, 0.0
+    ez = (b[0] / hn) * math.sin(EC[C_DEC]) - (b[1] / hn) * math.cos(EC[C_DEC])
+    return rotate_t(q, (0.0, 0.0, ez))
+
+
+@kernel
+def est_imu(EC, EX, H, t, acc, gyro):
+    """One IMU sample (specific force m/s^2 and rates rad/s, body FRD) at time t: the attitude
+    corrected and integrated, position and velocity predicted, the prediction kept."""
+    if EX[E_T] != EX[E_T]:              # the first sample: roll and pitch from gravity, yaw 0
+        na = math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2])
+        if not na > 0.0:
+            return
+        f = (-acc[0] / na, -acc[1] / na, -acc[2] / na)
+        _set_q(EX, euler_to_quat(math.atan2(f[1], f[2]), math.atan2(-f[0], math.hypot(f[1], f[2])), 0.0))
+        EX[E_T] = t
+        EX[E_LAST] = t
+        return
+    dt = t - EX[E_T]
+    EX[E_T] = t
+    EX[E_LAST] = t
+    if not dt > 0.0:
+        return
+    q = _q(EX)
+    e0, e1, e2 = 0.0, 0.0, 0.0
+    na = math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2])
+    if abs(na - G) < ACC_TRUST * G:
+        dm = (-acc[0] / na, -acc[1] / na, -acc[2] / na)          # gravity's direction, body
+        de = rotate_t(q, (0.0, 0.0, 1.0))
+        c = cross(dm, de)
+        e0, e1, e2 = c[0] * EC[C_KP], c[1] * EC[C_KP], c[2] * EC[C_KP]
+    if EX[E_MAGSET] != 0.0:
+        h = _heading_error(EC, q, (EX[E_MAG], EX[E_MAG + 1], EX[E_MAG + 2]))
+        e0, e1, e2 = e0 + h[0] * EC[C_KMAG], e1 + h[1] * EC[C_KMAG], e2 + h[2] * EC[C_KMAG]
+        EX[E_MAGSET] = 0.0
+    EX[E_B] -= EC[C_KI] * e0 * dt
+    EX[E_B + 1] -= EC[C_KI] * e1 * dt
+    EX[E_B + 2] -= EC[C_KI] * e2 * dt
+    w = (gyro[0] - EX[E_B] + e0, gyro[1] - EX[E_B + 1] + e1, gyro[2] - EX[E_B + 2] + e2)
+    nw = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    ang = nw * dt
+    if ang > 0.0:
+        s = math.sin(ang / 2) / nw
+        q = quat_mul(q, (math.cos(ang / 2), w[0] * s, w[1] * s, w[2] * s))
+        _set_q(EX, q)
+        q = _q(EX)
+    a = rotate(q, acc)
+    qa = EC[C_ACC] * EC[C_ACC]
+    q11, q12, q22 = qa * dt ** 4 / 4, qa * dt ** 3 / 2, qa * dt * dt
+    head = (int(EX[E_HEAD]) + 1) % len(H)
+    H[head, 0] = t
+    for i in range(3):
+        ai = a[i] + (G if i == 2 else 0.0)
+        x, v = EX[E_X + 2 * i], EX[E_X + 2 * i + 1]
+        EX[E_X + 2 * i] = x + dt * v + 0.5 * dt * dt * ai
+        EX[E_X + 2 * i + 1] = v + dt * ai
+        b = E_P + 4 * i
+        p11, p12, p21, p22 = EX[b], EX[b + 1], EX[b + 2], EX[b + 3]
+        # F P F^T + Q with F = [[1, dt], [0, 1]]
+        n11 = p11 + dt * (p21 + p12) + dt * dt * p22 + q11
+        n12 = p12 + dt * p22 + q12
+        n21 = p21 + dt * p22 + q12
+        n22 = p22 + q22
+        EX[b], EX[b + 1], EX[b + 2], EX[b + 3] = n11, n12, n21, n22
+        H[head, 1 + 2 * i] = EX[E_X + 2 * i]
+        H[head, 2 + 2 * i] = EX[E_X + 2 * i + 1]
+    EX[E_HEAD] = head
+    EX[E_HN] = min(EX[E_HN] + 1.0, float(len(H)))
+
+
+@kernel
+def est_mag(EC, EX, t, field):
+    """A magnetometer sample (body FRD, any unit): the first gives the heading at once, the
+    others correct it at the next IMU sample."""
+    EX[E_LAST + 3] = t
+    if EX[E_AL] == 0.0:
+        q = _q(EX)
+        b = rotate(q, field)
+        yaw_err = math.atan2(b[1], b[0]) - EC[C_DEC]
+        r, p, y = quat_to_euler(q)
+        _set_q(EX, euler_to_quat(r, p, y - yaw_err))
+        EX[E_AL] = 1.0
+        return
+    EX[E_MAG], EX[E_MAG + 1], EX[E_MAG + 2] = field[0], field[1], field[2]
+    EX[E_MAGSET] = 1.0
+
+
+@kernel
+def _past(EC, EX, H, t_meas):
+    """The ring row of the latest kept prediction at or before t_meas (-1: the present; kept
+    predictions older than the history's length are not used)."""
+    n = int(EX[E_HN])
+    head = int(EX[E_HEAD])
+    oldest = EX[E_T] - EC[C_HIST]
+    for j in range(n):
+        r = (head - j) % len(H)
+        tt = H[r, 0]
+        if tt < oldest:
+            return -1
+        if tt <= t_meas + 1e-9:
+            return r
+    return -1
+
+
+@kernel
+def _fuse(EC, EX, H, kind, axis, z, hv, r2, row, ratio_slot):
+    """One scalar Kalman update of axis with H = (1, 0) (hv 0, position) or (0, 1) (hv 1,
+    velocity), measured at the prediction of ring row `row` (-1: now); gated. The correction is
+    applied now and to every kept prediction. Returns whether it was taken."""
+    xi = E_X + 2 * axis + hv
+    zp = EX[xi] if row < 0 else H[row, 1 + 2 * axis + hv]
+    b = E_P + 4 * axis
+    p11, p12, p21, p22 = EX[b], EX[b + 1], EX[b + 2], EX[b + 3]
+    y = z - zp
+    S = (p11 if hv == 0 else p22) + r2
+    EX[E_RATIO + ratio_slot] = max(EX[E_RATIO + ratio_slot], y * y / (GATE * GATE * S))
+    if y * y > GATE * GATE * S:
+        return False
+    if hv == 0:
+        k0, k1 = p11 / S, p21 / S
+        # P - K H P, H P = first row of P
+        EX[b], EX[b + 1], EX[b + 2], EX[b + 3] = p11 - k0 * p11, p12 - k0 * p12, p21 - k1 * p11, p22 - k1 * p12
+    else:
+        k0, k1 = p12 / S, p22 / S
+        EX[b], EX[b + 1], EX[b + 2], EX[b + 3] = p11 - k0 * p21, p12 - k0 * p22, p21 - k1 * p21, p22 - k1 * p22
+    d0, d1 = k0 * y, k1 * y
+    EX[E_X + 2 * axis] += d0
+    EX[E_X + 2 * axis + 1] += d1
+    n = int(EX[E_HN])
+    head = int(EX[E_HEAD])
+    for j in range(n):
+        r = (head - j) % len(H)
+        H[r, 1 + 2 * axis] += d0
+        H[r, 2 + 2 * axis] += d1
+    return True
+
+
+@kernel
+def _counted(EX, k, taken):
+    if taken:
+        EX[E_REJ + k] = 0.0
+    else:
+        EX[E_REJ + k] += 1.0
+        EX[E_REJT + k] += 1.0
+
+
+@kernel
+def est_gps(EC, EX, H, t_fix, t_now, pos, vel):
+    """A GPS fix of the vehicle at t_fix (NED position m, NED velocity m/s), received at t_now:
+    fused against the prediction of its time. Returns whether all of it was taken."""
+    EX[E_LAST + 1] = t_now
+    row = _past(EC, EX, H, t_fix)
+    EX[E_RATIO] = 0.0
+    EX[E_RATIO + 1] = 0.0
+    taken = True
+    rp = EC[C_GPSP] * EC[C_GPSP]
+    rv = EC[C_GPSV] * EC[C_GPSV]
+    for i in range(3):
+        if not _fuse(EC, EX, H, 0, i, pos[i], 0, rp, row, 0):
+            taken = False
+        if not _fuse(EC, EX, H, 0, i, vel[i], 1, rv, row, 1):
+            taken = False
+    _counted(EX, K_GPS, taken)
+    return taken
+
+
+@kernel
+def est_baro(EC, EX, H, t, height):
+    """A barometric height (m, up) at t: its offset from the first, then fused as -down."""
+    EX[E_LAST + 2] = t
+    if EX[E_BOFF] != EX[E_BOFF]:
+        EX[E_BOFF] = height + EX[E_X + 4]           # height = -down + offset
+        return True
+    EX[E_RATIO + 2] = 0.0
+    taken = _fuse(EC, EX, H, 1, 2, -(height - EX[E_BOFF]), 0, EC[C_BARO] * EC[C_BARO], -1, 2)
+    _counted(EX, K_BARO, taken)
+    return taken
+
+
+@kernel
+def est_health(EX, t):
+    """Bits of the healthy sensors at t (1 imu, 2 gps, 4 baro, 8 mag): heard within their
+    timeouts (0.1, 1, 0.5, 0.5 s) and not rejecting their last REJECT_LIMIT measurements."""
+    bits = 0
+    if t - EX[E_LAST] <= 0.1:
+        bits |= 1
+    if t - EX[E_LAST + 1] <= 1.0 and EX[E_REJ + K_GPS] < REJECT_LIMIT:
+        bits |= 2
+    if t - EX[E_LAST + 2] <= 0.5 and EX[E_REJ + K_BARO] < REJECT_LIMIT:
+        bits |= 4
+    if t - EX[E_LAST + 3] <= 0.5:
+        bits |= 8
+    return bits
+
+
+def est_config(cfg=None) -> np.ndarray:
+    """EC from an EstimatorConfig (defaults if None)."""
+    c = cfg or EstimatorConfig()
+    EC = np.zeros(C_LEN)
+    EC[C_KP], EC[C_KI], EC[C_KMAG] = c.k_p, c.k_i, c.k_mag
+    EC[C_DEC] = math.radians(c.declination_deg)
+    EC[C_ACC], EC[C_GPSP], EC[C_GPSV], EC[C_BARO] = c.acc_noise, c.gps_pos_noise, c.gps_vel_noise, c.baro_noise
+    EC[C_HIST] = c.history
+    return EC
+
+
 class EstimatorConfig:
-    k_p: float = 1.0              # 1/s, attitude correction gain
-    k_i: float = 0.05             # 1/s^2, gyro bias gain
-    k_mag: float = 0.5            # 1/s, heading correction gain
-    declination_deg: float = 3.0  # the magnetic field's declination (its inclination is not needed)
-    acc_noise: float = 0.35       # m/s^2, the acceleration input's noise (process noise)
-    gps_pos_noise: float = 0.5    # m, one fix's position error (standard deviation)
-    gps_vel_noise: float = 0.3    # m/s
-    baro_noise: float = 0.5       # m
-    history: float = 0.5          # s of predictions kept for delayed fixes
+    """The estimator's constants (its defaults: the Iris's sensors of sitl/sensors.py)."""
+
+    def __init__(self, k_p=1.0, k_i=0.05, k_mag=0.5, declination_deg=3.0, acc_noise=0.35,
+                 gps_pos_noise=0.5, gps_vel_noise=0.3, baro_noise=0.5, history=0.5):
+        self.k_p, self.k_i, self.k_mag, self.declination_deg = k_p, k_i, k_mag, declination_deg
+        self.acc_noise, self.gps_pos_noise, self.gps_vel_noise = acc_noise, gps_pos_noise, gps_vel_noise
+        self.baro_noise, self.history = baro_noise, history
 
 
 class Estimator:
     """Feed it `imu(t, acc, gyro)` at the IMU rate, `mag(t, field)`, `baro(t, height)` and
     `gps(t_fix, pos_ned, vel_ned)` as they come; read `attitude()` (quaternion, FRD->NED),
-    `euler()`, `position`, `velocity`, `gyro_bias`, `health()`, `innovations`."""
+    `euler()`, `position`, `velocity`, `gyro_bias`, `health()`, `rejected_total`."""
 
     def __init__(self, cfg: EstimatorConfig | None = None):
-        self.cfg = cfg or EstimatorConfig()
-        self.q = np.array([1.0, 0.0, 0.0, 0.0])
-        self.bias = np.zeros(3)
-        self.x = np.zeros((3, 2))                   # per NED axis: position, velocity
-        self.P = np.tile(np.diag([100.0, 10.0]), (3, 1, 1))
-        self.baro_offset = None                     # the barometer's height at the first fix
-        self.hist = collections.deque()             # (t, x copy)
-        self.t = None
-        self.aligned = False
-        self.last = {k: -math.inf for k in TIMEOUT}
-        self.rejected = {k: 0 for k in ("gps", "baro", "mag")}
-        self.rejected_total = {k: 0 for k in ("gps", "baro", "mag")}
-        self.innovations = {}
-        self._mag_pending = None
+        self.EC = est_config(cfg)
+        self.EX = np.zeros(E_LEN)
+        self.H = np.zeros((HIST, HW))
+        est_reset(self.EX, self.H)
 
-    # ---------------------------------------------------------------- attitude and prediction
+    @property
+    def x(self):
+        """Per NED axis (position, velocity), a view: writable."""
+        return self.EX[E_X:E_X + 6].reshape(3, 2)
+
+    @property
+    def t(self):
+        t = self.EX[E_T]
+        return None if t != t else float(t)
+
     def imu(self, t, acc, gyro):
-        acc, gyro = np.asarray(acc, float), np.asarray(gyro, float)
-        if self.t is None:
-            self.t = t
-            self._align(acc)
-            self.last["imu"] = t
-            return
-        dt = t - self.t
-        self.t = t
-        self.last["imu"] = t
-        if not dt > 0:
-            return
-        e = np.zeros(3)
-        R = quat_to_dcm(self.q)
-        na = np.linalg.norm(acc)
-        if abs(na - G) < ACC_TRUST * G:
-            down_meas = -acc / na                       # gravity's direction, body frame
-            down_est = R.T @ np.array([0.0, 0.0, 1.0])
-            e += np.cross(down_meas, down_est) * self.cfg.k_p
-        if self._mag_pending is not None:
-            e += self._heading_error(R, self._mag_pending) * self.cfg.k_mag
-            self._mag_pending = None
-        self.bias -= self.cfg.k_i * e * dt
-        w = gyro - self.bias + e
-        ang = np.linalg.norm(w) * dt
-        if ang > 0:
-            axis = w / np.linalg.norm(w)
-            dq = np.concatenate([[math.cos(ang / 2)], axis * math.sin(ang / 2)])
-            self.q = quat_mul(self.q, dq)
-            self.q /= np.linalg.norm(self.q)
-        # position / velocity prediction with the acceleration in NED
-        a_ned = quat_to_dcm(self.q) @ acc + np.array([0.0, 0.0, G])
-        F = np.array([[1.0, dt], [0.0, 1.0]])
-        Q = self.cfg.acc_noise ** 2 * np.array([[dt ** 4 / 4, dt ** 3 / 2], [dt ** 3 / 2, dt ** 2]])
-        for i in range(3):
-            self.x[i] = F @ self.x[i] + np.array([0.5 * dt * dt, dt]) * a_ned[i]
-            self.P[i] = F @ self.P[i] @ F.T + Q
-        self.hist.append((t, self.x.copy()))
-        while self.hist and self.hist[0][0] < t - self.cfg.history:
-            self.hist.popleft()
-
-    def _align(self, acc):
-        """Roll and pitch from the first accelerometer sample (at rest), yaw 0 until the compass."""
-        f = -acc / np.linalg.norm(acc)               # down in body axes
-        roll = math.atan2(f[1], f[2])
-        pitch = math.atan2(-f[0], math.hypot(f[1], f[2]))
-        self.q = euler_to_quat(roll, pitch, 0.0)
-
-    def _heading_error(self, R, field):
-        """The yaw part of the correction: measured and predicted north, horizontal only."""
-        b_ned = R @ field
-        h = np.array([b_ned[0], b_ned[1], 0.0])
-        if np.linalg.norm(h) < 1e-6:
-            return np.zeros(3)
-        dec = math.radians(self.cfg.declination_deg)
-        meas = h / np.linalg.norm(h)
-        ref = np.array([math.cos(dec), math.sin(dec), 0.0])
-        err_ned = np.cross(meas, ref)                # about the vertical only
-        return R.T @ np.array([0.0, 0.0, err_ned[2]])
+        est_imu(self.EC, self.EX, self.H, float(t), tuple(float(a) for a in acc), tuple(float(g) for g in gyro))
 
     def mag(self, t, field):
-        field = np.asarray(field, float)
-        self.last["mag"] = t
-        if not self.aligned:                         # the first heading: taken at once
-            R = quat_to_dcm(self.q)
-            b_ned = R @ field
-            yaw_err = math.atan2(b_ned[1], b_ned[0]) - math.radians(self.cfg.declination_deg)
-            roll, pitch, yaw = quat_to_euler(self.q)
-            self.q = euler_to_quat(roll, pitch, yaw - yaw_err)
-            self.aligned = True
-            return
-        self._mag_pending = field
-
-    # ---------------------------------------------------------------- corrections
-    def _update(self, kind, i, z, H, r2, x=None, P=None):
-        """One scalar Kalman update of axis i with a gate; returns whether it was taken."""
-        x = self.x[i] if x is None else x
-        P = self.P[i] if P is None else P
-        y = z - H @ x
-        S = H @ P @ H + r2
-        self.innovations.setdefault(kind, {})[i] = (float(y), float(math.sqrt(S)))
-        if y * y > GATE * GATE * S:
-            return None
-        K = P @ H / S
-        return K * y, np.outer(K, H) @ P
-
-    def _fuse(self, kind, rows, t_meas):
-        """Fuse [(axis, z, H, r2)] measured at t_meas; the correction found against the prediction
-        of that time is applied to the present estimate."""
-        past = self.x
-        for tt, xx in reversed(self.hist):
-            if tt <= t_meas + 1e-9:
-                past = xx
-                break
-        taken = True
-        for i, z, H, r2 in rows:
-            u = self._update(kind, i, z, np.asarray(H, float), r2, x=past[i])
-            if u is None:
-                taken = False
-                continue
-            dx, dP = u
-            self.x[i] = self.x[i] + dx
-            self.P[i] = self.P[i] - dP
-            for _, xx in self.hist:              # the kept predictions move with it
-                xx[i] += dx
-        self.rejected[kind] = 0 if taken else self.rejected[kind] + 1
-        self.rejected_total[kind] += 0 if taken else 1
-        return taken
+        est_mag(self.EC, self.EX, float(t), tuple(float(f) for f in field))
 
     def gps(self, t_fix, pos_ned, vel_ned, t_now=None):
-        self.last["gps"] = t_fix if t_now is None else t_now
-        c = self.cfg
-        rows = []
-        for i in range(3):
-            rows.append((i, pos_ned[i], (1.0, 0.0), c.gps_pos_noise ** 2))
-            rows.append((i, vel_ned[i], (0.0, 1.0), c.gps_vel_noise ** 2))
-        return self._fuse("gps", rows, t_fix)
+        return est_gps(self.EC, self.EX, self.H, float(t_fix), float(t_fix if t_now is None else t_now),
+                       tuple(float(p) for p in pos_ned), tuple(float(v) for v in vel_ned))
 
     def baro(self, t, height):
-        self.last["baro"] = t
-        if self.baro_offset is None:
-            self.baro_offset = height + self.x[2, 0]      # height = -down + offset
-            return True
-        return self._fuse("baro", [(2, -(height - self.baro_offset), (1.0, 0.0), self.cfg.baro_noise ** 2)], t)
+        return est_baro(self.EC, self.EX, self.H, float(t), float(height))
 
-    # ---------------------------------------------------------------- outputs
     def attitude(self):
-        return self.q.copy()
+        return self.EX[E_Q:E_Q + 4].copy()
 
     def euler(self):
-        return quat_to_euler(self.q)
+        return quat_to_euler(self.EX[E_Q:E_Q + 4])
 
     @property
     def position(self):
@@ -244,14 +404,13 @@ class Estimator:
 
     @property
     def gyro_bias(self):
-        return self.bias.copy()
+        return self.EX[E_B:E_B + 3].copy()
+
+    @property
+    def rejected_total(self):
+        return {k: int(self.EX[E_REJT + i]) for i, k in enumerate(("gps", "baro", "mag"))}
 
     def health(self, t):
-        """{sensor: healthy} at time t: heard within its timeout and not rejecting everything."""
-        out = {}
-        for k, to in TIMEOUT.items():
-            ok = t - self.last[k] <= to
-            if k in self.rejected:
-                ok = ok and self.rejected[k] < REJECT_LIMIT
-            out[k] = ok
-        return out
+        """{sensor: healthy} at time t."""
+        bits = est_health(self.EX, float(t))
+        return {k: bool(bits & (1 << i)) for i, k in enumerate(SENSORS)}
