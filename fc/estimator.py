@@ -30,6 +30,7 @@ import math
 
 import numpy as np
 
+from .common.frames import euler_to_quat, quat_to_euler
 from .common.jit import kernel
 
 G = 9.81
@@ -82,25 +83,6 @@ def rotate_t(q, v):
 @kernel
 def cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-@kernel
-def quat_to_euler(q):
-    """(roll, pitch, yaw) of q, Z-Y-X, rad."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll, pitch, yaw
-
-
-@kernel
-def euler_to_quat(roll, pitch, yaw):
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
 @kernel

@@ -7,13 +7,17 @@ from __future__ import annotations
 
 import math
 
+from .jit import kernel
+
 R_EARTH = 6378137.0
 
 
+@kernel
 def wrap_lon(lon: float) -> float:
     return lon - 360.0 * math.floor((lon + 180.0) / 360.0)
 
 
+@kernel
 def ned_to_global(n, e, d, home):
     """home = (lat_deg, lon_deg, alt_m AMSL) -> (lat_deg, lon_deg, alt_m AMSL)."""
     lat0, lon0, alt0 = home
@@ -23,6 +27,7 @@ def ned_to_global(n, e, d, home):
     return lat, lon, alt0 - d
 
 
+@kernel
 def global_to_ned(lat, lon, alt, home):
     lat0, lon0, alt0 = home
     n = math.radians(lat - lat0) * R_EARTH
