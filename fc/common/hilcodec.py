@@ -62,27 +62,33 @@ def _crc(buf, a, b, extra):
 
 
 @kernel
-def _finish(out, pay, size, seq, sysid, compid, msgid, extra):
-    """Frame the payload pay[:size] into out; returns the frame length."""
+def finish_at(out, o, pay, size, seq, sysid, compid, msgid, extra):
+    """Frame the payload pay[:size] into out from offset o; returns the frame's end."""
     n = size
     while n > 1 and pay[n - 1] == 0:        # MAVLink 2 truncates trailing zeros (keeps 1)
         n -= 1
-    out[0] = 0xFD
-    out[1] = n
-    out[2] = 0
-    out[3] = 0
-    out[4] = seq
-    out[5] = sysid
-    out[6] = compid
-    out[7] = msgid & 0xFF
-    out[8] = (msgid >> 8) & 0xFF
-    out[9] = msgid >> 16
+    out[o] = 0xFD
+    out[o + 1] = n
+    out[o + 2] = 0
+    out[o + 3] = 0
+    out[o + 4] = seq & 0xFF
+    out[o + 5] = sysid
+    out[o + 6] = compid
+    out[o + 7] = msgid & 0xFF
+    out[o + 8] = (msgid >> 8) & 0xFF
+    out[o + 9] = msgid >> 16
     for i in range(n):
-        out[10 + i] = pay[i]
-    crc = _crc(out, 1, 10 + n, extra)
-    out[10 + n] = crc & 0xFF
-    out[11 + n] = crc >> 8
-    return 12 + n
+        out[o + 10 + i] = pay[i]
+    crc = _crc(out, o + 1, o + 10 + n, extra)
+    out[o + 10 + n] = crc & 0xFF
+    out[o + 11 + n] = crc >> 8
+    return o + 12 + n
+
+
+@kernel
+def _finish(out, pay, size, seq, sysid, compid, msgid, extra):
+    """Frame the payload pay[:size] into out; returns the frame length."""
+    return finish_at(out, 0, pay, size, seq, sysid, compid, msgid, extra)
 
 
 @kernel
