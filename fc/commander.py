@@ -67,7 +67,7 @@ class Commander:
         self.takeoff_alt = None
         self.home_set = False
         self.gain_check = GainCheck(params, self.text)      # the pre-arm check of the gains
-        self.arm_checks = [self.flight.mixer.watch(lambda: self.armed)]   # pre-arm: airframe, services'
+        self.arm_checks = [self.flight.mixer.watch(lambda: self.armed), self.flight.est.check]  # + services
 
     def connect(self, emit):
         """Where the events go (the router, once the services exist): the flight's too."""

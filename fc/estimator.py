@@ -41,8 +41,9 @@ SENSORS = ("imu", "gps", "baro", "mag")
 TIMEOUT = {"imu": 0.1, "gps": 1.0, "baro": 0.5, "mag": 0.5}
 HIST = 1024               # predictions kept at most (the ring); HISTORY s of them are used
 # kernel-constants
-# the configuration EC: gains, declination (rad), noises, the history's length (s)
-C_KP, C_KI, C_KMAG, C_DEC, C_ACC, C_GPSP, C_GPSV, C_BARO, C_HIST, C_LEN = range(10)
+# the configuration EC: gains, declination (rad), noises, the history's length (s), whether GPS
+# height is fused (else the barometer alone is the height reference, PX4's EKF2_HGT_REF baro)
+C_KP, C_KI, C_KMAG, C_DEC, C_ACC, C_GPSP, C_GPSV, C_BARO, C_HIST, C_GPSZ, C_LEN = range(11)
 # the state EX: quaternion, gyro bias, per NED axis (position, velocity), per axis P (2 x 2),
 # baro offset (NaN: none yet), last IMU time (NaN: none), aligned, pending magnetometer field and
 # its flag, last times of imu/gps/baro/mag, consecutive and total rejections of gps/baro/mag,
@@ -278,7 +279,7 @@ def est_gps(EC, EX, H, t_fix, t_now, pos, vel):
     rp = EC[C_GPSP] * EC[C_GPSP]
     rv = EC[C_GPSV] * EC[C_GPSV]
     for i in range(3):
-        if not _fuse(EC, EX, H, 0, i, pos[i], 0, rp, row, 0):
+        if (i < 2 or EC[C_GPSZ] != 0.0) and not _fuse(EC, EX, H, 0, i, pos[i], 0, rp, row, 0):
             taken = False
         if not _fuse(EC, EX, H, 0, i, vel[i], 1, rv, row, 1):
             taken = False
@@ -323,6 +324,7 @@ def est_config(cfg=None) -> np.ndarray:
     EC[C_DEC] = math.radians(c.declination_deg)
     EC[C_ACC], EC[C_GPSP], EC[C_GPSV], EC[C_BARO] = c.acc_noise, c.gps_pos_noise, c.gps_vel_noise, c.baro_noise
     EC[C_HIST] = c.history
+    EC[C_GPSZ] = 1.0 if c.gps_height else 0.0
     return EC
 
 
@@ -330,10 +332,10 @@ class EstimatorConfig:
     """The estimator's constants (its defaults: the Iris's sensors of sitl/sensors.py)."""
 
     def __init__(self, k_p=1.0, k_i=0.05, k_mag=0.5, declination_deg=3.0, acc_noise=0.35,
-                 gps_pos_noise=0.5, gps_vel_noise=0.3, baro_noise=0.5, history=0.5):
+                 gps_pos_noise=0.5, gps_vel_noise=0.3, baro_noise=0.5, history=0.5, gps_height=True):
         self.k_p, self.k_i, self.k_mag, self.declination_deg = k_p, k_i, k_mag, declination_deg
         self.acc_noise, self.gps_pos_noise, self.gps_vel_noise = acc_noise, gps_pos_noise, gps_vel_noise
-        self.baro_noise, self.history = baro_noise, history
+        self.baro_noise, self.history, self.gps_height = baro_noise, history, gps_height
 
 
 class Estimator:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 
 from .airframe import Mixer
+from .estimation import Estimation
 from .control import FlightController, Output, energy_step
 from .setpoints import Offboard
 from .trajectory import Trajectory
@@ -17,6 +18,7 @@ from .trajectory import Trajectory
 _energy = getattr(energy_step, "py_func", energy_step)     # eq. (71), one step (plain Python here)
 MAX_H = 0.1                   # s: the longest control step (the node's MAX_STEP_US)
 SIM_SILENCE = 2.0             # s of wall time without a HIL state: the simulator is away (stalled)
+LAND_Z, LAND_VZ = 0.15, 0.2   # m, m/s: on the ground, by an estimate (height above home, climb rate)
 
 
 class Flight:
@@ -25,6 +27,7 @@ class Flight:
         self.clock = clock
         self.ctrl = FlightController(params.gains())
         self.mixer = Mixer(params)    # the airframe's motor outputs (none on the paper's vehicle)
+        self.est = Estimation(params)     # the estimate, when the simulator sends sensors
         self.t_us = None              # last simulation time seen
         self.last_state = None
         self.landed = True
@@ -60,12 +63,14 @@ class Flight:
         airframe's mixer."""
         self.ctrl.set_gains(store.gains())
         self.mixer.on_params(store)
+        self.est.on_params(store)
 
     def new_session(self):
         """Another simulator, or the same one restarted (only while disarmed): its clock is its
         own, so no step is measured across the two (the next h is the last one)."""
         self.t_us = None
         self.last_state = None
+        self.est.reset()
 
     def clock_in(self, time_usec: int, s):
         """A new HIL state: the simulation clock, the step h (at most MAX_H), the state, ground
@@ -74,7 +79,10 @@ class Flight:
             self.h = min((time_usec - self.t_us) * 1e-6, MAX_H)
         self.t_us = time_usec
         self.last_state = s
-        self.landed = s[2] <= 1e-3 and abs(s[5]) < 1e-3
+        if self.est.sensing:      # an estimate is never exactly on the ground: within its noise
+            self.landed = s[2] <= LAND_Z and abs(s[5]) < LAND_VZ
+        else:
+            self.landed = s[2] <= 1e-3 and abs(s[5]) < 1e-3
 
     def start(self, s, source, reset_ctrl: bool):
         """Fly source from now on: the controller starts afresh (on the ground) or keeps its
@@ -113,6 +121,7 @@ class Flight:
     def fast_in(self, tu: int, s, rf, o, energy):
         """The bookkeeping of a step that the fast path computed (its energy integral too)."""
         self.clock_in(tu, s)
+        self.est.t = tu * 1e-6
         self.ref_flat = rf
         self.energy = energy
         out = self.out = Output(o)

@@ -31,10 +31,11 @@ import numpy as np
 
 from . import allocation
 from .commander import Commander
-from .common import hil, hilcodec
+from .common import hil, hilcodec, sensorcodec
 from .common.jit import kernel
 from .common.link import UdpLink
 from .control import control_step, energy_step
+from .estimation import fc_sense
 from .flight import SIM_SILENCE
 from .param_table import ParamStore
 from .router import Router
@@ -72,6 +73,22 @@ class Node:
         self.streams.step(time_usec)
 
 
+@kernel(inline=True)
+def _answer(tu, s, G, M, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay, tx_f32, seq, sysid,
+            compid, A, scratch, cmd):
+    """The control step of a timed mission on state s at tu and its HIL_ACTUATOR_CONTROLS packed:
+    (reference, outputs, h, frame length, energy)."""
+    h = (tu - last_tu) * 1e-6 if (last_tu >= 0 and tu > last_tu) else h_prev
+    ref = traj_eval(TX, TC, off, TY, (tu - src_t0_us) * 1e-6)
+    o = control_step(G, M, s, ref, h)
+    if A[allocation.A_N] > 0:
+        allocation.mix(A, (s[6], s[7], s[8], s[9], s[10], s[11]), (o[0], o[1], o[2], o[3]), scratch, cmd)
+        n = hilcodec.pack_motors(out, tx_pay, tx_f32, seq, sysid, compid, tu, cmd, True)
+    else:
+        n = hilcodec.pack_controls(out, tx_pay, tx_f32, seq, sysid, compid, tu, (o[0], o[1], o[2], o[3]), True)
+    return ref, o, h, n, energy_step(E, o, h)
+
+
 @kernel("Tuple((int64, int64, UniTuple(float64, 12), UniTuple(float64, 12), UniTuple(float64, 24), "
         "float64, int64, float64))(" + hilcodec.RO + ", uint8[:], float32[:], float64[:], float64[:], float64[:], "
         "float64[:, :], int64[:], float64[:], int64, int64, float64, float64, uint8[:], uint8[:], float32[:], "
@@ -95,15 +112,36 @@ def fc_exchange(buf, rx_pay, rx_f32, G, M, TX, TC, off, TY, src_t0_us, last_tu, 
         return 5, tu, s, z12, z24, h_prev, 0, E
     if last_tu >= 0 and (tu < last_tu or tu - last_tu > MAX_STEP_US):
         return 6, tu, s, z12, z24, h_prev, 0, E
-    h = (tu - last_tu) * 1e-6 if (last_tu >= 0 and tu > last_tu) else h_prev
-    ref = traj_eval(TX, TC, off, TY, (tu - src_t0_us) * 1e-6)
-    o = control_step(G, M, s, ref, h)
-    if A[allocation.A_N] > 0:
-        allocation.mix(A, (s[6], s[7], s[8], s[9], s[10], s[11]), (o[0], o[1], o[2], o[3]), scratch, cmd)
-        n = hilcodec.pack_motors(out, tx_pay, tx_f32, seq, sysid, compid, tu, cmd, True)
-    else:
-        n = hilcodec.pack_controls(out, tx_pay, tx_f32, seq, sysid, compid, tu, (o[0], o[1], o[2], o[3]), True)
-    return 1, tu, s, ref, o, h, n, energy_step(E, o, h)
+    ref, o, h, n, E = _answer(tu, s, G, M, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
+                              tx_f32, seq, sysid, compid, A, scratch, cmd)
+    return 1, tu, s, ref, o, h, n, E
+
+
+@kernel("Tuple((int64, int64, UniTuple(float64, 12), UniTuple(float64, 12), UniTuple(float64, 24), "
+        "float64, int64, float64))(" + hilcodec.RO + ", uint8[:], float64[:], float64[:], float64[:], float64[:, :], "
+        "float64, UniTuple(float64, 3), float64[:], float64[:], float64[:], float64[:, :], int64[:], float64[:], "
+        "int64, int64, float64, float64, uint8[:], uint8[:], float32[:], int64, int64, int64, float64[:], "
+        "float64[:], float64[:])")
+def fc_exchange_sensed(buf, rx_pay, v, EC, EX, H, delay, home, G, M, TX, TC, off, TY, src_t0_us, last_tu,
+                       h_prev, E, out, tx_pay, tx_f32, seq, sysid, compid, A, scratch, cmd):
+    """fc_exchange for a simulator that sends sensors: the datagram's HIL_SENSOR (and HIL_GPS)
+    parsed into v, the estimator advanced (fc/estimation.py: fc_sense), the step flown on the
+    estimate. Returns as fc_exchange (the state: the estimate)."""
+    z12 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    z24 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+           0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    code, gps = sensorcodec.unpack_sensors(buf, rx_pay, v)
+    if code != 1:
+        return code, 0, z12, z12, z24, h_prev, 0, E
+    tu = np.int64(v[0])
+    if tu == last_tu:
+        return 5, tu, z12, z12, z24, h_prev, 0, E
+    if last_tu >= 0 and (tu < last_tu or tu - last_tu > MAX_STEP_US):
+        return 6, tu, z12, z12, z24, h_prev, 0, E
+    s = fc_sense(EC, EX, H, v, gps, delay, home)
+    ref, o, h, n, E = _answer(tu, s, G, M, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
+                              tx_f32, seq, sysid, compid, A, scratch, cmd)
+    return 1, tu, s, ref, o, h, n, E
 
 
 def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = True) -> int:
@@ -138,6 +176,8 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
         if failures <= 5 or failures % 1000 == 0:
             node.out.text(f"Internal error in the control step ({failures} so far): {type(e).__name__}: "
                           f"{str(e)[:80]}", R.MAV_SEVERITY_CRITICAL)
+    est = flight.est
+    sensed_v = np.zeros(sensorcodec.SENSOR_OUT)
     gcs_busy = 0    # steps left of reading the GCS socket on every step
     last_tu, last_answer = None, b""
     try:
@@ -162,7 +202,7 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
             for i, d in enumerate(data):
                 if not hil_link.from_peer(i):       # open to a new simulator (disarmed, after silence)
                     try:
-                        st = hilcodec.parse_state(d)
+                        st = hilcodec.parse_state(d) or sensorcodec.parse_sensors(d)
                     except ValueError:
                         st = None
                     if st is None or cmdr.armed or not hil_link.accept(i):
@@ -176,11 +216,17 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                 fast = cmdr.fast_step()
                 mixer = flight.mixer
                 if fast is not None:    # a plain step of a timed mission: one kernel call
-                    kind, tu, s, rf, o, _, n, energy = fc_exchange(
-                        np.frombuffer(d, np.uint8), *hilcodec._RX_STATE, *fast,
-                        -1 if last_tu is None else last_tu, flight.h, flight.energy, codec._out,
-                        codec._cp, codec._cf, codec.seq, codec.sysid, codec.compid, mixer.A, mixer.scratch,
-                        mixer.cmd)
+                    ltu = -1 if last_tu is None else last_tu
+                    if est.sensing:
+                        kind, tu, s, rf, o, _, n, energy = fc_exchange_sensed(
+                            np.frombuffer(d, np.uint8), sensorcodec._RX, sensed_v, est.EC, est.EX, est.H,
+                            est.delay, est.home, *fast, ltu, flight.h, flight.energy, codec._out, codec._cp,
+                            codec._cf, codec.seq, codec.sysid, codec.compid, mixer.A, mixer.scratch, mixer.cmd)
+                    else:
+                        kind, tu, s, rf, o, _, n, energy = fc_exchange(
+                            np.frombuffer(d, np.uint8), *hilcodec._RX_STATE, *fast, ltu, flight.h, flight.energy,
+                            codec._out, codec._cp, codec._cf, codec.seq, codec.sysid, codec.compid, mixer.A,
+                            mixer.scratch, mixer.cmd)
                     if kind == 1:
                         codec.seq = (codec.seq + 1) & 0xFF
                         last_tu, last_answer = tu, codec._out[:n].tobytes()
@@ -196,8 +242,12 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                     if kind == 5:       # a resent state: answer again, do not step twice
                         hil_link.send_bytes(last_answer)
                         continue        # anything else: the Python path below says what it is
+                sensed = None
                 try:
                     st = hilcodec.parse_state(d)
+                    if st is None:          # the sensors of PX4's simulator interface
+                        sensed = sensorcodec.parse_sensors(d)
+                        st = None if sensed is None else (sensed[0], None)
                     if st is None:          # not our fast path: let pymavlink look at it
                         st = next((hil.decode_state(m) for m in hil_link.parse(d)
                                    if m.get_type() == "ODOMETRY"), None)
@@ -219,6 +269,8 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                     node.out.text(f"Simulator clock restarted at {tu / 1e6:.3f} s: a new session",
                                   R.MAV_SEVERITY_WARNING)
                 try:
+                    if sensed is not None:      # the estimator takes the sample: the laws fly its estimate
+                        s = est.sense(sensed[1], sensed[2])
                     u, armed = cmdr.on_state(tu, s)
                 except Exception as e:      # noqa: BLE001 - the autopilot must not stop
                     failed(e)

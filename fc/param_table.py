@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import struct
 
-from . import airframe, laws
+from . import airframe, estimation, laws
 from .common.files import FileError, read_regular, write_atomic
 from .param_decl import INT32, PREFIX, REAL32, Param, Spec, f32, per_subsystem  # noqa: F401 (INT32, f32: re-exported)
 
@@ -79,6 +79,7 @@ def _declare():
                    "longitude of the local origin"))
     P.append(Param("HOME_ALT", REAL32, 488.0, -500.0, 9000.0, "m", "altitude AMSL of the local origin"))
     P += airframe.params()
+    P += estimation.params()
     return P
 
 

@@ -1,6 +1,7 @@
 """Loading and checking the simulator's YAML configuration."""
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 
@@ -8,6 +9,7 @@ import yaml
 
 from .dynamics import Vehicle
 from .rotor_vehicle import RotorVehicle
+from .sensors import SensorConfig
 from .wind import WindConfig
 
 
@@ -22,6 +24,12 @@ class SitlConfig:
     vehicle: Vehicle
     initial_state: list
     wind: WindConfig
+    sensors: SensorConfig | None = None     # set: the FC is sent sensors (HIL_SENSOR, HIL_GPS), not ODOMETRY
+
+    @property
+    def substeps(self) -> int:
+        """Simulator steps per HIL exchange: 1 with ODOMETRY, h's per IMU sample with sensors."""
+        return 1 if self.sensors is None else int(round(1.0 / (self.sensors.imu_rate * self.step)))
 
     @property
     def rotor_level(self) -> bool:
@@ -34,8 +42,11 @@ class SitlConfig:
             vd = v.as_dict()
         else:
             vd = {k: getattr(v, k) for k in v.__dataclass_fields__}
-        return {"step": self.step, "seed": self.seed, "vehicle": vd,
-                "initial_state": self.initial_state, "wind": self.wind.as_dict()}
+        out = {"step": self.step, "seed": self.seed, "vehicle": vd,
+               "initial_state": self.initial_state, "wind": self.wind.as_dict()}
+        if self.sensors is not None:
+            out["sensors"] = dataclasses.asdict(self.sensors)
+        return out
 
 
 def vehicle_from_dict(vd: dict):
@@ -75,7 +86,7 @@ def vehicle_from_dict(vd: dict):
 def from_dict(d: dict | None) -> SitlConfig:
     d = dict(d or {})
     try:
-        unknown = set(d) - {"step", "seed", "vehicle", "initial", "wind"}
+        unknown = set(d) - {"step", "seed", "vehicle", "initial", "wind", "sensors"}
         if unknown:
             raise ValueError(f"unknown key(s): {sorted(unknown)}")
         step = float(d.get("step", 0.001))
@@ -96,9 +107,34 @@ def from_dict(d: dict | None) -> SitlConfig:
         seed = d.get("seed", 1)
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= 2 ** 32 - 1:
             raise ValueError(f"seed {seed!r}: a gust seed is a whole number from 0 to {2 ** 32 - 1}")
+        sensors = sensors_from_dict(d.get("sensors"), step)
     except (TypeError, ValueError) as e:
         raise ConfigError(f"sitl config: {e}") from None
-    return SitlConfig(step, seed, veh, state, wind)
+    return SitlConfig(step, seed, veh, state, wind, sensors)
+
+
+def sensors_from_dict(sd, step: float):
+    """`sensors:` absent, null or {enabled: false}: none (the FC gets the true state); a mapping
+    (any key of sitl/sensors.py's SensorConfig overriding the Iris's defaults): the FC gets
+    sensors at imu_rate, which must be a whole number of simulator steps per sample."""
+    if sd is None:
+        return None
+    if not isinstance(sd, dict):
+        raise ValueError(f"sensors: a mapping (or null), got {sd!r}")
+    sd = dict(sd)
+    if not sd.pop("enabled", True):
+        return None
+    c = SensorConfig.from_dict(sd)
+    n = 1.0 / (c.imu_rate * step)
+    if abs(n - round(n)) > 1e-6 or round(n) < 1:
+        raise ValueError(f"sensors.imu_rate {c.imu_rate:g} Hz: its interval must be a whole number of "
+                         f"simulator steps ({step * 1e3:g} ms), e.g. {1.0 / step:g}, {0.5 / step:g} or "
+                         f"{0.25 / step:g} Hz")
+    for k in ("mag_rate", "baro_rate", "gps_rate"):
+        if getattr(c, k) > c.imu_rate:
+            raise ValueError(f"sensors.{k} {getattr(c, k):g} Hz: above imu_rate {c.imu_rate:g} Hz "
+                             "(each sample travels with an IMU sample)")
+    return c
 
 
 MAX_YAML_BYTES = 16 << 20      # a config is a few kB; a trajectory table a few MB at most

@@ -35,7 +35,6 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
 
     old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
     codec = hilcodec.Codec(link.mav.srcSystem, link.mav.srcComponent)
-    enc = codec.state
     wall0 = time.monotonic()
     next_progress = progress if progress > 0 else None
     code = 0
@@ -48,7 +47,7 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
         if rejected <= 5 or rejected % 1000 == 0:
             log(f"sitl: rejected controls at t = {sim.time_usec / 1e6:.3f} s ({rejected} so far): {why}")
     try:
-        buf = enc(sim.time_usec, sim.state)
+        buf = sim.frame(codec)
         link.send_bytes(buf)
         t_sent = time.monotonic()
         t_wait0 = t_sent
@@ -81,8 +80,7 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                         except ValueError as e:
                             reject(str(e))
                 if c is not None and c[0] == sim.time_usec:
-                    sim.apply(c[1], c[2])
-                    nxt = enc(sim.time_usec, sim.state)
+                    nxt = sim.answer(c[1], c[2], codec)
             now = time.monotonic()
             if nxt is None:
                 if now - t_wait0 > link_timeout:
@@ -97,10 +95,11 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
             if not answered_once:
                 answered_once = True
                 log(f"sitl: FC answered; lockstep running ({'real time x%g' % speed if realtime else 'as fast as possible'})")
-            row = sim.row
+            rows = sim.rows
             if duration is not None and sim.time_usec >= duration * 1e6:
                 if truth is not None:
-                    truth.add(row)
+                    for row in rows:
+                        truth.add(row)
                 log(f"sitl: reached the requested {duration:g} s of simulation")
                 break
             if realtime:
@@ -115,7 +114,8 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
             link.send_bytes(buf)
             t_sent = t_wait0 = time.monotonic()
             if truth is not None:       # while the FC computes its answer
-                truth.add(row)
+                for row in rows:
+                    truth.add(row)
     finally:
         if truth is not None:
             truth.close()

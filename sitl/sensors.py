@@ -27,10 +27,7 @@ import numpy as np
 
 from fc.common.geo import ned_to_global
 from fc.common.jit import kernel
-
-# HIL_SENSOR.fields_updated bits, as PX4's simulator interface reads them
-ACC_BITS, GYRO_BITS, MAG_BITS = 0b111, 0b111 << 3, 0b111 << 6
-BARO_BITS = (1 << 9) | (1 << 11) | (1 << 12)      # abs_pressure, pressure_alt, temperature
+from fc.common.sensorcodec import ACC_BITS, BARO_BITS, GYRO_BITS, MAG_BITS  # noqa: F401 (fields_updated bits)
 P0_HPA, T0_C = 1013.25, 15.0                         # ISA sea level
 
 

@@ -15,6 +15,7 @@ from fc.common.jit import kernel
 from . import wind
 from .dynamics import Airframe, airframe_step
 from .rotors import rotor_airframe_step
+from .sensed import Sensed, sense_and_pack
 from .truthlog import ROW_ARMED, ROW_DELTA, ROW_GUST, ROW_LANDED, ROW_LEN, ROW_S, ROW_T, ROW_TF, ROW_U
 
 
@@ -144,6 +145,47 @@ def sim_exchange_rotors(P, X, I, noise, R, W, cmd, buf, rx_pay, rx_f32, out, tx_
     return 1, n
 
 
+@kernel
+def _state(X):
+    return (X[X_S], X[X_S + 1], X[X_S + 2], X[X_S + 3], X[X_S + 4], X[X_S + 5], X[X_S + 6], X[X_S + 7],
+            X[X_S + 8], X[X_S + 9], X[X_S + 10], X[X_S + 11])
+
+
+@kernel
+def _hold(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, sub):
+    """The answer held over sub steps (a truth row each); returns the mean world acceleration."""
+    v0 = (X[X_S + 3], X[X_S + 4], X[X_S + 5])
+    for j in range(sub):
+        if rotor:
+            sim_apply_rotors(P, X, I, noise, R, W, cmd, armed, rows[j])
+        else:
+            sim_apply(P, X, I, noise, u, armed, rows[j])
+    T = sub * I[I_HUS] * 1e-6
+    return ((X[X_S + 3] - v0[0]) / T, (X[X_S + 4] - v0[1]) / T, (X[X_S + 5] - v0[2]) / T)
+
+
+@kernel("UniTuple(int64, 3)(float64[:], float64[:], int64[:], float64[:, :], float64[:], float64[:], float64[:], "
+        "boolean, float64[:], float64[:], float64[:, :], float64[:, :], int64[:], " + hilcodec.RO + ", uint8[:], "
+        "float32[:], uint8[:], uint8[:], float64[:, :], int64, int64, int64, int64)")
+def sim_exchange_sensed(P, X, I, noise, R, W, cmd, rotor, SP, SX, GQ, SN, SI, buf, rx_pay, rx_f32,
+                        out, pay, rows, sub, seq, sysid, compid):
+    """One lockstep exchange with sensors: the FC's answer to the present sample (motor outputs
+    into cmd on a rotor-level vehicle, else thrust and torques) held over sub steps, then the
+    next sample's datagram into out. Returns (code, length, frames): code as sim_exchange's."""
+    if rotor:
+        code, tu, armed = hilcodec.unpack_motors(buf, rx_pay, rx_f32, cmd)
+        u = (0.0, 0.0, 0.0, 0.0)
+    else:
+        code, tu, u, armed = hilcodec.unpack_controls(buf, rx_pay, rx_f32)
+    if code != 1:
+        return code, 0, 0
+    if tu != I[I_K] * I[I_HUS]:
+        return 4, 0, 0
+    a = _hold(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, sub)
+    n, nf = sense_and_pack(_state(X), I[I_K] * I[I_HUS], SP, SX, GQ, SN, SI, a, out, pay, seq, sysid, compid)
+    return 1, n, nf
+
+
 class Simulator:
     """Vehicle + disturbance. The flight clock (gust clock) starts at the first armed step.
 
@@ -180,12 +222,55 @@ class Simulator:
         self.noise = np.zeros((NOISE_BLOCK, wind.MAX_DRAWS))
         self.n_rotors = cfg.vehicle.n if self.rotor_level else 0
         self.row = np.zeros(ROW_LEN + 2 * self.n_rotors)     # the truth row (sitl/truthlog.py)
+        self.sub = getattr(cfg, "substeps", 1)                # steps per HIL exchange
+        self.sensed = None
+        if getattr(cfg, "sensors", None) is not None:         # PX4's sensor messages (sitl/sensed.py)
+            self.sensed = Sensed(cfg, cfg.seed if seed is None else seed, cfg.vehicle.g, NOISE_BLOCK)
+            self.rows = np.zeros((self.sub, len(self.row)))   # the truth rows of the last exchange
+        else:
+            self.rows = self.row.reshape(1, -1)
+        if not self.rotor_level:
+            self.R, self.W, self.cmd = np.zeros(1), np.zeros(0), np.zeros(0)
 
     def refill(self):
-        """A new block of unit draws once the last is used up (drawn early, the same sequence)."""
-        if self.I[I_NOISE] >= NOISE_BLOCK:
-            self.noise[:, :self.draws] = self.rng.standard_normal((NOISE_BLOCK, self.draws))
+        """Unit draws for the next exchange (sub steps): once fewer are left in the block, the
+        rest moves to its start and new draws follow (the same sequence, one draw a step)."""
+        j = int(self.I[I_NOISE])
+        if j + self.sub > NOISE_BLOCK:
+            r = NOISE_BLOCK - j
+            if r > 0:
+                self.noise[:r, :self.draws] = self.noise[j:, :self.draws]
+            self.noise[r:, :self.draws] = self.rng.standard_normal((NOISE_BLOCK - r, self.draws))
             self.I[I_NOISE] = 0
+        if self.sensed is not None:
+            self.sensed.refill()
+
+    def frame(self, codec) -> bytes:
+        """The datagram of the present step: ODOMETRY, or the sensors' (at rest: no acceleration)."""
+        if self.sensed is None:
+            return codec.state(self.time_usec, self.state)
+        return self._sensed_frame(codec, (0.0, 0.0, 0.0))
+
+    def _sensed_frame(self, codec, acc_world) -> bytes:
+        z = self.sensed
+        self.refill()
+        n, nf = sense_and_pack(self.state, self.time_usec, z.SP, z.SX, z.GQ, z.SN, z.SI, acc_world, z.out,
+                               z.pay, codec.seq, codec.sysid, codec.compid)
+        codec.seq = (codec.seq + nf) & 0xFF
+        return z.out[:n].tobytes()
+
+    def answer(self, u, armed: bool, codec) -> bytes:
+        """The FC's answer u (thrust and torques, or motor outputs) over the exchange's sub
+        steps (truth rows in self.rows), and the next datagram (the slow path of the lockstep)."""
+        v0 = self.state[3:6]
+        for j in range(self.sub):
+            self.apply(u, armed)
+            self.rows[j] = self.row
+        if self.sensed is None:
+            return codec.state(self.time_usec, self.state)
+        T = self.sub * self.h
+        v1 = self.state[3:6]
+        return self._sensed_frame(codec, tuple((b - a) / T for a, b in zip(v0, v1)))
 
     @property
     def k(self) -> int:
@@ -218,6 +303,16 @@ class Simulator:
         """The fast lockstep path (sim_exchange): (code, next ODOMETRY frame or None)."""
         self.refill()
         rx_pay, rx_f32 = hilcodec._RX_CONTROLS
+        if self.sensed is not None:
+            z = self.sensed
+            code, n, nf = sim_exchange_sensed(self.P, self.X, self.I, self.noise, self.R, self.W, self.cmd,
+                                              self.rotor_level, z.SP, z.SX, z.GQ, z.SN, z.SI,
+                                              np.frombuffer(buf, np.uint8), rx_pay, rx_f32, z.out, z.pay,
+                                              self.rows, self.sub, codec.seq, codec.sysid, codec.compid)
+            if code != 1:
+                return code, None
+            codec.seq = (codec.seq + nf) & 0xFF
+            return code, z.out[:n].tobytes()
         if self.rotor_level:
             code, n = sim_exchange_rotors(self.P, self.X, self.I, self.noise, self.R, self.W, self.cmd,
                                           np.frombuffer(buf, np.uint8), rx_pay, rx_f32, codec._out,

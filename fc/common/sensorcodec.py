@@ -35,6 +35,9 @@ HSQ_ID, HSQ_CRC, HSQ_SIZE = 115, 4, 64
 assert (SEN.crc_extra, GPS.crc_extra, HSQ.crc_extra) == (SEN_CRC, GPS_CRC, HSQ_CRC)
 assert (SEN.unpacker.size, GPS.unpacker.size, HSQ.unpacker.size) == (SEN_SIZE, GPS_SIZE, HSQ_SIZE)
 MAX_DATAGRAM = 3 * 76         # the three frames at their full lengths
+# HIL_SENSOR.fields_updated bits, as PX4's simulator interface reads them
+ACC_BITS, GYRO_BITS, MAG_BITS = 0b111, 0b111 << 3, 0b111 << 6
+BARO_BITS = (1 << 9) | (1 << 11) | (1 << 12)      # abs_pressure, pressure_alt, temperature
 
 
 @kernel

@@ -158,6 +158,7 @@ class Pair:
         self.sitl_cmd += [str(a) for a in sitl_args]
         self.outs = {"fc": fc_out, "sitl": sitl_out}
         self.files = {}
+        self.paths = {}
         self.fc = self.sitl = None
         self.log = log
 
@@ -169,7 +170,8 @@ class Pair:
         elif out == "pipe":
             kw = {"stdout": subprocess.PIPE, "stderr": subprocess.STDOUT, "text": True}
         elif out is not None:
-            self.files[name] = open_output(out, f"{name} log", "w")
+            self.files[name] = open_output(out, f"{name} log", "w")     # (its name is its descriptor)
+            self.paths[name] = out
             kw = {"stdout": self.files[name], "stderr": subprocess.STDOUT}
         return subprocess.Popen(cmd, env=env(), preexec_fn=die_with_parent, **kw)
 
@@ -206,7 +208,7 @@ class Pair:
             f = self.files.get(name)
             if f is not None:
                 f.flush()
-            raise LaunchError(f"{COMMAND[name]} exited with code {code}:\n{_tail(f.name) if f else ''}")
+            raise LaunchError(f"{COMMAND[name]} exited with code {code}:\n{_tail(self.paths[name]) if f else ''}")
 
     def stop(self, timeout: float = 10.0) -> dict:
         """SIGINT to both (the simulator first); wait; kill what does not stop. Exit codes."""

@@ -25,6 +25,7 @@ from gcs.link.jsonio import json_safe, write_json
 from gcs.report import experiment as report
 from gcs.report.figures import FigureData
 from gcs.runs.flight import Phases, fly_one, start_run
+from gcs.runs.inprocess import warm
 from gcs.runs.replay import Replays
 from sitl.truthlog import load as load_truth
 
@@ -121,6 +122,9 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
     _, note = exp.gust_coverage(duration)
     if note:
         log(f"gcs: note: {note}")
+    took = warm()       # the kernels compiled here once (after an install or a change), so that
+    if took > 5.0:      # sitl and fcu load them and answer at once
+        log(f"gcs: kernels compiled in {took:.0f} s (once after an install or a change)")
     phases.done("start-up and config")
     exp, certs, lines = certificates(exp, force, log)     # before any process starts: nothing flies if refused
     phases.done("gain certificates")

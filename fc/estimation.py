@@ -1,0 +1,126 @@
+"""The FC's estimation: what it flies on when the simulator sends sensors (HIL_SENSOR, HIL_GPS:
+sitl with a `sensors:` section) instead of its true state (ODOMETRY). The FC notices which it
+gets, per datagram; with sensors every sample goes through the estimator (fc/estimator.py) and
+the laws, the telemetry and the mission logic see the estimate, never the truth.
+
+Parameters (EST_*): the filter's gains and noises, the GPS's delay (PX4 knows it by EKF2_GPS_DELAY,
+110 ms; HIL_GPS carries the time it is delivered, not the time of the fix), and whether GPS
+height is fused (0, the default: the barometer alone is the height reference, PX4's
+EKF2_HGT_REF = baro, since a receiver's height wanders by metres). GPS positions are taken
+relative to the FC's origin (HOME_LAT, HOME_LON, HOME_ALT), which is the simulator's home.
+
+`fc_sense` is one sample in one kernel (the node's fast path calls it inside its exchange); the
+estimate becomes the paper-frame state of the laws by the same conversion as ODOMETRY's.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import estimator as es
+from .common import frames
+from .common.geo import global_to_ned
+from .common.jit import kernel
+from .common.sensorcodec import BARO_BITS, MAG_BITS
+from .param_decl import INT32, REAL32, Param
+
+HEALTH = ("imu", "gps", "baro", "mag")
+
+
+def params() -> list:
+    P = [Param("EST_GPS_DELAY", REAL32, 110.0, 0.0, 500.0, "ms",
+               "how old a GPS fix is when it arrives (PX4's EKF2_GPS_DELAY): fused at its time"),
+         Param("EST_GPS_HGT", INT32, 0, 0, 1, "",
+               "1: fuse GPS height too; 0: the barometer alone is the height reference"),
+         Param("EST_ATT_KP", REAL32, 1.0, 0.0, 100.0, "1/s", "attitude correction gain towards gravity"),
+         Param("EST_BIAS_KI", REAL32, 0.05, 0.0, 10.0, "1/s^2", "gyro bias gain"),
+         Param("EST_MAG_K", REAL32, 0.5, 0.0, 100.0, "1/s", "heading correction gain"),
+         Param("EST_MAG_DEC", REAL32, 3.0, -180.0, 180.0, "deg", "magnetic declination"),
+         Param("EST_ACC_NOISE", REAL32, 0.35, 1e-3, 100.0, "m/s^2",
+               "acceleration input noise of the position filter"),
+         Param("EST_GPS_P_NOISE", REAL32, 0.5, 1e-3, 100.0, "m", "a fix's position error"),
+         Param("EST_GPS_V_NOISE", REAL32, 0.3, 1e-3, 100.0, "m/s", "a fix's velocity error"),
+         Param("EST_BARO_NOISE", REAL32, 0.5, 1e-3, 100.0, "m", "a barometric height's error")]
+    return P
+
+
+def config(p) -> np.ndarray:
+    """The estimator's EC from the parameter values p."""
+    return es.est_config(es.EstimatorConfig(
+        k_p=p["EST_ATT_KP"], k_i=p["EST_BIAS_KI"], k_mag=p["EST_MAG_K"], declination_deg=p["EST_MAG_DEC"],
+        acc_noise=p["EST_ACC_NOISE"], gps_pos_noise=p["EST_GPS_P_NOISE"], gps_vel_noise=p["EST_GPS_V_NOISE"],
+        baro_noise=p["EST_BARO_NOISE"], history=max(0.5, 2.0 * p["EST_GPS_DELAY"] * 1e-3),
+        gps_height=bool(p["EST_GPS_HGT"])))
+
+
+@kernel("UniTuple(float64, 12)(float64[:], float64[:], float64[:, :], float64[:], boolean, float64, "
+        "UniTuple(float64, 3))")
+def fc_sense(EC, EX, H, v, gps, delay, home):
+    """One sensor datagram (v: fc.common.sensorcodec.unpack_sensors's values) into the estimator;
+    returns the estimate as the laws' paper-frame state (12)."""
+    t = v[0] * 1e-6
+    es.est_imu(EC, EX, H, t, (v[1], v[2], v[3]), (v[4], v[5], v[6]))
+    bits = int(v[14])
+    if (bits & MAG_BITS) == MAG_BITS:
+        es.est_mag(EC, EX, t, (v[7], v[8], v[9]))
+    if (bits & BARO_BITS) == BARO_BITS:
+        es.est_baro(EC, EX, H, t, v[12])
+    if gps and v[25] >= 3.0:
+        n, e, d = global_to_ned(v[17], v[18], v[19], home)
+        es.est_gps(EC, EX, H, v[16] * 1e-6 - delay, t, (n, e, d), (v[22], v[23], v[24]))
+    x = es.E_X
+    return frames.state_from_odometry((EX[x], EX[x + 2], EX[x + 4], EX[es.E_Q], EX[es.E_Q + 1], EX[es.E_Q + 2],
+                                       EX[es.E_Q + 3], EX[x + 1], EX[x + 3], EX[x + 5], v[4] - EX[es.E_B],
+                                       v[5] - EX[es.E_B + 1], v[6] - EX[es.E_B + 2]))
+
+
+class Estimation:
+    """The FC's estimator and what it knows around it: sensing (whether the simulator sends
+    sensors), the GPS delay, the origin; on_params follows the parameters."""
+
+    def __init__(self, store):
+        self.EX = np.zeros(es.E_LEN)
+        self.H = np.zeros((es.HIST, es.HW))
+        es.est_reset(self.EX, self.H)
+        self.sensing = False
+        self.t = 0.0
+        self.on_params(store)
+
+    def on_params(self, store):
+        p = store.gains()
+        self.EC = config(p)
+        self.delay = p["EST_GPS_DELAY"] * 1e-3
+        self.home = (p["HOME_LAT"] * 1e-7, p["HOME_LON"] * 1e-7, float(p["HOME_ALT"]))
+
+    def reset(self):
+        """A new simulator session: the estimate starts afresh."""
+        es.est_reset(self.EX, self.H)
+
+    def sense(self, v, gps: bool):
+        """One sensor datagram's values: the estimate (paper-frame state)."""
+        self.sensing = True
+        self.t = v[0] * 1e-6
+        return fc_sense(self.EC, self.EX, self.H, v, gps, self.delay, self.home)
+
+    def health(self) -> dict:
+        bits = es.est_health(self.EX, self.t)
+        return {k: bool(bits & (1 << i)) for i, k in enumerate(HEALTH)}
+
+    def check(self):
+        """The pre-arm check: with sensors, every sensor healthy and a GPS fix taken."""
+        if not self.sensing:
+            return None
+        if self.EX[es.E_LAST + 1] == -np.inf:
+            return "estimator: no GPS fix yet"
+        bad = [k for k, ok in self.health().items() if not ok]
+        return f"estimator: {', '.join(bad)} unhealthy" if bad else None
+
+    def errors(self):
+        """(position variance NED, velocity variance NED) of the filter, for ESTIMATOR_STATUS."""
+        P = self.EX[es.E_P:es.E_P + 12].reshape(3, 4)
+        return P[:, 0].copy(), P[:, 3].copy()
+
+    def ratios(self):
+        """The innovation test ratios of the last GPS position, velocity and baro fusions."""
+        return tuple(float(x) for x in self.EX[es.E_RATIO:es.E_RATIO + 3])
+
+
