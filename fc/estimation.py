@@ -14,6 +14,8 @@ estimate becomes the paper-frame state of the laws by the same conversion as ODO
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import estimator as es
@@ -26,12 +28,97 @@ from .param_decl import INT32, REAL32, Param
 HEALTH = ("imu", "gps", "baro", "mag")
 
 
+def est_config(cfg=None) -> np.ndarray:
+    """EC from an EstimatorConfig (defaults if None)."""
+    c = cfg or EstimatorConfig()
+    EC = np.zeros(es.C_LEN)
+    EC[es.C_KP], EC[es.C_KI], EC[es.C_KMAG] = c.k_p, c.k_i, c.k_mag
+    EC[es.C_DEC] = math.radians(c.declination_deg)
+    EC[es.C_ACC], EC[es.C_GPSP], EC[es.C_GPSV], EC[es.C_BARO] = c.acc_noise, c.gps_pos_noise, c.gps_vel_noise, c.baro_noise
+    EC[es.C_HIST] = c.history
+    EC[es.C_GPSZ] = 1.0 if c.gps_height else 0.0
+    return EC
+
+
+class EstimatorConfig:
+    """The estimator's constants (its defaults: the Iris's sensors of sitl/sensors.py)."""
+
+    def __init__(self, k_p=0.2, k_i=0.05, k_mag=0.5, declination_deg=3.0, acc_noise=0.35,
+                 gps_pos_noise=0.5, gps_vel_noise=0.3, baro_noise=0.5, history=0.5, gps_height=True):
+        self.k_p, self.k_i, self.k_mag, self.declination_deg = k_p, k_i, k_mag, declination_deg
+        self.acc_noise, self.gps_pos_noise, self.gps_vel_noise = acc_noise, gps_pos_noise, gps_vel_noise
+        self.baro_noise, self.history, self.gps_height = baro_noise, history, gps_height
+
+
+class Estimator:
+    """Feed it `imu(t, acc, gyro)` at the IMU rate, `mag(t, field)`, `baro(t, height)` and
+    `gps(t_fix, pos_ned, vel_ned)` as they come; read `attitude()` (quaternion, FRD->NED),
+    `euler()`, `position`, `velocity`, `gyro_bias`, `health()`, `rejected_total`."""
+
+    def __init__(self, cfg: EstimatorConfig | None = None):
+        self.EC = est_config(cfg)
+        self.EX = np.zeros(es.E_LEN)
+        self.H = np.zeros((es.HIST, es.HW))
+        es.est_reset(self.EX, self.H)
+
+    @property
+    def x(self):
+        """Per NED axis (position, velocity), a view: writable."""
+        return self.EX[es.E_X:es.E_X + 6].reshape(3, 2)
+
+    @property
+    def t(self):
+        t = self.EX[es.E_T]
+        return None if t != t else float(t)
+
+    def imu(self, t, acc, gyro):
+        es.est_imu(self.EC, self.EX, self.H, float(t), tuple(float(a) for a in acc), tuple(float(g) for g in gyro))
+
+    def mag(self, t, field):
+        es.est_mag(self.EC, self.EX, float(t), tuple(float(f) for f in field))
+
+    def gps(self, t_fix, pos_ned, vel_ned, t_now=None):
+        return es.est_gps(self.EC, self.EX, self.H, float(t_fix), float(t_fix if t_now is None else t_now),
+                       tuple(float(p) for p in pos_ned), tuple(float(v) for v in vel_ned))
+
+    def baro(self, t, height):
+        return es.est_baro(self.EC, self.EX, self.H, float(t), float(height))
+
+    def attitude(self):
+        return self.EX[es.E_Q:es.E_Q + 4].copy()
+
+    def euler(self):
+        return es.quat_to_euler(self.EX[es.E_Q:es.E_Q + 4])
+
+    @property
+    def position(self):
+        return self.x[:, 0].copy()
+
+    @property
+    def velocity(self):
+        return self.x[:, 1].copy()
+
+    @property
+    def gyro_bias(self):
+        return self.EX[es.E_B:es.E_B + 3].copy()
+
+    @property
+    def rejected_total(self):
+        return {k: int(self.EX[es.E_REJT + i]) for i, k in enumerate(("gps", "baro", "mag"))}
+
+    def health(self, t):
+        """{sensor: healthy} at time t."""
+        bits = es.est_health(self.EX, float(t))
+        return {k: bool(bits & (1 << i)) for i, k in enumerate(es.SENSORS)}
+
+
 def params() -> list:
     P = [Param("EST_GPS_DELAY", REAL32, 110.0, 0.0, 500.0, "ms",
                "how old a GPS fix is when it arrives (PX4's EKF2_GPS_DELAY): fused at its time"),
          Param("EST_GPS_HGT", INT32, 0, 0, 1, "",
                "1: fuse GPS height too; 0: the barometer alone is the height reference"),
-         Param("EST_ATT_KP", REAL32, 1.0, 0.0, 100.0, "1/s", "attitude correction gain towards gravity"),
+         Param("EST_ATT_KP", REAL32, 0.2, 0.0, 100.0, "1/s",
+               "attitude correction gain towards the accelerometer's down (PX4's ATT_W_ACC)"),
          Param("EST_BIAS_KI", REAL32, 0.05, 0.0, 10.0, "1/s^2", "gyro bias gain"),
          Param("EST_MAG_K", REAL32, 0.5, 0.0, 100.0, "1/s", "heading correction gain"),
          Param("EST_MAG_DEC", REAL32, 3.0, -180.0, 180.0, "deg", "magnetic declination"),
@@ -45,7 +132,7 @@ def params() -> list:
 
 def config(p) -> np.ndarray:
     """The estimator's EC from the parameter values p."""
-    return es.est_config(es.EstimatorConfig(
+    return est_config(EstimatorConfig(
         k_p=p["EST_ATT_KP"], k_i=p["EST_BIAS_KI"], k_mag=p["EST_MAG_K"], declination_deg=p["EST_MAG_DEC"],
         acc_noise=p["EST_ACC_NOISE"], gps_pos_noise=p["EST_GPS_P_NOISE"], gps_vel_noise=p["EST_GPS_V_NOISE"],
         baro_noise=p["EST_BARO_NOISE"], history=max(0.5, 2.0 * p["EST_GPS_DELAY"] * 1e-3),

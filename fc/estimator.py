@@ -1,7 +1,7 @@
 """The FC's state estimate from its sensors (HIL_SENSOR, HIL_GPS): what the laws fly on when the
 vehicle has sensors instead of the simulator's true state. Kernels on flat arrays (so that the
 FC's lockstep step and the in-process runner call the same compiled code); PX4's frames (NED
-world, FRD body). `Estimator` wraps them for Python callers and the tests.
+world, FRD body). fc/estimation.py's `Estimator` wraps them for Python callers and the tests.
 
 Attitude: a complementary filter on the rotation group (Mahony's explicit filter): the gyro
 integrated, corrected towards the accelerometer's gravity direction (trusted only while the
@@ -18,8 +18,15 @@ the prediction of the fix's time (delay compensation: the correction found there
 and to the kept predictions, exact for this linear filter's mean, as PX4's EKF2 fuses on a
 delayed horizon).
 
+The accelerometer gives the attitude's "down" only once the vehicle's own acceleration is taken
+out of it: a multirotor's accelerometer points along its thrust, so the direction it is compared
+with is gravity less the acceleration that the GPS velocities show (low-passed), as GPS-aided
+attitude filters do (ArduPilot's DCM).
+
 Innovation checks: a measurement whose innovation exceeds GATE standard deviations of its
-innovation's covariance is rejected and counted; a sensor whose last REJECT_LIMIT measurements
+innovation's covariance is rejected and counted; GPS rejected for GPS_RESET_T s in a row resets
+position and velocity to it (the estimate, not the receiver, is then what went astray: PX4's
+EKF2 resets likewise after EKF2_NOAID_TOUT); a sensor whose last REJECT_LIMIT measurements
 were all rejected, or that has been silent for its timeout, is unhealthy (`health`). The test
 ratios (innovation^2 / (gate^2 S)) of the last fusion of each kind are kept for
 ESTIMATOR_STATUS.
@@ -27,8 +34,6 @@ ESTIMATOR_STATUS.
 from __future__ import annotations
 
 import math
-
-import numpy as np
 
 from .common.frames import euler_to_quat, quat_to_euler
 from .common.jit import kernel
@@ -48,9 +53,15 @@ C_KP, C_KI, C_KMAG, C_DEC, C_ACC, C_GPSP, C_GPSV, C_BARO, C_HIST, C_GPSZ, C_LEN 
 # baro offset (NaN: none yet), last IMU time (NaN: none), aligned, pending magnetometer field and
 # its flag, last times of imu/gps/baro/mag, consecutive and total rejections of gps/baro/mag,
 # the last test ratios of gps position, gps velocity, baro, the ring's head and count
+# the state EX (continued): the world acceleration from GPS velocities (NED, low-passed), the last
+# fix's velocity and time, when the GPS's present run of rejections began (NaN: none)
 E_Q, E_B, E_X, E_P, E_BOFF, E_T, E_AL, E_MAG, E_MAGSET, E_LAST, E_REJ, E_REJT, E_RATIO, E_HEAD, E_HN = (
     0, 4, 7, 13, 25, 26, 27, 28, 31, 32, 36, 39, 42, 45, 46)
-E_LEN = 47
+E_AW, E_GV, E_GT, E_GRT = 47, 50, 53, 54
+E_LEN = 55
+ACC_TAU = 1.0             # s, the low-pass of the GPS-derived acceleration
+GPS_RESET_T = 5.0         # s of GPS rejected in a row, then position and velocity reset to it
+                          # (PX4's EKF2_NOAID_TOUT: the estimate, not the receiver, has gone astray)
 K_GPS, K_BARO, K_MAG = 0, 1, 2          # rejection counters' order
 HW = 7                                   # a ring row: t, then position and velocity of each axis
 
@@ -111,6 +122,8 @@ def est_reset(EX, H):
     EX[E_LAST + 3] = -math.inf
     EX[E_BOFF] = math.nan
     EX[E_T] = math.nan
+    EX[E_GT] = math.nan
+    EX[E_GRT] = math.nan
     for i in range(len(H)):
         H[i, 0] = -math.inf
 
@@ -147,9 +160,13 @@ def est_imu(EC, EX, H, t, acc, gyro):
     q = _q(EX)
     e0, e1, e2 = 0.0, 0.0, 0.0
     na = math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2])
-    if abs(na - G) < ACC_TRUST * G:
-        dm = (-acc[0] / na, -acc[1] / na, -acc[2] / na)          # gravity's direction, body
-        de = rotate_t(q, (0.0, 0.0, 1.0))
+    # the specific force expected in the world: gravity less the vehicle's own acceleration
+    # (from GPS velocities: a multirotor's accelerometer points along its thrust, not gravity)
+    gw = (-EX[E_AW], -EX[E_AW + 1], G - EX[E_AW + 2])
+    ng = math.sqrt(gw[0] * gw[0] + gw[1] * gw[1] + gw[2] * gw[2])
+    if na > 0.0 and abs(na - ng) < ACC_TRUST * G:
+        dm = (-acc[0] / na, -acc[1] / na, -acc[2] / na)          # the measured "down", body
+        de = rotate_t(q, (gw[0] / ng, gw[1] / ng, gw[2] / ng))
         c = cross(dm, de)
         e0, e1, e2 = c[0] * EC[C_KP], c[1] * EC[C_KP], c[2] * EC[C_KP]
     if EX[E_MAGSET] != 0.0:
@@ -272,18 +289,42 @@ def est_gps(EC, EX, H, t_fix, t_now, pos, vel):
     """A GPS fix of the vehicle at t_fix (NED position m, NED velocity m/s), received at t_now:
     fused against the prediction of its time. Returns whether all of it was taken."""
     EX[E_LAST + 1] = t_now
+    if EX[E_GT] == EX[E_GT] and t_fix > EX[E_GT]:      # the acceleration between fixes, low-passed
+        dt = t_fix - EX[E_GT]
+        k = dt / (ACC_TAU + dt)
+        for i in range(3):
+            EX[E_AW + i] += k * ((vel[i] - EX[E_GV + i]) / dt - EX[E_AW + i])
+    EX[E_GT] = t_fix
+    for i in range(3):
+        EX[E_GV + i] = vel[i]
     row = _past(EC, EX, H, t_fix)
     EX[E_RATIO] = 0.0
     EX[E_RATIO + 1] = 0.0
     taken = True
+    horizontal = True
     rp = EC[C_GPSP] * EC[C_GPSP]
     rv = EC[C_GPSV] * EC[C_GPSV]
     for i in range(3):
         if (i < 2 or EC[C_GPSZ] != 0.0) and not _fuse(EC, EX, H, 0, i, pos[i], 0, rp, row, 0):
             taken = False
+            horizontal = horizontal and i == 2
         if not _fuse(EC, EX, H, 0, i, vel[i], 1, rv, row, 1):
             taken = False
+            horizontal = horizontal and i == 2
     _counted(EX, K_GPS, taken)
+    if horizontal:
+        EX[E_GRT] = math.nan
+    elif EX[E_GRT] != EX[E_GRT]:
+        EX[E_GRT] = t_now
+    elif t_now - EX[E_GRT] >= GPS_RESET_T:        # rejected for long: the estimate is what is wrong
+        for i in range(2):                        # (horizontally: the height has the barometer)
+            EX[E_X + 2 * i] = pos[i]
+            EX[E_X + 2 * i + 1] = vel[i]
+            b = E_P + 4 * i
+            EX[b], EX[b + 1], EX[b + 2], EX[b + 3] = EC[C_GPSP] ** 2, 0.0, 0.0, EC[C_GPSV] ** 2
+        EX[E_HN] = 0.0                            # the kept predictions describe the old estimate
+        EX[E_GRT] = math.nan
+        EX[E_REJ + K_GPS] = 0.0
     return taken
 
 
@@ -314,87 +355,3 @@ def est_health(EX, t):
     if t - EX[E_LAST + 3] <= 0.5:
         bits |= 8
     return bits
-
-
-def est_config(cfg=None) -> np.ndarray:
-    """EC from an EstimatorConfig (defaults if None)."""
-    c = cfg or EstimatorConfig()
-    EC = np.zeros(C_LEN)
-    EC[C_KP], EC[C_KI], EC[C_KMAG] = c.k_p, c.k_i, c.k_mag
-    EC[C_DEC] = math.radians(c.declination_deg)
-    EC[C_ACC], EC[C_GPSP], EC[C_GPSV], EC[C_BARO] = c.acc_noise, c.gps_pos_noise, c.gps_vel_noise, c.baro_noise
-    EC[C_HIST] = c.history
-    EC[C_GPSZ] = 1.0 if c.gps_height else 0.0
-    return EC
-
-
-class EstimatorConfig:
-    """The estimator's constants (its defaults: the Iris's sensors of sitl/sensors.py)."""
-
-    def __init__(self, k_p=1.0, k_i=0.05, k_mag=0.5, declination_deg=3.0, acc_noise=0.35,
-                 gps_pos_noise=0.5, gps_vel_noise=0.3, baro_noise=0.5, history=0.5, gps_height=True):
-        self.k_p, self.k_i, self.k_mag, self.declination_deg = k_p, k_i, k_mag, declination_deg
-        self.acc_noise, self.gps_pos_noise, self.gps_vel_noise = acc_noise, gps_pos_noise, gps_vel_noise
-        self.baro_noise, self.history, self.gps_height = baro_noise, history, gps_height
-
-
-class Estimator:
-    """Feed it `imu(t, acc, gyro)` at the IMU rate, `mag(t, field)`, `baro(t, height)` and
-    `gps(t_fix, pos_ned, vel_ned)` as they come; read `attitude()` (quaternion, FRD->NED),
-    `euler()`, `position`, `velocity`, `gyro_bias`, `health()`, `rejected_total`."""
-
-    def __init__(self, cfg: EstimatorConfig | None = None):
-        self.EC = est_config(cfg)
-        self.EX = np.zeros(E_LEN)
-        self.H = np.zeros((HIST, HW))
-        est_reset(self.EX, self.H)
-
-    @property
-    def x(self):
-        """Per NED axis (position, velocity), a view: writable."""
-        return self.EX[E_X:E_X + 6].reshape(3, 2)
-
-    @property
-    def t(self):
-        t = self.EX[E_T]
-        return None if t != t else float(t)
-
-    def imu(self, t, acc, gyro):
-        est_imu(self.EC, self.EX, self.H, float(t), tuple(float(a) for a in acc), tuple(float(g) for g in gyro))
-
-    def mag(self, t, field):
-        est_mag(self.EC, self.EX, float(t), tuple(float(f) for f in field))
-
-    def gps(self, t_fix, pos_ned, vel_ned, t_now=None):
-        return est_gps(self.EC, self.EX, self.H, float(t_fix), float(t_fix if t_now is None else t_now),
-                       tuple(float(p) for p in pos_ned), tuple(float(v) for v in vel_ned))
-
-    def baro(self, t, height):
-        return est_baro(self.EC, self.EX, self.H, float(t), float(height))
-
-    def attitude(self):
-        return self.EX[E_Q:E_Q + 4].copy()
-
-    def euler(self):
-        return quat_to_euler(self.EX[E_Q:E_Q + 4])
-
-    @property
-    def position(self):
-        return self.x[:, 0].copy()
-
-    @property
-    def velocity(self):
-        return self.x[:, 1].copy()
-
-    @property
-    def gyro_bias(self):
-        return self.EX[E_B:E_B + 3].copy()
-
-    @property
-    def rejected_total(self):
-        return {k: int(self.EX[E_REJT + i]) for i, k in enumerate(("gps", "baro", "mag"))}
-
-    def health(self, t):
-        """{sensor: healthy} at time t."""
-        bits = est_health(self.EX, float(t))
-        return {k: bool(bits & (1 << i)) for i, k in enumerate(SENSORS)}

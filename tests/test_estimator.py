@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from fc.estimator import Estimator
+from fc.estimation import Estimator
 from sitl.sensors import SensorConfig, Sensors
 
 
@@ -85,15 +85,67 @@ def test_delayed_fixes_are_compensated():
 
 
 def test_a_gps_glitch_is_rejected_and_a_lasting_one_makes_the_gps_unhealthy():
-    """Fixes 50 m off for 6 s: every one rejected (the estimate coasts on the IMU, metres at most,
+    """Fixes 50 m off for 4 s: every one rejected (the estimate coasts on the IMU, metres at most,
     never the jump), the GPS unhealthy after ten in a row; good fixes again: taken, healthy."""
     sn = Sensors(SensorConfig(), seed=11)
-    est, err = fly(still(0.0), 36.0, sensors=sn, glitch=(30.0, 36.0))
-    assert est.rejected_total["gps"] >= 25 and est.health(36.0)["gps"] is False
+    est, err = fly(still(0.0), 34.0, sensors=sn, glitch=(30.0, 34.0))
+    assert est.rejected_total["gps"] >= 15 and est.health(34.0)["gps"] is False
     assert max(abs(e[4][0]) for e in err if e[0] > 30) < 10.0
-    est, err = fly(still(0.0), 50.0, sensors=Sensors(SensorConfig(), seed=11), glitch=(30.0, 36.0))
+    est, err = fly(still(0.0), 50.0, sensors=Sensors(SensorConfig(), seed=11), glitch=(30.0, 34.0))
     assert est.health(50.0)["gps"] is True
     assert max(abs(e[4][0]) for e in err if e[0] > 45) < 3.0
+
+
+def test_gps_rejected_for_five_seconds_resets_the_estimate_to_it():
+    """A lasting 50 m jump (the receiver is right, the estimate wrong, as far as the filter can
+    tell): after GPS_RESET_T s of rejections position and velocity are reset to the fixes."""
+    from fc.estimator import GPS_RESET_T
+    est, err = fly(still(0.0), 45.0, sensors=Sensors(SensorConfig(), seed=11), glitch=(30.0, 45.0))
+    jumped = [e for e in err if e[0] > 30.0 + GPS_RESET_T + 1.0]
+    assert jumped and all(abs(e[4][0] - 50.0) < 3.0 for e in jumped)
+    assert est.health(45.0)["gps"] is True
+
+
+def test_an_accelerating_multirotor_keeps_its_attitude():
+    """A multirotor's accelerometer points along its thrust: flying a circle (0.75 m/s, tilted
+    towards its centre) the estimate must not drift to level; with the GPS-derived acceleration
+    taken out, roll and pitch keep an RMS error below 0.03 rad (max 0.05): what is left is the
+    accelerometer's turn-on bias over g (0.196 m/s^2: 0.02 rad), which this filter does not
+    estimate (PX4's EKF2 does)."""
+    from fc.common.frames import euler_to_quat  # noqa: F401 (frames the test state is built in)
+    r, w, g = 5.0, 0.15, 9.81
+    a = r * w * w                                    # centripetal, towards the centre
+
+    def state(t):
+        x, y = r * math.cos(w * t), r * math.sin(w * t)
+        vx, vy = -r * w * math.sin(w * t), r * w * math.cos(w * t)
+        ax, ay = -a * math.cos(w * t), -a * math.sin(w * t)
+        # tilt so that the thrust gives (ax, ay, g): z up, yaw 0, paper angles
+        theta = math.atan2(ax, g)
+        phi = math.atan2(-ay * math.cos(theta), g)
+        return (x, y, 4.0, vx, vy, 0.0, phi, theta, 0.0, 0.0, 0.0, 0.0), (ax, ay, 0.0)
+
+    sn = Sensors(SensorConfig(), seed=5)
+    est = Estimator()
+    errs = []
+    from fc.common.geo import global_to_ned
+    for k in range(60_000):
+        t = k * 0.001
+        s, acc = state(t)
+        if sn.due("imu", t):
+            est.imu(t, *sn.imu(s, acc))
+        if sn.due("mag", t):
+            est.mag(t, sn.mag(s))
+        if sn.due("baro", t):
+            est.baro(t, sn.baro(t, s[2])[1])
+        if sn.due("gps", t):
+            for (tf, lat, lon, alt, vel) in sn.gps(t, s):
+                est.gps(tf, np.array(global_to_ned(lat, lon, alt, sn.home)), vel, t_now=t)
+        if t > 30.0 and k % 100 == 0:
+            ro, pi, _ = est.euler()
+            errs += [ro - s[6], pi + s[7]]
+    errs = np.abs(errs)
+    assert np.sqrt(np.mean(errs ** 2)) < 0.03 and errs.max() < 0.05, (np.sqrt(np.mean(errs ** 2)), errs.max())
 
 
 def test_a_silent_sensor_is_unhealthy():

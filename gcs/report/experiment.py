@@ -84,6 +84,8 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
     lines += [f"Mission {summary.duration:g} s per controller, RK4 step {summary.step * 1e3:g} ms, "
               + (f"on the rotor-level vehicle {summary.vehicle['name']} ({summary.vehicle['rotors']} rotors: "
                  "motor outputs on the HIL link; see Constants), " if summary.vehicle else "")
+              + ("the FC on its estimator's estimate from sensors (scored on the truth log), "
+                 if any(r.scores.get("estimator") for r in C.values()) else "")
               +
               f"gust seed {summary.seed}. Each run is three processes (`sitl`, `fc`, `gcs`) over "
               "MAVLink 2 / UDP; indices are computed from the telemetry logs (`gcs analyze`), "
@@ -142,6 +144,7 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
                      f"{r.flight['real_time_factor']:.2f} |")
     lines += ["", "\"Calm\": after the 10 s climb, outside the gust window and the 10 s after it.", ""]
     lines += motors_section(C)
+    lines += estimator_section(C)
     sl = [(c, r.checks["sliding"]) for c, r in C.items() if "sliding" in r.checks]
     if sl:
         lines += ["### Sliding variables", "", "Each law's sliding variable in its own unit (the band and the "
@@ -200,6 +203,28 @@ def motors_section(C) -> list:
         lines.append(md.row(c, f"{m['saturated_fraction']:.3f}", _fmt(m["command_variation_per_s"]),
                             w["rotor"], f"{w['share_at_0']:.3f}", f"{w['share_at_1']:.3f}",
                             _fmt(w["longest_at_a_limit_s"]), f"{lo:.0f} .. {hi:.0f}"))
+    return lines + [""]
+
+
+def estimator_section(C) -> list:
+    """The estimate against the truth (a flight on sensors: gcs.analysis.estimate)."""
+    runs = [(c, r.scores.get("estimator")) for c, r in C.items() if r.scores.get("estimator")]
+    if not runs:
+        return []
+    after = runs[0][1]["after_s"]
+    lines = ["### The FC's estimate against the truth", "",
+             "The FC flew on its estimator (sensors, not the true state): the indices above are the "
+             "truth log's at the telemetry's samples; the telemetry's own (the estimate against the "
+             "reference) are in results.json (`telemetry_indices`). The estimate's error, telemetry "
+             f"minus truth, after {after:g} s of mission:", ""]
+    lines += md.header("Controller", "horizontal RMS (m)", "horizontal max (m)", "vertical RMS (m)",
+                       "vertical max (m)", "roll / pitch RMS (rad)", "roll / pitch max (rad)", "yaw RMS (rad)",
+                       "yaw max (rad)")
+    for c, e in runs:
+        g = lambda k, s: _fmt((e.get(k) or {}).get(s))      # noqa: E731
+        lines.append(md.row(c, g("horizontal_m", "rms"), g("horizontal_m", "max"), g("vertical_m", "rms"),
+                            g("vertical_m", "max"), g("roll_pitch_rad", "rms"), g("roll_pitch_rad", "max"),
+                            g("yaw_rad", "rms"), g("yaw_rad", "max")))
     return lines + [""]
 
 

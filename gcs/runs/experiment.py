@@ -11,6 +11,7 @@ import os
 
 from fc.signing import SigningError, load_key
 from gcs.analysis.checks import checks, truth_summary
+from gcs.analysis.estimate import on_truth
 from gcs.analysis.indices import hover_energy_floor
 from gcs.analysis.promise import promise_of
 from gcs.analysis.results import ExperimentResult
@@ -48,6 +49,11 @@ def results_of(exp, runs: dict, certs: dict, duration: float, seed: int, out_dir
         r.checks = checks(log, exp, c, duration)
         tp = os.path.join(out_dir, r.flight["truth"])
         d = truths[c] = mission_rows(tp, duration)
+        if d is not None and exp.sitl.sensors is not None:     # the telemetry is the FC's estimate:
+            sc, err = on_truth(log, d, duration)                 # score the truth, and the estimate
+            r.scores["telemetry_indices"] = {g: r.scores[g] for g in sc if g in r.scores}
+            r.scores.update(sc)
+            r.scores["estimator"] = err
         if d is not None:
             r.truth_log = truth_summary(tp, duration, veh.mass, veh.g)
             try:
