@@ -1,0 +1,61 @@
+"""Flights on sensors over MAVLink: the simulator sends PX4's sensor messages (sitl/sensed.py),
+the FC flies its estimate (fc/estimation.py); the report scores the truth and states the
+estimate's error. On the Iris (motors and sensors) and on the paper's vehicle (sensors alone)."""
+import json
+
+import numpy as np
+import pytest
+
+from e2e_helpers import fly
+from markdown_check import table_problems
+
+pytestmark = pytest.mark.process   # starts real processes (tests/conftest.py)
+
+DURATION = 30.0
+
+
+@pytest.fixture(scope="module")
+def sensed_runs(tmp_path_factory):
+    out = {}
+    for sitl in ("sitl_iris_sensors.yaml", "sitl_sensors.yaml"):
+        d = tmp_path_factory.mktemp(sitl.split(".")[0])
+        out[sitl] = fly(d, "paper_circle", ["PD", "DSMC"], DURATION, (12.0, 20.0), sitl=sitl)
+    return out
+
+
+@pytest.mark.parametrize("sitl", ["sitl_iris_sensors.yaml", "sitl_sensors.yaml"])
+def test_the_fc_flies_its_estimate_and_the_report_scores_the_truth(sensed_runs, sitl):
+    from sitl.truthlog import load as load_truth
+    out, res, stdout = sensed_runs[sitl]
+    for c in ("PD", "DSMC"):
+        r = res["controllers"][c]
+        e = r["estimator"]
+        # the estimate is as good as its GPS (a receiver's metres) and its attitude a degree or two
+        assert e["horizontal_m"]["rms"] < 6.0 and e["vertical_m"]["rms"] < 0.5, e
+        assert e["roll_pitch_rad"]["rms"] < 0.06 and e["yaw_rad"]["rms"] < 0.05, e
+        # scored on the truth, which is not the telemetry (the estimate)
+        assert r["translation"]["IAE"] != r["telemetry_indices"]["translation"]["IAE"]
+        d = load_truth(str(out / f"{c}.truth.npy"))
+        d = d[d["t_flight"] >= 0]
+        assert np.all(np.isfinite(d["px"])) and d["pz"][d["t_flight"] > 12].min() > 2.0
+        assert r["exit_codes"] == {"sitl": 0, "fc": 0}
+    rep = (out / "report.md").read_text()
+    assert not table_problems(rep), table_problems(rep)
+    assert "### The FC's estimate against the truth" in rep and "scored on the truth log" in rep
+
+
+def test_the_estimate_in_the_telemetry_is_the_fcs_not_the_truth(sensed_runs):
+    """LOCAL_POSITION_NED is the estimate: it differs from the truth log by the GPS's error."""
+    from gcs.analysis.tlog import load_tlog
+    from sitl.truthlog import load as load_truth
+    out, res, _ = sensed_runs["sitl_iris_sensors.yaml"]
+    log = load_tlog(str(out / "PD.tlog"))
+    d = load_truth(str(out / "PD.truth.npy"))
+    d = d[d["t_flight"] >= 0]
+    late = log["pos_t"] > 15
+    i = np.searchsorted(d["t_flight"], log["pos_t"][late] - 5e-7)
+    p = log["pos"][late]
+    de = np.hypot(p[:, 0] - d["px"][i], p[:, 1] - d["py"][i])
+    assert de.mean() > 0.05                      # not the truth
+    assert de.max() < 15.0                       # but near it
+    assert json.loads((out / "results.json").read_text())["controllers"]["PD"]["estimator"]["samples"] > 500
