@@ -201,6 +201,10 @@ class Estimation:
         bad = [k for k, ok in self.health().items() if not ok]
         return f"estimator: {', '.join(bad)} unhealthy" if bad else None
 
+    def rejecting_gps(self) -> bool:
+        """Whether the GPS's last fixes were rejected (a glitch, or the estimate astray)."""
+        return self.EX[es.E_REJ + es.K_GPS] > 0
+
     def errors(self):
         """(position variance NED, velocity variance NED) of the filter, for ESTIMATOR_STATUS."""
         P = self.EX[es.E_P:es.E_P + 12].reshape(3, 4)

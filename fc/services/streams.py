@@ -15,7 +15,7 @@ DEFAULTS = (            # (message, default interval in us or TLM, streamed from
     ("ATTITUDE_TARGET", TLM, True), ("DEBUG_FLOAT_ARRAY", TLM, True), ("GLOBAL_POSITION_INT", 100_000, True),
     ("SYS_STATUS", 1_000_000, True), ("SYSTEM_TIME", 1_000_000, True), ("EXTENDED_SYS_STATE", 1_000_000, True),
     ("MISSION_CURRENT", 1_000_000, True), ("HOME_POSITION", 2_000_000, True),
-    ("GPS_GLOBAL_ORIGIN", 1_000_000, False))
+    ("GPS_GLOBAL_ORIGIN", 1_000_000, False), ("ESTIMATOR_STATUS", 1_000_000, True))
 ID = {name: getattr(R, f"MAVLINK_MSG_ID_{name}") for name, _, _ in DEFAULTS}
 # streams that sample the reference's own clock from its t = 0 (each new reference realigns them)
 ALIGNED = tuple(ID[n] for n in ("POSITION_TARGET_LOCAL_NED", "ATTITUDE_TARGET", "DEBUG_FLOAT_ARRAY",
