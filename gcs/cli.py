@@ -124,6 +124,9 @@ def main(argv=None) -> int:
     be.add_argument("--campaign-runs", type=int, default=8, help="runs in the campaign case (default 8)")
     be.add_argument("--out", default=None, help="where the bench logs go (default: a temp dir)")
     be.add_argument("--log", default=None, help="also time `gcs analyze` on this log")
+    be.add_argument("--vehicles", action="store_true",
+                    help="only the cost of each part of a realistic vehicle beside the ideal one (lockstep "
+                         "flights of --short s, in-process runs of --inprocess-duration s)")
     be.set_defaults(command="bench:main")
     a, extra = ap.parse_known_args(argv)
     if extra:       # said by the subcommand, with its own usage (a typo in its flag: --durtion)

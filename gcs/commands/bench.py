@@ -174,11 +174,12 @@ def _rss_mb(pid):
     return None
 
 
-def lockstep(duration, out_dir, tag="bench"):
-    """A flight of the circle (ISMC) through real processes: RTF, start-up and memory."""
+def lockstep(duration, out_dir, tag="bench", sitl_path=None, params=None):
+    """A flight of the circle (ISMC) through real processes: RTF, start-up and memory (on the
+    experiment's simulator, or on sitl_path with those FC parameters)."""
     exp = load_config(os.path.join(configs_dir(), "experiments", "paper_circle.yaml"))
     tlog = os.path.join(out_dir, f"{tag}.tlog")
-    pair = Pair(sitl_config=exp.sitl_path, truth=os.path.join(out_dir, f"{tag}.truth.npy"))
+    pair = Pair(sitl_config=sitl_path or exp.sitl_path, truth=os.path.join(out_dir, f"{tag}.truth.npy"))
     c = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=tlog, peer=pair.gcs_peer)
     t0 = time.perf_counter()
     pair.start_fc()
@@ -192,7 +193,7 @@ def lockstep(duration, out_dir, tag="bench"):
         res["sitl_to_first_state_s"] = time.perf_counter() - t1
         c.capabilities()
         c.fetch_params()
-        for k, v in dict(exp.params, CTRL_TYPE=2).items():
+        for k, v in (params or dict(exp.params, CTRL_TYPE=2)).items():
             c.set_param(k, v)
         c.upload_mission(mission_items(exp.trajectory_obj, duration, 0.1, 10, 1))
         c.set_mode(MISSION)
@@ -329,6 +330,16 @@ def run(duration=500.0, short=50.0, inproc_duration=500.0, campaign_runs=8, out_
 
 
 def main(a) -> int:
+    if a.vehicles:
+        from gcs.commands import bench_parts
+        out = a.out or tempfile.mkdtemp(prefix="bench-")
+        os.makedirs(out, exist_ok=True)
+        r = {"machine": {"arch": platform.machine(), "cores": os.cpu_count(), "python": platform.python_version()},
+             "load_before": os.getloadavg()[0]}
+        r.update(bench_parts.run(a.short, a.inprocess_duration, out, lockstep, _circle(),
+                                 log=lambda s: print(s, file=sys.stderr, flush=True)))
+        print(json.dumps(r, indent=2))
+        return 0
     r = run(a.duration, a.short, a.inprocess_duration, a.campaign_runs, a.out,
             log=lambda s: print(s, file=sys.stderr, flush=True), log_file=a.log)
     print(json.dumps(r, indent=2))
