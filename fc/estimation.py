@@ -77,9 +77,9 @@ class Estimator:
     def mag(self, t, field):
         es.est_mag(self.EC, self.EX, float(t), tuple(float(f) for f in field))
 
-    def gps(self, t_fix, pos_ned, vel_ned, t_now=None):
+    def gps(self, t_fix, pos_ned, vel_ned, t_now=None, eph=0.0):
         return es.est_gps(self.EC, self.EX, self.H, float(t_fix), float(t_fix if t_now is None else t_now),
-                       tuple(float(p) for p in pos_ned), tuple(float(v) for v in vel_ned))
+                       tuple(float(p) for p in pos_ned), tuple(float(v) for v in vel_ned), float(eph))
 
     def baro(self, t, height):
         return es.est_baro(self.EC, self.EX, self.H, float(t), float(height))
@@ -153,7 +153,7 @@ def fc_sense(EC, EX, H, v, gps, delay, home):
         es.est_baro(EC, EX, H, t, v[12])
     if gps and v[25] >= 3.0:
         n, e, d = global_to_ned(v[17], v[18], v[19], home)
-        es.est_gps(EC, EX, H, v[16] * 1e-6 - delay, t, (n, e, d), (v[22], v[23], v[24]))
+        es.est_gps(EC, EX, H, v[16] * 1e-6 - delay, t, (n, e, d), (v[22], v[23], v[24]), v[20])
     x = es.E_X
     return frames.state_from_odometry((EX[x], EX[x + 2], EX[x + 4], EX[es.E_Q], EX[es.E_Q + 1], EX[es.E_Q + 2],
                                        EX[es.E_Q + 3], EX[x + 1], EX[x + 3], EX[x + 5], v[4] - EX[es.E_B],

@@ -285,9 +285,11 @@ def _counted(EX, k, taken):
 
 
 @kernel
-def est_gps(EC, EX, H, t_fix, t_now, pos, vel):
-    """A GPS fix of the vehicle at t_fix (NED position m, NED velocity m/s), received at t_now:
-    fused against the prediction of its time. Returns whether all of it was taken."""
+def est_gps(EC, EX, H, t_fix, t_now, pos, vel, eph):
+    """A GPS fix of the vehicle at t_fix (NED position m, NED velocity m/s), received at t_now,
+    with the receiver's horizontal accuracy eph (m; 0: unknown): fused against the prediction of
+    its time, its position's error taken as the larger of EST_GPS_P_NOISE and eph (as PX4's EKF2
+    does). Returns whether all of it was taken."""
     EX[E_LAST + 1] = t_now
     if EX[E_GT] == EX[E_GT] and t_fix > EX[E_GT]:      # the acceleration between fixes, low-passed
         dt = t_fix - EX[E_GT]
@@ -302,7 +304,7 @@ def est_gps(EC, EX, H, t_fix, t_now, pos, vel):
     EX[E_RATIO + 1] = 0.0
     taken = True
     horizontal = True
-    rp = EC[C_GPSP] * EC[C_GPSP]
+    rp = max(EC[C_GPSP], eph) ** 2
     rv = EC[C_GPSV] * EC[C_GPSV]
     for i in range(3):
         if (i < 2 or EC[C_GPSZ] != 0.0) and not _fuse(EC, EX, H, 0, i, pos[i], 0, rp, row, 0):

@@ -35,13 +35,33 @@ def truth_summary(path, duration, mass, g):
     F = np.stack([d["delta_x"], d["delta_y"], d["delta_z"]], axis=1)
     on = np.any(F != 0, axis=1)
     motors = motor_summary(d, float(t[1] - t[0])) if len(t) > 1 else None
+    lost = lost_control(d)
     return {"rows": int(len(d)), "energy_applied": energy(t, u),
-            **({"motors": motors} if motors else {}),
+            **({"motors": motors} if motors else {}), **({"lost_control": lost} if lost else {}),
             "hover_floor": hover_energy_floor(mass, g, duration),
             "thrust_saturated_share": float(np.mean(d["u_z"] <= 0.0)) if len(d) else 0.0,
             "disturbance_rms": np.sqrt(np.mean(F[on] ** 2, axis=0)).tolist() if on.any() else [0, 0, 0],
             "disturbance_max": np.abs(F).max(axis=0).tolist() if len(F) else [0, 0, 0],
             "disturbance_on_seconds": float(on.sum() * (t[1] - t[0])) if len(t) > 1 else 0.0}
+
+
+TUMBLE = 1.4        # rad of roll or pitch (80 deg, TILT_MAX): a multirotor flying a mission does not
+AIRBORNE = 10.0     # s of mission: the climb is over; on the ground after it, the vehicle is lost
+
+
+def lost_control(d) -> dict | None:
+    """When and how a run lost its vehicle (truth log over the mission): the first step with roll
+    or pitch beyond TUMBLE, or on the ground after the climb, and whether it then lay on the
+    ground; None if it never did."""
+    bad = np.nonzero((np.abs(d["phi"]) > TUMBLE) | (np.abs(d["theta"]) > TUMBLE)
+                     | ((d["landed"] > 0) & (d["t_flight"] > AIRBORNE)))[0]
+    if not len(bad):
+        return None
+    i = int(bad[0])
+    t = d["t_flight"]
+    after = d["landed"][i:] > 0
+    return {"at_s": float(t[i]), "roll": float(d["phi"][i]), "pitch": float(d["theta"][i]),
+            "height_m": float(d["pz"][i]), "on_the_ground_from_s": float(t[i + int(np.argmax(after))]) if after.any() else None}
 
 
 def law_checks(c, p, ctrl, duration, h) -> dict:

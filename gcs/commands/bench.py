@@ -32,6 +32,7 @@ from fc.control import FlightController
 from fc.mission_encoding import trajectory_from_items
 from fc.modes import MISSION
 from fc.param_table import ParamStore, defaults
+from gcs.commands import bench_parts
 from gcs.config.experiment import load as load_config
 from gcs.config.trajectories import Circle, mission_items
 from gcs.link.client import Client
@@ -331,7 +332,6 @@ def run(duration=500.0, short=50.0, inproc_duration=500.0, campaign_runs=8, out_
 
 def main(a) -> int:
     if a.vehicles:
-        from gcs.commands import bench_parts
         out = a.out or tempfile.mkdtemp(prefix="bench-")
         os.makedirs(out, exist_ok=True)
         r = {"machine": {"arch": platform.machine(), "cores": os.cpu_count(), "python": platform.python_version()},

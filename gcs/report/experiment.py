@@ -184,13 +184,36 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
     return written + [path]
 
 
+def lost_lines(C) -> list:
+    """The runs that lost their vehicle, said exactly (gcs.analysis.checks.lost_control)."""
+    out = []
+    for c, r in C.items():
+        lost = (r.truth_log or {}).get("lost_control")
+        if not lost:
+            continue
+        m = (r.truth_log or {}).get("motors")
+        why = ""
+        if m:
+            w = max(m["per_rotor"], key=lambda x: x["longest_at_a_limit_s"])
+            why = (f"; its motors were at a limit in {m['saturated_fraction']:.0%} of the steps (rotor {w['rotor']} "
+                   f"at most {w['longest_at_a_limit_s']:.2f} s on end), chattering {m['command_variation_per_s']:.0f}/s")
+        est = r.scores.get("estimator")
+        if est and est.get("roll_pitch_rad"):
+            why += f"; its estimate's roll / pitch error {est['roll_pitch_rad']['rms']:.2f} rad RMS"
+        ground = lost["on_the_ground_from_s"]
+        out.append(f"- **{c} lost the vehicle**: roll {lost['roll']:.2f} rad, pitch {lost['pitch']:.2f} rad at "
+                   f"t = {lost['at_s']:.2f} s, {lost['height_m']:.1f} m up"
+                   + (f", on the ground from {ground:.1f} s" if ground is not None else "") + why + ".")
+    return (["### Runs that lost the vehicle", ""] + out + [""]) if out else []
+
+
 def motors_section(C) -> list:
     """How hard each run drove its motors (a rotor-level vehicle's truth log: gcs.analysis.rotors)."""
     runs = [(c, (r.truth_log or {}).get("motors")) for c, r in C.items()]
     runs = [(c, m) for c, m in runs if m]
     if not runs:
-        return []
-    lines = ["### Motors", "", "Saturated: a step with at least one motor command at 0 or 1 (the allocation "
+        return lost_lines(C)
+    lines = lost_lines(C) + ["### Motors", "", "Saturated: a step with at least one motor command at 0 or 1 (the allocation "
              "asked a motor for more than it has, or for less than idle). Chattering: the total variation "
              "of the motor commands per second. The most saturated rotor: its share of steps at 0 and at "
              "1 and its longest stretch at a limit.", ""]
