@@ -83,7 +83,13 @@ class Sensed:
         self.out = np.zeros(sc.MAX_DATAGRAM, np.uint8)
         self.pay = np.zeros(80, np.uint8)
 
-    def refill(self):
-        if self.SI[0] >= self.block:
-            self.SN[:] = self.rng.standard_normal((self.block, sn.N_DRAWS))
+    def refill(self, need: int = 1):
+        """Draws for the next `need` samples: the rest of the block moves to its start and new
+        draws follow (the same sequence, one row a sample)."""
+        j = int(self.SI[0])
+        if j + need > self.block:
+            r = self.block - j
+            if r > 0:
+                self.SN[:r] = self.SN[j:]
+            self.SN[r:] = self.rng.standard_normal((self.block - r, sn.N_DRAWS))
             self.SI[0] = 0

@@ -232,17 +232,18 @@ class Simulator:
         if not self.rotor_level:
             self.R, self.W, self.cmd = np.zeros(1), np.zeros(0), np.zeros(0)
 
-    def refill(self):
-        """Unit draws for the next exchange (sub steps): once fewer are left in the block, the
-        rest moves to its start and new draws follow (the same sequence, one draw a step)."""
+    def refill(self, need: int | None = None):
+        """Unit draws for the next exchange (sub steps; or `need` steps): once fewer are left in
+        the block, the rest moves to its start and new draws follow (the same sequence, one
+        draw a step)."""
         j = int(self.I[I_NOISE])
-        if j + self.sub > NOISE_BLOCK:
+        if j + (self.sub if need is None else need) > NOISE_BLOCK:
             r = NOISE_BLOCK - j
             if r > 0:
                 self.noise[:r, :self.draws] = self.noise[j:, :self.draws]
             self.noise[r:, :self.draws] = self.rng.standard_normal((NOISE_BLOCK - r, self.draws))
             self.I[I_NOISE] = 0
-        if self.sensed is not None:
+        if self.sensed is not None and need is None:
             self.sensed.refill()
 
     def frame(self, codec) -> bytes:

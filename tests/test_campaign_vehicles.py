@@ -47,13 +47,34 @@ def test_a_campaign_over_two_vehicles_says_how_each_verdict_moves(tmp_path):
              timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     an = json.loads((out / "campaign.json").read_text())
-    assert set(an["summary"]) == {"vehicle=paper", "vehicle=iris"} and an["vehicles"] == ["paper", "iris"]
-    assert "rotor_saturated_fraction" in an["summary"]["vehicle=iris"]["ISMC"]
-    assert "rotor_saturated_fraction" not in an["summary"]["vehicle=paper"]["ISMC"]
+    pts = ["vehicle=paper,sensors=off", "vehicle=paper,sensors=on", "vehicle=iris,sensors=off", "vehicle=iris,sensors=on"]
+    assert list(an["summary"]) == pts and an["vehicles"] == ["paper", "iris"]
+    assert "rotor_saturated_fraction" in an["summary"]["vehicle=iris,sensors=off"]["ISMC"]
+    assert "rotor_saturated_fraction" not in an["summary"]["vehicle=paper,sensors=off"]["ISMC"]
     rows = {r["id"]: r for r in an["runs"]}
-    assert len(rows) == 18          # each point's runs are its own (the vehicle is in the run's name)
+    assert len(rows) == 36          # each point's runs are its own (vehicle and sensors in the run's name)
     text = (out / "campaign.md").read_text()
     assert not table_problems(text), table_problems(text)
     sec = text[text.index("## How each verdict moves across the grid"):]
-    assert "| Claim (metric) | vehicle=paper | vehicle=iris |" in sec
+    assert "| Claim (metric) | " + " | ".join(pts) + " |" in sec
     assert sec.count("the DSMC uses the least energy (energy") == 1
+
+
+def test_a_campaign_over_sensors_flies_the_estimator_in_process(tmp_path):
+    """grid.sensors: the points on sensors fly the FC's estimator in process (run_kernel_sensed),
+    their rows carry the estimate's error; they are not re-flown over MAVLink (refused, said)."""
+    import yaml
+    c = tmp_path / "c.yaml"
+    c.write_text(yaml.safe_dump({"experiment": os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"),
+                                 "seeds": "1-2", "controllers": ["PD", "DSMC"], "duration": 15,
+                                 "grid": {"sensors": [False, True]}}))
+    out = tmp_path / "s"
+    p = call("gcs", "campaign", str(c), "--serial", "--wind-window", "8", "12", "--out", str(out), timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    an = json.loads((out / "campaign.json").read_text())
+    on, off = an["summary"]["sensors=on"]["DSMC"], an["summary"]["sensors=off"]["DSMC"]
+    assert "estimate_horizontal_rms_m" in on and "estimate_horizontal_rms_m" not in off
+    assert 0.05 < on["estimate_horizontal_rms_m"]["mean"] < 6.0
+    assert on["translation_IAE"]["mean"] != off["translation_IAE"]["mean"]
+    p = call("gcs", "campaign", str(c), "--mavlink", "1", "--out", str(tmp_path / "m"))
+    assert p.returncode == 2 and "not re-flown over MAVLink" in p.stderr, p.stderr

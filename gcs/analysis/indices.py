@@ -79,7 +79,10 @@ def index_unit(group: str, index: str) -> str:
 
 # a rotor-level vehicle's runs add how hard their motors were driven (gcs.runs.inprocess: the
 # share of steps with a clipped rotor, the motor commands' total variation per second)
-ROTOR_METRICS = {"rotor_saturated_fraction": "share of steps", "motor_command_variation_per_s": "1/s"}
+# the metrics a realistic vehicle adds to a campaign's rows, when its runs have them: how hard the
+# motors were driven, and on sensors the estimate's error
+ROTOR_METRICS = {"rotor_saturated_fraction": "share of steps", "motor_command_variation_per_s": "1/s",
+                 "estimate_horizontal_rms_m": "m", "estimate_roll_pitch_rms_rad": "rad"}
 
 
 def metric_unit(metric: str) -> str:

@@ -8,6 +8,7 @@
       params: {REF_BW: [10, 20]}                    # any declared FC parameter
       synth: {alpha: [0.5, 0.89], eps: [0.05]}      # gcs synth points: their gains for z and angles
       vehicle: [paper, iris]                        # the paper's ideal vehicle, presets of configs/vehicles/
+      sensors: [false, true]                        # the true state, or the sensors and the FC's estimator
     keep_truth: false                               # 1 kHz truth logs in DIR/truth/ (large)
 
 read into one frozen `Campaign` (an experiment config is accepted too: its controllers, seeds
@@ -25,7 +26,7 @@ from fc.param_table import BY_NAME, ParamError, ParamStore
 from gcs.config.experiment import Experiment, load as load_experiment, load_yaml
 from gcs.config.trajectories import SEED_MAX, check_duration, check_seed
 from gcs.errors import ConfigError
-from sitl.config import load as load_sitl, vehicle_from_dict
+from sitl.config import load as load_sitl, sensors_from_dict, vehicle_from_dict
 from sitl.rotor_vehicle import RotorVehicle
 
 MAX_SEEDS = 100_000         # seeds in one campaign (32 settle the paper's claims)
@@ -86,9 +87,15 @@ def check_grid(grid) -> MappingProxyType:
     """The grid's form and its parameters' values (a synth point is checked when it is made)."""
     if not isinstance(grid, dict):
         raise ConfigError("grid: a mapping of params and / or synth")
-    bad = set(grid) - {"params", "synth", "vehicle"}
+    bad = set(grid) - {"params", "synth", "vehicle", "sensors"}
     if bad:
-        raise ConfigError(f"grid: unknown key(s) {sorted(bad)} (known: params, synth, vehicle)")
+        raise ConfigError(f"grid: unknown key(s) {sorted(bad)} (known: params, synth, vehicle, sensors)")
+    ss = grid.get("sensors", [])
+    for i, v in enumerate(ss if isinstance(ss, list) else [ss]):
+        try:
+            point_sensors(v)
+        except ValueError as e:
+            raise ConfigError(f"grid.sensors[{i + 1}]: {e}") from None
     vs = grid.get("vehicle", [])
     for i, v in enumerate(vs if isinstance(vs, list) else [vs]):
         try:
@@ -116,6 +123,30 @@ def point_vehicle(spec):
     if not isinstance(spec, dict):
         raise ValueError(f"'paper', a preset's name or a vehicle mapping, got {spec!r}")
     return vehicle_from_dict(spec)
+
+
+def point_sensors(spec):
+    """A grid point's sensors: false (the FC gets the true state), true (the Iris's sensors of
+    sitl/sensors.py) or a `sensors:` mapping (ValueError)."""
+    if spec is False or spec is None:
+        return None
+    if spec is True:
+        spec = {}
+    if not isinstance(spec, dict):
+        raise ValueError(f"true, false or a sensors mapping, got {spec!r}")
+    return sensors_from_dict(spec, 0.001)
+
+
+def sensors_name(spec) -> str:
+    return "on" if spec is True else "off" if not spec else "custom"
+
+
+def with_sensors(sitl_cfg, spec):
+    """The simulator config of a run with the grid point's sensors."""
+    c = point_sensors(spec)
+    if c is not None:
+        sensors_from_dict(dataclasses.asdict(c), sitl_cfg.step)      # its rate fits this step
+    return dataclasses.replace(sitl_cfg, sensors=c)
 
 
 def vehicle_name(spec) -> str:
@@ -174,4 +205,4 @@ def load(config_path: str, seeds=None, controllers=None, duration=None, wind_win
 
 
 __all__ = ["Campaign", "Experiment", "MAX_SEEDS", "check_grid", "load", "parse_seeds", "point_vehicle",
-           "vehicle_name", "with_vehicle"]
+           "vehicle_name", "with_vehicle", "point_sensors", "sensors_name", "with_sensors"]

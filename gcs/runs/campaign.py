@@ -35,7 +35,8 @@ import numpy as np
 from fc.laws import IDS
 from gcs.analysis.campaign import analyse
 from gcs.analysis.indices import GROUPS, INDEX_NAMES, METRICS  # noqa: F401 (METRICS re-exported)
-from gcs.config.campaign import Campaign, load, parse_seeds, vehicle_name, with_vehicle  # noqa: F401 (re-exported)
+from gcs.config.campaign import (Campaign, load, parse_seeds, sensors_name, vehicle_name,  # noqa: F401 (re-exported)
+                                 with_sensors, with_vehicle)
 from gcs.config.experiment import make_out_dir
 from gcs.design.lmi import LmiError, synthesize
 from gcs.errors import ConfigError
@@ -60,6 +61,9 @@ def grid_points(grid) -> list:
     vs = grid.get("vehicle")
     if vs is not None:      # the vehicle of the point's runs (with its airframe parameters)
         axes.append([(f"vehicle={vehicle_name(v)}", {"vehicle": v}) for v in (vs if isinstance(vs, list) else [vs])])
+    ss = grid.get("sensors")
+    if ss is not None:      # the true state, or sensors and the FC's estimator
+        axes.append([(f"sensors={sensors_name(v)}", {"sensors": v}) for v in (ss if isinstance(ss, list) else [ss])])
     sy = grid.get("synth")
     if sy:
         try:
@@ -97,9 +101,10 @@ def run_id(s, controller, seed, point_overrides, base_params, window) -> str:
     key = {"experiment": s.experiment, "controller": controller, "seed": int(seed),
            "duration": s.duration, "window": list(window) if window else None,
            "params": {k: float(v) for k, v in sorted({**base_params, **point_overrides}.items())
-                      if k != "vehicle"}}
-    if "vehicle" in point_overrides:
-        key["vehicle"] = point_overrides["vehicle"]
+                      if k not in ("vehicle", "sensors")}}
+    for k in ("vehicle", "sensors"):
+        if k in point_overrides:
+            key[k] = point_overrides[k]
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -122,6 +127,8 @@ def fly(shared: dict, job: dict) -> dict:
     cfg, params = shared["sitl_cfg"], shared["params"]
     if "vehicle" in ov:
         cfg, params = with_vehicle(cfg, params, ov.pop("vehicle"))
+    if "sensors" in ov:
+        cfg = with_sensors(cfg, ov.pop("sensors"))
     p = dict(params, **ov, CTRL_TYPE=IDS[job["controller"]])
     t0 = time.perf_counter()
     keep = bool(shared.get("truth_dir"))
@@ -132,6 +139,9 @@ def fly(shared: dict, job: dict) -> dict:
         for k in INDEX_NAMES:
             row[f"{g}_{k}"] = sc[g][k]
     row["energy"] = sc["energy"]
+    if "estimator" in r:     # on sensors: the estimate's error
+        row["estimate_horizontal_rms_m"] = r["estimator"]["horizontal_rms_m"]
+        row["estimate_roll_pitch_rms_rad"] = r["estimator"]["roll_pitch_rms_rad"]
     if "rotors" in r:        # a rotor-level vehicle: how hard its motors were driven
         row["rotor_saturated_fraction"] = r["rotors"]["saturated_fraction"]
         row["motor_command_variation_per_s"] = r["rotors"]["command_variation_per_s"]
@@ -275,6 +285,10 @@ def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, d
     exp, s = load(config_path, seeds, controllers, duration, wind_window)
     s = dataclasses.replace(s, points=tuple(grid_points(s.grid)))
     mavlink = s.mavlink_sample if mavlink is None else int(mavlink)
+    if mavlink and (s.grid.get("sensors") or exp.sitl.sensors is not None):
+        raise ConfigError(f"--mavlink {mavlink}: runs on sensors are not re-flown over MAVLink: they are not "
+                          "bit for bit reproducible there yet (how long the FC's estimator runs before arming "
+                          "is the wall clock's)")
     if keep_truth is not None:
         s = dataclasses.replace(s, keep_truth=bool(keep_truth))
     exp, _, _ = certificates(exp, False, lambda m: None)

@@ -17,88 +17,24 @@ gcs.runs.campaign runs many on Dask.
 """
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 
 from fc.common import hil
-from fc.control import (OUT_CMD_ATT, OUT_REF_ATT, OUT_REF_ATT_RATE, OUT_SIGMA, FlightController, control_reset, control_step,
-                        energy_step)
+from fc.control import FlightController, control_reset, control_step, energy_step
 from fc.common.jit import kernel
 from fc.mission_encoding import trajectory_from_items
 from fc.param_table import ParamStore
 from fc.trajectory import traj_eval
-from gcs.analysis.indices import INDEX_NAMES, INDICES, P_EXP, Q_EXP, indices, wrap
+from gcs.analysis.indices import P_EXP, Q_EXP, indices, wrap
 from gcs.config.trajectories import Circle, mission_items
 from sitl.config import load as load_sitl
 from fc import airframe, allocation
+from gcs.runs.inprocess_sensed import SETTLE_S, simulate_sensed
+from gcs.runs.scoring import N_REF, SCORE_LEN, _record, streamed_scores  # noqa: F401 (N_REF: the replay's layout)
 from sitl.simulator import NOISE_BLOCK, Simulator, sim_apply, sim_apply_rotors
-from sitl.truthlog import ROW_S, ROW_TF, dtype, fields
-
-N_REF = 16          # per step: reference x, y, z, the attitude command phi_c, theta_c, r_psi, the
-                    # sliding variables of z, phi, theta, psi (NaN for laws without one), and the
-                    # attitude reference the laws track, r and r' of phi, theta, psi (command-filtered)
-
-
-# the streamed scores (S of run_kernel): [0] samples so far, [1] the last t, [2:5] the last |e| and
-# [5:8] the last |e|^2 of attitude, altitude, translation, then [8 + K g + i] the declared index i
-# (gcs.analysis.indices.INDICES, K of them) of group g: the trapezoid rule of
-# gcs.analysis.indices.indices, one step at a time, for t^q |e|^p with the exponents PE, QE
-K_INDICES = len(INDICES)
-SCORE_LEN = 8 + 3 * K_INDICES
-_TWO_PI = 2.0 * math.pi
-
-
-@kernel(inline=True)
-def _f(pe, qe, t, n1, n2):
-    """t^q |e|^p as gcs.analysis.indices.integrand computes it (the same operations)."""
-    w = n2 if pe == 2.0 else (n1 if pe == 1.0 else n1 ** pe)
-    return w if qe == 0.0 else (t * w if qe == 1.0 else t ** qe * w)
-
-
-@kernel
-def _trap(S, o, PE, QE, t0, t1, a0, a1, b0, b1):
-    dt = t1 - t0
-    for i in range(len(PE)):
-        S[o + i] += 0.5 * (_f(PE[i], QE[i], t1, a1, b1) + _f(PE[i], QE[i], t0, a0, b0)) * dt
-
-
-@kernel
-def score_step(S, PE, QE, t, ea0, ea1, ea2, ex, ey, ez):
-    """One sample of the error indices, streamed: attitude (ea0..2), altitude (ez), translation."""
-    ea2 = (ea2 + math.pi) % _TWO_PI - math.pi
-    n2a = ea0 * ea0 + ea1 * ea1 + ea2 * ea2
-    n2z = ez * ez
-    n2t = ex * ex + ey * ey + ez * ez
-    n1a, n1z, n1t = math.sqrt(n2a), math.sqrt(n2z), math.sqrt(n2t)
-    if S[0] > 0:
-        t0 = S[1]
-        k = len(PE)
-        _trap(S, 8, PE, QE, t0, t, S[2], n1a, S[5], n2a)
-        _trap(S, 8 + k, PE, QE, t0, t, S[3], n1z, S[6], n2z)
-        _trap(S, 8 + 2 * k, PE, QE, t0, t, S[4], n1t, S[7], n2t)
-    S[0] += 1.0
-    S[1] = t
-    S[2], S[3], S[4] = n1a, n1z, n1t
-    S[5], S[6], S[7] = n2a, n2z, n2t
-
-
-@kernel(inline=True)
-def _record(S, PE, QE, row, o, ref, refs, j, keep):
-    """After a step: its error indices streamed (score_step), and if keep its reference row."""
-    score_step(S, PE, QE, row[ROW_TF], row[ROW_S + 6] - o[OUT_CMD_ATT], row[ROW_S + 7] - o[OUT_CMD_ATT + 1],
-               row[ROW_S + 8] - o[OUT_REF_ATT + 2], row[ROW_S] - ref[0], row[ROW_S + 1] - ref[1],
-               row[ROW_S + 2] - ref[2])
-    if keep:
-        rf = refs[j]
-        rf[0], rf[1], rf[2] = ref[0], ref[1], ref[2]
-        rf[3], rf[4], rf[5] = o[OUT_CMD_ATT], o[OUT_CMD_ATT + 1], o[OUT_REF_ATT + 2]
-        rf[6], rf[7], rf[8], rf[9] = (o[OUT_SIGMA], o[OUT_SIGMA + 1], o[OUT_SIGMA + 2],
-                                      o[OUT_SIGMA + 3])
-        for i in range(3):
-            rf[10 + i] = o[OUT_REF_ATT + i]
-            rf[13 + i] = o[OUT_REF_ATT_RATE + i]
+from sitl.truthlog import dtype, fields
 
 
 @kernel
@@ -106,7 +42,7 @@ def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows,
     """Steps k0 .. k0 + n - 1 of the simulator (P, X, I: sitl.simulator.Simulator's arrays; noise:
     their n unit draws) under the FC's control; fills rows (n x 26, the truth log) and refs
     (n x N_REF) if keep, else writes every row into rows[0]; streams the error indices into S
-    (SCORE_LEN, see above; PE, QE the indices' exponents) either way. Returns the energy."""
+    (SCORE_LEN, gcs/runs/scoring.py; PE, QE the indices' exponents) either way. Returns the energy."""
     h = h_us * 1e-6
     for j in range(n):
         k = k0 + j
@@ -175,6 +111,8 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
         params = {**airframe.vehicle_params(sitl_cfg.vehicle.as_dict()), **params}
     for k, v in params.items():
         store.set(k, v)
+    if getattr(sitl_cfg, "sensors", None) is not None:     # gcs/runs/inprocess_sensed.py
+        return simulate_sensed(sitl_cfg, store, items, duration, seed, keep_truth, SETTLE_S)
     ctrl = FlightController(store.gains())
     traj, _, _ = trajectory_from_items(items)
     n = int(round(duration / sitl_cfg.step)) + 1
@@ -222,15 +160,6 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
         res["truth"] = rows.view(dtype(sim.n_rotors)).ravel()
         res["reference"] = refs
     return res
-
-
-def streamed_scores(S, energy) -> dict:
-    """The indices run_kernel streamed, in score()'s layout."""
-    out = {}
-    for g, grp in enumerate(("attitude", "altitude", "translation")):
-        out[grp] = {k: float(S[8 + K_INDICES * g + i]) for i, k in enumerate(INDEX_NAMES)}
-    out["energy"] = float(energy)
-    return out
 
 
 def score(res: dict, duration: float | None = None) -> dict:
