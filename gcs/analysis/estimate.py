@@ -35,13 +35,17 @@ def _stats(e) -> dict:
             "max": float(e.max()) if len(e) else None}
 
 
+def _sampled(log, key, truth, duration):
+    """(the telemetry's times over the mission, their selection, the truth rows at them)."""
+    t = log[key]
+    sel = t <= duration + 1e-9
+    return t[sel], sel, _at(truth, t[sel])
+
+
 def on_truth(log: dict, truth, duration: float) -> tuple:
     """(indices on truth in analyze()'s layout for translation, altitude, attitude; the
     estimate's error) over [0, duration] of mission time."""
-    t = log["pos_t"]
-    sel = t <= duration + 1e-9
-    t = t[sel]
-    tr = _at(truth, t)
+    t, sel, tr = _sampled(log, "pos_t", truth, duration)
     p = np.stack([tr["px"], tr["py"], tr["pz"]], axis=1)
     e = p - log["ref"][sel]
     scores = {"translation": indices(t, e), "altitude": indices(t, e[:, 2])}
@@ -51,10 +55,7 @@ def on_truth(log: dict, truth, duration: float) -> tuple:
            "horizontal_m": _stats(np.hypot(de[late, 0], de[late, 1])),
            "vertical_m": _stats(de[late, 2])}
     if "att_t" in log:
-        ta = log["att_t"]
-        sa = ta <= duration + 1e-9
-        ta = ta[sa]
-        tt = _at(truth, ta)
+        ta, sa, tt = _sampled(log, "att_t", truth, duration)
         a = np.stack([tt["phi"], tt["theta"], tt["psi"]], axis=1)
         ea = a - log["att_ref"][sa]
         ea[:, 2] = _wrap(ea[:, 2])

@@ -90,18 +90,13 @@ def check_grid(grid) -> MappingProxyType:
     bad = set(grid) - {"params", "synth", "vehicle", "sensors"}
     if bad:
         raise ConfigError(f"grid: unknown key(s) {sorted(bad)} (known: params, synth, vehicle, sensors)")
-    ss = grid.get("sensors", [])
-    for i, v in enumerate(ss if isinstance(ss, list) else [ss]):
-        try:
-            point_sensors(v)
-        except ValueError as e:
-            raise ConfigError(f"grid.sensors[{i + 1}]: {e}") from None
-    vs = grid.get("vehicle", [])
-    for i, v in enumerate(vs if isinstance(vs, list) else [vs]):
-        try:
-            point_vehicle(v)
-        except ValueError as e:
-            raise ConfigError(f"grid.vehicle[{i + 1}]: {e}") from None
+    for key, check in (("sensors", point_sensors), ("vehicle", point_vehicle)):
+        vs = grid.get(key, [])
+        for i, v in enumerate(vs if isinstance(vs, list) else [vs]):
+            try:
+                check(v)
+            except ValueError as e:
+                raise ConfigError(f"grid.{key}[{i + 1}]: {e}") from None
     for name, vals in (grid.get("params") or {}).items():
         if name not in BY_NAME:
             raise ConfigError(f"grid.params: {name} is not an FC parameter")

@@ -32,7 +32,7 @@ from gcs.config.trajectories import Circle, mission_items
 from sitl.config import load as load_sitl
 from fc import airframe, allocation
 from gcs.runs.inprocess_sensed import SETTLE_S, simulate_sensed
-from gcs.runs.scoring import N_REF, SCORE_LEN, _record, streamed_scores  # noqa: F401 (N_REF: the replay's layout)
+from gcs.runs.scoring import N_REF, SCORE_LEN, _record, mix_counted, streamed_scores  # noqa: F401 (N_REF: the replay's layout)
 from sitl.simulator import NOISE_BLOCK, Simulator, sim_apply, sim_apply_rotors
 from sitl.truthlog import dtype, fields
 
@@ -71,7 +71,6 @@ def run_kernel_rotors(k0, n, h_us, P, X, I, noise, R, W, A, energy, G, M, TX, TC
     gathers the steps with a motor command at 0 or 1 (saturated), the commands' total
     variation and the steps (gcs.analysis.rotors computes the same from a truth log)."""
     h = h_us * 1e-6
-    nr = len(cmd)
     for j in range(n):
         k = k0 + j
         tu = k * h_us
@@ -82,20 +81,7 @@ def run_kernel_rotors(k0, n, h_us, P, X, I, noise, R, W, A, energy, G, M, TX, TC
         ref = traj_eval(TX, TC, off, TY, tu * 1e-6)
         o = control_step(G, M, sr, ref, h)
         energy = energy_step(energy, o, h)
-        allocation.mix(A, (sr[6], sr[7], sr[8], sr[9], sr[10], sr[11]), (o[0], o[1], o[2], o[3]),
-                       scratch, cmd)
-        sat = False
-        for i in range(nr):
-            c = hil._f32(cmd[i])
-            cmd[i] = c
-            if c <= 0.0 or c >= 1.0:
-                sat = True
-            if k > 0:
-                stats[1] += abs(c - prev[i])
-            prev[i] = c
-        if sat:
-            stats[0] += 1.0
-        stats[2] += 1.0
+        mix_counted(A, sr, o, scratch, cmd, prev, stats, k > 0, 1.0)
         row = rows[j] if keep else rows[0]
         sim_apply_rotors(P, X, I, noise, R, W, cmd, True, row)
         _record(S, PE, QE, row, o, ref, refs, j, keep)

@@ -19,7 +19,7 @@ from fc.estimation import Estimation, fc_sense
 from fc.mission_encoding import trajectory_from_items
 from fc.trajectory import traj_eval
 from gcs.analysis.indices import P_EXP, Q_EXP
-from gcs.runs.scoring import N_REF, SCORE_LEN, _TWO_PI, _record, streamed_scores
+from gcs.runs.scoring import N_REF, SCORE_LEN, _TWO_PI, _record, mix_counted, streamed_scores
 from sitl.sensed import sense_and_pack
 from sitl.simulator import I_HUS, I_K, NOISE_BLOCK, Simulator, sim_apply, sim_apply_rotors
 from sitl.truthlog import ROW_TF, dtype, fields
@@ -61,19 +61,7 @@ def run_kernel_sensed(e0, n_ex, settle, sub, P, X, I, noise, R, W, rotor, SP, SX
             o = control_step(G, M, s, ref, h_ctrl)
             energy = energy_step(energy, o, h_ctrl)
             if rotor:
-                allocation.mix(A, (s[6], s[7], s[8], s[9], s[10], s[11]), (o[0], o[1], o[2], o[3]), scratch, cmd)
-                sat = False
-                for i in range(nr):
-                    c = hil._f32(cmd[i])
-                    cmd[i] = c
-                    if c <= 0.0 or c >= 1.0:
-                        sat = True
-                    if e > settle:
-                        stats[1] += abs(c - prev[i]) * sub
-                    prev[i] = c
-                if sat:
-                    stats[0] += sub
-                stats[2] += sub
+                mix_counted(A, s, o, scratch, cmd, prev, stats, e > settle, float(sub))
             else:
                 u = hil.roundtrip_controls((o[0], o[1], o[2], o[3]))
             t_m = (e - settle) * h_ctrl

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 
+from fc import allocation
+from fc.common import hil
 from fc.control import OUT_CMD_ATT, OUT_REF_ATT, OUT_REF_ATT_RATE, OUT_SIGMA
 from fc.common.jit import kernel
 from gcs.analysis.indices import INDEX_NAMES, INDICES
@@ -82,3 +84,25 @@ def streamed_scores(S, energy) -> dict:
         out[grp] = {k: float(S[8 + K_INDICES * g + i]) for i, k in enumerate(INDEX_NAMES)}
     out["energy"] = float(energy)
     return out
+
+
+@kernel(inline=True)
+def mix_counted(A, s, o, scratch, cmd, prev, stats, counting, weight):
+    """The FC's mixer on the law's outputs o at state s, the commands rounded to float32 as
+    HIL_ACTUATOR_CONTROLS carries them, and counted into stats: steps with a command at 0 or 1
+    (saturated) and steps, weight each (the steps the commands are held for), and the commands'
+    total variation (from the second on: counting); gcs.analysis.rotors computes the same from a
+    truth log."""
+    allocation.mix(A, (s[6], s[7], s[8], s[9], s[10], s[11]), (o[0], o[1], o[2], o[3]), scratch, cmd)
+    sat = False
+    for i in range(len(cmd)):
+        c = hil._f32(cmd[i])
+        cmd[i] = c
+        if c <= 0.0 or c >= 1.0:
+            sat = True
+        if counting:
+            stats[1] += abs(c - prev[i])
+        prev[i] = c
+    if sat:
+        stats[0] += weight
+    stats[2] += weight
