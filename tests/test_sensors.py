@@ -98,3 +98,25 @@ def test_a_sensor_configuration_that_makes_no_sense_is_refused(change, says):
     with pytest.raises(ValueError) as e:
         SensorConfig.from_dict(change)
     assert says in str(e.value)
+
+
+@pytest.mark.parametrize("sensors, says", [
+    ({"gyro_noise_density": -1.0}, "sensors.gyro_noise_density: must be >= 0"),
+    ({"imu_rate": 300.0}, "sensors.imu_rate 300 Hz: its interval must be a whole number of simulator steps"),
+    ({"gps_rate": 500.0}, "sensors.gps_rate 500 Hz: above imu_rate"),
+    ({"bogus": 1}, "unknown key(s) ['bogus']"), ("on", "sensors: a mapping (or null)")])
+def test_a_sensor_configuration_that_makes_no_sense_is_refused(sensors, says):
+    from sitl.config import ConfigError, from_dict
+    with pytest.raises(ConfigError) as e:
+        from_dict({"sensors": sensors})
+    assert says in str(e.value), str(e.value)
+    assert from_dict({"sensors": {"enabled": False}}).sensors is None
+    assert from_dict({"sensors": {}}).substeps == 4
+
+
+def test_sitl_refuses_a_bad_sensor_config_with_exit_2(tmp_path):
+    from cli_inprocess import call
+    bad = tmp_path / "s.yaml"
+    bad.write_text("sensors:\n  baro_noise: -0.5\n")
+    p = call("sitl", "--config", str(bad))
+    assert p.returncode == 2 and "sensors.baro_noise: must be >= 0" in p.stderr, p.stderr
