@@ -154,6 +154,11 @@ def fc_sense(EC, EX, H, v, gps, delay, home):
     if gps and v[25] >= 3.0:
         n, e, d = global_to_ned(v[17], v[18], v[19], home)
         es.est_gps(EC, EX, H, v[16] * 1e-6 - delay, t, (n, e, d), (v[22], v[23], v[24]), v[20])
+    if not es.est_finite(EX):        # overflowed: start afresh (the reset counted, said by the status)
+        n_resets = EX[es.E_RESETS]
+        es.est_reset(EX, H)
+        EX[es.E_RESETS] = n_resets + 1.0
+        es.est_imu(EC, EX, H, t, (v[1], v[2], v[3]), (v[4], v[5], v[6]))
     x = es.E_X
     return frames.state_from_odometry((EX[x], EX[x + 2], EX[x + 4], EX[es.E_Q], EX[es.E_Q + 1], EX[es.E_Q + 2],
                                        EX[es.E_Q + 3], EX[x + 1], EX[x + 3], EX[x + 5], v[4] - EX[es.E_B],
@@ -179,8 +184,10 @@ class Estimation:
         self.home = (p["HOME_LAT"] * 1e-7, p["HOME_LON"] * 1e-7, float(p["HOME_ALT"]))
 
     def reset(self):
-        """A new simulator session: the estimate starts afresh."""
+        """A new simulator session: the estimate starts afresh (its count of resets kept)."""
+        n = self.EX[es.E_RESETS]
         es.est_reset(self.EX, self.H)
+        self.EX[es.E_RESETS] = n
 
     def sense(self, v, gps: bool):
         """One sensor datagram's values: the estimate (paper-frame state)."""
@@ -200,6 +207,11 @@ class Estimation:
             return "estimator: no GPS fix yet"
         bad = [k for k, ok in self.health().items() if not ok]
         return f"estimator: {', '.join(bad)} unhealthy" if bad else None
+
+    @property
+    def resets(self) -> int:
+        """How many times a non-finite estimate made the estimator start afresh."""
+        return int(self.EX[es.E_RESETS])
 
     def rejecting_gps(self) -> bool:
         """Whether the GPS's last fixes were rejected (a glitch, or the estimate astray)."""

@@ -35,6 +35,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .common.frames import euler_to_quat, quat_to_euler
 from .common.jit import kernel
 
@@ -57,8 +59,8 @@ C_KP, C_KI, C_KMAG, C_DEC, C_ACC, C_GPSP, C_GPSV, C_BARO, C_HIST, C_GPSZ, C_LEN 
 # fix's velocity and time, when the GPS's present run of rejections began (NaN: none)
 E_Q, E_B, E_X, E_P, E_BOFF, E_T, E_AL, E_MAG, E_MAGSET, E_LAST, E_REJ, E_REJT, E_RATIO, E_HEAD, E_HN = (
     0, 4, 7, 13, 25, 26, 27, 28, 31, 32, 36, 39, 42, 45, 46)
-E_AW, E_GV, E_GT, E_GRT = 47, 50, 53, 54
-E_LEN = 55
+E_AW, E_GV, E_GT, E_GRT, E_RESETS = 47, 50, 53, 54, 55      # E_RESETS: non-finite estimates reset
+E_LEN = 56
 ACC_TAU = 1.0             # s, the low-pass of the GPS-derived acceleration
 GPS_RESET_T = 5.0         # s of GPS rejected in a row, then position and velocity reset to it
                           # (PX4's EKF2_NOAID_TOUT: the estimate, not the receiver, has gone astray)
@@ -341,6 +343,20 @@ def est_baro(EC, EX, H, t, height):
     taken = _fuse(EC, EX, H, 1, 2, -(height - EX[E_BOFF]), 0, EC[C_BARO] * EC[C_BARO], -1, 2)
     _counted(EX, K_BARO, taken)
     return taken
+
+
+@kernel
+def est_finite(EX):
+    """Whether the estimate and its covariances are finite and the estimate within what a state
+    of the HIL link may be (|position| <= 1e6 m, |velocity| <= 1e4 m/s: ODOMETRY's limits);
+    if not (finite but absurd inputs can take it there), the caller starts it afresh."""
+    for i in range(E_Q, E_P + 12):
+        if not np.isfinite(EX[i]):
+            return False
+    for i in range(3):
+        if abs(EX[E_X + 2 * i]) > 1e6 or abs(EX[E_X + 2 * i + 1]) > 1e4:
+            return False
+    return True
 
 
 @kernel

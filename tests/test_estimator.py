@@ -153,3 +153,23 @@ def test_a_silent_sensor_is_unhealthy():
     h = est.health(5.0)
     assert all(h.values()), h
     assert est.health(5.0 + 0.6)["baro"] is False and est.health(5.0 + 0.6)["gps"] is True
+
+
+def test_a_non_finite_estimate_starts_the_estimator_afresh():
+    """Finite but absurd samples (the float32 edge) take the filter beyond any state the HIL link
+    carries (or overflow it); the estimator then starts afresh, the reset counted (the status
+    service says it), and the laws never get a non-finite or absurd estimate."""
+    from fc.estimation import Estimation
+    from fc.param_table import ParamStore
+    est = Estimation(ParamStore())
+    v = np.zeros(27)
+    v[0] = 1000.0
+    v[3] = -9.81
+    v[14] = 0x3F
+    assert all(math.isfinite(x) for x in est.sense(v, False)) and est.resets == 0
+    for k in range(1, 40):
+        v[0] = 1000.0 + 4000.0 * k
+        v[1:7] = (3.4e38, -3.4e38, 3.4e38, 3.4e38, 3.4e38, -3.4e38)
+        s = est.sense(v, False)
+        assert all(math.isfinite(x) for x in s) and max(abs(x) for x in s[:3]) <= 1e6, s
+    assert est.resets >= 1

@@ -105,7 +105,7 @@ def test_a_sensor_configuration_that_makes_no_sense_is_refused(change, says):
     ({"imu_rate": 300.0}, "sensors.imu_rate 300 Hz: its interval must be a whole number of simulator steps"),
     ({"gps_rate": 500.0}, "sensors.gps_rate 500 Hz: above imu_rate"),
     ({"bogus": 1}, "unknown key(s) ['bogus']"), ("on", "sensors: a mapping (or null)")])
-def test_a_sensor_configuration_that_makes_no_sense_is_refused(sensors, says):
+def test_a_sitl_config_with_senseless_sensors_is_refused(sensors, says):
     from sitl.config import ConfigError, from_dict
     with pytest.raises(ConfigError) as e:
         from_dict({"sensors": sensors})

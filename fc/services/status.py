@@ -46,11 +46,17 @@ class Status(Service):
     def __init__(self, ctx):
         super().__init__(ctx)
         self.next_hb = 0.0
+        self.resets_said = 0
 
     def tick(self, now):
         if now >= self.next_hb:
             self.heartbeat()
             self.next_hb = now + 1.0
+            r = self.ctx.commander.flight.est.resets
+            if r > self.resets_said:        # said once a second at most
+                self.resets_said = r
+                self.out.text(f"Estimator reset: its estimate was no longer finite ({r} so far)",
+                              R.MAV_SEVERITY_CRITICAL)
             f = self.ctx.commander.flight
             if f.t_us is None or not f.sim_alive():
                 self.sys_status()       # still report while the simulator is away
