@@ -25,12 +25,12 @@ def test_bench_prints_its_figures(tmp_path):
 
 
 def test_bench_vehicles_prints_the_cost_of_each_part(tmp_path):
-    """`gcs bench --vehicles`: lockstep flights on the ideal vehicle, the motors, the sensors and
-    both, in-process runs of the first two, each beside the ideal vehicle's (no timed assertions)."""
+    """`gcs bench --vehicles`: lockstep flights and in-process runs on the ideal vehicle, the
+    motors, the sensors and both, each beside the ideal vehicle's (no timed assertions)."""
     p = subprocess.run([sys.executable, "-m", "gcs", "bench", "--vehicles", "--short", "2", "--inprocess-duration", "2",
                         "--out", str(tmp_path)], capture_output=True, text=True, env=env(), timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     r = json.loads(p.stdout)
     assert set(r["lockstep"]) == {"ideal", "motors", "sensors", "motors_and_sensors"}
     assert all(v["real_time_factor"] > 0 for v in r["lockstep"].values()) and r["lockstep"]["ideal"]["over_ideal"] == 1.0
-    assert set(r["inprocess"]) == {"ideal", "motors"} and set(r["meets"]) == set(r["targets"])
+    assert set(r["inprocess"]) == set(r["lockstep"]) and set(r["meets"]) == set(r["targets"])

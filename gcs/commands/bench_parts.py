@@ -2,8 +2,9 @@
 paper's ideal vehicle in the same run: lockstep flights of the circle (ISMC) through real sitl +
 fc processes on the ideal vehicle, the Iris (motors), the ideal vehicle with sensors (the FC on
 its estimator) and the Iris with sensors, taken in turn `repeat` times (a drift of the machine's
-speed hits them alike; the best of each), and in-process runs of the first two (the in-process
-runner does not fly sensors yet). Each figure also as a ratio to the ideal vehicle's."""
+speed hits them alike; the best of each), and in-process runs of the same four (with sensors:
+gcs/runs/inprocess_sensed.py, its 5 s on the ground included). Each figure also as a ratio to
+the ideal vehicle's."""
 from __future__ import annotations
 
 import os
@@ -16,7 +17,7 @@ from sitl.config import load
 
 VEHICLES = (("ideal", "sitl.yaml"), ("motors", "sitl_iris.yaml"), ("sensors", "sitl_sensors.yaml"),
             ("motors_and_sensors", "sitl_iris_sensors.yaml"))
-TARGETS = {"lockstep_rtf_motors_and_sensors": 15, "inprocess_rtf_motors": 500}
+TARGETS = {"lockstep_rtf_motors_and_sensors": 15, "inprocess_rtf_motors_and_sensors": 500}
 
 
 def _params(base: dict, cfg) -> dict:
@@ -37,18 +38,19 @@ def run(duration: float, inproc_duration: float, out_dir: str, lockstep, exp, re
                             "over_ideal": r["step_us"] / best["ideal"]["step_us"]} for n, r in best.items()}}
     inp = {}
     items = mission_items(exp.trajectory_obj, inproc_duration, 0.1, 10, 1)
-    for name in ("ideal", "motors"):
+    for name in cfgs:
         cfg = cfgs[name][1]
         p = _params(exp.params, cfg)
         simulate(cfg, p, items, 0.01, keep_truth=False)          # compiled and loaded first
         rs = [simulate(cfg, p, items, inproc_duration, keep_truth=False) for _ in range(repeat)]
         w = min(r["wall_seconds"] for r in rs)
-        inp[name] = {"real_time_factor": inproc_duration / w, "wall_us_per_simulated_ms": w / inproc_duration * 1e3}
+        sim_s = rs[0]["simulated_seconds"]          # (with sensors: their settling included)
+        inp[name] = {"real_time_factor": sim_s / w, "wall_us_per_simulated_ms": w / sim_s * 1e3}
     for r in inp.values():
         r["over_ideal"] = r["wall_us_per_simulated_ms"] / inp["ideal"]["wall_us_per_simulated_ms"]
     out["inprocess"] = inp
     out["targets"] = TARGETS
     out["meets"] = {"lockstep_rtf_motors_and_sensors":
                     out["lockstep"]["motors_and_sensors"]["real_time_factor"] >= 15,
-                    "inprocess_rtf_motors": inp["motors"]["real_time_factor"] >= 500}
+                    "inprocess_rtf_motors_and_sensors": inp["motors_and_sensors"]["real_time_factor"] >= 500}
     return out
