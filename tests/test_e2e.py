@@ -187,6 +187,11 @@ def test_lean_tlog_reader_equals_pymavlink(circle_run, tmp_path):
     cut = 0                                           # a record boundary near the middle
     while cut < len(raw) // 2:
         cut += 8 + 12 + raw[cut + 9]                  # timestamp, MAVLink 2 header + CRC, payload
+    # whose timestamp holds no start byte (0xFD, 0xFE): after garbage, pymavlink's reader takes
+    # such a byte for a packet start and loses the record it is in, ours keeps it (its CRC
+    # checks), so there the two differ by that one record (found once in ~60 cuts)
+    while any(b in (0xFD, 0xFE) for b in raw[cut:cut + 8]):
+        cut += 8 + 12 + raw[cut + 9]
     damaged = tmp_path / "damaged.tlog"
     damaged.write_bytes(raw[:cut] + b"\x00" * 37 + b"\x55" * 11 + raw[cut:-7])
     for path in (out_path, damaged):
