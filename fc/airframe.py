@@ -133,6 +133,8 @@ class Mixer:
         self.values = None
         self.on_params(store)
 
+    arrays = property(lambda self: (self.A, self.scratch, self.cmd))    # the fast path's (fc/node.py)
+
     def on_params(self, store):
         """The parameters in force; ValueError (the change refused) for another airframe while
         armed: a vehicle does not change its rotors in flight."""

@@ -335,7 +335,7 @@ class Commander:
         src = f.source
         if not (self.armed and self.pending is None and type(src) is Trajectory and f.ctrl.started):
             return None
-        return (f.ctrl.G, f.ctrl.M, src.X, src.C, src.off, src.Y, f.src_t0_us)
+        return (f.ctrl.G, f.ctrl.M, f.ctrl.C, src.X, src.C, src.off, src.Y, f.src_t0_us)
 
     def after_state(self, time_usec: int, s):
         """The rest of a control step, off the lockstep's critical path: mission progress and

@@ -40,6 +40,42 @@ U_MAX = 1e30                # |u| a command is limited to (N, N m)
 # the outputs of control_step, in order
 OUT_U, OUT_REF_ATT, OUT_REF_ATT_RATE, OUT_CMD_ATT, OUT_SIGMA, OUT_UZZ, OUT_ERR, OUT_AUX, OUT_LEN = \
     0, 4, 7, 10, 12, 16, 17, 20, 24
+# the control clock C (FC_CTRL_RATE on the simulation clock): the next tick and the last step's
+# time (us; -1: no step yet), the period (us), the last step's u (held between ticks)
+C_NEXT, C_LAST, C_PERIOD, C_U, C_LEN = 0, 1, 2, 3, 7
+EARLY = 0.125               # of a period: a sample this much before a tick is on time
+H_MAX = 0.1                 # s: the longest step the law is given (the FC's MAX_STEP_US)
+
+
+@kernel(inline=True)
+def control_due(C, tu, h_prev):
+    """The control clock at the sample of time tu (us): whether the law runs on it, and its step
+    h (the time since its last run, at most H_MAX; h_prev on the first). The law runs on the
+    first sample at or after each tick (ticks every C_PERIOD us from its first run, so the mean
+    rate is the clock's whatever the sample rate; a sample up to EARLY of a period before a tick
+    is on time) and on every sample when the samples come slower; in between the FC holds its
+    last command. Advances C when the law runs."""
+    last, p = C[C_LAST], C[C_PERIOD]
+    if last >= 0.0 and tu < C[C_NEXT] - EARLY * p:
+        return False, h_prev
+    h = min((tu - last) * 1e-6, H_MAX) if (last >= 0.0 and tu > last) else h_prev
+    nxt = C[C_NEXT] + p if last >= 0.0 else tu + p
+    C[C_NEXT] = nxt if nxt > tu else tu + p
+    C[C_LAST] = tu
+    return True, h
+
+
+@kernel(inline=True)
+def hold_u(C, o):
+    """The law's u of a step that ran, kept in C to be held until the next."""
+    C[C_U], C[C_U + 1], C[C_U + 2], C[C_U + 3] = o[0], o[1], o[2], o[3]
+
+
+def clock(rate_hz: float) -> np.ndarray:
+    """A control clock for FC_CTRL_RATE = rate_hz, before its first step."""
+    C = np.zeros(C_LEN)
+    C[C_LAST], C[C_PERIOD] = -1.0, 1e6 / rate_hz
+    return C
 
 
 @kernel
@@ -179,6 +215,7 @@ class FlightController:
     def __init__(self, params):
         self.G = None
         self.M = np.zeros(M_LEN)
+        self.C = clock(params["FC_CTRL_RATE"])
         self.started = False
         self.set_gains(params)
 
@@ -192,6 +229,7 @@ class FlightController:
                 if G[o + B_KIND] != self.G[o + B_KIND]:
                     self.M[M_BLOCK * i:M_BLOCK * (i + 1)] = 0.0
         self.G = G
+        self.C[C_PERIOD] = 1e6 / params["FC_CTRL_RATE"]     # from the next tick on
 
     def reanchor(self):
         """A new reference in flight: integral surfaces restart from the present error (ISMC's
@@ -204,6 +242,7 @@ class FlightController:
     def reset(self, s):
         """Start of a mission: controller memories cleared, filters at the current attitude."""
         control_reset(self.G, self.M, s[6], s[7])
+        self.C[C_NEXT], self.C[C_LAST] = 0.0, -1.0     # the control clock from the first step
         self.started = True
 
     def update(self, s, ref, h: float) -> Output:
@@ -216,3 +255,15 @@ class FlightController:
         if not self.started:
             self.reset(s)
         return Output(control_step(self.G, self.M, tuple(s), ref, h))
+
+    def on_clock(self, s, ref, tu: int, h_sample: float) -> Output | None:
+        """update_flat on the control clock at the sample of time tu (us): the Output when the
+        law runs, None when the FC holds its last command (control_due)."""
+        if not self.started:
+            self.reset(s)
+        due, h = control_due(self.C, tu, h_sample)
+        if not due:
+            return None
+        o = control_step(self.G, self.M, tuple(s), ref, h)
+        hold_u(self.C, o)
+        return Output(o)

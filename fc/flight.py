@@ -37,6 +37,7 @@ class Flight:
         self.src_t0_us = 0            # simulation time (us) at which it started
         self.out = None               # the controller's outputs of the last step (fc.control.Output)
         self.u = (0.0, 0.0, 0.0, 0.0)
+        self.held = False             # the last step held the command before it (the control clock)
         self.ref_flat = None
         self.energy = 0.0
 
@@ -96,9 +97,11 @@ class Flight:
             self.ctrl.reanchor()
 
     def control(self, s, armed: bool):
-        """The controller on the active source's reference; u (zero when idle)."""
+        """The controller on the active source's reference, on the control clock (FC_CTRL_RATE);
+        u (zero when idle; the last one held between the clock's ticks: held is then True)."""
         out = None
         u = (0.0, 0.0, 0.0, 0.0)
+        self.held = False
         if armed and self.source is not None:
             src = self.source
             if type(src) is Offboard:
@@ -108,21 +111,25 @@ class Flight:
             else:
                 (rx, ry, rz), (rxd, ryd, rzd), (rxdd, rydd, rzdd), rpsi, rpsid, rpsidd = src.eval(self.ref_time())
                 rf = (rx, ry, rz, rxd, ryd, rzd, rxdd, rydd, rzdd, rpsi, rpsid, rpsidd)
-            out = self.ctrl.update_flat(s, rf, self.h)
-            self._controlled(rf, out)
+            out = self.ctrl.on_clock(s, rf, self.t_us, self.h)
+            self.ref_flat = rf
+            if out is None:         # between two ticks: the last command held
+                self.held = True
+                self.energy = _energy(self.energy, self.u, self.h)
+                return self.u
+            self.energy = _energy(self.energy, out.o, self.h)
             u = out.u
         self.u, self.out = u, out
         return u
 
-    def _controlled(self, rf, out):
-        self.ref_flat = rf
-        self.energy = _energy(self.energy, out.o, self.h)
-
     def fast_in(self, tu: int, s, rf, o, energy):
-        """The bookkeeping of a step that the fast path computed (its energy integral too)."""
+        """The bookkeeping of a step that the fast path computed (its energy integral too; o None:
+        a step that held the last command)."""
         self.clock_in(tu, s)
         self.est.t = tu * 1e-6
         self.ref_flat = rf
         self.energy = energy
-        out = self.out = Output(o)
-        self.u = out.u
+        self.held = o is None
+        if o is not None:
+            out = self.out = Output(o)
+            self.u = out.u

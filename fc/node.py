@@ -34,7 +34,7 @@ from .commander import Commander
 from .common import hil, hilcodec, sensorcodec
 from .common.jit import kernel
 from .common.link import UdpLink
-from .control import control_step, energy_step
+from .control import C_U, control_due, control_step, energy_step, hold_u
 from .estimation import fc_sense
 from .flight import SIM_SILENCE
 from .param_table import ParamStore
@@ -74,55 +74,66 @@ class Node:
 
 
 @kernel(inline=True)
-def _answer(tu, s, G, M, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay, tx_f32, seq, sysid,
+def _answer(tu, s, G, M, C, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay, tx_f32, seq, sysid,
             compid, A, scratch, cmd):
-    """The control step of a timed mission on state s at tu and its HIL_ACTUATOR_CONTROLS packed:
-    (reference, outputs, h, frame length, energy)."""
+    """The control step of a timed mission on state s at tu, on the control clock C, and its
+    HIL_ACTUATOR_CONTROLS packed: (stepped, reference, outputs, frame length, energy); between
+    the clock's ticks the last command is sent again (stepped False, the outputs zero)."""
     h = (tu - last_tu) * 1e-6 if (last_tu >= 0 and tu > last_tu) else h_prev
     ref = traj_eval(TX, TC, off, TY, (tu - src_t0_us) * 1e-6)
-    o = control_step(G, M, s, ref, h)
+    due, hc = control_due(C, tu, h)
+    if due:
+        o = control_step(G, M, s, ref, hc)
+        hold_u(C, o)
+        if A[allocation.A_N] > 0:
+            allocation.mix(A, (s[6], s[7], s[8], s[9], s[10], s[11]), (o[0], o[1], o[2], o[3]), scratch, cmd)
+    else:
+        o = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+             0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    u = (C[C_U], C[C_U + 1], C[C_U + 2], C[C_U + 3])
     if A[allocation.A_N] > 0:
-        allocation.mix(A, (s[6], s[7], s[8], s[9], s[10], s[11]), (o[0], o[1], o[2], o[3]), scratch, cmd)
         n = hilcodec.pack_motors(out, tx_pay, tx_f32, seq, sysid, compid, tu, cmd, True)
     else:
-        n = hilcodec.pack_controls(out, tx_pay, tx_f32, seq, sysid, compid, tu, (o[0], o[1], o[2], o[3]), True)
-    return ref, o, h, n, energy_step(E, o, h)
+        n = hilcodec.pack_controls(out, tx_pay, tx_f32, seq, sysid, compid, tu, u, True)
+    return due, ref, o, n, energy_step(E, u, h)
 
 
 @kernel("Tuple((int64, int64, UniTuple(float64, 12), UniTuple(float64, 12), UniTuple(float64, 24), "
-        "float64, int64, float64))(" + hilcodec.RO + ", uint8[:], float32[:], float64[:], float64[:], float64[:], "
+        "int64, float64))(" + hilcodec.RO + ", uint8[:], float32[:], float64[:], float64[:], float64[:], float64[:], "
         "float64[:, :], int64[:], float64[:], int64, int64, float64, float64, uint8[:], uint8[:], float32[:], "
         "int64, int64, int64, float64[:], float64[:], float64[:])")
-def fc_exchange(buf, rx_pay, rx_f32, G, M, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
+def fc_exchange(buf, rx_pay, rx_f32, G, M, C, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
                 tx_f32, seq, sysid, compid, A, scratch, cmd):
     """One plain step of a timed mission in one call: the simulator's ODOMETRY in buf parsed,
     the reference at the mission time, control_step, the energy E of eq. (71) advanced, and the
     HIL_ACTUATOR_CONTROLS packed into out: thrust and torques, or on a rotor-level airframe
-    (A: the mixer's allocation, A_N > 0) the motor outputs in cmd. Returns (kind, time_usec,
-    state, reference, outputs, h, frame length, energy): kind 1 stepped, 5 the state already answered (time_usec ==
-    last_tu), 6 a time that does not follow last_tu, else unpack_state's code (0 not an
-    ODOMETRY frame, 2 / 3 unusable): the Python path reports those."""
+    (A: the mixer's allocation, A_N > 0) the motor outputs in cmd; on the control clock C
+    (control_due: between its ticks the last command is sent again). Returns (kind, time_usec,
+    state, reference, outputs, frame length, energy): kind 1 stepped, 7 answered with the last
+    command held, 5 the state already answered (time_usec == last_tu), 6 a time that does not
+    follow last_tu, else unpack_state's code (0 not an ODOMETRY frame, 2 / 3 unusable): the
+    Python path reports those."""
     code, tu, s = hilcodec.unpack_state(buf, rx_pay, rx_f32)
     z12 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     z24 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if code != 1:
-        return code, tu, s, z12, z24, h_prev, 0, E
+        return code, tu, s, z12, z24, 0, E
     if tu == last_tu:
-        return 5, tu, s, z12, z24, h_prev, 0, E
+        return 5, tu, s, z12, z24, 0, E
     if last_tu >= 0 and (tu < last_tu or tu - last_tu > MAX_STEP_US):
-        return 6, tu, s, z12, z24, h_prev, 0, E
-    ref, o, h, n, E = _answer(tu, s, G, M, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
-                              tx_f32, seq, sysid, compid, A, scratch, cmd)
-    return 1, tu, s, ref, o, h, n, E
+        return 6, tu, s, z12, z24, 0, E
+    due, ref, o, n, E = _answer(tu, s, G, M, C, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
+                                tx_f32, seq, sysid, compid, A, scratch, cmd)
+    return 1 if due else 7, tu, s, ref, o, n, E
 
 
 @kernel("Tuple((int64, int64, UniTuple(float64, 12), UniTuple(float64, 12), UniTuple(float64, 24), "
-        "float64, int64, float64))(" + hilcodec.RO + ", uint8[:], float64[:], float64[:], float64[:], float64[:, :], "
-        "float64, UniTuple(float64, 3), float64[:], float64[:], float64[:], float64[:, :], int64[:], float64[:], "
+        "int64, float64))(" + hilcodec.RO + ", uint8[:], float64[:], float64[:], float64[:], float64[:, :], "
+        "float64, UniTuple(float64, 3), float64[:], float64[:], float64[:], float64[:], float64[:, :], int64[:], float64[:], "
         "int64, int64, float64, float64, uint8[:], uint8[:], float32[:], int64, int64, int64, float64[:], "
         "float64[:], float64[:])")
-def fc_exchange_sensed(buf, rx_pay, v, EC, EX, H, delay, home, G, M, TX, TC, off, TY, src_t0_us, last_tu,
+def fc_exchange_sensed(buf, rx_pay, v, EC, EX, H, delay, home, G, M, C, TX, TC, off, TY, src_t0_us, last_tu,
                        h_prev, E, out, tx_pay, tx_f32, seq, sysid, compid, A, scratch, cmd):
     """fc_exchange for a simulator that sends sensors: the datagram's HIL_SENSOR (and HIL_GPS)
     parsed into v, the estimator advanced (fc/estimation.py: fc_sense), the step flown on the
@@ -132,16 +143,16 @@ def fc_exchange_sensed(buf, rx_pay, v, EC, EX, H, delay, home, G, M, TX, TC, off
            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     code, gps = sensorcodec.unpack_sensors(buf, rx_pay, v)
     if code != 1:
-        return code, 0, z12, z12, z24, h_prev, 0, E
+        return code, 0, z12, z12, z24, 0, E
     tu = np.int64(v[0])
     if tu == last_tu:
-        return 5, tu, z12, z12, z24, h_prev, 0, E
+        return 5, tu, z12, z12, z24, 0, E
     if last_tu >= 0 and (tu < last_tu or tu - last_tu > MAX_STEP_US):
-        return 6, tu, z12, z12, z24, h_prev, 0, E
+        return 6, tu, z12, z12, z24, 0, E
     s = fc_sense(EC, EX, H, v, gps, delay, home)
-    ref, o, h, n, E = _answer(tu, s, G, M, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
-                              tx_f32, seq, sysid, compid, A, scratch, cmd)
-    return 1, tu, s, ref, o, h, n, E
+    due, ref, o, n, E = _answer(tu, s, G, M, C, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
+                                tx_f32, seq, sysid, compid, A, scratch, cmd)
+    return 1 if due else 7, tu, s, ref, o, n, E
 
 
 def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = True) -> int:
@@ -214,24 +225,23 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                         node.out.text(f"New simulator on the HIL link ({hil_link.peer[0]}:{hil_link.peer[1]}): "
                                       "a new session", R.MAV_SEVERITY_WARNING)
                 fast = cmdr.fast_step()
-                mixer = flight.mixer
                 if fast is not None:    # a plain step of a timed mission: one kernel call
                     ltu = -1 if last_tu is None else last_tu
                     if est.sensing:
-                        kind, tu, s, rf, o, _, n, energy = fc_exchange_sensed(
+                        kind, tu, s, rf, o, n, energy = fc_exchange_sensed(
                             np.frombuffer(d, np.uint8), sensorcodec._RX, sensed_v, est.EC, est.EX, est.H,
                             est.delay, est.home, *fast, ltu, flight.h, flight.energy, codec._out, codec._cp,
-                            codec._cf, codec.seq, codec.sysid, codec.compid, mixer.A, mixer.scratch, mixer.cmd)
+                            codec._cf, codec.seq, codec.sysid, codec.compid, *flight.mixer.arrays)
                     else:
-                        kind, tu, s, rf, o, _, n, energy = fc_exchange(
+                        kind, tu, s, rf, o, n, energy = fc_exchange(
                             np.frombuffer(d, np.uint8), *hilcodec._RX_STATE, *fast, ltu, flight.h, flight.energy,
-                            codec._out, codec._cp, codec._cf, codec.seq, codec.sysid, codec.compid, mixer.A,
-                            mixer.scratch, mixer.cmd)
-                    if kind == 1:
+                            codec._out, codec._cp, codec._cf, codec.seq, codec.sysid, codec.compid,
+                            *flight.mixer.arrays)
+                    if kind == 1 or kind == 7:
                         codec.seq = (codec.seq + 1) & 0xFF
                         last_tu, last_answer = tu, codec._out[:n].tobytes()
                         hil_link.send_bytes(last_answer)
-                        flight.fast_in(tu, s, rf, o, energy)
+                        flight.fast_in(tu, s, rf, o if kind == 1 else None, energy)
                         flight.last_hil_wall = now
                         try:
                             node.after_state(tu, s)
@@ -276,8 +286,9 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                     failed(e)
                     continue
                 mixer = flight.mixer
-                last_tu, last_answer = tu, (codec.motors(tu, mixer.motors(s, u, armed), armed) if mixer.n
-                                            else codec.controls(tu, u, armed))
+                if mixer.n:     # between the control clock's ticks the motor outputs are held
+                    motors = mixer.cmd[:mixer.n] if flight.held else mixer.motors(s, u, armed)
+                last_tu, last_answer = tu, (codec.motors(tu, motors, armed) if mixer.n else codec.controls(tu, u, armed))
                 hil_link.send_bytes(last_answer)
                 flight.last_hil_wall = now
                 try:

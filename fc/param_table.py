@@ -50,6 +50,10 @@ def _declare():
     P.append(Param("VEH_GRAV", REAL32, 9.8, 1.0, 30.0, "m/s^2", "gravity g"))
     P.append(Param("THR_MAX", REAL32, 31.36, 0.1, 1e4, "N",
                    "thrust that ATTITUDE_TARGET.thrust = 1 stands for (display only)"))
+    P.append(Param("FC_CTRL_RATE", REAL32, 1000.0, 50.0, 2000.0, "Hz",
+                   "control rate on the simulation clock: the law runs on the first state at or after each "
+                   "tick, the last command held in between (every state when they come slower); PX4's "
+                   "counterpart is IMU_GYRO_RATEMAX, its inner loop's"))
     P.append(Param("TLM_RATE", REAL32, 50.0, 0.1, 1000.0, "Hz",
                    "telemetry rate in simulation time"))
     P.append(Param("MIS_SPEED", REAL32, 2.0, 0.1, 20.0, "m/s",

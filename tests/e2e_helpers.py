@@ -14,10 +14,10 @@ def env():
     return env()
 
 
-def fly(tmp, experiment, controllers, duration, window, seed=4, sitl="sitl.yaml"):
+def fly(tmp, experiment, controllers, duration, window, seed=4, sitl="sitl.yaml", params=None):
     """Run `gcs experiment` on configs/experiments/<experiment>.yaml with the gust window moved
-    inside the short mission (and the simulator of configs/<sitl>); returns (out_dir, results,
-    stdout)."""
+    inside the short mission (and the simulator of configs/<sitl>, the FC parameters params
+    added); returns (out_dir, results, stdout)."""
     with open(os.path.join(ROOT, "configs", sitl)) as f:
         sitl = yaml.safe_load(f)
     sitl["wind"]["window"] = list(window)
@@ -28,6 +28,7 @@ def fly(tmp, experiment, controllers, duration, window, seed=4, sitl="sitl.yaml"
         exp = yaml.safe_load(f)
     base = os.path.dirname(src)
     exp["sitl"] = str(tmp / "sitl.yaml")
+    exp["params"] = {**(exp.get("params") or {}), **(params or {})}
     exp["trajectory"] = os.path.normpath(os.path.join(base, exp["trajectory"]))
     files = exp["gains"]["file"]
     files = [files] if isinstance(files, str) else files

@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from fc.common import hil
-from fc.control import FlightController, control_reset, control_step, energy_step
+from fc.control import OUT_LEN, FlightController, control_due, control_reset, control_step, energy_step
 from fc.common.jit import kernel
 from fc.mission_encoding import trajectory_from_items
 from fc.param_table import ParamStore
@@ -32,17 +32,20 @@ from gcs.config.trajectories import Circle, mission_items
 from sitl.config import load as load_sitl
 from fc import airframe, allocation
 from gcs.runs.inprocess_sensed import SETTLE_S, simulate_sensed
-from gcs.runs.scoring import N_REF, SCORE_LEN, _record, mix_counted, streamed_scores  # noqa: F401 (N_REF: the replay's layout)
+from gcs.runs.scoring import (N_REF, SCORE_LEN, _held, _record, held_counted, mix_counted,  # noqa: F401 (N_REF: the replay's)
+                              streamed_scores)
 from sitl.simulator import NOISE_BLOCK, Simulator, sim_apply, sim_apply_rotors
 from sitl.truthlog import dtype, fields
 
 
 @kernel
-def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows, refs, keep, S, PE, QE):
+def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, C, HO, TX, TC, off, TY, rows, refs, keep, S, PE, QE):
     """Steps k0 .. k0 + n - 1 of the simulator (P, X, I: sitl.simulator.Simulator's arrays; noise:
-    their n unit draws) under the FC's control; fills rows (n x 26, the truth log) and refs
-    (n x N_REF) if keep, else writes every row into rows[0]; streams the error indices into S
-    (SCORE_LEN, gcs/runs/scoring.py; PE, QE the indices' exponents) either way. Returns the energy."""
+    their n unit draws) under the FC's control on its control clock C (fc.control.control_due;
+    HO: the law's last outputs, held between the clock's ticks); fills rows (n x 26, the truth
+    log) and refs (n x N_REF) if keep, else writes every row into rows[0]; streams the error
+    indices into S (SCORE_LEN, gcs/runs/scoring.py; PE, QE the indices' exponents) either way.
+    Returns the energy."""
     h = h_us * 1e-6
     for j in range(n):
         k = k0 + j
@@ -52,24 +55,27 @@ def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, TX, TC, off, TY, rows,
         if k == 0:
             control_reset(G, M, sr[6], sr[7])
         ref = traj_eval(TX, TC, off, TY, tu * 1e-6)
-        o = control_step(G, M, sr, ref, h)
-        energy = energy_step(energy, o, h)
-        u = hil.roundtrip_controls((o[0], o[1], o[2], o[3]))
+        due, hc = control_due(C, tu, h)
+        if due:
+            _held(HO, control_step(G, M, sr, ref, hc))
+        energy = energy_step(energy, HO, h)
+        u = hil.roundtrip_controls((HO[0], HO[1], HO[2], HO[3]))
         # the simulator's step, armed from step 0
         row = rows[j] if keep else rows[0]
         sim_apply(P, X, I, noise, u, True, row)
-        _record(S, PE, QE, row, o, ref, refs, j, keep)
+        _record(S, PE, QE, row, HO, ref, refs, j, keep)
     return energy
 
 
 @kernel
-def run_kernel_rotors(k0, n, h_us, P, X, I, noise, R, W, A, energy, G, M, TX, TC, off, TY, rows, refs,
+def run_kernel_rotors(k0, n, h_us, P, X, I, noise, R, W, A, energy, G, M, C, HO, TX, TC, off, TY, rows, refs,
                       keep, S, PE, QE, scratch, cmd, prev, stats):
     """run_kernel for a rotor-level vehicle: each step the law's (u_z, tau) goes through the FC's
     mixer (fc/allocation.py: mix, A from the FC's airframe parameters) to normalised motor
-    commands, float32 as HIL_ACTUATOR_CONTROLS carries them, into sim_apply_rotors. stats
-    gathers the steps with a motor command at 0 or 1 (saturated), the commands' total
-    variation and the steps (gcs.analysis.rotors computes the same from a truth log)."""
+    commands, float32 as HIL_ACTUATOR_CONTROLS carries them, into sim_apply_rotors (held between
+    the control clock's ticks, as the FC holds them). stats gathers the steps with a motor
+    command at 0 or 1 (saturated), the commands' total variation and the steps
+    (gcs.analysis.rotors computes the same from a truth log)."""
     h = h_us * 1e-6
     for j in range(n):
         k = k0 + j
@@ -79,12 +85,16 @@ def run_kernel_rotors(k0, n, h_us, P, X, I, noise, R, W, A, energy, G, M, TX, TC
         if k == 0:
             control_reset(G, M, sr[6], sr[7])
         ref = traj_eval(TX, TC, off, TY, tu * 1e-6)
-        o = control_step(G, M, sr, ref, h)
-        energy = energy_step(energy, o, h)
-        mix_counted(A, sr, o, scratch, cmd, prev, stats, k > 0, 1.0)
+        due, hc = control_due(C, tu, h)
+        if due:
+            _held(HO, control_step(G, M, sr, ref, hc))
+            mix_counted(A, sr, HO, scratch, cmd, prev, stats, k > 0, 1.0)
+        else:
+            held_counted(cmd, stats, 1.0)
+        energy = energy_step(energy, HO, h)
         row = rows[j] if keep else rows[0]
         sim_apply_rotors(P, X, I, noise, R, W, cmd, True, row)
-        _record(S, PE, QE, row, o, ref, refs, j, keep)
+        _record(S, PE, QE, row, HO, ref, refs, j, keep)
     return energy
 
 
@@ -108,6 +118,7 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
     refs = np.zeros((n if keep_truth else 1, N_REF))
     energy = 0.0
     S = np.zeros(SCORE_LEN)
+    HO = np.zeros(OUT_LEN)
     if store.get("CA_ROTOR_COUNT") != sim.n_rotors:
         raise ValueError(f"the FC's airframe has CA_ROTOR_COUNT {store.get('CA_ROTOR_COUNT')}, the "
                          f"simulator's vehicle {sim.n_rotors} rotors" + (" (0: the paper's vehicle)"
@@ -128,10 +139,10 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
         rw, rf = (rows[k0:k0 + m], refs[k0:k0 + m]) if keep_truth else (rows, refs)
         if rotor_level:
             energy = run_kernel_rotors(k0, m, h_us, sim.P, sim.X, sim.I, sim.noise, sim.R, sim.W, A,
-                                       energy, ctrl.G, ctrl.M, traj.X, traj.C, traj.off, traj.Y, rw, rf,
+                                       energy, ctrl.G, ctrl.M, ctrl.C, HO, traj.X, traj.C, traj.off, traj.Y, rw, rf,
                                        keep_truth, S, P_EXP, Q_EXP, scratch, cmd, prev, stats)
         else:
-            energy = run_kernel(k0, m, h_us, sim.P, sim.X, sim.I, sim.noise, energy, ctrl.G, ctrl.M,
+            energy = run_kernel(k0, m, h_us, sim.P, sim.X, sim.I, sim.noise, energy, ctrl.G, ctrl.M, ctrl.C, HO,
                                 traj.X, traj.C, traj.off, traj.Y, rw, rf, keep_truth, S, P_EXP, Q_EXP)
     s = sim.state
     wall = time.perf_counter() - t0

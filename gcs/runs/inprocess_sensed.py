@@ -14,12 +14,12 @@ from fc import airframe, allocation
 from fc.common import hil
 from fc.common.jit import kernel
 from fc.common.sensorcodec import SENSOR_OUT, unpack_sensors
-from fc.control import FlightController, control_reset, control_step, energy_step
+from fc.control import OUT_LEN, FlightController, control_due, control_reset, control_step, energy_step
 from fc.estimation import Estimation, fc_sense
 from fc.mission_encoding import trajectory_from_items
 from fc.trajectory import traj_eval
 from gcs.analysis.indices import P_EXP, Q_EXP
-from gcs.runs.scoring import N_REF, SCORE_LEN, _TWO_PI, _record, mix_counted, streamed_scores
+from gcs.runs.scoring import N_REF, SCORE_LEN, _TWO_PI, _held, _record, held_counted, mix_counted, streamed_scores
 from sitl.sensed import sense_and_pack
 from sitl.simulator import I_HUS, I_K, NOISE_BLOCK, Simulator, sim_apply, sim_apply_rotors
 from sitl.truthlog import ROW_TF, dtype, fields
@@ -28,13 +28,14 @@ SETTLE_S = 5.0      # s on the ground, disarmed, before an in-process mission on
 
 @kernel
 def run_kernel_sensed(e0, n_ex, settle, sub, P, X, I, noise, R, W, rotor, SP, SX, GQ, SN, SI, EC, EX, H, delay,
-                      home, A, energy, G, M, TX, TC, off, TY, rows, refs, keep, S, PE, QE, scratch, cmd, prev,
+                      home, A, energy, G, M, C, HO, TX, TC, off, TY, rows, refs, keep, S, PE, QE, scratch, cmd, prev,
                       stats, buf, pay, v, acc_w, est):
     """Exchanges e0 .. e0 + n_ex - 1 of a simulator with sensors under the FC's control, as the
     three processes make them: the sample's datagram packed and parsed (the same float32 and
     integer roundings), the estimator (fc_sense), then, from exchange `settle` on (armed: the
-    estimator has had settle exchanges on the ground), control_step on the estimate, the mixer
-    or the thrust and torques, held over sub steps (rows: one truth row each, scored at every
+    estimator has had settle exchanges on the ground), control_step on the estimate on the
+    control clock C (HO: the law's last outputs, held between its ticks), the mixer or the
+    thrust and torques, held over sub steps (rows: one truth row each, scored at every
     step against the reference there). acc_w: the last interval's mean acceleration (in place);
     est gathers the estimate's squared errors (position, attitude) and their count after the
     climb. Returns the energy."""
@@ -51,19 +52,22 @@ def run_kernel_sensed(e0, n_ex, settle, sub, P, X, I, noise, R, W, rotor, SP, SX
         s = fc_sense(EC, EX, H, v, gps, delay, home)
         armed = e >= settle
         u = z4
-        o = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-             0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         ref = traj_eval(TX, TC, off, TY, 0.0)
         if armed:
             if e == settle:
                 control_reset(G, M, s[6], s[7])
             ref = traj_eval(TX, TC, off, TY, (e - settle) * h_ctrl)
-            o = control_step(G, M, s, ref, h_ctrl)
-            energy = energy_step(energy, o, h_ctrl)
+            due, hc = control_due(C, tu, h_ctrl)
+            if due:
+                _held(HO, control_step(G, M, s, ref, hc))
+            energy = energy_step(energy, HO, h_ctrl)
             if rotor:
-                mix_counted(A, s, o, scratch, cmd, prev, stats, e > settle, float(sub))
+                if due:
+                    mix_counted(A, s, HO, scratch, cmd, prev, stats, e > settle, float(sub))
+                else:
+                    held_counted(cmd, stats, float(sub))
             else:
-                u = hil.roundtrip_controls((o[0], o[1], o[2], o[3]))
+                u = hil.roundtrip_controls((HO[0], HO[1], HO[2], HO[3]))
             t_m = (e - settle) * h_ctrl
             if t_m >= 10.0:         # the estimate's error after the climb
                 dx, dy, dz = s[0] - s_true[0], s[1] - s_true[1], s[2] - s_true[2]
@@ -86,7 +90,7 @@ def run_kernel_sensed(e0, n_ex, settle, sub, P, X, I, noise, R, W, rotor, SP, SX
                 sim_apply(P, X, I, noise, u, armed, row)
             if armed:
                 rk = traj_eval(TX, TC, off, TY, row[ROW_TF])
-                _record(S, PE, QE, row, o, rk, refs, j * sub + k, keep)
+                _record(S, PE, QE, row, HO, rk, refs, j * sub + k, keep)
         T = sub * hus * 1e-6
         acc_w[0], acc_w[1], acc_w[2] = (X[3] - v0) / T, (X[4] - v1) / T, (X[5] - v2) / T
     return energy
@@ -117,6 +121,7 @@ def simulate_sensed(sitl_cfg, store, items, duration: float, seed, keep_truth: b
     acc_w = np.zeros(3)
     E = np.zeros(6)
     energy = 0.0
+    HO = np.zeros(OUT_LEN)
     per = max(1, NOISE_BLOCK // sub)
     t0 = time.perf_counter()
     for e0 in range(0, n_ex, per):
@@ -126,7 +131,7 @@ def simulate_sensed(sitl_cfg, store, items, duration: float, seed, keep_truth: b
         rw, rf = (rows_all[e0 * sub:(e0 + m) * sub], refs[e0 * sub:(e0 + m) * sub]) if keep_truth else (rows_all, refs)
         energy = run_kernel_sensed(e0, m, settle, sub, sim.P, sim.X, sim.I, sim.noise, sim.R, sim.W, rotor, z.SP, z.SX,
                                    z.GQ, z.SN, z.SI, est.EC, est.EX, est.H, est.delay, est.home, A, energy, ctrl.G,
-                                   ctrl.M, traj.X, traj.C, traj.off, traj.Y, rw, rf, keep_truth, S, P_EXP, Q_EXP,
+                                   ctrl.M, ctrl.C, HO, traj.X, traj.C, traj.off, traj.Y, rw, rf, keep_truth, S, P_EXP, Q_EXP,
                                    scratch, cmd, prev, stats, z.out, z.pay, v, acc_w, E)
     wall = time.perf_counter() - t0
     n = n_ex * sub

@@ -87,6 +87,23 @@ def streamed_scores(S, energy) -> dict:
 
 
 @kernel(inline=True)
+def _held(HO, o):
+    """The law's outputs o of a step that ran, kept in HO for the steps that hold them."""
+    for i in range(len(HO)):
+        HO[i] = o[i]
+
+
+@kernel(inline=True)
+def held_counted(cmd, stats, weight):
+    """mix_counted's count for a step that holds the last commands (they do not vary)."""
+    for i in range(len(cmd)):
+        if cmd[i] <= 0.0 or cmd[i] >= 1.0:
+            stats[0] += weight
+            break
+    stats[2] += weight
+
+
+@kernel(inline=True)
 def mix_counted(A, s, o, scratch, cmd, prev, stats, counting, weight):
     """The FC's mixer on the law's outputs o at state s, the commands rounded to float32 as
     HIL_ACTUATOR_CONTROLS carries them, and counted into stats: steps with a command at 0 or 1
