@@ -42,21 +42,29 @@ MAX_ROTORS = 8
 R_MASS, R_G, R_J, R_JI, R_KT, R_KQ, R_TUP, R_TDN, R_WIDLE, R_WMAX, R_N, R_ROT = (
     0, 1, 2, 11, 20, 21, 22, 23, 24, 25, 26, 27)
 ROT_X, ROT_Y, ROT_SPIN, ROT_EFF, ROT_TFAULT, ROT_LEN = 0, 1, 2, 3, 4, 5
-R_LEN = R_ROT + ROT_LEN * MAX_ROTORS
+# after the rotors, the lag's factors exp(-h / tau_up), exp(-h / tau_down) for the step h they
+# were computed for (0: none yet), kept by rotor_forces
+R_EH = R_ROT + ROT_LEN * MAX_ROTORS
+R_EUP, R_EDN, R_LEN = R_EH + 1, R_EH + 2, R_EH + 3
 
 # ---------------------------------------------------------------- the kernels
-@kernel("UniTuple(float64, 2)(float64, float64, float64, float64, float64)")
-def motor_step(w, w_ref, tau_up, tau_down, h):
-    """One step of a motor's first-order lag with w_ref held: (speed at the step's end, mean of
-    speed squared over the step), both exact."""
-    tau = tau_up if w_ref > w else tau_down
-    e = math.exp(-h / tau)
+@kernel(inline=True)
+def _lag(w, w_ref, tau, e, h):
+    """motor_step with its time constant tau and e = exp(-h / tau) chosen."""
     dw = w - w_ref
     w1 = w_ref + dw * e
     # mean over [0, h] of (w_ref + dw exp(-t / tau))^2
     m2 = (w_ref * w_ref + 2.0 * w_ref * dw * tau * (1.0 - e) / h
           + dw * dw * tau * (1.0 - e * e) / (2.0 * h))
     return w1, m2
+
+
+@kernel("UniTuple(float64, 2)(float64, float64, float64, float64, float64)")
+def motor_step(w, w_ref, tau_up, tau_down, h):
+    """One step of a motor's first-order lag with w_ref held: (speed at the step's end, mean of
+    speed squared over the step), both exact."""
+    tau = tau_up if w_ref > w else tau_down
+    return _lag(w, w_ref, tau, math.exp(-h / tau), h)
 
 
 @kernel("float64(float64[:], float64, boolean)")
@@ -78,13 +86,18 @@ def rotor_forces(R, W, cmd, armed, tf, h):
     flight has not started)."""
     n = int(R[R_N])
     kt, kq, tu, td = R[R_KT], R[R_KQ], R[R_TUP], R[R_TDN]
+    if R[R_EH] != h:        # the lag's factors, once per step length (motor_step's, bit for bit)
+        R[R_EH], R[R_EUP], R[R_EDN] = h, math.exp(-h / tu), math.exp(-h / td)
+    eu, ed = R[R_EUP], R[R_EDN]
     T = 0.0
     tx = 0.0
     ty = 0.0
     tz = 0.0
     for i in range(n):
         b = R_ROT + ROT_LEN * i
-        w1, m2 = motor_step(W[i], speed_reference(R, cmd[i], armed), tu, td, h)
+        wr = speed_reference(R, cmd[i], armed)
+        up = wr > W[i]
+        w1, m2 = _lag(W[i], wr, tu if up else td, eu if up else ed, h)
         W[i] = w1
         eff = R[b + ROT_EFF] if tf >= R[b + ROT_TFAULT] else 1.0
         f = eff * kt * m2

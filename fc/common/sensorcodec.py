@@ -62,19 +62,10 @@ def _get_int(pay, off, nbytes, signed):
     return x
 
 
-@kernel
-def _put_f32(pay, off, v):
-    b = np.array([v], dtype=np.float32).view(np.uint8)
-    for i in range(4):
-        pay[off + i] = b[i]
-
-
-@kernel
-def _get_f32(pay, off):
-    b = np.empty(4, dtype=np.uint8)
-    for i in range(4):
-        b[i] = pay[off + i]
-    return np.float64(b.view(np.float32)[0])
+@kernel(inline=True)
+def _f32(pay, a, b):
+    """pay[a:b] as float32 values, in place (a view: no copy; a and b multiples of 4)."""
+    return pay[a:b].view(np.float32)
 
 
 @kernel
@@ -82,14 +73,15 @@ def pack_sensor(out, o, pay, seq, sysid, compid, tu, acc, gyro, mag, baro, bits)
     """HIL_SENSOR into out from offset o: acc, gyro, mag (3 each), baro (abs pressure hPa,
     pressure altitude m, temperature degC), bits (fields_updated). Returns the frame's end."""
     _put_u64(pay, 0, tu)
+    f = _f32(pay, 8, 60)
     for i in range(3):
-        _put_f32(pay, 8 + 4 * i, acc[i])
-        _put_f32(pay, 20 + 4 * i, gyro[i])
-        _put_f32(pay, 32 + 4 * i, mag[i])
-    _put_f32(pay, 44, baro[0])
-    _put_f32(pay, 48, 0.0)                # diff_pressure: no airspeed sensor
-    _put_f32(pay, 52, baro[1])
-    _put_f32(pay, 56, baro[2])
+        f[i] = acc[i]
+        f[3 + i] = gyro[i]
+        f[6 + i] = mag[i]
+    f[9] = baro[0]
+    f[10] = 0.0                           # diff_pressure: no airspeed sensor
+    f[11] = baro[1]
+    f[12] = baro[2]
     _put_int(pay, 60, float(bits), 4, 0.0, 4294967295.0)
     pay[64] = 0                           # id: the first sensor
     return finish_at(out, o, pay, SEN_SIZE, seq, sysid, compid, SEN_ID, SEN_CRC)
@@ -121,10 +113,11 @@ def pack_state_quaternion(out, o, pay, seq, sysid, compid, tu, q, rates, lat, lo
     """HIL_STATE_QUATERNION (ground truth) into out from offset o: q (w, x, y, z) FRD -> NED,
     FRD rates rad/s, degrees, m AMSL, NED velocity m/s, specific force m/s^2 (body FRD)."""
     _put_u64(pay, 0, tu)
+    f = _f32(pay, 8, 36)
     for i in range(4):
-        _put_f32(pay, 8 + 4 * i, q[i])
+        f[i] = q[i]
     for i in range(3):
-        _put_f32(pay, 24 + 4 * i, rates[i])
+        f[4 + i] = rates[i]
     _put_int(pay, 36, lat * 1e7, 4, -900000000.0, 900000000.0)
     _put_int(pay, 40, lon * 1e7, 4, -1800000000.0, 1800000000.0)
     _put_int(pay, 44, alt * 1e3, 4, -2147483648.0, 2147483647.0)
@@ -187,8 +180,9 @@ def unpack_sensors(buf, pay, out):
         if mid == SEN_ID:
             _payload(buf, o, n, pay, SEN_SIZE)
             out[0] = np.float64(_get_u64(pay, 0))
+            f = _f32(pay, 8, 60)
             for i in range(13):
-                out[1 + i] = _get_f32(pay, 8 + 4 * i)
+                out[1 + i] = np.float64(f[i])
             out[14] = np.float64(_get_int(pay, 60, 4, False))
             out[15] = 0.0
             sensor = True
