@@ -9,7 +9,9 @@ between steps; the services' wall-clock work (heartbeat at 1 Hz, mission upload 
 runs when it is due. A plain step of a timed mission is one kernel call, fc_exchange (parse
 the state, evaluate the reference, control_step, pack the answer); everything else takes the
 Python path, which says what is wrong with a state it cannot use. A resent state (the answer
-was lost or late) is answered again with the same datagram, never stepped twice.
+was lost or late) is answered again with the same datagram, never stepped twice; one resent
+after the vehicle was armed (or disarmed) since its answer is answered anew, on the state it
+gave (a simulator that holds its clock until the FC arms: sitl --hold-at).
 
 The HIL link is a supervised session with one simulator: the one the FC was started for
 (`fcu --hil-peer`: nobody else is ever heard), or else the sender of the first valid state.
@@ -190,7 +192,7 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
     est = flight.est
     sensed_v = np.zeros(sensorcodec.SENSOR_OUT)
     gcs_busy = 0    # steps left of reading the GCS socket on every step
-    last_tu, last_answer = None, b""
+    last_tu, last_answer, answered_armed = None, b"", False
     try:
         next_tick = router.tick(time.monotonic())
         while not stop["flag"]:
@@ -239,7 +241,7 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                             *flight.mixer.arrays)
                     if kind == 1 or kind == 7:
                         codec.seq = (codec.seq + 1) & 0xFF
-                        last_tu, last_answer = tu, codec._out[:n].tobytes()
+                        last_tu, last_answer, answered_armed = tu, codec._out[:n].tobytes(), True
                         hil_link.send_bytes(last_answer)
                         flight.fast_in(tu, s, rf, o if kind == 1 else None, energy)
                         flight.last_hil_wall = now
@@ -249,7 +251,7 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                             failed(e)
                         steps += 1
                         continue
-                    if kind == 5:       # a resent state: answer again, do not step twice
+                    if kind == 5 and answered_armed:    # a resent state: answer again, do not step twice
                         hil_link.send_bytes(last_answer)
                         continue        # anything else: the Python path below says what it is
                 sensed = None
@@ -267,10 +269,12 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                 if st is None:
                     continue
                 tu, s = st
-                if tu == last_tu:       # the simulator resent a state: our answer was lost or
-                    hil_link.send_bytes(last_answer)    # late; answer again, do not step twice
+                if tu == last_tu and answered_armed == cmdr.armed:  # the simulator resent a state: our
+                    hil_link.send_bytes(last_answer)    # answer was lost or late; answer again, do not step twice
                     continue
-                if last_tu is not None and not (last_tu < tu <= last_tu + MAX_STEP_US):
+                if tu == last_tu:       # resent, and armed (or disarmed) since the answer: answered anew
+                    s, sensed = flight.last_state, None     # on the state (the estimate) it gave, once
+                elif last_tu is not None and not (last_tu < tu <= last_tu + MAX_STEP_US):
                     if cmdr.armed or flight.sim_alive():
                         reject(f"time {tu / 1e6:.6f} s does not follow {last_tu / 1e6:.6f} s")
                         continue
@@ -289,6 +293,7 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                 if mixer.n:     # between the control clock's ticks the motor outputs are held
                     motors = mixer.cmd[:mixer.n] if flight.held else mixer.motors(s, u, armed)
                 last_tu, last_answer = tu, (codec.motors(tu, motors, armed) if mixer.n else codec.controls(tu, u, armed))
+                answered_armed = armed
                 hil_link.send_bytes(last_answer)
                 flight.last_hil_wall = now
                 try:

@@ -32,6 +32,9 @@ def _main(argv=None) -> int:
                     help="stop when the FC has not answered for this long, s (default 10)")
     ap.add_argument("--resend", type=float, default=0.25,
                     help="send a state again when its answer has not come for this long, s (default 0.25)")
+    ap.add_argument("--hold-at", type=float, default=None, metavar="S",
+                    help="hold the simulation clock at S s until the FC answers armed (a mission's start "
+                         "that does not depend on the wall clock)")
     ap.add_argument("--progress", type=float, default=0.0, help="print progress every N simulated s")
     a = ap.parse_args(argv)
     try:
@@ -50,6 +53,8 @@ def _main(argv=None) -> int:
             raise ConfigError(f"--duration {a.duration:g}: must be > 0 s (and below 1e9 s)")
         if a.truth_every < 1 or not a.truth_max_mb > 0:
             raise ConfigError("--truth-every must be >= 1 and --truth-max-mb > 0")
+        if a.hold_at is not None and not (0 <= a.hold_at < 1e9):
+            raise ConfigError(f"--hold-at {a.hold_at:g}: must be >= 0 s (and below 1e9 s)")
         if not 0.001 <= a.resend <= 60 or not a.link_timeout > 0:
             raise ConfigError("--resend must be in [0.001, 60] s and --link-timeout > 0")
     except ConfigError as e:
@@ -82,7 +87,7 @@ def _main(argv=None) -> int:
           f"HIL link {a.fc} (from port {link.local_port})", flush=True)
     return run_lockstep(sim, link, truth=truth, realtime=a.realtime, speed=a.speed,
                         link_timeout=a.link_timeout, resend=a.resend, duration=a.duration, progress=a.progress,
-                        log=lambda s: print(s, flush=True), restore_signals=False)
+                        log=lambda s: print(s, flush=True), restore_signals=False, hold_at=a.hold_at)
 
 
 def main(argv=None) -> int:

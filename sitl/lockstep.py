@@ -9,6 +9,13 @@ pacing (`realtime`, `speed`) is a mode of the simulator, not of the FC.
 It steps only on the answer to the state it sent: HIL_ACTUATOR_CONTROLS from the FC's address
 (fc.common.link drops every other sender), stamped with the state's time, with finite values.
 Anything else is counted and reported (the first few, then every 1000th), and the step waits.
+
+`hold_at` (sitl --hold-at S): at the first state at or after S s of simulation the clock stops
+until the FC answers that state armed: its disarmed answers are taken as answers (the link is
+alive) but not stepped on, and the state is sent again every `resend` s; the FC answers a state
+again, armed, once it is armed (fc/node.py). So the time a mission starts at is the same
+whatever the wall clock did meanwhile (the ground station's parameters, mission upload, arming),
+and a flight on sensors is reproducible bit for bit (the in-process runner settles as long).
 """
 from __future__ import annotations
 
@@ -23,10 +30,22 @@ from fc.common.link import UdpLink
 from .simulator import Simulator
 
 
+def _answer_armed(d: bytes, sim: Simulator):
+    """Whether d is the FC's answer to the present state and says armed (True / False), or None
+    (anything else: the exchange below says what)."""
+    try:
+        a = hilcodec.parse_motors(d, sim.n_rotors) if sim.rotor_level else hilcodec.parse_controls(d)
+    except ValueError:
+        return None
+    if a is None or a[0] != sim.time_usec:
+        return None
+    return bool(a[2])
+
+
 def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = False,
                  speed: float = 1.0, link_timeout: float = 10.0, resend: float = 0.25,
                  duration: float | None = None, progress: float = 0.0, log=print,
-                 spin: float = 0.0005, restore_signals: bool = True) -> int:
+                 spin: float = 0.0005, restore_signals: bool = True, hold_at: float | None = None) -> int:
     """Lockstep loop. Returns an exit code: 0 on a clean stop, 1 when the FC link is lost."""
     stop = {"flag": False}
 
@@ -40,6 +59,8 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
     code = 0
     answered_once = False
     rejected = 0
+    hold_us = None if hold_at is None else int(round(hold_at * 1e6))
+    held_said = False
 
     def reject(why):
         nonlocal rejected
@@ -62,6 +83,17 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
             for d in data:
                 if nxt is not None:
                     break           # the rest answer a step already taken (or are noise)
+                if hold_us is not None and sim.time_usec >= hold_us:
+                    a = _answer_armed(d, sim)
+                    if a is False:      # held: the FC answers, disarmed; the clock waits for it armed
+                        t_wait0 = time.monotonic()
+                        if not held_said:
+                            held_said = True
+                            log(f"sitl: holding the clock at t = {sim.time_usec / 1e6:.3f} s until the FC arms")
+                        continue
+                    if a is True:
+                        hold_us = None
+                        log(f"sitl: FC armed at t = {sim.time_usec / 1e6:.3f} s; the clock runs")
                 kind, frame = sim.exchange(d, codec)
                 if kind == 1:
                     nxt = frame

@@ -62,7 +62,7 @@ def test_a_campaign_over_two_vehicles_says_how_each_verdict_moves(tmp_path):
 
 def test_a_campaign_over_sensors_flies_the_estimator_in_process(tmp_path):
     """grid.sensors: the points on sensors fly the FC's estimator in process (run_kernel_sensed),
-    their rows carry the estimate's error; they are not re-flown over MAVLink (refused, said)."""
+    their rows carry the estimate's error."""
     import yaml
     c = tmp_path / "c.yaml"
     c.write_text(yaml.safe_dump({"experiment": os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"),
@@ -76,5 +76,18 @@ def test_a_campaign_over_sensors_flies_the_estimator_in_process(tmp_path):
     assert "estimate_horizontal_rms_m" in on and "estimate_horizontal_rms_m" not in off
     assert 0.05 < on["estimate_horizontal_rms_m"]["mean"] < 6.0
     assert on["translation_IAE"]["mean"] != off["translation_IAE"]["mean"]
-    p = call("gcs", "campaign", str(c), "--mavlink", "1", "--out", str(tmp_path / "m"))
-    assert p.returncode == 2 and "not re-flown over MAVLink" in p.stderr, p.stderr
+
+
+@pytest.mark.process
+def test_a_run_on_sensors_re_flown_over_mavlink_is_the_campaigns_bit_for_bit(tmp_path):
+    """--mavlink on a point with sensors: the simulator holds its clock until the FC arms, so the
+    three-process flight is the in-process run bit for bit (the estimator in both)."""
+    import yaml
+    from gcs.runs.campaign import run_campaign
+    c = tmp_path / "c.yaml"
+    c.write_text(yaml.safe_dump({"experiment": os.path.join(ROOT, "configs", "experiments", "paper_circle.yaml"),
+                                 "seeds": [3], "controllers": ["DSMC"], "duration": 6,
+                                 "grid": {"vehicle": ["iris"], "sensors": [True]}}))
+    d = run_campaign(str(c), str(tmp_path / "m"), serial=True, mavlink=1, wind_window=[2.0, 4.0], log=lambda s: None)
+    (m,) = d["mavlink_check"]
+    assert m["truth_bit_identical"] and m["truth_rows"] == 6001, m

@@ -59,3 +59,28 @@ def test_the_estimate_in_the_telemetry_is_the_fcs_not_the_truth(sensed_runs):
     assert de.mean() > 0.05                      # not the truth
     assert de.max() < 15.0                       # but near it
     assert json.loads((out / "results.json").read_text())["controllers"]["PD"]["estimator"]["samples"] > 500
+
+
+@pytest.mark.parametrize("sitl", ["sitl_iris_sensors.yaml", "sitl_sensors.yaml"])
+def test_a_flight_on_sensors_over_mavlink_is_the_in_process_flight_bit_for_bit(sensed_runs, sitl):
+    """The simulator holds its clock at SETTLE_S s on the ground until the FC arms (sitl
+    --hold-at), so the mission starts at the same sample as in process, whatever the wall clock
+    did meanwhile: every column of the truth log equal, motors and rotor speeds included, and
+    the estimate's error the same."""
+    from gcs.config.experiment import load
+    from gcs.runs.inprocess import simulate
+    from gcs.runs.inprocess_sensed import SETTLE_S
+    from sitl.truthlog import load as load_truth
+    out, res, _ = sensed_runs[sitl]
+    exp = load(str(out.parent / "exp.yaml"))
+    for c in ("PD", "DSMC"):
+        r = simulate(exp.sitl, exp.params_for(c), exp.items(DURATION), DURATION, seed=res["seed"])
+        d = load_truth(str(out / f"{c}.truth.npy"))
+        assert d["t"][d["t_flight"] >= 0][0] == pytest.approx(SETTLE_S, abs=1e-9)
+        d = d[d["t_flight"] >= 0]
+        n = min(len(d), len(r["truth"]))
+        assert n >= DURATION * 1000
+        for col in d.dtype.names:
+            if col != "t":
+                assert np.array_equal(d[col][:n], r["truth"][col][:n]), (c, col)
+        assert res["controllers"][c]["energy"] == pytest.approx(r["energy"], rel=1e-6)

@@ -252,6 +252,13 @@ class Client:
             raise GcsError(f"command {mavlink.enums['MAV_CMD'][cmd].name}: no COMMAND_ACK after {retries} tries")
         return None
 
+    def sim_time_ms(self, timeout=1.0):
+        """The autopilot's time since boot (ms; the simulation clock's on ours): SYSTEM_TIME asked
+        for with MAV_CMD_REQUEST_MESSAGE. None without an answer."""
+        self.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, timeout=timeout)
+        m = self.recv(["SYSTEM_TIME"], timeout=timeout)
+        return None if m is None else m.time_boot_ms
+
     def set_mode(self, mode: int):
         """A flight mode of fc/modes.py (PX4's custom-mode layout): DO_SET_MODE (base, main, sub)."""
         main, sub = split(mode)

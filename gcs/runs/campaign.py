@@ -285,10 +285,6 @@ def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, d
     exp, s = load(config_path, seeds, controllers, duration, wind_window)
     s = dataclasses.replace(s, points=tuple(grid_points(s.grid)))
     mavlink = s.mavlink_sample if mavlink is None else int(mavlink)
-    if mavlink and (s.grid.get("sensors") or exp.sitl.sensors is not None):
-        raise ConfigError(f"--mavlink {mavlink}: runs on sensors are not re-flown over MAVLink: they are not "
-                          "bit for bit reproducible there yet (how long the FC's estimator runs before arming "
-                          "is the wall clock's)")
     if keep_truth is not None:
         s = dataclasses.replace(s, keep_truth=bool(keep_truth))
     exp, _, _ = certificates(exp, False, lambda m: None)

@@ -1,7 +1,8 @@
 """One controller's flight through three processes: `sitl` + `fcu` on free ports, the ground
 station on the GCS link; wait for the autopilot's heartbeat and the HIL link, upload the gains
 with PARAM_SET (each read back), upload the trajectory with the mission protocol, select MISSION
-and arm (the mission starts on the arming step), log every message to DIR/<controller>.tlog until
+and arm (the mission starts on the arming step; on sensors the simulator holds its clock at
+SETTLE_S s on the ground until then), log every message to DIR/<controller>.tlog until
 the mission time reaches the duration, disarm, stop both processes, score the log."""
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from gcs.errors import ExperimentError
 from gcs.link.client import Client, GcsError
 from gcs.link.launcher import LaunchError, Pair
 from gcs.link.params_file import write_fc_params
+from gcs.runs.inprocess_sensed import SETTLE_S
 
 
 class Phases:
@@ -41,8 +43,11 @@ def start_run(exp, ctrl: str, out_dir: str, seed: int, log=print, signing_key=No
     """The client listening on the GCS link, then sitl + fc started: (pair, client)."""
     win = exp.wind_window_arg
     key = signing_key
+    # on sensors the simulator holds its clock at SETTLE_S s until the FC arms: the estimator has
+    # settled as long as in process, whatever the wall clock did meanwhile (bit for bit)
+    hold = ("--hold-at", SETTLE_S) if getattr(exp.sitl, "sensors", None) is not None else ()
     pair = Pair(sitl_config=exp.sitl_path, seed=seed, truth=os.path.join(out_dir, f"{ctrl}.truth.npy"),
-                link_timeout=20, sitl_args=("--wind-window", *win) if win else (),
+                link_timeout=20, sitl_args=(("--wind-window", *win) if win else ()) + hold,
                 fc_out=os.path.join(out_dir, f"{ctrl}.fc.log"),
                 sitl_out=os.path.join(out_dir, f"{ctrl}.sitl.log"), log=log, signing_key=key)
     client = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=os.path.join(out_dir, f"{ctrl}.tlog"), log=log,
@@ -62,6 +67,19 @@ RUN_OVERHEAD = 10.0         # s a run takes besides its flight (processes, param
 
 def _span(s: float) -> str:
     return f"{s:.0f} s" if s < 90 else f"{s / 60:.0f} min"
+
+
+def _wait_for_hold(client, ctrl: str, alive, timeout: float = 60.0):
+    """Until the simulation clock stands at SETTLE_S s (the simulator holds it there until the FC
+    arms), read from the autopilot's SYSTEM_TIME."""
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        ms = client.sim_time_ms()
+        if ms is not None and ms >= SETTLE_S * 1e3:
+            return
+        alive()
+        time.sleep(0.05)
+    raise ExperimentError(f"{ctrl}: the simulation did not reach {SETTLE_S:g} s on the ground in {timeout:g} s")
 
 
 def fly_one(exp, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
@@ -113,6 +131,8 @@ def fly_one(exp, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
         client.upload_mission(items)
         log(f"gcs: {ctrl}: mission accepted in {time.monotonic() - t_up:.1f} s; MISSION mode, arming")
         client.set_mode(MISSION)
+        if getattr(exp.sitl, "sensors", None) is not None:
+            _wait_for_hold(client, ctrl, alive)
         client.arm(True)
         phases.done("mission upload")
         t_fly = time.monotonic()

@@ -1,8 +1,9 @@
 """The in-process runner for a simulator with sensors (gcs.runs.inprocess.simulate sends such
 runs here): the same kernels as sitl (sense_and_pack: the sample's datagram) and fcu (its parse,
 fc_sense, control_step on the estimate, the mixer), one loop, no transport. The FC's estimator
-first has SETTLE_S s on the ground, disarmed (in three processes that time is the wall clock's:
-so these runs equal the three-process ones statistically, not bit for bit)."""
+first has SETTLE_S s on the ground, disarmed, as in three processes (gcs experiment starts the
+simulator with --hold-at SETTLE_S: its clock waits there for the FC to arm), so a run here is the
+three-process run bit for bit (tests/test_sensors_e2e.py)."""
 from __future__ import annotations
 
 import math

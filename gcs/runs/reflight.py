@@ -11,7 +11,7 @@ import yaml
 
 from fc.common.files import configs_dir, write_atomic
 from gcs.analysis.indices import GROUPS, INDEX_NAMES
-from gcs.config.campaign import with_vehicle
+from gcs.config.campaign import with_sensors, with_vehicle
 from gcs.runs.flight import fly_one
 from gcs.runs.inprocess import score, simulate
 from sitl.config import load_yaml_mapping
@@ -35,16 +35,26 @@ def sample(jobs, n: int) -> list:
 
 
 def point_experiment(exp, overrides: dict, d: str):
-    """The experiment of a grid point: its parameter overrides, and its vehicle (a simulator
-    config written into d with the point's `vehicle:`, the airframe parameters replaced)."""
+    """The experiment of a grid point: its parameter overrides, its vehicle and its sensors (a
+    simulator config written into d with the point's `vehicle:` and `sensors:`, the airframe
+    parameters replaced)."""
     ov = dict(overrides)
     spec = ov.pop("vehicle", None)
-    if spec is None:
+    has_sensors = "sensors" in ov
+    sensors = ov.pop("sensors", None)
+    if spec is None and not has_sensors:
         return exp.with_params(**ov)
-    cfg, params = with_vehicle(exp.sitl, dict(exp.params), spec)
+    cfg, params = exp.sitl, dict(exp.params)
     raw = load_yaml_mapping(exp.sitl_path, "file", ValueError)
-    raw["vehicle"] = (load_yaml_mapping(os.path.join(configs_dir(), "sitl.yaml"), "file", ValueError)["vehicle"]
-                      if spec == "paper" else {"preset": spec} if isinstance(spec, str) else spec)
+    if spec is not None:
+        cfg, params = with_vehicle(cfg, params, spec)
+        raw["vehicle"] = (load_yaml_mapping(os.path.join(configs_dir(), "sitl.yaml"), "file", ValueError)["vehicle"]
+                          if spec == "paper" else {"preset": spec} if isinstance(spec, str) else spec)
+    if has_sensors:
+        cfg = with_sensors(cfg, sensors)
+        raw.pop("sensors", None)
+        if sensors:
+            raw["sensors"] = {} if sensors is True else sensors
     path = os.path.join(d, "sitl.yaml")
     write_atomic(path, yaml.safe_dump(raw, sort_keys=False).encode())
     return dataclasses.replace(exp, sitl=cfg, sitl_path=path, params=MappingProxyType({**params, **ov}))
