@@ -37,6 +37,7 @@ def est_config(cfg=None) -> np.ndarray:
     EC[es.C_ACC], EC[es.C_GPSP], EC[es.C_GPSV], EC[es.C_BARO] = c.acc_noise, c.gps_pos_noise, c.gps_vel_noise, c.baro_noise
     EC[es.C_HIST] = c.history
     EC[es.C_GPSZ] = 1.0 if c.gps_height else 0.0
+    EC[es.C_GCAL] = 1.0 if c.gyro_cal else 0.0
     return EC
 
 
@@ -44,10 +45,12 @@ class EstimatorConfig:
     """The estimator's constants (its defaults: the Iris's sensors of sitl/sensors.py)."""
 
     def __init__(self, k_p=0.2, k_i=0.05, k_mag=0.5, declination_deg=3.0, acc_noise=0.35,
-                 gps_pos_noise=0.5, gps_vel_noise=0.3, baro_noise=0.5, history=0.5, gps_height=True):
+                 gps_pos_noise=0.5, gps_vel_noise=0.3, baro_noise=0.5, history=0.5, gps_height=True,
+                 gyro_cal=False):
         self.k_p, self.k_i, self.k_mag, self.declination_deg = k_p, k_i, k_mag, declination_deg
         self.acc_noise, self.gps_pos_noise, self.gps_vel_noise = acc_noise, gps_pos_noise, gps_vel_noise
         self.baro_noise, self.history, self.gps_height = baro_noise, history, gps_height
+        self.gyro_cal = gyro_cal
 
 
 class Estimator:
@@ -120,6 +123,8 @@ def params() -> list:
          Param("EST_ATT_KP", REAL32, 0.2, 0.0, 100.0, "1/s",
                "attitude correction gain towards the accelerometer's down (PX4's ATT_W_ACC)"),
          Param("EST_BIAS_KI", REAL32, 0.05, 0.0, 10.0, "1/s^2", "gyro bias gain"),
+         Param("EST_GYRO_CAL", INT32, 1, 0, 1, "",
+               "1: disarmed and still, the gyro's offsets are learnt as its mean (PX4's SENS_IMU_AUTOCAL)"),
          Param("EST_MAG_K", REAL32, 0.5, 0.0, 100.0, "1/s", "heading correction gain"),
          Param("EST_MAG_DEC", REAL32, 3.0, -180.0, 180.0, "deg", "magnetic declination"),
          Param("EST_ACC_NOISE", REAL32, 0.35, 1e-3, 100.0, "m/s^2",
@@ -136,7 +141,7 @@ def config(p) -> np.ndarray:
         k_p=p["EST_ATT_KP"], k_i=p["EST_BIAS_KI"], k_mag=p["EST_MAG_K"], declination_deg=p["EST_MAG_DEC"],
         acc_noise=p["EST_ACC_NOISE"], gps_pos_noise=p["EST_GPS_P_NOISE"], gps_vel_noise=p["EST_GPS_V_NOISE"],
         baro_noise=p["EST_BARO_NOISE"], history=max(0.5, 2.0 * p["EST_GPS_DELAY"] * 1e-3),
-        gps_height=bool(p["EST_GPS_HGT"])))
+        gps_height=bool(p["EST_GPS_HGT"]), gyro_cal=bool(p["EST_GYRO_CAL"])))
 
 
 @kernel("UniTuple(float64, 12)(float64[:], float64[:], float64[:, :], float64[:], boolean, float64, "
@@ -189,9 +194,11 @@ class Estimation:
         es.est_reset(self.EX, self.H)
         self.EX[es.E_RESETS] = n
 
-    def sense(self, v, gps: bool):
-        """One sensor datagram's values: the estimate (paper-frame state)."""
+    def sense(self, v, gps: bool, rest: bool = False):
+        """One sensor datagram's values: the estimate (paper-frame state); rest: the vehicle is
+        disarmed (the gyro's offsets may be learnt)."""
         self.sensing = True
+        self.EX[es.E_REST] = 1.0 if rest else 0.0
         self.t = v[0] * 1e-6
         return fc_sense(self.EC, self.EX, self.H, v, gps, self.delay, self.home)
 

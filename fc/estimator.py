@@ -9,6 +9,10 @@ measured specific force is within ACC_TRUST of g) and the magnetometer's heading
 in the horizontal plane only, so it never tilts the estimate), with a gyro bias estimated by the
 correction's integral:
     q' = q (x) (w_m - b + k_p e) / 2,   b' = -k_i e,   e = sum of measured x predicted directions.
+On the ground, disarmed and still (the FC says so: E_REST), the gyro's offsets are learnt as its
+mean instead (a low-pass of REST_TAU s), as PX4's gyro_calibration does at rest (SENS_IMU_AUTOCAL):
+the integral above takes tens of seconds to find a turn-on bias, which a law with an integral
+surface (the ISMC) turns into a divergence.
 
 Position and velocity: per NED axis a constant-acceleration-input Kalman filter, driven by the
 accelerometer rotated to NED (gravity removed), corrected by GPS position and velocity and by the
@@ -50,7 +54,7 @@ HIST = 1024               # predictions kept at most (the ring); HISTORY s of th
 # kernel-constants
 # the configuration EC: gains, declination (rad), noises, the history's length (s), whether GPS
 # height is fused (else the barometer alone is the height reference, PX4's EKF2_HGT_REF baro)
-C_KP, C_KI, C_KMAG, C_DEC, C_ACC, C_GPSP, C_GPSV, C_BARO, C_HIST, C_GPSZ, C_LEN = range(11)
+C_KP, C_KI, C_KMAG, C_DEC, C_ACC, C_GPSP, C_GPSV, C_BARO, C_HIST, C_GPSZ, C_GCAL, C_LEN = range(12)
 # the state EX: quaternion, gyro bias, per NED axis (position, velocity), per axis P (2 x 2),
 # baro offset (NaN: none yet), last IMU time (NaN: none), aligned, pending magnetometer field and
 # its flag, last times of imu/gps/baro/mag, consecutive and total rejections of gps/baro/mag,
@@ -60,7 +64,10 @@ C_KP, C_KI, C_KMAG, C_DEC, C_ACC, C_GPSP, C_GPSV, C_BARO, C_HIST, C_GPSZ, C_LEN 
 E_Q, E_B, E_X, E_P, E_BOFF, E_T, E_AL, E_MAG, E_MAGSET, E_LAST, E_REJ, E_REJT, E_RATIO, E_HEAD, E_HN = (
     0, 4, 7, 13, 25, 26, 27, 28, 31, 32, 36, 39, 42, 45, 46)
 E_AW, E_GV, E_GT, E_GRT, E_RESETS = 47, 50, 53, 54, 55      # E_RESETS: non-finite estimates reset
-E_LEN = 56
+E_REST = 56               # 1: the vehicle is disarmed (the FC sets it before each sample)
+E_LEN = 57
+REST_TAU = 1.0            # s, the low-pass of the gyro's offsets at rest
+REST_RATE = 0.1           # rad/s: still, when every measured rate less its offset is below
 ACC_TAU = 1.0             # s, the low-pass of the GPS-derived acceleration
 GPS_RESET_T = 5.0         # s of GPS rejected in a row, then position and velocity reset to it
                           # (PX4's EKF2_NOAID_TOUT: the estimate, not the receiver, has gone astray)
@@ -175,9 +182,15 @@ def est_imu(EC, EX, H, t, acc, gyro):
         h = _heading_error(EC, q, (EX[E_MAG], EX[E_MAG + 1], EX[E_MAG + 2]))
         e0, e1, e2 = e0 + h[0] * EC[C_KMAG], e1 + h[1] * EC[C_KMAG], e2 + h[2] * EC[C_KMAG]
         EX[E_MAGSET] = 0.0
-    EX[E_B] -= EC[C_KI] * e0 * dt
-    EX[E_B + 1] -= EC[C_KI] * e1 * dt
-    EX[E_B + 2] -= EC[C_KI] * e2 * dt
+    if (EX[E_REST] != 0.0 and EC[C_GCAL] != 0.0 and abs(gyro[0] - EX[E_B]) < REST_RATE
+            and abs(gyro[1] - EX[E_B + 1]) < REST_RATE and abs(gyro[2] - EX[E_B + 2]) < REST_RATE):
+        k = min(dt / REST_TAU, 1.0)     # disarmed and still: the offsets are the gyro's mean
+        for i in range(3):
+            EX[E_B + i] += (gyro[i] - EX[E_B + i]) * k
+    else:
+        EX[E_B] -= EC[C_KI] * e0 * dt
+        EX[E_B + 1] -= EC[C_KI] * e1 * dt
+        EX[E_B + 2] -= EC[C_KI] * e2 * dt
     w = (gyro[0] - EX[E_B] + e0, gyro[1] - EX[E_B + 1] + e1, gyro[2] - EX[E_B + 2] + e2)
     nw = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
     ang = nw * dt

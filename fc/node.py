@@ -38,6 +38,7 @@ from .common.jit import kernel
 from .common.link import UdpLink
 from .control import C_U, control_due, control_step, energy_step, hold_u
 from .estimation import fc_sense
+from .estimator import E_REST
 from .flight import SIM_SILENCE
 from .param_table import ParamStore
 from .router import Router
@@ -151,6 +152,7 @@ def fc_exchange_sensed(buf, rx_pay, v, EC, EX, H, delay, home, G, M, C, TX, TC, 
         return 5, tu, z12, z12, z24, 0, E
     if last_tu >= 0 and (tu < last_tu or tu - last_tu > MAX_STEP_US):
         return 6, tu, z12, z12, z24, 0, E
+    EX[E_REST] = 0.0            # armed: the gyro's offsets are not learnt at rest
     s = fc_sense(EC, EX, H, v, gps, delay, home)
     due, ref, o, n, E = _answer(tu, s, G, M, C, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
                                 tx_f32, seq, sysid, compid, A, scratch, cmd)
@@ -284,7 +286,7 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                                   R.MAV_SEVERITY_WARNING)
                 try:
                     if sensed is not None:      # the estimator takes the sample: the laws fly its estimate
-                        s = est.sense(sensed[1], sensed[2])
+                        s = est.sense(sensed[1], sensed[2], not cmdr.armed)
                     u, armed = cmdr.on_state(tu, s)
                 except Exception as e:      # noqa: BLE001 - the autopilot must not stop
                     failed(e)

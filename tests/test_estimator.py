@@ -173,3 +173,32 @@ def test_a_non_finite_estimate_starts_the_estimator_afresh():
         s = est.sense(v, False)
         assert all(math.isfinite(x) for x in s) and max(abs(x) for x in s[:3]) <= 1e6, s
     assert est.resets >= 1
+
+
+def test_disarmed_and_still_the_gyros_offsets_are_its_mean_within_seconds():
+    """EST_GYRO_CAL (PX4's gyro calibration at rest): with the FC disarmed (E_REST) the turn-on
+    bias is found in 5 s to its noise's mean (1e-4 rad/s), where the filter's integral alone
+    is still far from it; armed, or with the switch off, the integral alone acts."""
+    from fc import estimator as es
+    from fc.estimation import EstimatorConfig
+    found = {}
+    for name, cal, rest in (("at rest", True, 1.0), ("armed", True, 0.0), ("switched off", False, 1.0)):
+        sn = Sensors(SensorConfig(), seed=11)
+        est = Estimator(EstimatorConfig(gyro_cal=cal))
+        est.EX[es.E_REST] = rest
+        fly(still(0.3), 5.0, sensors=sn, est=est)
+        found[name] = np.abs(est.gyro_bias - sn.gyro_bias).max()
+    assert np.linalg.norm(sn.gyro_bias) > 0.005               # a bias worth finding
+    assert found["at rest"] < 2e-4, found
+    assert found["armed"] > 10 * found["at rest"] and found["switched off"] > 10 * found["at rest"], found
+
+
+def test_a_vehicle_moved_while_disarmed_is_not_taken_for_a_gyro_offset():
+    """Turned at 0.5 rad/s on the ground, disarmed: not still, so nothing is learnt as offset."""
+    from fc import estimator as es
+    from fc.estimation import EstimatorConfig
+    sn = Sensors(SensorConfig(), seed=11)
+    est = Estimator(EstimatorConfig(gyro_cal=True))
+    est.EX[es.E_REST] = 1.0
+    fly(lambda t: (0.0,) * 6 + (0.0, 0.0, 0.5 * t) + (0.0, 0.0, 0.5), 5.0, sensors=sn, est=est)
+    assert abs(est.gyro_bias[2]) < 0.05

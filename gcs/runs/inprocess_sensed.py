@@ -17,6 +17,7 @@ from fc.common.jit import kernel
 from fc.common.sensorcodec import SENSOR_OUT, unpack_sensors
 from fc.control import OUT_LEN, FlightController, control_due, control_reset, control_step, energy_step
 from fc.estimation import Estimation, fc_sense
+from fc.estimator import E_REST
 from fc.mission_encoding import trajectory_from_items
 from fc.trajectory import traj_eval
 from gcs.analysis.indices import P_EXP, Q_EXP
@@ -50,6 +51,7 @@ def run_kernel_sensed(e0, n_ex, settle, sub, P, X, I, noise, R, W, rotor, SP, SX
         s_true = (X[0], X[1], X[2], X[3], X[4], X[5], X[6], X[7], X[8], X[9], X[10], X[11])
         nb, nf = sense_and_pack(s_true, tu, SP, SX, GQ, SN, SI, (acc_w[0], acc_w[1], acc_w[2]), buf, pay, 0, 1, 25)
         code, gps = unpack_sensors(buf[:nb], pay, v)
+        EX[E_REST] = 1.0 if e <= settle else 0.0    # disarmed until the FC has answered sample `settle`
         s = fc_sense(EC, EX, H, v, gps, delay, home)
         armed = e >= settle
         u = z4
