@@ -42,6 +42,13 @@ def _sampled(log, key, truth, duration):
     return t[sel], sel, _at(truth, t[sel])
 
 
+def truth_errors(log: dict, truth, duration: float):
+    """(the telemetry's times over the mission, the true position's error from the reference
+    there): what a flight on sensors is scored on."""
+    t, sel, tr = _sampled(log, "pos_t", truth, duration)
+    return t, np.stack([tr["px"], tr["py"], tr["pz"]], axis=1) - log["ref"][sel]
+
+
 def on_truth(log: dict, truth, duration: float) -> tuple:
     """(indices on truth in analyze()'s layout for translation, altitude, attitude; the
     estimate's error) over [0, duration] of mission time."""

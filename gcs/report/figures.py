@@ -20,6 +20,7 @@ import numpy as np
 from fc import laws
 from fc.param_decl import input_gain
 from gcs.report.style import sty
+from gcs.analysis.estimate import truth_errors
 from sitl.truthlog import rotor_count
 
 INPUTS = (("u_z", "$u_z$ (N)"), ("tau_phi", "$\\tau_\\phi$ (N m)"), ("tau_theta", "$\\tau_\\theta$ (N m)"),
@@ -154,19 +155,26 @@ def make_all(exp, summary, out_dir, data: FigureData, plotted: dict | None = Non
             a.set_xlim(0, T)
         save(fig, "disturbances.png", top=0.88, bottom=0.1)
 
-    # Fig. 4: translation errors
+    # Fig. 4: translation errors (on sensors: the true position's, which the indices score; the
+    # telemetry's position is the FC's estimate)
+    sensing = getattr(exp.sitl, "sensors", None) is not None
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for c, L in logs.items():
-        m = mission(L["pos_t"])
-        e = L["pos"][m] - L["ref"][m]
+        if sensing and truths.get(c) is not None:
+            te, e = truth_errors(L, truths[c], T)
+        else:
+            m = mission(L["pos_t"])
+            te, e = L["pos_t"][m], L["pos"][m] - L["ref"][m]
         for i in range(3):
-            ax[i].plot(L["pos_t"][m], e[:, i], **sty(c, label=c, lw=1.0))
+            ax[i].plot(te, e[:, i], **sty(c, label=c, lw=1.0))
     for i, n in enumerate(("x", "y", "z")):
         ax[i].set_ylabel(f"$e_{n}$ (m)")
         _shade(ax[i], win)
         ax[i].grid(alpha=0.3)
     ax[0].legend(fontsize=8)
-    ax[0].set_title(title("translation_errors", "Translational errors") + ("; grey: gust window" if win else ""))
+    ax[0].set_title(title("translation_errors", "Translational errors")
+                    + (" of the true position (the FC flew its estimate)" if sensing else "")
+                    + ("; grey: gust window" if win else ""), fontsize=10 if sensing else None)
     ax[2].set_xlabel("t (s)")
     ax[2].set_xlim(0, T)
     save(fig, "translation_errors.png")
@@ -191,8 +199,9 @@ def make_all(exp, summary, out_dir, data: FigureData, plotted: dict | None = Non
             min_span(ax[i, j], ATT_MIN_SPAN)    # float noise (1e-8 rad) drawn as a flat line
         _shade(ax[i, 0], win)
     ax[0, 0].legend(fontsize=8)
-    ax[0, 0].set_title(title("attitude", "Attitude (solid) and the outer loop's command (dashed); "
-                                         "one colour per controller"), fontsize=10)
+    ax[0, 0].set_title(title("attitude", ("The FC's attitude estimate" if sensing else "Attitude")
+                             + " (solid) and the outer loop's command (dashed); one colour per controller"),
+                       fontsize=10)
     ax[0, 1].set_title(f"close-up {a0:g}-{a1:g} s", fontsize=10)
     for j in range(2):
         ax[2, j].set_xlabel("t (s)")
