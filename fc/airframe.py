@@ -45,6 +45,11 @@ def params() -> list:
                    "motor model: the rotor speed of a zero output, armed"))
     P.append(Param("MOT_W_MAX", REAL32, 1100.0, 1.0, 1e5, "rad/s",
                    "motor model: the rotor speed of a full output"))
+    P.append(Param("MOT_MODEL", INT32, 0, 0, 1, "",
+                   "0: rotor speed linear in the output (MOT_W_IDLE..MOT_W_MAX), thrust MOT_KT w^2; 1: PX4's "
+                   "thrust model, thrust / (MOT_KT MOT_W_MAX^2) = THR_MDL_FAC u^2 + (1 - THR_MDL_FAC) u"))
+    P.append(Param("THR_MDL_FAC", REAL32, 0.0, 0.0, 1.0, "",
+                   "PX4's thrust model factor (with MOT_MODEL 1): 0 thrust linear in the output, 1 quadratic"))
     for k, d in zip(INERTIA, (0.029125, 0.029125, 0.055225, 0.0, 0.0, 0.0)):
         lo = 1e-6 if k in ("IXX", "IYY", "IZZ") else -1e3
         P.append(Param(f"VEH_{k}", REAL32, d, lo, 1e3, "kg m^2",
@@ -52,7 +57,7 @@ def params() -> list:
     return P
 
 
-AIRFRAME = frozenset(p.name for p in params() if p.name.startswith(("CA_", "MOT_", "VEH_I")))
+AIRFRAME = frozenset(p.name for p in params() if p.name.startswith(("CA_", "MOT_", "VEH_I", "THR_MDL")))
 
 
 def vehicle_params(v: dict) -> dict:
@@ -96,7 +101,7 @@ def problems(p) -> str | None:
         return None
     if n < 3:
         return f"CA_ROTOR_COUNT {n}: a multirotor needs at least 3 rotors"
-    if not p["MOT_W_MAX"] > p["MOT_W_IDLE"]:
+    if int(p["MOT_MODEL"]) == 0 and not p["MOT_W_MAX"] > p["MOT_W_IDLE"]:
         return f"MOT_W_MAX {p['MOT_W_MAX']:g} rad/s is not above MOT_W_IDLE {p['MOT_W_IDLE']:g}"
     B, J = geometry(p)
     if np.linalg.matrix_rank(B, tol=1e-9 * max(np.abs(B).max(), 1e-12)) < 4:
@@ -120,7 +125,8 @@ def allocation_array(p) -> np.ndarray:
         return np.zeros(allocation.A_LEN)
     B, J = geometry(p)
     jq = (p["VEH_J_PHI"], p["VEH_J_THE"], p["VEH_J_PSI"])
-    return allocation.allocation_params(B, p["MOT_KT"], p["MOT_W_IDLE"], p["MOT_W_MAX"], J, jq)
+    return allocation.allocation_params(B, p["MOT_KT"], p["MOT_W_IDLE"], p["MOT_W_MAX"], J, jq,
+                                        p["THR_MDL_FAC"] if int(p["MOT_MODEL"]) == 1 else -1.0)
 
 
 class Mixer:

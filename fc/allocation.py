@@ -19,7 +19,9 @@ by its pseudo-inverse P, with the saturation strategy of PX4's default ("normal"
 4. what still lies outside [f_idle, f_max] is clipped.
 So roll and pitch keep priority over yaw, and yaw over thrust. A thrust f becomes the motor's
 command through the vehicle's motor model: w = sqrt(f / k_T), u = (w - w_idle) / (w_max - w_idle),
-clipped to 0..1: PX4's actuator output, as HIL_ACTUATOR_CONTROLS carries it.
+clipped to 0..1: PX4's actuator output, as HIL_ACTUATOR_CONTROLS carries it. Or, for a vehicle
+whose motors are described by PX4's thrust model (MOT_MODEL 1: jMAVSim's, a thrust linear in the
+command), f / f_max = c u^2 + (1 - c) u with c = THR_MDL_FAC, inverted, no idle thrust.
 """
 from __future__ import annotations
 
@@ -34,12 +36,15 @@ MAX_ROTORS = 8
 # then P (N x 4, row-major)
 # kernel-constants
 A_N, A_KT, A_WIDLE, A_WMAX, A_J, A_JQ, A_P = 0, 1, 2, 3, 4, 13, 16
-A_LEN = A_P + 4 * MAX_ROTORS
+A_TMF = A_P + 4 * MAX_ROTORS    # PX4's thrust model factor, or -1: the rotor-speed model
+A_LEN = A_TMF + 1
 
 
-def allocation_params(B, k_t: float, w_idle: float, w_max: float, inertia, jq=(1.0, 1.0, 1.0)) -> np.ndarray:
+def allocation_params(B, k_t: float, w_idle: float, w_max: float, inertia, jq=(1.0, 1.0, 1.0),
+                      thrust_model: float = -1.0) -> np.ndarray:
     """The array the kernels read, from the effectiveness B (4 x N), the motor model, the body's
-    inertia and the J of the laws' model of each angle (the FC's VEH_J_*)."""
+    inertia and the J of the laws' model of each angle (the FC's VEH_J_*); thrust_model >= 0:
+    PX4's thrust model with that factor (full thrust k_t w_max^2) instead of the rotor speeds."""
     B = np.asarray(B, dtype=float)
     n = B.shape[1]
     if B.shape[0] != 4 or not 3 <= n <= MAX_ROTORS:
@@ -49,6 +54,7 @@ def allocation_params(B, k_t: float, w_idle: float, w_max: float, inertia, jq=(1
     A[A_J:A_J + 9] = np.asarray(inertia, dtype=float).reshape(9)
     A[A_JQ:A_JQ + 3] = jq
     A[A_P:A_P + 4 * n] = np.linalg.pinv(B).reshape(-1)
+    A[A_TMF] = thrust_model
     return A
 
 
@@ -131,7 +137,8 @@ def allocate(A, v, f, work, out):
     its limit after the desaturation, 0 if every rotor is within its range."""
     n = int(A[A_N])
     kt = A[A_KT]
-    lo = kt * A[A_WIDLE] * A[A_WIDLE]
+    tmf = A[A_TMF]
+    lo = kt * A[A_WIDLE] * A[A_WIDLE] if tmf < 0.0 else 0.0
     hi = kt * A[A_WMAX] * A[A_WMAX]
     P = A_P
     # 1. roll, pitch and thrust; the thrust may be lowered (down to none), never raised
@@ -166,7 +173,12 @@ def allocate(A, v, f, work, out):
                 clipped |= 1 << i
             x = hi
         f[i] = x
-        u = (math.sqrt(x / kt) - A[A_WIDLE]) / span
+        if tmf < 0.0:
+            u = (math.sqrt(x / kt) - A[A_WIDLE]) / span
+        elif tmf == 0.0:
+            u = x / hi
+        else:
+            u = (math.sqrt((1.0 - tmf) ** 2 + 4.0 * tmf * x / hi) - (1.0 - tmf)) / (2.0 * tmf)
         out[i] = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
     return clipped
 

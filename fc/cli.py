@@ -23,7 +23,9 @@ def _main(argv=None) -> int:
         prog="fcu", description="Flight controller: the paper's PD / DSMC / ISMC behind a MAVLink "
         "autopilot (GCS link), stepped by the simulator's clock (HIL link).")
     ap.add_argument("--hil", default="udpin:127.0.0.1:4560",
-                    help="HIL link endpoint, where the simulator connects (default udpin:127.0.0.1:4560)")
+                    help="HIL link endpoint: udpin:HOST:PORT, where our simulator sends (default udpin:127.0.0.1:4560), "
+                         "or tcp:HOST:PORT, a simulator's TCP server that the FC connects to as PX4 does "
+                         "(jMAVSim, Gazebo, sitl --px4)")
     ap.add_argument("--hil-peer", default=None, metavar="HOST:PORT",
                     help="the simulator's address (sitl --from-port): only it may drive the HIL link; "
                          "without it, the first valid state's sender does")
@@ -45,6 +47,7 @@ def _main(argv=None) -> int:
                          "(MAVProxy's 'signing key PASSPHRASE'); changes then need signed messages")
     a = ap.parse_args(argv)
     from .common.link import UdpLink
+    from .common.tcp_link import TcpSimLink
     from .node import Node, serve
     from .param_table import ParamError, ParamStore
     if not 1 <= a.sysid <= 255:
@@ -109,7 +112,10 @@ def _main(argv=None) -> int:
         flag = "--gcs"
         gcs = UdpLink(a.gcs, sysid=a.sysid, compid=1, local_port=a.gcs_from_port)
         flag = "--hil"
-        hil = UdpLink(a.hil, sysid=a.sysid, compid=1, relock=2.0, peer=peer)
+        if str(a.hil).startswith("tcp:"):      # a simulator's TCP server, as PX4 connects to it
+            hil = TcpSimLink(a.hil, sysid=a.sysid, compid=1, log=lambda s: print(s, flush=True))
+        else:
+            hil = UdpLink(a.hil, sysid=a.sysid, compid=1, relock=2.0, peer=peer)
     except ValueError as e:
         print(f"fcu: {e}", file=sys.stderr)
         return 2
@@ -131,6 +137,8 @@ def _main(argv=None) -> int:
               + (f"; timestamps kept in {state.path}" if state else
                  " (no storage: a new stream must be stamped after this start)"), flush=True)
     for name, link in (("GCS", gcs), ("HIL", hil)):
+        if link.kind == "tcp":
+            continue                    # the FC connects out, to the simulator it was given
         host = link.sock.getsockname()[0]
         if name == "GCS" and a.signing_key:
             continue                    # signed: what changes the vehicle needs the key

@@ -171,7 +171,8 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
     flight = cmdr.flight
     hil_link.relock = SIM_SILENCE
     codec = hilcodec.Codec(hil_link.mav.srcSystem, hil_link.mav.srcComponent)
-    socks = [hil_link.sock, gcs.sock]
+    socks = [hil_link, gcs]          # (their fileno(): a TCP link's socket changes when it reconnects)
+    hil_link.armed = lambda: cmdr.armed     # a simulator's TCP link says it in its heartbeats
     steps = 0
     bad = 0
 
@@ -202,16 +203,16 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
             # within ~100 us in lockstep) before sleeping in select
             data = hil_link.poll(spin)
             if data:
-                r = [hil_link.sock]
+                r = [hil_link]
                 # the GCS socket is read every step while a ground station is talking to us
                 # (mission upload: one item per round trip), every 32 steps otherwise
                 if gcs_busy or steps % 32 == 0:
-                    r.append(gcs.sock)
+                    r.append(gcs)
                 if gcs_busy:
                     gcs_busy -= 1
             else:
                 r, _, _ = select.select(socks, [], [], min(0.05, max(0.0, next_tick - time.monotonic())))
-                if hil_link.sock in r:
+                if hil_link in r:
                     data = hil_link.recv_raw()
             now = time.monotonic()
             for i, d in enumerate(data):
@@ -303,7 +304,7 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                 except Exception as e:      # noqa: BLE001
                     failed(e)
                 steps += 1
-            if gcs.sock in r:
+            if gcs in r:
                 for m in gcs.recv():
                     router.handle(m, now)
                     gcs_busy = 2000

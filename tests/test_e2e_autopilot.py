@@ -288,8 +288,9 @@ def test_gcs_launch_runs_a_pair_and_stops_it(tmp_path):
         wall = time.monotonic() - t_a
         assert a is not None and b is not None
         # 2 s of simulation took about 2 s of wall time: real time (behind it on a loaded machine,
-        # and ahead of it while catching up after), not the lockstep's 0.1 s
-        assert 1.0 < wall < 4.0, wall
+        # and ahead of it while catching up after: 0.89 s seen on a busy one), not the
+        # lockstep's 0.1 s
+        assert 0.5 < wall < 4.0, wall
     finally:
         p.send_signal(signal.SIGINT)
         out, _ = p.communicate(timeout=20)

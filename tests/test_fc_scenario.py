@@ -7,7 +7,8 @@ and mode layout (modes, takeoff altitudes, mission progress and home as PX4 clie
 the script's mode requests in PX4's layout), and when the airframe's parameters came
 (fc/airframe.py: only the 34 new parameters' PARAM_VALUEs and the counts differed) and the
 estimator's (fc/estimation.py: its 10 parameters' likewise), FC_CTRL_RATE's (the control
-clock: its PARAM_VALUE and the counts) and EST_GYRO_CAL's likewise. Record it again only for a change
+clock: its PARAM_VALUE and the counts) EST_GYRO_CAL's likewise, and
+the thrust model's (MOT_MODEL, THR_MDL_FAC) likewise. Record it again only for a change
 meant to change what the FC says, and say so in the commit."""
 import pytest
 import gzip

@@ -1,0 +1,289 @@
+"""The HIL link as PX4 has it with its simulators (PX4's Simulator MAVLink API): the simulator is a
+TCP server (port 4560 by default), the autopilot connects to it (`fcu --hil tcp:HOST:PORT`).
+
+The byte stream is cut into MAVLink frames (MAVLink 1 or 2, checked by their CRC; a byte that
+starts no valid frame is skipped and counted). The node takes datagrams, as the UDP link gives
+them, so the frames are grouped as one: each HIL_SENSOR with the HIL_GPS and HIL_STATE_QUATERNION
+that came since the last (fc/common/sensorcodec.py reads such a group as our own simulator's
+datagram); every other frame on its own.
+
+The simulator's clock may start anywhere (jMAVSim's at the Unix epoch in microseconds): the
+session's clock starts at its first sample, so the FC's times (and time_boot_ms) run from 0; the
+offset is taken from the time fields coming in and added back to HIL_ACTUATOR_CONTROLS going out
+(each frame's CRC recomputed).
+
+The autopilot speaks first: a HEARTBEAT on connecting and every second (PX4 sends it; jMAVSim
+sends nothing before it and zeroes its motors on a HEARTBEAT that does not say armed), its
+base_mode armed bit from `armed()`, which the node sets. A lost connection is said and retried
+every RETRY s; the node's session logic sees a new simulator.
+"""
+from __future__ import annotations
+
+import socket
+import struct
+import time
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from .hil import make_mav
+from .link import MAX_PER_READ, parse_datagram
+
+RETRY = 0.5                 # s between connection attempts
+HEARTBEAT_S = 1.0           # s between the autopilot's heartbeats on this link
+GROUPED = (mavlink.MAVLINK_MSG_ID_HIL_GPS, mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
+TIMED = (mavlink.MAVLINK_MSG_ID_HIL_SENSOR,) + GROUPED        # time_usec first in their payloads
+ANSWER = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
+MAX_BUFFER = 1 << 20        # bytes kept unparsed at most (a stream of garbage is dropped)
+
+
+def parse_tcp(url: str):
+    """'tcp:127.0.0.1:4560' -> ('127.0.0.1', 4560); ValueError otherwise."""
+    parts = str(url).split(":")
+    if len(parts) != 3 or parts[0] != "tcp" or not parts[2].isdigit() or not 0 < int(parts[2]) < 65536:
+        raise ValueError(f"bad endpoint {url!r}: expected tcp:HOST:PORT (a simulator's TCP server)")
+    return parts[1] or "127.0.0.1", int(parts[2])
+
+
+def _frame_length(buf, i: int) -> int:
+    """The length of the frame starting at buf[i] (0: not a start byte; -1: header incomplete)."""
+    if buf[i] == mavlink.PROTOCOL_MARKER_V2:
+        if i + 3 > len(buf):
+            return -1
+        return 12 + buf[i + 1] + (13 if buf[i + 2] & 0x01 else 0)
+    if buf[i] == mavlink.PROTOCOL_MARKER_V1:
+        if i + 2 > len(buf):
+            return -1
+        return 8 + buf[i + 1]
+    return 0
+
+
+def _crc_ok(frame: bytes) -> tuple:
+    """(valid, message id) of one whole frame."""
+    v2 = frame[0] == mavlink.PROTOCOL_MARKER_V2
+    n = frame[1]
+    msgid = (frame[7] | (frame[8] << 8) | (frame[9] << 16)) if v2 else frame[5]
+    cls = mavlink.mavlink_map.get(msgid)
+    if cls is None:
+        return False, msgid
+    hdr = 10 if v2 else 6
+    crc = mavlink.x25crc(frame[1:hdr + n])
+    crc.accumulate(struct.pack("B", cls.crc_extra))
+    return crc.crc == struct.unpack("<H", frame[hdr + n:hdr + n + 2])[0], msgid
+
+
+def _retimed(frame: bytes, delta: int) -> bytes:
+    """A MAVLink 2 frame whose payload starts with a uint64 time_usec, that time moved by delta
+    us, its CRC recomputed (a truncated payload is padded to the 8 bytes first)."""
+    n = frame[1]
+    payload = bytearray(frame[10:10 + n])
+    if n < 8:
+        payload += bytes(8 - n)
+    t = struct.unpack_from("<Q", payload, 0)[0]
+    struct.pack_into("<Q", payload, 0, max(0, min(t + delta, (1 << 64) - 1)))
+    head = bytearray(frame[:10])
+    head[1] = len(payload)
+    head[2] &= ~0x01 & 0xFF           # re-framed unsigned: the signature no longer holds
+    msgid = frame[7] | (frame[8] << 8) | (frame[9] << 16)
+    crc = mavlink.x25crc(bytes(head[1:]) + bytes(payload))
+    crc.accumulate(struct.pack("B", mavlink.mavlink_map[msgid].crc_extra))
+    return bytes(head) + bytes(payload) + struct.pack("<H", crc.crc)
+
+
+class TcpSimLink:
+    """The FC's end of a simulator's TCP server; the interface of fc.common.link.UdpLink that
+    the node uses."""
+
+    kind = "tcp"
+
+    def __init__(self, url: str, sysid: int, compid: int, log=print, clock=time.monotonic):
+        self.url = url
+        host, self.port = parse_tcp(url)
+        try:
+            self.host = socket.gethostbyname(host)
+        except OSError:
+            raise ValueError(f"bad endpoint {url!r}: unknown host {host!r}") from None
+        self.peer = (self.host, self.port)
+        self.log, self.clock = log, clock
+        self.mav, self.sink = make_mav(sysid, compid)
+        self.armed = lambda: False
+        self.relock, self.fixed = 2.0, True
+        self.bad_packets = self.foreign = self.mavlink1 = self.excess = 0
+        self.sock = None
+        self._idle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)     # never readable
+        self._connected = False
+        self._next_try = 0.0
+        self._next_hb = 0.0
+        self._buf = bytearray()
+        self._pending = []          # HIL_GPS / HIL_STATE_QUATERNION frames waiting for their HIL_SENSOR
+        self._t0 = None             # the simulator's time of its first sample (us)
+        self._said_down = False
+        self._connect()
+
+    # ---------------------------------------------------------------- connection
+    @property
+    def local_port(self) -> int:
+        return self.sock.getsockname()[1] if self._connected else 0
+
+    def fileno(self):
+        return self.sock.fileno() if self._connected else self._idle.fileno()
+
+    def _connect(self):
+        now = self.clock()
+        if now < self._next_try:
+            return
+        self._next_try = now + RETRY
+        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        s.settimeout(0.2)
+        try:
+            s.connect(self.peer)
+        except OSError as e:
+            s.close()
+            if not self._said_down:
+                self._said_down = True
+                self.log(f"fcu: no simulator at {self.url} yet ({e.strerror or e}); trying every {RETRY:g} s")
+            return
+        s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        s.setblocking(False)
+        self.sock, self._connected, self._said_down = s, True, False
+        self._buf.clear()
+        self._pending.clear()
+        self._t0 = None
+        self.log(f"fcu: connected to the simulator at {self.url}")
+        self._heartbeat(now)
+
+    def _drop(self, why: str):
+        self.log(f"fcu: simulator at {self.url} {why}; reconnecting")
+        try:
+            self.sock.close()
+        except OSError:
+            pass
+        self._connected = False
+        self._next_try = self.clock() + RETRY
+
+    def _heartbeat(self, now: float):
+        self._next_hb = now + HEARTBEAT_S
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_HIL_ENABLED
+        if self.armed():
+            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, 0,
+                                            mavlink.MAV_STATE_ACTIVE if self.armed() else mavlink.MAV_STATE_STANDBY))
+
+    # ---------------------------------------------------------------- sending
+    def send_bytes(self, buf: bytes) -> bool:
+        if not self._connected:
+            return False
+        if self._t0 and len(buf) > 10 and buf[0] == mavlink.PROTOCOL_MARKER_V2 and \
+                (buf[7] | (buf[8] << 8) | (buf[9] << 16)) == ANSWER:
+            buf = _retimed(buf, self._t0)        # back on the simulator's clock
+        try:
+            self.sock.sendall(buf)
+            return True
+        except (BlockingIOError, InterruptedError):
+            return False
+        except OSError as e:
+            self._drop(f"lost ({e.strerror or e})")
+            return False
+
+    def send(self, msg) -> bool:
+        self.mav.send(msg)
+        return self.send_bytes(self.sink.buf)
+
+    # ---------------------------------------------------------------- receiving
+    def recv_raw(self):
+        """The frames waiting now, as datagrams: each HIL_SENSOR with the sensor frames before it."""
+        if not self._connected:
+            self._connect()
+            if not self._connected:
+                return []
+        now = self.clock()
+        if now >= self._next_hb:
+            self._heartbeat(now)
+        for _ in range(MAX_PER_READ):
+            try:
+                chunk = self.sock.recv(1 << 16)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError as e:
+                self._drop(f"lost ({e.strerror or e})")
+                return []
+            if not chunk:
+                self._drop("closed the connection")
+                return []
+            self._buf += chunk
+        return self._frames()
+
+    def _frames(self):
+        out = []
+        buf = self._buf
+        i = 0
+        while i < len(buf):
+            n = _frame_length(buf, i)
+            if n == 0:
+                i += 1
+                self.bad_packets += 1
+                continue
+            if n < 0 or i + n > len(buf):
+                break
+            frame = bytes(buf[i:i + n])
+            ok, msgid = _crc_ok(frame)
+            if not ok:
+                i += 1
+                self.bad_packets += 1
+                continue
+            i += n
+            if frame[0] != mavlink.PROTOCOL_MARKER_V2:
+                self.mavlink1 += 1
+                continue
+            if msgid in TIMED:
+                if self._t0 is None:        # the session's clock starts at the first timed frame
+                    self._t0 = struct.unpack_from("<Q", frame[10:10 + frame[1]] + bytes(8), 0)[0]
+                if self._t0:
+                    frame = _retimed(frame, -self._t0)
+            if msgid in GROUPED:
+                self._pending.append(frame)
+                del self._pending[:-4]
+            elif msgid == mavlink.MAVLINK_MSG_ID_HIL_SENSOR:
+                out.append(b"".join(self._pending) + frame)
+                self._pending.clear()
+            else:
+                out.append(frame)
+        del buf[:i]
+        if len(buf) > MAX_BUFFER:
+            self.bad_packets += 1
+            buf.clear()
+        return out
+
+    def poll(self, spin: float):
+        data = self.recv_raw()
+        if data or spin <= 0:
+            return data
+        end = time.perf_counter() + spin
+        while True:
+            data = self.recv_raw()
+            if data or time.perf_counter() >= end:
+                return data
+
+    def from_peer(self, i: int) -> bool:
+        return True
+
+    def accept(self, i: int) -> bool:
+        return True
+
+    def parse(self, data: bytes):
+        try:
+            msgs, _ = parse_datagram(self.mav, data)
+        except Exception:
+            self.bad_packets += 1
+            return []
+        return [m for m in msgs if m.get_type() != "BAD_DATA"]
+
+    def close(self):
+        for s in (self.sock, self._idle):
+            try:
+                if s is not None:
+                    s.close()
+            except OSError:
+                pass
+
+
+__all__ = ["TcpSimLink", "parse_tcp"]
