@@ -14,6 +14,9 @@ def _main(argv=None) -> int:
     ap.add_argument("--config", default=None, help="YAML config (default: built-in paper scenario)")
     ap.add_argument("--fc", default="udpout:127.0.0.1:4560",
                     help="HIL link endpoint of the FC (default udpout:127.0.0.1:4560)")
+    ap.add_argument("--px4", type=int, nargs="?", const=4560, default=None, metavar="PORT",
+                    help="be the TCP server of PX4's simulator interface on PORT (default 4560) that an "
+                         "autopilot connects to (PX4 SITL, fcu --hil tcp:...), instead of --fc")
     ap.add_argument("--from-port", type=int, default=0, metavar="PORT",
                     help="send from this local UDP port (default: any free one); give the FC "
                          "--hil-peer 127.0.0.1:PORT, so that only this simulator drives it")
@@ -62,18 +65,24 @@ def _main(argv=None) -> int:
         return 2
     # Imported here so that a bad config fails fast and --help stays light.
     from fc.common.link import UdpLink
+    from fc.common.tcp_server import TcpServerLink
     from .lockstep import run_lockstep
     from .simulator import Simulator
     from .truthlog import TruthLog
     try:
         if not 0 <= a.from_port < 65536:
             raise ValueError(f"--from-port {a.from_port}: not a UDP port")
-        link = UdpLink(a.fc, sysid=1, compid=25, local_port=a.from_port)
+        if a.px4 is not None:
+            if not 0 < a.px4 < 65536:
+                raise ValueError(f"--px4 {a.px4}: not a TCP port")
+            link = TcpServerLink(a.px4, sysid=1, compid=25, log=lambda s: print(s, flush=True))
+        else:
+            link = UdpLink(a.fc, sysid=1, compid=25, local_port=a.from_port)
     except ValueError as e:
-        print(f"sitl: --fc: {e}", file=sys.stderr)
+        print(f"sitl: {'--px4' if a.px4 is not None else '--fc'}: {e}", file=sys.stderr)
         return 2
     except OSError as e:
-        print(f"sitl: {e.strerror or e} (--from-port)", file=sys.stderr)
+        print(f"sitl: {e.strerror or e} ({'--px4' if a.px4 is not None else '--from-port'})", file=sys.stderr)
         return 2
     sim = Simulator(cfg, seed=a.seed)
     truth = TruthLog(a.truth, every=a.truth_every, max_bytes=a.truth_max_mb * 2 ** 20,
@@ -84,7 +93,8 @@ def _main(argv=None) -> int:
                if cfg.rotor_level else "the paper's vehicle: thrust and torques on the HIL link")
     print(f"sitl: {vehicle}; h = {cfg.step * 1e3:g} ms, seed {seed}, wind "
           f"{'on, window %s s' % (list(cfg.wind.window) if cfg.wind.window else 'always') if cfg.wind.enabled else 'off'}; "
-          f"HIL link {a.fc} (from port {link.local_port})", flush=True)
+          + (f"HIL link {link.url} (PX4's simulator interface, TCP server)" if a.px4 is not None
+             else f"HIL link {a.fc} (from port {link.local_port})"), flush=True)
     return run_lockstep(sim, link, truth=truth, realtime=a.realtime, speed=a.speed,
                         link_timeout=a.link_timeout, resend=a.resend, duration=a.duration, progress=a.progress,
                         log=lambda s: print(s, flush=True), restore_signals=False, hold_at=a.hold_at)

@@ -77,7 +77,7 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
             # in select, which saves the wake-up latency of a blocking wait on every step
             data = link.poll(spin)
             if not data:
-                r, _, _ = select.select([link.sock], [], [], resend)
+                r, _, _ = select.select([link], [], [], resend)
                 data = link.recv_raw() if r else []
             nxt = None          # the next state's frame, once an answer has stepped the simulator
             for d in data:
@@ -115,6 +115,8 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                     nxt = sim.answer(c[1], c[2], codec)
             now = time.monotonic()
             if nxt is None:
+                if not getattr(link, "connected", True):
+                    t_wait0 = now           # a TCP server waiting for its autopilot: no timeout yet
                 if now - t_wait0 > link_timeout:
                     log(f"sitl: no answer from the FC at {link.url} for {link_timeout:.0f} s "
                         f"(t = {sim.time_usec / 1e6:.3f} s): link lost, stopping")

@@ -26,7 +26,7 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from .hil import make_mav
-from .link import MAX_PER_READ, parse_datagram
+from .link import MAX_PER_READ, _yield, parse_datagram
 
 RETRY = 0.5                 # s between connection attempts
 HEARTBEAT_S = 1.0           # s between the autopilot's heartbeats on this link
@@ -34,6 +34,8 @@ GROUPED = (mavlink.MAVLINK_MSG_ID_HIL_GPS, mavlink.MAVLINK_MSG_ID_HIL_STATE_QUAT
 TIMED = (mavlink.MAVLINK_MSG_ID_HIL_SENSOR,) + GROUPED        # time_usec first in their payloads
 ANSWER = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
 MAX_BUFFER = 1 << 20        # bytes kept unparsed at most (a stream of garbage is dropped)
+# frames the FC's kernels check themselves (sensorcodec, hilcodec): not CRC-checked twice
+CHECKED = frozenset(TIMED + (mavlink.MAVLINK_MSG_ID_ODOMETRY,))
 
 
 def parse_tcp(url: str):
@@ -69,6 +71,48 @@ def _crc_ok(frame: bytes) -> tuple:
     crc = mavlink.x25crc(frame[1:hdr + n])
     crc.accumulate(struct.pack("B", cls.crc_extra))
     return crc.crc == struct.unpack("<H", frame[hdr + n:hdr + n + 2])[0], msgid
+
+
+def split_frames(buf: bytearray, link, checked_downstream=frozenset()):
+    """The whole frames at the start of buf, removed from it: [(message id, frame)], MAVLink 2
+    only (MAVLink 1 frames counted in link.mavlink1 and dropped; a byte that starts no valid
+    frame skipped and counted in link.bad_packets). A frame whose message id is in
+    checked_downstream is not CRC-checked here: its parser checks it (the kernels' codecs)."""
+    out = []
+    i, end = 0, len(buf)
+    if end > 10 and buf[0] == mavlink.PROTOCOL_MARKER_V2 and not buf[2] & 0x01 and buf[1] + 12 == end:
+        msgid = buf[7] | (buf[8] << 8) | (buf[9] << 16)     # the common case: one whole frame
+        if msgid in checked_downstream:
+            frame = bytes(buf)
+            buf.clear()
+            return [(msgid, frame)]
+    while i < end:
+        n = _frame_length(buf, i)
+        if n == 0:
+            i += 1
+            link.bad_packets += 1
+            continue
+        if n < 0 or i + n > end:
+            break
+        v2 = buf[i] == mavlink.PROTOCOL_MARKER_V2
+        msgid = (buf[i + 7] | (buf[i + 8] << 8) | (buf[i + 9] << 16)) if v2 else buf[i + 5]
+        frame = bytes(buf[i:i + n])
+        if msgid not in checked_downstream or not v2:
+            ok, msgid = _crc_ok(frame)
+            if not ok:
+                i += 1
+                link.bad_packets += 1
+                continue
+        i += n
+        if v2:
+            out.append((msgid, frame))
+        else:
+            link.mavlink1 += 1
+    del buf[:i]
+    if len(buf) > MAX_BUFFER:
+        link.bad_packets += 1
+        buf.clear()
+    return out
 
 
 def _retimed(frame: bytes, delta: int) -> bytes:
@@ -210,30 +254,13 @@ class TcpSimLink:
                 self._drop("closed the connection")
                 return []
             self._buf += chunk
+            if len(chunk) < 1 << 16:
+                break               # the socket is drained: no second call to learn it
         return self._frames()
 
     def _frames(self):
         out = []
-        buf = self._buf
-        i = 0
-        while i < len(buf):
-            n = _frame_length(buf, i)
-            if n == 0:
-                i += 1
-                self.bad_packets += 1
-                continue
-            if n < 0 or i + n > len(buf):
-                break
-            frame = bytes(buf[i:i + n])
-            ok, msgid = _crc_ok(frame)
-            if not ok:
-                i += 1
-                self.bad_packets += 1
-                continue
-            i += n
-            if frame[0] != mavlink.PROTOCOL_MARKER_V2:
-                self.mavlink1 += 1
-                continue
+        for msgid, frame in split_frames(self._buf, self, CHECKED):
             if msgid in TIMED:
                 if self._t0 is None:        # the session's clock starts at the first timed frame
                     self._t0 = struct.unpack_from("<Q", frame[10:10 + frame[1]] + bytes(8), 0)[0]
@@ -243,14 +270,10 @@ class TcpSimLink:
                 self._pending.append(frame)
                 del self._pending[:-4]
             elif msgid == mavlink.MAVLINK_MSG_ID_HIL_SENSOR:
-                out.append(b"".join(self._pending) + frame)
+                out.append(b"".join(self._pending) + frame if self._pending else frame)
                 self._pending.clear()
             else:
                 out.append(frame)
-        del buf[:i]
-        if len(buf) > MAX_BUFFER:
-            self.bad_packets += 1
-            buf.clear()
         return out
 
     def poll(self, spin: float):
@@ -259,6 +282,7 @@ class TcpSimLink:
             return data
         end = time.perf_counter() + spin
         while True:
+            _yield()                # as the UDP link: another lockstep process may need the core
             data = self.recv_raw()
             if data or time.perf_counter() >= end:
                 return data

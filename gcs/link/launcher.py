@@ -114,11 +114,12 @@ class Pair:
     """fc and sitl on one HIL link; the FC's GCS link goes to `gcs` (default
     udpout:127.0.0.1:<gcs_port>). storage: None (--no-storage), a path (--storage), or
     "default" (the FC's own default file). fc_out / sitl_out: None (inherit), "devnull",
-    "pipe" (text), or a file path (written, and quoted when a process dies)."""
+    "pipe" (text), or a file path (written, and quoted when a process dies). transport "tcp":
+    the HIL link as PX4's simulator interface has it (sitl --px4, fcu --hil tcp:...)."""
 
     def __init__(self, gcs_port=None, hil_port=None, gcs=None, storage=None, sitl_config=None,
                  seed=None, truth=None, link_timeout=None, realtime=False, speed=1.0, sitl_args=(),
-                 fc_out="devnull", sitl_out="devnull", log=print, signing_key=None):
+                 fc_out="devnull", sitl_out="devnull", log=print, signing_key=None, transport="udp"):
         taken = {p for p in (gcs_port, hil_port) if p is not None}
 
         def fresh():
@@ -135,8 +136,11 @@ class Pair:
         # told (gcs_peer), so that no other local process is heard on either, even at the start
         self.sitl_port = fresh()
         self.gcs = gcs or f"udpout:127.0.0.1:{gcs_port}"
-        self.fc_cmd = [sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{hil_port}", "--gcs", self.gcs,
-                       "--hil-peer", f"127.0.0.1:{self.sitl_port}"]
+        if transport == "tcp":      # PX4's simulator interface: the simulator the TCP server, the FC its client
+            self.fc_cmd = [sys.executable, "-m", "fc", "--hil", f"tcp:127.0.0.1:{hil_port}", "--gcs", self.gcs]
+        else:
+            self.fc_cmd = [sys.executable, "-m", "fc", "--hil", f"udpin:127.0.0.1:{hil_port}", "--gcs", self.gcs,
+                           "--hil-peer", f"127.0.0.1:{self.sitl_port}"]
         self.gcs_peer = None
         if gcs is None:
             self.gcs_peer = ("127.0.0.1", fresh())
@@ -147,8 +151,9 @@ class Pair:
             self.fc_cmd.append("--no-storage")
         elif storage != "default":
             self.fc_cmd += ["--storage", str(storage)]
-        self.sitl_cmd = [sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{hil_port}",
-                         "--from-port", str(self.sitl_port)]
+        self.sitl_cmd = ([sys.executable, "-m", "sitl", "--px4", str(hil_port)] if transport == "tcp" else
+                         [sys.executable, "-m", "sitl", "--fc", f"udpout:127.0.0.1:{hil_port}",
+                          "--from-port", str(self.sitl_port)])
         for flag, v in (("--config", sitl_config), ("--seed", seed), ("--truth", truth),
                         ("--link-timeout", link_timeout)):
             if v is not None:

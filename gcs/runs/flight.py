@@ -39,8 +39,9 @@ class Phases:
         return ", ".join(f"{n} {s:.1f} s" for n, s in self.rows)
 
 
-def start_run(exp, ctrl: str, out_dir: str, seed: int, log=print, signing_key=None):
-    """The client listening on the GCS link, then sitl + fc started: (pair, client)."""
+def start_run(exp, ctrl: str, out_dir: str, seed: int, log=print, signing_key=None, transport="udp"):
+    """The client listening on the GCS link, then sitl + fc started: (pair, client); transport
+    "tcp": the HIL link as PX4's simulator interface (sitl --px4, fcu --hil tcp:)."""
     win = exp.wind_window_arg
     key = signing_key
     # on sensors the simulator holds its clock at SETTLE_S s until the FC arms: the estimator has
@@ -49,7 +50,7 @@ def start_run(exp, ctrl: str, out_dir: str, seed: int, log=print, signing_key=No
     pair = Pair(sitl_config=exp.sitl_path, seed=seed, truth=os.path.join(out_dir, f"{ctrl}.truth.npy"),
                 link_timeout=20, sitl_args=(("--wind-window", *win) if win else ()) + hold,
                 fc_out=os.path.join(out_dir, f"{ctrl}.fc.log"),
-                sitl_out=os.path.join(out_dir, f"{ctrl}.sitl.log"), log=log, signing_key=key)
+                sitl_out=os.path.join(out_dir, f"{ctrl}.sitl.log"), log=log, signing_key=key, transport=transport)
     client = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=os.path.join(out_dir, f"{ctrl}.tlog"), log=log,
                     signing_key=key, peer=pair.gcs_peer)
     try:

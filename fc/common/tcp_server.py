@@ -1,0 +1,176 @@
+"""The simulator's end of PX4's Simulator MAVLink API: a TCP server (`sitl --px4 [PORT]`, 4560 by
+default) that one autopilot connects to (PX4 SITL, or `fcu --hil tcp:...`).
+
+Nothing is sent before the autopilot's first HEARTBEAT (as jMAVSim and PX4's Gazebo bridge do);
+then the simulator's frames go out as they are (our sensor datagram, [HIL_GPS]
+HIL_STATE_QUATERNION HIL_SENSOR, is three frames on the stream), and what comes back is cut into
+frames by their lengths and CRC (fc/common/tcp_link.py) and handed to the lockstep one frame at a
+time, as datagrams. A second client is refused while one is connected; one that goes away is
+said, and the server waits for the next. MAV_CMD_SET_MESSAGE_INTERVAL from the autopilot is
+recorded (`intervals`: message id -> us) and acknowledged, as PX4 asks HIL_STATE_QUATERNION's.
+"""
+from __future__ import annotations
+
+import socket
+import time
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from .hil import make_mav
+from .link import MAX_PER_READ, _yield, parse_datagram
+from .tcp_link import parse_tcp, split_frames
+
+HEARTBEAT_S = 1.0
+CHECKED = frozenset((mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS,))    # its kernel checks it (hilcodec)
+
+
+class TcpServerLink:
+    """One autopilot's TCP connection; the interface of fc.common.link.UdpLink that sitl's
+    lockstep uses (poll, recv_raw, send_bytes, parse, sock / fileno, counters)."""
+
+    kind = "tcp-server"
+
+    def __init__(self, port: int, sysid: int, compid: int, host: str = "127.0.0.1", log=print):
+        self.url = f"tcp:{host}:{port}"
+        parse_tcp(self.url)
+        self.log = log
+        self.ls = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        try:
+            self.ls.bind((host, port))
+        except OSError as e:
+            self.ls.close()
+            why = "is in use by another process" if e.errno == 98 else f"cannot be bound: {e.strerror}"
+            raise OSError(e.errno, f"TCP port {port} {why}") from None
+        self.ls.listen(1)
+        self.ls.setblocking(False)
+        self.mav, self.sink = make_mav(sysid, compid)
+        self.sock = None
+        self.heard = False          # the autopilot's first HEARTBEAT came: the simulator may speak
+        self.autopilot = None       # its system id
+        self.intervals = {}
+        self.bad_packets = self.foreign = self.mavlink1 = self.excess = 0
+        self._buf = bytearray()
+        self._next_hb = 0.0
+        self._next_accept = 0.0
+        self.log(f"sitl: PX4 simulator interface: TCP server on {host}:{port}, waiting for the autopilot")
+
+    @property
+    def local_port(self) -> int:
+        return self.ls.getsockname()[1]
+
+    @property
+    def connected(self) -> bool:
+        return self.sock is not None and self.heard
+
+    def fileno(self):
+        return (self.sock or self.ls).fileno()
+
+    def _accept(self):
+        try:
+            s, addr = self.ls.accept()
+        except (BlockingIOError, InterruptedError):
+            return
+        if self.sock is not None:           # one autopilot at a time
+            self.foreign += 1
+            s.close()
+            return
+        s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        s.setblocking(False)
+        self.sock, self.heard = s, False
+        self._buf.clear()
+        self.log(f"sitl: autopilot connected from {addr[0]}:{addr[1]}")
+
+    def _drop(self, why: str):
+        self.log(f"sitl: autopilot {why}; waiting for the next")
+        try:
+            self.sock.close()
+        except OSError:
+            pass
+        self.sock, self.heard = None, False
+
+    def send_bytes(self, buf: bytes) -> bool:
+        if not self.connected:
+            return False
+        try:
+            self.sock.sendall(buf)
+            return True
+        except (BlockingIOError, InterruptedError):
+            return False
+        except OSError as e:
+            self._drop(f"lost ({e.strerror or e})")
+            return False
+
+    def send(self, msg) -> bool:
+        self.mav.send(msg)
+        return self.send_bytes(self.sink.buf)
+
+    def recv_raw(self):
+        """The autopilot's frames waiting now, one per datagram."""
+        if self.sock is None or time.monotonic() >= self._next_accept:
+            self._next_accept = time.monotonic() + 0.5      # (a second client: refused within 0.5 s)
+            self._accept()
+        if self.sock is None:
+            return []
+        for _ in range(MAX_PER_READ):
+            try:
+                chunk = self.sock.recv(1 << 16)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError as e:
+                self._drop(f"lost ({e.strerror or e})")
+                return []
+            if not chunk:
+                self._drop("closed the connection")
+                return []
+            self._buf += chunk
+            if len(chunk) < 1 << 16:
+                break               # the socket is drained: no second call to learn it
+        out = []
+        for msgid, frame in split_frames(self._buf, self, CHECKED):
+            if msgid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+                if not self.heard:
+                    self.heard, self.autopilot = True, frame[5]
+                    self.log(f"sitl: autopilot {frame[5]} heard; the simulation starts")
+            elif msgid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
+                self._command(frame)
+            else:
+                out.append(frame)
+        now = time.monotonic()
+        if self.connected and now >= self._next_hb:
+            self._next_hb = now + HEARTBEAT_S
+            self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0))
+        return out
+
+    def _command(self, frame: bytes):
+        for m in self.parse(frame):
+            if m.get_type() == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+                self.intervals[int(round(m.param1))] = m.param2
+                self.send(self.mav.command_ack_encode(m.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0,
+                                                      m.get_srcSystem(), m.get_srcComponent()))
+
+    def poll(self, spin: float):
+        data = self.recv_raw()
+        if data or spin <= 0:
+            return data
+        end = time.perf_counter() + spin
+        while True:
+            _yield()                # as the UDP link: another lockstep process may need the core
+            data = self.recv_raw()
+            if data or time.perf_counter() >= end:
+                return data
+
+    def parse(self, data: bytes):
+        try:
+            msgs, _ = parse_datagram(self.mav, data)
+        except Exception:
+            self.bad_packets += 1
+            return []
+        return [m for m in msgs if m.get_type() != "BAD_DATA"]
+
+    def close(self):
+        for s in (self.sock, self.ls):
+            try:
+                if s is not None:
+                    s.close()
+            except OSError:
+                pass
