@@ -69,15 +69,19 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
             log(f"sitl: rejected controls at t = {sim.time_usec / 1e6:.3f} s ({rejected} so far): {why}")
     try:
         buf = sim.frame(codec)
-        link.send_bytes(buf)
+        reliable = getattr(link, "reliable", False)     # a TCP stream: nothing is resent on it
+        free_after = getattr(link, "free_run_after", None)
+        sent = link.send_bytes(buf)
         t_sent = time.monotonic()
+        t_first = t_sent if sent else None
         t_wait0 = t_sent
         while not stop["flag"]:
             # the FC answers within ~100 us: poll the socket for a short while before sleeping
             # in select, which saves the wake-up latency of a blocking wait on every step
             data = link.poll(spin)
             if not data:
-                r, _, _ = select.select([link], [], [], resend)
+                r, _, _ = select.select([link], [], [], resend if answered_once or free_after is None
+                                        else min(resend, sim.sub * sim.h))
                 data = link.recv_raw() if r else []
             nxt = None          # the next state's frame, once an answer has stepped the simulator
             for d in data:
@@ -114,6 +118,12 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                 if c is not None and c[0] == sim.time_usec:
                     nxt = sim.answer(c[1], c[2], codec)
             now = time.monotonic()
+            free = False
+            if nxt is None and free_after is not None and not answered_once and sent \
+                    and now - t_first >= free_after and now - t_sent >= sim.sub * sim.h:
+                # no answer yet: the simulator runs free in real time, motors off, until the
+                # autopilot's first answer (PX4 answers only once its control loop runs)
+                nxt, free = sim.answer((0.0,) * (sim.n_rotors if sim.rotor_level else 4), False, codec), True
             if nxt is None:
                 if not getattr(link, "connected", True):
                     t_wait0 = now           # a TCP server waiting for its autopilot: no timeout yet
@@ -122,11 +132,14 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                         f"(t = {sim.time_usec / 1e6:.3f} s): link lost, stopping")
                     code = 1        # the work failed: the FC went away
                     break
-                if now - t_sent >= resend:
-                    link.send_bytes(buf)
+                holding = hold_us is not None and sim.time_usec >= hold_us     # (resent: the FC answers it anew once armed)
+                if now - t_sent >= resend and (not (reliable and sent) or holding):
+                    sent = link.send_bytes(buf)
                     t_sent = now
+                    if sent and t_first is None:
+                        t_first = now
                 continue
-            if not answered_once:
+            if not answered_once and not free:
                 answered_once = True
                 log(f"sitl: FC answered; lockstep running ({'real time x%g' % speed if realtime else 'as fast as possible'})")
             rows = sim.rows
@@ -145,7 +158,7 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                 log(f"sitl: t = {sim.time_usec / 1e6:.0f} s, {sim.time_usec / 1e6 / max(wall, 1e-9):.1f}x real time")
                 next_progress += progress
             buf = nxt
-            link.send_bytes(buf)
+            sent = link.send_bytes(buf)
             t_sent = t_wait0 = time.monotonic()
             if truth is not None:       # while the FC computes its answer
                 for row in rows:

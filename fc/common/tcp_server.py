@@ -3,9 +3,11 @@ default) that one autopilot connects to (PX4 SITL, or `fcu --hil tcp:...`).
 
 Nothing is sent before the autopilot's first HEARTBEAT (as jMAVSim and PX4's Gazebo bridge do);
 then the simulator's frames go out as they are (our sensor datagram, [HIL_GPS]
-HIL_STATE_QUATERNION HIL_SENSOR, is three frames on the stream), and what comes back is cut into
-frames by their lengths and CRC (fc/common/tcp_link.py) and handed to the lockstep one frame at a
-time, as datagrams. A second client is refused while one is connected; one that goes away is
+HIL_STATE_QUATERNION HIL_SENSOR, is three frames on the stream), their times moved by BASE_US (the
+simulation's t = 0 is 1 s on the interface: PX4 takes a zero timestamp for none), and what comes
+back is cut into frames by their lengths and CRC (fc/common/tcp_link.py) and handed to the
+lockstep one frame at a time, as datagrams; an answer is to the last sample sent (the stream is
+ordered and loses nothing), and is stamped with its time. A second client is refused while one is connected; one that goes away is
 said, and the server waits for the next. MAV_CMD_SET_MESSAGE_INTERVAL from the autopilot is
 recorded (`intervals`: message id -> us) and acknowledged, as PX4 asks HIL_STATE_QUATERNION's.
 """
@@ -18,9 +20,10 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from .hil import make_mav
 from .link import MAX_PER_READ, _yield, parse_datagram
-from .tcp_link import parse_tcp, split_frames
+from .tcp_link import ANSWER, TIMED, _retimed, parse_tcp, split_frames
 
 HEARTBEAT_S = 1.0
+BASE_US = 1_000_000         # the interface's clock at the simulation's t = 0 (PX4 takes 0 as "no time")
 CHECKED = frozenset((mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS,))    # its kernel checks it (hilcodec)
 
 
@@ -29,12 +32,17 @@ class TcpServerLink:
     lockstep uses (poll, recv_raw, send_bytes, parse, sock / fileno, counters)."""
 
     kind = "tcp-server"
+    reliable = True             # a stream: nothing to resend
+    free_run_after = 0.5        # s without a first answer, then the simulation runs free until it
 
     def __init__(self, port: int, sysid: int, compid: int, host: str = "127.0.0.1", log=print):
         self.url = f"tcp:{host}:{port}"
         parse_tcp(self.url)
         self.log = log
         self.ls = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        # (TCP: lets the port be bound again over its last connection's TIME_WAIT; never two
+        # listeners at once on Linux, unlike UDP, whose links bind exclusively)
+        self.ls.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             self.ls.bind((host, port))
         except OSError as e:
@@ -52,6 +60,7 @@ class TcpServerLink:
         self._buf = bytearray()
         self._next_hb = 0.0
         self._next_accept = 0.0
+        self._last_sample = None    # the simulation time (us) of the last sample sent
         self.log(f"sitl: PX4 simulator interface: TCP server on {host}:{port}, waiting for the autopilot")
 
     @property
@@ -91,6 +100,7 @@ class TcpServerLink:
     def send_bytes(self, buf: bytes) -> bool:
         if not self.connected:
             return False
+        buf = self._on_interface_clock(buf)
         try:
             self.sock.sendall(buf)
             return True
@@ -99,6 +109,20 @@ class TcpServerLink:
         except OSError as e:
             self._drop(f"lost ({e.strerror or e})")
             return False
+
+    def _on_interface_clock(self, buf: bytes) -> bytes:
+        """The timed frames of a datagram moved by BASE_US; the last one's time kept."""
+        out, i = [], 0
+        while i + 12 <= len(buf) and buf[i] == mavlink.PROTOCOL_MARKER_V2:
+            n = 12 + buf[i + 1] + (13 if buf[i + 2] & 0x01 else 0)
+            frame = buf[i:i + n]
+            msgid = frame[7] | (frame[8] << 8) | (frame[9] << 16)
+            if msgid in TIMED or msgid == mavlink.MAVLINK_MSG_ID_ODOMETRY:
+                self._last_sample = int.from_bytes(frame[10:18].ljust(8, b"\0"), "little")
+                frame = _retimed(frame, BASE_US)
+            out.append(frame)
+            i += n
+        return b"".join(out) + buf[i:]
 
     def send(self, msg) -> bool:
         self.mav.send(msg)
@@ -133,6 +157,11 @@ class TcpServerLink:
                     self.log(f"sitl: autopilot {frame[5]} heard; the simulation starts")
             elif msgid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
                 self._command(frame)
+            elif msgid == ANSWER and self._last_sample is not None:
+                # on an ordered stream an answer is to the last sample: stamped with its time (PX4
+                # stamps its own clock, which its lockstep set from that sample's, moved by BASE_US)
+                t = int.from_bytes(frame[10:18].ljust(8, b"\0"), "little")
+                out.append(_retimed(frame, self._last_sample - t))
             else:
                 out.append(frame)
         now = time.monotonic()
