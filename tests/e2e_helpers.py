@@ -88,3 +88,16 @@ class Background:
     def __exit__(self, *exc):
         self.stop.set()
         self.thread.join(5)
+
+
+def assert_same_truth(d, r_truth, min_rows: int, what=""):
+    """A three-process truth log d (rows from the mission's start) equals an in-process run's,
+    column for column, bit for bit (the simulator's own clock t aside: it runs from its start)."""
+    import numpy as np
+    n = min(len(d), len(r_truth))
+    assert n >= min_rows, (what, n)
+    assert d.dtype.names == r_truth.dtype.names, (what, d.dtype.names, r_truth.dtype.names)
+    for c in d.dtype.names:
+        if c != "t":
+            assert np.array_equal(d[c][:n], r_truth[c][:n]), (what, c)
+    return n

@@ -57,7 +57,7 @@ def test_a_slightly_early_sample_is_on_time_and_the_clock_does_not_drift():
 def test_three_processes_at_250_hz_are_the_in_process_flight_bit_for_bit(tmp_path):
     """PD and ISMC at FC_CTRL_RATE 250 on the paper's vehicle over MAVLink (1 kHz states, every
     fourth a control step, the thrust and torques held in between) equal the in-process run."""
-    from e2e_helpers import fly
+    from e2e_helpers import assert_same_truth, fly
     from gcs.config.experiment import load
     from gcs.runs.inprocess import simulate
     from sitl.truthlog import load as load_truth
@@ -70,11 +70,7 @@ def test_three_processes_at_250_hz_are_the_in_process_flight_bit_for_bit(tmp_pat
         r = simulate(exp.sitl, exp.params_for(ctrl), exp.items(duration), duration, seed=res["seed"])
         d = load_truth(str(out / f"{ctrl}.truth.npy"))
         d = d[d["t_flight"] >= 0]
-        n = min(len(d), r["steps"])
-        assert n >= duration * 1000
-        for c in d.dtype.names:
-            if c != "t":
-                assert np.array_equal(d[c][:n], r["truth"][c][:n]), (ctrl, c)
+        n = assert_same_truth(d, r["truth"], duration * 1000, ctrl)
         # the torques change only on the control clock's ticks: every fourth state
         changed = np.flatnonzero(np.diff(d["tau_phi"][:n]) != 0) + 1
         assert len(changed) > 100 and np.all(changed % 4 == 0), (ctrl, changed[:10])
@@ -85,7 +81,7 @@ def test_three_processes_at_250_hz_are_the_in_process_flight_bit_for_bit(tmp_pat
 def test_the_iris_at_400_hz_holds_its_motor_outputs_between_ticks_as_in_process(tmp_path):
     """The rotor-level vehicle at FC_CTRL_RATE 400 on 1 kHz states: the motor outputs change on
     the clock's ticks only (2.5 ms apart on average: 2 or 3 states), as the in-process run's."""
-    from e2e_helpers import fly
+    from e2e_helpers import assert_same_truth, fly
     from gcs.config.experiment import load
     from gcs.runs.inprocess import simulate
     from sitl.truthlog import load as load_truth
@@ -96,10 +92,7 @@ def test_the_iris_at_400_hz_holds_its_motor_outputs_between_ticks_as_in_process(
     r = simulate(exp.sitl, exp.params_for("PD"), exp.items(duration), duration, seed=res["seed"])
     d = load_truth(str(out / "PD.truth.npy"))
     d = d[d["t_flight"] >= 0]
-    n = min(len(d), r["steps"])
-    for c in d.dtype.names:
-        if c != "t":
-            assert np.array_equal(d[c][:n], r["truth"][c][:n]), c
+    n = assert_same_truth(d, r["truth"], duration * 1000)
     ticks = {tu // 1000 for tu, _ in _schedule(400, 1000, n)}
     for i in range(1, 5):
         changed = set(np.flatnonzero(np.diff(d[f"cmd_{i}"][:n]) != 0) + 1)

@@ -3,7 +3,6 @@ client (fcu --hil tcp:...), and a flight over it is the UDP flight, and the in-p
 for bit (the stream carries the same frames; the FC groups a sample's frames as one datagram)."""
 import os
 
-import numpy as np
 import pytest
 
 pytestmark = pytest.mark.process
@@ -12,7 +11,7 @@ pytestmark = pytest.mark.process
 @pytest.mark.parametrize("sitl", ["sitl_iris_sensors.yaml", "sitl.yaml"])
 def test_a_flight_over_pxs_tcp_interface_is_the_in_process_flight_bit_for_bit(tmp_path, sitl):
     import yaml
-    from e2e_helpers import ROOT
+    from e2e_helpers import ROOT, assert_same_truth
     from gcs.config.experiment import load
     from gcs.runs.flight import fly_one, start_run
     from gcs.runs.inprocess import simulate
@@ -41,9 +40,4 @@ def test_a_flight_over_pxs_tcp_interface_is_the_in_process_flight_bit_for_bit(tm
     assert "TCP server" in sitl_log and "autopilot 1 heard" in sitl_log, sitl_log[-2000:]
     r = simulate(exp.sitl, exp.params_for("DSMC"), exp.items(duration), duration, seed=4)
     d = load_truth(str(out / "DSMC.truth.npy"))
-    d = d[d["t_flight"] >= 0]
-    n = min(len(d), len(r["truth"]))
-    assert n >= duration * 1000
-    for col in d.dtype.names:
-        if col != "t":
-            assert np.array_equal(d[col][:n], r["truth"][col][:n]), col
+    assert_same_truth(d[d["t_flight"] >= 0], r["truth"], duration * 1000, sitl)

@@ -69,6 +69,7 @@ def test_a_flight_on_sensors_over_mavlink_is_the_in_process_flight_bit_for_bit(s
     the estimate's error the same."""
     from gcs.config.experiment import load
     from gcs.runs.inprocess import simulate
+    from e2e_helpers import assert_same_truth
     from gcs.runs.inprocess_sensed import SETTLE_S
     from sitl.truthlog import load as load_truth
     out, res, _ = sensed_runs[sitl]
@@ -77,10 +78,5 @@ def test_a_flight_on_sensors_over_mavlink_is_the_in_process_flight_bit_for_bit(s
         r = simulate(exp.sitl, exp.params_for(c), exp.items(DURATION), DURATION, seed=res["seed"])
         d = load_truth(str(out / f"{c}.truth.npy"))
         assert d["t"][d["t_flight"] >= 0][0] == pytest.approx(SETTLE_S, abs=1e-9)
-        d = d[d["t_flight"] >= 0]
-        n = min(len(d), len(r["truth"]))
-        assert n >= DURATION * 1000
-        for col in d.dtype.names:
-            if col != "t":
-                assert np.array_equal(d[col][:n], r["truth"][col][:n]), (c, col)
+        assert_same_truth(d[d["t_flight"] >= 0], r["truth"], DURATION * 1000, c)
         assert res["controllers"][c]["energy"] == pytest.approx(r["energy"], rel=1e-6)

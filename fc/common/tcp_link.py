@@ -133,7 +133,71 @@ def _retimed(frame: bytes, delta: int) -> bytes:
     return bytes(head) + bytes(payload) + struct.pack("<H", crc.crc)
 
 
-class TcpSimLink:
+class StreamLink:
+    """What both ends of a TCP HIL link share: the UdpLink interface the loops use around each
+    one's recv_raw and send_bytes (sockets and streams their own)."""
+
+    def send(self, msg) -> bool:
+        """Pack a pymavlink message with this end's ids and sequence, and send it."""
+        self.mav.send(msg)
+        return self.send_bytes(self.sink.buf)
+
+    def poll(self, spin: float):
+        data = self.recv_raw()
+        if data or spin <= 0:
+            return data
+        end = time.perf_counter() + spin
+        while True:
+            _yield()                # as the UDP link: another lockstep process may need the core
+            data = self.recv_raw()
+            if data or time.perf_counter() >= end:
+                return data
+
+    def _sendall(self, buf: bytes) -> bool:
+        try:
+            self.sock.sendall(buf)
+            return True
+        except (BlockingIOError, InterruptedError):
+            return False
+        except OSError as e:
+            self._drop(f"lost ({e.strerror or e})")
+            return False
+
+    def _read(self) -> bool:
+        """What the socket holds now, into self._buf; False if the connection was lost (said and
+        dropped by the end's _drop)."""
+        for _ in range(MAX_PER_READ):
+            try:
+                chunk = self.sock.recv(1 << 16)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError as e:
+                self._drop(f"lost ({e.strerror or e})")
+                return False
+            if not chunk:
+                self._drop("closed the connection")
+                return False
+            self._buf += chunk
+            if len(chunk) < 1 << 16:
+                break               # the socket is drained: no second call to learn it
+        return True
+
+    def from_peer(self, i: int) -> bool:      # one peer, always
+        return True
+
+    def accept(self, i: int) -> bool:
+        return True
+
+    def parse(self, data: bytes):
+        try:
+            msgs, _ = parse_datagram(self.mav, data)
+        except Exception:
+            self.bad_packets += 1
+            return []
+        return [m for m in msgs if m.get_type() != "BAD_DATA"]
+
+
+class TcpSimLink(StreamLink):
     """The FC's end of a simulator's TCP server; the interface of fc.common.link.UdpLink that
     the node uses."""
 
@@ -219,18 +283,7 @@ class TcpSimLink:
         if self._t0 and len(buf) > 10 and buf[0] == mavlink.PROTOCOL_MARKER_V2 and \
                 (buf[7] | (buf[8] << 8) | (buf[9] << 16)) == ANSWER:
             buf = _retimed(buf, self._t0)        # back on the simulator's clock
-        try:
-            self.sock.sendall(buf)
-            return True
-        except (BlockingIOError, InterruptedError):
-            return False
-        except OSError as e:
-            self._drop(f"lost ({e.strerror or e})")
-            return False
-
-    def send(self, msg) -> bool:
-        self.mav.send(msg)
-        return self.send_bytes(self.sink.buf)
+        return self._sendall(buf)
 
     # ---------------------------------------------------------------- receiving
     def recv_raw(self):
@@ -242,20 +295,8 @@ class TcpSimLink:
         now = self.clock()
         if now >= self._next_hb:
             self._heartbeat(now)
-        for _ in range(MAX_PER_READ):
-            try:
-                chunk = self.sock.recv(1 << 16)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError as e:
-                self._drop(f"lost ({e.strerror or e})")
-                return []
-            if not chunk:
-                self._drop("closed the connection")
-                return []
-            self._buf += chunk
-            if len(chunk) < 1 << 16:
-                break               # the socket is drained: no second call to learn it
+        if not self._read():
+            return []
         return self._frames()
 
     def _frames(self):
@@ -276,31 +317,6 @@ class TcpSimLink:
                 out.append(frame)
         return out
 
-    def poll(self, spin: float):
-        data = self.recv_raw()
-        if data or spin <= 0:
-            return data
-        end = time.perf_counter() + spin
-        while True:
-            _yield()                # as the UDP link: another lockstep process may need the core
-            data = self.recv_raw()
-            if data or time.perf_counter() >= end:
-                return data
-
-    def from_peer(self, i: int) -> bool:
-        return True
-
-    def accept(self, i: int) -> bool:
-        return True
-
-    def parse(self, data: bytes):
-        try:
-            msgs, _ = parse_datagram(self.mav, data)
-        except Exception:
-            self.bad_packets += 1
-            return []
-        return [m for m in msgs if m.get_type() != "BAD_DATA"]
-
     def close(self):
         for s in (self.sock, self._idle):
             try:
@@ -310,4 +326,4 @@ class TcpSimLink:
                 pass
 
 
-__all__ = ["TcpSimLink", "parse_tcp"]
+__all__ = ["StreamLink", "TcpSimLink", "parse_tcp", "split_frames"]

@@ -19,15 +19,14 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from .hil import make_mav
-from .link import MAX_PER_READ, _yield, parse_datagram
-from .tcp_link import ANSWER, TIMED, _retimed, parse_tcp, split_frames
+from .tcp_link import ANSWER, TIMED, StreamLink, _retimed, parse_tcp, split_frames
 
 HEARTBEAT_S = 1.0
 BASE_US = 1_000_000         # the interface's clock at the simulation's t = 0 (PX4 takes 0 as "no time")
 CHECKED = frozenset((mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS,))    # its kernel checks it (hilcodec)
 
 
-class TcpServerLink:
+class TcpServerLink(StreamLink):
     """One autopilot's TCP connection; the interface of fc.common.link.UdpLink that sitl's
     lockstep uses (poll, recv_raw, send_bytes, parse, sock / fileno, counters)."""
 
@@ -101,14 +100,7 @@ class TcpServerLink:
         if not self.connected:
             return False
         buf = self._on_interface_clock(buf)
-        try:
-            self.sock.sendall(buf)
-            return True
-        except (BlockingIOError, InterruptedError):
-            return False
-        except OSError as e:
-            self._drop(f"lost ({e.strerror or e})")
-            return False
+        return self._sendall(buf)
 
     def _on_interface_clock(self, buf: bytes) -> bytes:
         """The timed frames of a datagram moved by BASE_US; the last one's time kept."""
@@ -124,10 +116,6 @@ class TcpServerLink:
             i += n
         return b"".join(out) + buf[i:]
 
-    def send(self, msg) -> bool:
-        self.mav.send(msg)
-        return self.send_bytes(self.sink.buf)
-
     def recv_raw(self):
         """The autopilot's frames waiting now, one per datagram."""
         if self.sock is None or time.monotonic() >= self._next_accept:
@@ -135,20 +123,8 @@ class TcpServerLink:
             self._accept()
         if self.sock is None:
             return []
-        for _ in range(MAX_PER_READ):
-            try:
-                chunk = self.sock.recv(1 << 16)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError as e:
-                self._drop(f"lost ({e.strerror or e})")
-                return []
-            if not chunk:
-                self._drop("closed the connection")
-                return []
-            self._buf += chunk
-            if len(chunk) < 1 << 16:
-                break               # the socket is drained: no second call to learn it
+        if not self._read():
+            return []
         out = []
         for msgid, frame in split_frames(self._buf, self, CHECKED):
             if msgid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
@@ -176,25 +152,6 @@ class TcpServerLink:
                 self.intervals[int(round(m.param1))] = m.param2
                 self.send(self.mav.command_ack_encode(m.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0,
                                                       m.get_srcSystem(), m.get_srcComponent()))
-
-    def poll(self, spin: float):
-        data = self.recv_raw()
-        if data or spin <= 0:
-            return data
-        end = time.perf_counter() + spin
-        while True:
-            _yield()                # as the UDP link: another lockstep process may need the core
-            data = self.recv_raw()
-            if data or time.perf_counter() >= end:
-                return data
-
-    def parse(self, data: bytes):
-        try:
-            msgs, _ = parse_datagram(self.mav, data)
-        except Exception:
-            self.bad_packets += 1
-            return []
-        return [m for m in msgs if m.get_type() != "BAD_DATA"]
 
     def close(self):
         for s in (self.sock, self.ls):
