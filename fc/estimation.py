@@ -22,7 +22,7 @@ from . import estimator as es
 from .common import frames
 from .common.geo import global_to_ned
 from .common.jit import kernel
-from .common.sensorcodec import BARO_BITS, MAG_BITS
+from .common.sensorcodec import BARO_BITS, HSQ_OUT, MAG_BITS
 from .param_decl import INT32, REAL32, Param
 
 HEALTH = ("imu", "gps", "baro", "mag")
@@ -38,6 +38,7 @@ def est_config(cfg=None) -> np.ndarray:
     EC[es.C_HIST] = c.history
     EC[es.C_GPSZ] = 1.0 if c.gps_height else 0.0
     EC[es.C_GCAL] = 1.0 if c.gyro_cal else 0.0
+    EC[es.C_TRUTH] = float(c.truth)
     return EC
 
 
@@ -46,11 +47,11 @@ class EstimatorConfig:
 
     def __init__(self, k_p=0.2, k_i=0.05, k_mag=0.5, declination_deg=3.0, acc_noise=0.35,
                  gps_pos_noise=0.5, gps_vel_noise=0.3, baro_noise=0.5, history=0.5, gps_height=True,
-                 gyro_cal=False):
+                 gyro_cal=False, truth=0):
         self.k_p, self.k_i, self.k_mag, self.declination_deg = k_p, k_i, k_mag, declination_deg
         self.acc_noise, self.gps_pos_noise, self.gps_vel_noise = acc_noise, gps_pos_noise, gps_vel_noise
         self.baro_noise, self.history, self.gps_height = baro_noise, history, gps_height
-        self.gyro_cal = gyro_cal
+        self.gyro_cal, self.truth = gyro_cal, truth
 
 
 class Estimator:
@@ -123,6 +124,9 @@ def params() -> list:
          Param("EST_ATT_KP", REAL32, 0.2, 0.0, 100.0, "1/s",
                "attitude correction gain towards the accelerometer's down (PX4's ATT_W_ACC)"),
          Param("EST_BIAS_KI", REAL32, 0.05, 0.0, 10.0, "1/s^2", "gyro bias gain"),
+         Param("EST_TRUTH", INT32, 0, 0, 2, "",
+               "0: fly the estimate; 1: fly the simulator's HIL_STATE_QUATERNION (its ground truth: an "
+               "ideal estimator); 2: the same with its alt as jMAVSim sends it (NED down from its start, mm)"),
          Param("EST_GYRO_CAL", INT32, 1, 0, 1, "",
                "1: disarmed and still, the gyro's offsets are learnt as its mean (PX4's SENS_IMU_AUTOCAL)"),
          Param("EST_MAG_K", REAL32, 0.5, 0.0, 100.0, "1/s", "heading correction gain"),
@@ -141,7 +145,7 @@ def config(p) -> np.ndarray:
         k_p=p["EST_ATT_KP"], k_i=p["EST_BIAS_KI"], k_mag=p["EST_MAG_K"], declination_deg=p["EST_MAG_DEC"],
         acc_noise=p["EST_ACC_NOISE"], gps_pos_noise=p["EST_GPS_P_NOISE"], gps_vel_noise=p["EST_GPS_V_NOISE"],
         baro_noise=p["EST_BARO_NOISE"], history=max(0.5, 2.0 * p["EST_GPS_DELAY"] * 1e-3),
-        gps_height=bool(p["EST_GPS_HGT"]), gyro_cal=bool(p["EST_GYRO_CAL"])))
+        gps_height=bool(p["EST_GPS_HGT"]), gyro_cal=bool(p["EST_GYRO_CAL"]), truth=int(p["EST_TRUTH"])))
 
 
 @kernel("UniTuple(float64, 12)(float64[:], float64[:], float64[:, :], float64[:], boolean, float64, "
@@ -164,6 +168,13 @@ def fc_sense(EC, EX, H, v, gps, delay, home):
         es.est_reset(EX, H)
         EX[es.E_RESETS] = n_resets + 1.0
         es.est_imu(EC, EX, H, t, (v[1], v[2], v[3]), (v[4], v[5], v[6]))
+    if EC[es.C_TRUTH] != 0.0 and v[HSQ_OUT] != 0.0:   # the simulator's ground truth flown (EST_TRUTH)
+        h = HSQ_OUT
+        n, e, d = global_to_ned(v[h + 8], v[h + 9], v[h + 10] if EC[es.C_TRUTH] == 1.0 else home[2], home)
+        if EC[es.C_TRUTH] == 2.0:
+            d = v[h + 10]           # jMAVSim's alt: NED down from its start, m (not AMSL)
+        return frames.state_from_odometry((n, e, d, v[h + 1], v[h + 2], v[h + 3], v[h + 4], v[h + 11], v[h + 12],
+                                           v[h + 13], v[h + 5], v[h + 6], v[h + 7]))
     x = es.E_X
     return frames.state_from_odometry((EX[x], EX[x + 2], EX[x + 4], EX[es.E_Q], EX[es.E_Q + 1], EX[es.E_Q + 2],
                                        EX[es.E_Q + 3], EX[x + 1], EX[x + 3], EX[x + 5], v[4] - EX[es.E_B],

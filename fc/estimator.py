@@ -54,7 +54,7 @@ HIST = 1024               # predictions kept at most (the ring); HISTORY s of th
 # kernel-constants
 # the configuration EC: gains, declination (rad), noises, the history's length (s), whether GPS
 # height is fused (else the barometer alone is the height reference, PX4's EKF2_HGT_REF baro)
-C_KP, C_KI, C_KMAG, C_DEC, C_ACC, C_GPSP, C_GPSV, C_BARO, C_HIST, C_GPSZ, C_GCAL, C_LEN = range(12)
+C_KP, C_KI, C_KMAG, C_DEC, C_ACC, C_GPSP, C_GPSV, C_BARO, C_HIST, C_GPSZ, C_GCAL, C_TRUTH, C_LEN = range(13)
 # the state EX: quaternion, gyro bias, per NED axis (position, velocity), per axis P (2 x 2),
 # baro offset (NaN: none yet), last IMU time (NaN: none), aligned, pending magnetometer field and
 # its flag, last times of imu/gps/baro/mag, consecutive and total rejections of gps/baro/mag,

@@ -8,7 +8,7 @@ the script's mode requests in PX4's layout), and when the airframe's parameters 
 (fc/airframe.py: only the 34 new parameters' PARAM_VALUEs and the counts differed) and the
 estimator's (fc/estimation.py: its 10 parameters' likewise), FC_CTRL_RATE's (the control
 clock: its PARAM_VALUE and the counts) EST_GYRO_CAL's likewise, and
-the thrust model's (MOT_MODEL, THR_MDL_FAC) likewise. Record it again only for a change
+the thrust model's (MOT_MODEL, THR_MDL_FAC) and EST_TRUTH's likewise. Record it again only for a change
 meant to change what the FC says, and say so in the commit."""
 import pytest
 import gzip

@@ -68,7 +68,11 @@ def _mission():
             it(3, R.MAV_CMD_NAV_LAND, 4.0, 4.0, 0.0)]
 
 
-def test_our_fc_flies_a_mission_in_jmavsim_on_its_estimator(tmp_path):
+@pytest.mark.parametrize("truth", [0, 2], ids=["on-its-estimator", "on-hil-state-quaternion"])
+def test_our_fc_flies_a_mission_in_jmavsim(tmp_path, truth):
+    """truth 0: the FC on its estimator (jMAVSim's HIL_SENSOR, HIL_GPS); 2: on jMAVSim's
+    HIL_STATE_QUATERNION as its state (EST_TRUTH 2: jMAVSim's alt is NED down from its start),
+    which the FC asks for on connecting (SET_MESSAGE_INTERVAL 115, as PX4 does)."""
     from fc.modes import MISSION
     from gcs.link.client import Client, GcsError
     from gcs.link.params_file import read
@@ -79,6 +83,7 @@ def test_our_fc_flies_a_mission_in_jmavsim_on_its_estimator(tmp_path):
                 "--no-storage"]
         for k, v in read(os.path.join(ROOT, "configs", "airframes", "jmavsim.params")).items():
             args += ["--param", f"{k}={v}"]
+        args += ["--param", f"EST_TRUTH={truth}"]
         fc = subprocess.Popen(args, stdout=flog, stderr=subprocess.STDOUT, env=env())
         c = Client(f"udpin:127.0.0.1:{gp}")
         try:

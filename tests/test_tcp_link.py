@@ -108,7 +108,7 @@ def test_the_answer_goes_back_on_the_simulators_clock_and_heartbeats_say_armed()
         armed["v"] = True
         codec = hilcodec.Codec(1, 1)
         lk.send_bytes(codec.motors(0, np.array([0.5, 0.5, 0.5, 0.5]), True))
-        lk._heartbeat(time.monotonic())
+        lk._heartbeat(time.monotonic(), force=True)
         msgs = srv.messages()
         hac = [m for m in msgs if m.get_type() == "HIL_ACTUATOR_CONTROLS"]
         hbs = [m for m in msgs if m.get_type() == "HEARTBEAT"]
@@ -147,3 +147,17 @@ def test_retiming_keeps_a_valid_frame_and_bad_endpoints_are_refused():
     for bad in ("tcp:127.0.0.1", "udp:1.2.3.4:5", "tcp:host:0", "tcp:h:99999"):
         with pytest.raises(ValueError):
             parse_tcp(bad)
+
+
+def test_heartbeats_go_on_while_the_loop_is_held_up():
+    """jMAVSim resets its lockstep after 3 s without a heartbeat: the watchdog thread sends them
+    also while nothing calls the link (a first call compiling, a busy machine)."""
+    srv = Server()
+    try:
+        lk = _link(srv)
+        time.sleep(2.6)                 # no poll at all
+        hbs = [m for m in srv.messages(timeout=0.5) if m.get_type() == "HEARTBEAT"]
+        assert len(hbs) >= 3, len(hbs)
+        lk.close()
+    finally:
+        srv.close()

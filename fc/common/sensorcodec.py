@@ -35,6 +35,7 @@ HSQ_ID, HSQ_CRC, HSQ_SIZE = 115, 4, 64
 assert (SEN.crc_extra, GPS.crc_extra, HSQ.crc_extra) == (SEN_CRC, GPS_CRC, HSQ_CRC)
 assert (SEN.unpacker.size, GPS.unpacker.size, HSQ.unpacker.size) == (SEN_SIZE, GPS_SIZE, HSQ_SIZE)
 MAX_DATAGRAM = 3 * 76         # the three frames at their full lengths
+HSQ_OUT = 27                  # where unpack_sensors puts the HIL_STATE_QUATERNION
 # HIL_SENSOR.fields_updated bits, as PX4's simulator interface reads them
 ACC_BITS, GYRO_BITS, MAG_BITS = 0b111, 0b111 << 3, 0b111 << 6
 BARO_BITS = (1 << 9) | (1 << 11) | (1 << 12)      # abs_pressure, pressure_alt, temperature
@@ -166,13 +167,15 @@ def _payload(buf, o, n, pay, size):
 @kernel
 def unpack_sensors(buf, pay, out):
     """The sensor messages of one datagram: out[0:16] the HIL_SENSOR (time_usec, acc 3, gyro 3,
-    mag 3, abs pressure, diff pressure, pressure altitude, temperature, fields_updated) and
+    mag 3, abs pressure, diff pressure, pressure altitude, temperature, fields_updated),
     out[16:27] the HIL_GPS (time_usec, lat deg, lon deg, alt m, eph m, epv m, vn, ve, vd m/s,
-    fix_type, satellites). Returns (code, gps): code 0 no HIL_SENSOR (not ours), 1 good, 3
-    non-finite values; gps whether a fix came with it."""
+    fix_type, satellites) and out[27:41] the HIL_STATE_QUATERNION (1 if one came, q w x y z,
+    rates FRD, lat deg, lon deg, alt m, vx vy vz m/s). Returns (code, gps): code 0 no HIL_SENSOR
+    (not ours), 1 good, 3 non-finite values; gps whether a fix came with it."""
     o = 0
     sensor = False
     gps = False
+    out[HSQ_OUT] = 0.0
     while o < len(buf):
         mid, n, end = _frame(buf, o)
         if mid < 0:
@@ -199,6 +202,17 @@ def unpack_sensors(buf, pay, out):
             out[25] = np.float64(pay[34])
             out[26] = np.float64(pay[35])
             gps = True
+        elif mid == HSQ_ID:
+            _payload(buf, o, n, pay, HSQ_SIZE)
+            f = _f32(pay, 8, 36)
+            for i in range(7):
+                out[HSQ_OUT + 1 + i] = np.float64(f[i])
+            out[HSQ_OUT + 8] = _get_int(pay, 36, 4, True) * 1e-7
+            out[HSQ_OUT + 9] = _get_int(pay, 40, 4, True) * 1e-7
+            out[HSQ_OUT + 10] = _get_int(pay, 44, 4, True) * 1e-3
+            for i in range(3):
+                out[HSQ_OUT + 11 + i] = _get_int(pay, 48 + 2 * i, 2, True) * 0.01
+            out[HSQ_OUT] = 1.0
         o = end
     if not sensor:
         return 0, False
@@ -208,7 +222,7 @@ def unpack_sensors(buf, pay, out):
     return 1, gps
 
 
-SENSOR_OUT = 27
+SENSOR_OUT = 41
 
 
 def parse_sensors(buf: bytes):

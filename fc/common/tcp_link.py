@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import socket
 import struct
+import threading
 import time
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -154,8 +155,13 @@ class StreamLink:
                 return data
 
     def _sendall(self, buf: bytes) -> bool:
+        lock = getattr(self, "_send_lock", None)
         try:
-            self.sock.sendall(buf)
+            if lock is None:
+                self.sock.sendall(buf)
+            else:
+                with lock:              # a heartbeat from the watchdog thread never splits a frame
+                    self.sock.sendall(buf)
             return True
         except (BlockingIOError, InterruptedError):
             return False
@@ -221,6 +227,11 @@ class TcpSimLink(StreamLink):
         self._connected = False
         self._next_try = 0.0
         self._next_hb = 0.0
+        self._hb_mav, self._hb_sink = make_mav(sysid, compid)
+        self._hb_lock = threading.Lock()
+        self._send_lock = threading.Lock()
+        self._closed = False
+        threading.Thread(target=self._watchdog, name="hil-heartbeat", daemon=True).start()
         self._buf = bytearray()
         self._pending = []          # HIL_GPS / HIL_STATE_QUATERNION frames waiting for their HIL_SENSOR
         self._t0 = None             # the simulator's time of its first sample (us)
@@ -257,7 +268,10 @@ class TcpSimLink(StreamLink):
         self._pending.clear()
         self._t0 = None
         self.log(f"fcu: connected to the simulator at {self.url}")
-        self._heartbeat(now)
+        self._heartbeat(now, force=True)
+        # its ground truth with every sample it steps (PX4 asks every 5 ms: EST_TRUTH flies it)
+        self.send(self.mav.command_long_encode(0, 0, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                               mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 1000, 0, 0, 0, 0, 0))
 
     def _drop(self, why: str):
         self.log(f"fcu: simulator at {self.url} {why}; reconnecting")
@@ -268,13 +282,33 @@ class TcpSimLink(StreamLink):
         self._connected = False
         self._next_try = self.clock() + RETRY
 
-    def _heartbeat(self, now: float):
-        self._next_hb = now + HEARTBEAT_S
-        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_HIL_ENABLED
-        if self.armed():
-            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, 0,
-                                            mavlink.MAV_STATE_ACTIVE if self.armed() else mavlink.MAV_STATE_STANDBY))
+    def _heartbeat(self, now: float, force: bool = False):
+        """The autopilot's HEARTBEAT when one is due (its own encoder and sequence: the watchdog
+        thread sends it too, while the loop is held up)."""
+        with self._hb_lock:
+            if now < self._next_hb and not force:
+                return
+            self._next_hb = now + HEARTBEAT_S
+            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_HIL_ENABLED
+            armed = self.armed()
+            if armed:
+                base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            self._hb_mav.send(self._hb_mav.heartbeat_encode(
+                mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, 0,
+                mavlink.MAV_STATE_ACTIVE if armed else mavlink.MAV_STATE_STANDBY))
+            self._sendall(bytes(self._hb_sink.buf))
+
+    def _watchdog(self):
+        """A heartbeat every second also while the loop is held up (a first call compiling, a
+        busy machine): jMAVSim resets its lockstep after 3 s without one."""
+        while not self._closed:
+            time.sleep(0.25)
+            now = self.clock()
+            if self._connected and now >= self._next_hb + 0.25:
+                try:
+                    self._heartbeat(now)
+                except Exception:       # noqa: BLE001 - a watchdog must not die (the loop beats too)
+                    pass
 
     # ---------------------------------------------------------------- sending
     def send_bytes(self, buf: bytes) -> bool:
@@ -318,6 +352,7 @@ class TcpSimLink(StreamLink):
         return out
 
     def close(self):
+        self._closed = True
         for s in (self.sock, self._idle):
             try:
                 if s is not None:
