@@ -91,4 +91,6 @@ def test_px4_takes_off_in_our_simulator(tmp_path):
     # the Iris left the ground on PX4's motor outputs (PX4's takeoff altitude is 2.5 m on its
     # estimate, whose height follows our GPS's wandering one: 0.3-2 m true seen)
     assert flying["pz"].max() > 0.5, flying["pz"].max()
-    assert np.all(np.isfinite(flying["pz"])) and 0.4 < flying["cmd_1"][-1000:].mean() < 0.9
+    airborne = flying[flying["pz"] > 0.3]
+    assert len(airborne) > 1000, len(airborne)      # a second of it at least, on PX4's commands
+    assert np.all(np.isfinite(flying["pz"])) and 0.5 < np.median(airborne["cmd_1"]) < 0.9
