@@ -155,9 +155,9 @@ def test_heartbeats_go_on_while_the_loop_is_held_up():
     srv = Server()
     try:
         lk = _link(srv)
-        time.sleep(2.6)                 # no poll at all
+        time.sleep(4.5)                 # no poll at all: one at connecting, then about every 1.25 s
         hbs = [m for m in srv.messages(timeout=0.5) if m.get_type() == "HEARTBEAT"]
-        assert len(hbs) >= 3, len(hbs)
+        assert len(hbs) >= 3, len(hbs)  # (a busy machine delays the thread: 2 seen in 2.6 s once)
         lk.close()
     finally:
         srv.close()
