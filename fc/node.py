@@ -256,6 +256,7 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                         continue
                     if kind == 5 and answered_armed:    # a resent state: answer again, do not step twice
                         hil_link.send_bytes(last_answer)
+                        flight.last_hil_wall = now      # (the simulator is there: it holds or resends)
                         continue        # anything else: the Python path below says what it is
                 sensed = None
                 try:
@@ -273,7 +274,8 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                     continue
                 tu, s = st
                 if tu == last_tu and answered_armed == cmdr.armed:  # the simulator resent a state: our
-                    hil_link.send_bytes(last_answer)    # answer was lost or late; answer again, do not step twice
+                    hil_link.send_bytes(last_answer)    # answer was lost or late, or its clock is held;
+                    flight.last_hil_wall = now          # answer again, do not step twice; it is there
                     continue
                 if tu == last_tu:       # resent, and armed (or disarmed) since the answer: answered anew
                     s, sensed = flight.last_state, None     # on the state (the estimate) it gave, once

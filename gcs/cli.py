@@ -3,7 +3,7 @@
     gcs synth --alpha A --eps E [--objective O] [--json] [--physical]   LMI synthesis (Proposition 2)
     gcs synth --verify K1 K2 --alpha A --eps E [--json]                  certify given gains
     gcs synth --alpha LO:HI:N --eps LO:HI:N --out DIR                    the alpha-eps design map
-    gcs experiment CONFIG.yaml --out DIR [--duration S] [--controllers PD,DSMC,ISMC] [--seed N]
+    gcs experiment CONFIG.yaml --out DIR [--duration S] [--controllers PD,DSMC,ISMC] [--seed N] [--px4 CMD]
     gcs analyze LOG.tlog [--json] [--duration S]
     gcs params save|load FILE.params / upload GAINS.yaml [--alpha A --eps E] [--force]
     gcs campaign CONFIG.yaml --out DIR [--seeds 1-32] [--controllers ...] [--duration S] [--workers N | --scheduler ADDR | --serial]
@@ -61,6 +61,11 @@ def main(argv=None) -> int:
                    help="fly gains that Proposition 2 does not certify (the FC's LMI_ARM_CHK set to 0)")
     e.add_argument("--wind-window", type=float, nargs=2, metavar=("T_ON", "T_OFF"), default=None,
                    help="move the gust window (s of flight time), e.g. 20 40 for a 60 s mission")
+    e.add_argument("--px4", default=None, metavar="CMD",
+                   help="also fly PX4's own controller: CMD starts PX4 SITL (airframe 10016, a working folder "
+                        "as its argument); it flies the reference in offboard mode in sitl --px4 (sensor configs)")
+    e.add_argument("--px4-speed", type=float, default=4.0, metavar="X",
+                   help="real-time factor of the PX4 run (PX4_SIM_SPEED_FACTOR, the simulator paced; default 4)")
     e.set_defaults(command="flights:experiment")
     ca = sub.add_parser("campaign", help="many in-process runs on Dask, scored, with statistics and the paper's claims")
     ca.add_argument("config", help="campaign YAML (configs/campaigns/...) or an experiment YAML")

@@ -102,6 +102,7 @@ X_AB, X_GB, X_MB, X_GE, X_NEXT, X_QH, X_QN = 0, 3, 6, 9, 12, 16, 17
 X_LEN = 18
 QN = 16                     # fixes in flight at most (the latency over the fix interval, with room)
 QW = 8                      # a pending fix: time due, time taken, lat, lon, alt, v north, east, down
+HOME = (47.397742, 8.545594, 488.0)   # deg, deg, m AMSL: where the simulated vehicle stands (its world origin)
 N_DRAWS = 28                # unit draws an IMU sample may use: imu 12, mag 6, baro 1, gps 9
 IMU, MAG, BARO, GPS = 0, 1, 2, 3
 
@@ -219,7 +220,7 @@ def sens_gps_pop(SX, GQ, t):
     return r
 
 
-def sensor_arrays(cfg: SensorConfig, seed_rng, home=(47.397742, 8.545594, 488.0), g=9.81):
+def sensor_arrays(cfg: SensorConfig, seed_rng, home=HOME, g=9.81):
     """(SP, SX, GQ) for cfg: the constants, the state with its turn-on biases drawn from
     seed_rng (a numpy Generator), the pending fixes' ring."""
     c = cfg
@@ -248,7 +249,7 @@ class Sensors:
     """The sensors of one vehicle for Python callers (the kernels above, draws from its own
     Generator): `imu(s, acc)` each IMU sample, `mag`, `baro`, `gps` when due (`due(name, t)`)."""
 
-    def __init__(self, cfg: SensorConfig, seed: int, home=(47.397742, 8.545594, 488.0), g=9.81):
+    def __init__(self, cfg: SensorConfig, seed: int, home=HOME, g=9.81):
         self.cfg = cfg
         self.home = home
         self.rng = np.random.default_rng(seed)

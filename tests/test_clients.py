@@ -120,7 +120,10 @@ def test_mavproxy(fc_pair, tmp_path):
 
 
 def _examples(flow, port):
-    p = subprocess.run([sys.executable, os.path.join(HERE, "mavsdk_examples.py"), f"udpin://127.0.0.1:{port}",
+    """MAVSDK's example flow against the autopilot on port (ours: the client listens), or on a
+    URL: (its JSON, its steps by name, its log)."""
+    url = port if isinstance(port, str) else f"udpin://127.0.0.1:{port}"
+    p = subprocess.run([sys.executable, os.path.join(HERE, "mavsdk_examples.py"), url,
                         flow], capture_output=True, text=True, timeout=330)
     lines = [l for l in p.stdout.splitlines() if l.startswith("{")]
     assert lines, p.stdout[-2000:] + p.stderr[-2000:]

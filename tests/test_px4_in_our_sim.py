@@ -4,7 +4,6 @@ sensors; a ground station arms PX4 and asks a takeoff, and the simulator's truth
 Iris climb on PX4's motor outputs. Skipped where the build is absent (a user's machine); PX4 and
 the simulator are stopped by their process ids (PX4 with its process group)."""
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -13,84 +12,80 @@ import numpy as np
 import pytest
 
 from e2e_helpers import ROOT, env
+from px4_helpers import PX4, needs_px4, px4_in_our_sim
 
-PX4 = os.path.join(ROOT, "..", "shared", "sims", "px4-sitl", "run")
-pytestmark = [pytest.mark.process,
-              pytest.mark.skipif(not os.path.exists(PX4), reason="PX4 SITL is not here (../shared/sims/px4-sitl)")]
-
-
-def _instance():
-    """A PX4 instance whose ports (simulator 4560 + i, ground station 18570 + i) are free."""
-    import socket
-    for i in range(11, 60):
-        try:
-            for kind, port in ((socket.SOCK_STREAM, 4560 + i), (socket.SOCK_DGRAM, 18570 + i)):
-                s = socket.socket(socket.AF_INET, kind)
-                s.bind(("127.0.0.1", port))
-                s.close()
-            return i
-        except OSError:
-            continue
-    pytest.skip("no free PX4 instance ports")
+pytestmark = [pytest.mark.process, needs_px4]
 
 
 def test_px4_takes_off_in_our_simulator(tmp_path):
     from pymavlink import mavutil
     from sitl.truthlog import load as load_truth
-    i = _instance()
-    truth = tmp_path / "truth.npy"
-    with open(tmp_path / "sitl.log", "w") as slog, open(tmp_path / "px4.log", "w") as plog:
-        sim = subprocess.Popen([sys.executable, "-m", "sitl", "--px4", str(4560 + i), "--config",
-                                os.path.join(ROOT, "configs", "sitl_iris_sensors.yaml"), "--truth", str(truth),
-                                "--link-timeout", "30"], stdout=slog, stderr=subprocess.STDOUT, env=env())
-        px4 = subprocess.Popen([PX4, str(tmp_path / "px4")], stdout=plog, stderr=subprocess.STDOUT,
-                               env=dict(os.environ, PX4_INSTANCE=str(i)), start_new_session=True)
-        m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{18570 + i}", source_system=255)
-        took_off = False
+    with px4_in_our_sim(tmp_path, speed=None, wind=True) as sim:
+        m = mavutil.mavlink_connection(sim.gcs_url, source_system=255)
         try:
-            t_end = time.monotonic() + 90
+            t_end = time.monotonic() + 60
             hb = None
             while hb is None and time.monotonic() < t_end:
                 m.mav.heartbeat_send(6, 8, 0, 0, 0)
                 hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
             assert hb is not None and hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4, "no PX4 heartbeat"
-            sysid = hb.get_srcSystem()
-            while not took_off and time.monotonic() < t_end:      # PX4 arms once its estimator is ready
-                m.mav.heartbeat_send(6, 8, 0, 0, 0)
-                m.mav.command_long_send(sysid, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-                ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=2,
-                                   condition="COMMAND_ACK.command == 400")
-                if ack is not None and ack.result == 0:
-                    nan = float("nan")
-                    m.mav.command_long_send(sysid, 1, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, nan, nan, nan, nan)
-                    took_off = True
-                else:
-                    time.sleep(1)
-            assert took_off, "PX4 never armed: " + open(plog.name).read()[-2000:]
+            m.mav.command_long_send(sim.sysid, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+            ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=5,
+                               condition="COMMAND_ACK.command == 400")
+            assert ack is not None and ack.result == 0, ack
+            nan = float("nan")
+            m.mav.command_long_send(sim.sysid, 1, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, nan, nan, nan, nan)
             t_fly = time.monotonic() + 20
             while time.monotonic() < t_fly:
                 m.mav.heartbeat_send(6, 8, 0, 0, 0)
                 m.recv_match(blocking=True, timeout=0.5)
         finally:
             m.close()
-            try:
-                os.killpg(px4.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
-            sim.terminate()
-            for p in (px4, sim):
-                try:
-                    p.wait(15)
-                except subprocess.TimeoutExpired:
-                    p.kill()
     log = (tmp_path / "sitl.log").read_text()
     assert "autopilot connected" in log and "lockstep running" in log, log[-2000:]
-    d = load_truth(str(truth))
+    d = load_truth(str(tmp_path / "truth.npy"))
     flying = d[d["armed"] > 0]
     assert len(flying) > 5000, len(flying)
-    # the Iris left the ground on PX4's motor outputs (PX4's takeoff altitude is 2.5 m on its
-    # estimate, whose height follows our GPS's wandering one: 0.3-2 m true seen)
-    assert flying["pz"].max() > 0.5, flying["pz"].max()
+    # the Iris left the ground on PX4's motor outputs and holds PX4's takeoff altitude (2.5 m, on
+    # its estimate, whose height is the barometer's)
     airborne = flying[flying["pz"] > 0.3]
     assert len(airborne) > 1000, len(airborne)      # a second of it at least, on PX4's commands
     assert np.all(np.isfinite(flying["pz"])) and 0.5 < np.median(airborne["cmd_1"]) < 0.9
+    settled = flying[flying["t_flight"] > flying["t_flight"][0] + 12]
+    assert abs(np.median(settled["pz"]) - 2.5) < 0.5, np.median(settled["pz"])
+
+
+def test_gcs_experiment_flies_px4s_row_beside_the_laws(tmp_path):
+    """`gcs experiment --px4`: PX4's own controller flies the experiment's reference (offboard,
+    position, velocity and acceleration), on the same vehicle, sensors and gusts, scored on the
+    truth log beside our PD; its row in report.md's tables, its log read in the simulator's frame."""
+    import json
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "gcs", "experiment",
+                        os.path.join(ROOT, "configs", "experiments", "iris_sensors_circle.yaml"), "--out", str(out),
+                        "--duration", "40", "--controllers", "PD", "--wind-window", "20", "30", "--px4", PX4],
+                       capture_output=True, text=True, env=env(), timeout=900)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    r = json.loads((out / "results.json").read_text())
+    px, pd = r["controllers"]["PX4"], r["controllers"]["PD"]
+    from gcs.runs.px4 import SET_PARAMS
+    assert px["flight"]["autopilot"] == "PX4 SITL" and px["flight"]["set_params"] == SET_PARAMS
+    assert abs(px["flight"]["frame"]["offboard_arm_ms_error"]) <= 100      # the reference's clock on PX4's arming
+    for g in ("translation", "altitude", "attitude"):
+        assert np.isfinite(px["scores"][g]["IAE"]), (g, px["scores"][g])
+    assert px["scores"]["translation"]["IAE"] < 40 * 1.5         # within 1.5 m on average (GPS: metres)
+    assert px["scores"]["altitude"]["IAE"] < 40 * 0.5
+    assert px["scores"]["estimator"]["vertical_m"]["rms"] < 0.3     # EKF2 on the barometer's height
+    assert px["truth_log"]["energy_applied"] > 0.9 * px["truth_log"]["hover_floor"]
+    assert "n/a" not in str(pd["scores"]["translation"]["IAE"])
+    md = (out / "report.md").read_text()
+    assert md.count("| PX4 |") >= 4, md[:3000]                  # attitude, altitude, translation, energy
+    assert (out / "PX4.params").read_text().count("\n") > 500    # PX4's parameters, QGC's format
+    d = load_truth_rows(out / "PX4.truth.npy")
+    late = d[(d["t_flight"] > 15) & (d["t_flight"] <= 40)]
+    assert abs(np.mean(late["pz"]) - 4.0) < 0.5, np.mean(late["pz"])
+
+
+def load_truth_rows(path):
+    from sitl.truthlog import load
+    return load(str(path))

@@ -80,3 +80,33 @@ def test_a_flight_on_sensors_over_mavlink_is_the_in_process_flight_bit_for_bit(s
         assert d["t"][d["t_flight"] >= 0][0] == pytest.approx(SETTLE_S, abs=1e-9)
         assert_same_truth(d[d["t_flight"] >= 0], r["truth"], DURATION * 1000, c)
         assert res["controllers"][c]["energy"] == pytest.approx(r["energy"], rel=1e-6)
+
+
+def test_a_clock_held_longer_than_the_stall_timeout_is_not_a_stalled_simulator(tmp_path):
+    """While the simulator holds its clock on the ground (sitl --hold-at) it resends the held
+    sample; the FC counts that as a simulator that is there, so that a ground station may take
+    longer than the FC's stall timeout (2 s of wall time) between the hold and arming."""
+    import os
+    import time
+    from e2e_helpers import ROOT
+    from fc.flight import SIM_SILENCE
+    from gcs.link.client import Client
+    from gcs.link.launcher import Pair
+    pair = Pair(sitl_config=os.path.join(ROOT, "configs", "sitl_iris_sensors.yaml"), link_timeout=20,
+                sitl_args=("--hold-at", 1.0))
+    client = Client(f"udpin:127.0.0.1:{pair.gcs_port}", peer=pair.gcs_peer)
+    try:
+        pair.start()
+        client.wait_heartbeat(timeout=120.0, alive=pair.alive)     # (kernels compiled first after a change)
+        t_end = time.monotonic() + 120
+        while (client.sim_time_ms() or 0) < 1000 and time.monotonic() < t_end:
+            time.sleep(0.1)
+        assert client.sim_time_ms() == 1000
+        t_end = time.monotonic() + SIM_SILENCE + 1.5
+        while time.monotonic() < t_end:
+            client.recv(timeout=0.2)
+        assert not any("stalled" in t for t in client.texts), client.texts
+        assert client.arm(True).result == 0
+    finally:
+        pair.stop()
+        client.close()

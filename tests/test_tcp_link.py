@@ -161,3 +161,52 @@ def test_heartbeats_go_on_while_the_loop_is_held_up():
         lk.close()
     finally:
         srv.close()
+
+
+@pytest.mark.parametrize("interval,want", [(0, 10), (5000, 8), (8000, 5), (-1, 0)])
+def test_the_server_sends_the_ground_truth_at_the_interval_the_autopilot_asks(interval, want):
+    """sitl --px4 honours SET_MESSAGE_INTERVAL for HIL_STATE_QUATERNION on the simulation's clock
+    (PX4 asks every 5000 us): with samples every 4 ms, 0 = with every sample, 5000 us = 200 Hz on
+    average, 8000 us = every other sample, -1 = never; the sensor samples all go out."""
+    from fc.common.tcp_server import BASE_US, TcpServerLink
+    from pymavlink.dialects.v20 import common as mavlink
+    probe = socket.socket()
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    srv = TcpServerLink(port, 1, 51, log=lambda s: None)
+    ap = socket.create_connection(("127.0.0.1", srv.local_port), timeout=2)
+    mav, sink = make_mav(7, 1)
+    try:
+        for msg in (mav.heartbeat_encode(2, 12, 0, 0, 0),
+                    mav.command_long_encode(1, 51, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                            mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, interval, 0, 0, 0, 0, 0)):
+            mav.send(msg)
+            ap.sendall(bytes(sink.buf))
+        end = time.monotonic() + 3
+        while srv.intervals.get(115) != interval and time.monotonic() < end:
+            srv.recv_raw()
+            time.sleep(0.01)
+        assert srv.intervals[115] == interval
+        for k in range(10):
+            t = 4000 * k
+            hsq = srv.mav.hil_state_quaternion_encode(t, (1, 0, 0, 0), 0, 0, 0, 473977420, 85455940, 488000,
+                                                      0, 0, 0, 0, 0, 0, 0, 0)
+            sen = srv.mav.hil_sensor_encode(t, 0, 0, -9.8, 0, 0, 0, 0.2, 0, 0.4, 955, 0, 488, 20, 0x1BFF)
+            srv.send_bytes(hsq.pack(srv.mav) + sen.pack(srv.mav))
+        rx, _ = make_mav(9, 9)
+        got, end = [], time.monotonic() + 2
+        ap.settimeout(0.2)
+        while time.monotonic() < end:
+            try:
+                got += rx.parse_buffer(ap.recv(65536)) or []
+            except socket.timeout:
+                break
+        kinds = [m.get_type() for m in got]
+        assert kinds.count("HIL_SENSOR") == 10 and kinds.count("HIL_STATE_QUATERNION") == want, kinds
+        times = [m.time_usec - BASE_US for m in got if m.get_type() == "HIL_STATE_QUATERNION"]
+        if interval == 8000:
+            assert times == [0, 8000, 16000, 24000, 32000]
+    finally:
+        ap.close()
+        srv.close()

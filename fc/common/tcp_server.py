@@ -9,7 +9,10 @@ back is cut into frames by their lengths and CRC (fc/common/tcp_link.py) and han
 lockstep one frame at a time, as datagrams; an answer is to the last sample sent (the stream is
 ordered and loses nothing), and is stamped with its time. A second client is refused while one is connected; one that goes away is
 said, and the server waits for the next. MAV_CMD_SET_MESSAGE_INTERVAL from the autopilot is
-recorded (`intervals`: message id -> us) and acknowledged, as PX4 asks HIL_STATE_QUATERNION's.
+recorded (`intervals`: message id -> us) and acknowledged; for HIL_STATE_QUATERNION (PX4 asks it
+every 5000 us) it is honoured on the simulation's clock: the ground truth goes with the samples
+that fall due on a grid of that interval (with every sample at 0, the default; never at -1);
+HIL_SENSOR and HIL_GPS keep their own rates (the lockstep's step is the sensor sample).
 """
 from __future__ import annotations
 
@@ -24,6 +27,7 @@ from .tcp_link import ANSWER, TIMED, StreamLink, _retimed, parse_tcp, split_fram
 HEARTBEAT_S = 1.0
 BASE_US = 1_000_000         # the interface's clock at the simulation's t = 0 (PX4 takes 0 as "no time")
 CHECKED = frozenset((mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS,))    # its kernel checks it (hilcodec)
+HSQ = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 
 
 class TcpServerLink(StreamLink):
@@ -60,6 +64,7 @@ class TcpServerLink(StreamLink):
         self._next_hb = 0.0
         self._next_accept = 0.0
         self._last_sample = None    # the simulation time (us) of the last sample sent
+        self._hsq_due = None        # the next HIL_STATE_QUATERNION's time on its interval's grid
         self.log(f"sitl: PX4 simulator interface: TCP server on {host}:{port}, waiting for the autopilot")
 
     @property
@@ -109,12 +114,29 @@ class TcpServerLink(StreamLink):
             n = 12 + buf[i + 1] + (13 if buf[i + 2] & 0x01 else 0)
             frame = buf[i:i + n]
             msgid = frame[7] | (frame[8] << 8) | (frame[9] << 16)
+            i += n
             if msgid in TIMED or msgid == mavlink.MAVLINK_MSG_ID_ODOMETRY:
-                self._last_sample = int.from_bytes(frame[10:18].ljust(8, b"\0"), "little")
+                t = int.from_bytes(frame[10:18].ljust(8, b"\0"), "little")
+                if msgid == HSQ and not self._hsq_wanted(t):
+                    continue
+                self._last_sample = t
                 frame = _retimed(frame, BASE_US)
             out.append(frame)
-            i += n
         return b"".join(out) + buf[i:]
+
+    def _hsq_wanted(self, t: int) -> bool:
+        """Whether the ground truth of time t goes out, at the interval the autopilot asked."""
+        iv = self.intervals.get(HSQ, 0)
+        if iv == 0:
+            return True
+        if iv < 0:
+            return False
+        if self._hsq_due is None or t < self._hsq_due - iv:     # the first, or the clock went back
+            self._hsq_due = t
+        if t < self._hsq_due:
+            return False
+        self._hsq_due += iv * (1 + (t - self._hsq_due) // iv)
+        return True
 
     def recv_raw(self):
         """The autopilot's frames waiting now, one per datagram."""
@@ -149,7 +171,9 @@ class TcpServerLink(StreamLink):
     def _command(self, frame: bytes):
         for m in self.parse(frame):
             if m.get_type() == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-                self.intervals[int(round(m.param1))] = m.param2
+                self.intervals[int(round(m.param1))] = int(round(m.param2))
+                if int(round(m.param1)) == HSQ:
+                    self._hsq_due = None
                 self.send(self.mav.command_ack_encode(m.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0,
                                                       m.get_srcSystem(), m.get_srcComponent()))
 

@@ -32,30 +32,47 @@ class LogError(ValueError):
     pass
 
 
-def load_tlog(path: str) -> dict:
+def load_tlog(path: str, frame: dict | None = None) -> dict:
     """Read a telemetry log into arrays (paper frame, z up). Raises LogError with a reason. A file
     is parsed once per version (its size and modification time): the experiment's summary, its
-    checks and its figures all read the same arrays."""
+    checks and its figures all read the same arrays.
+
+    frame: the log of an autopilot whose local frame is not the simulator's (PX4: its origin is
+    where it booted) and whose mission clock is not in its telemetry: {"t0_ms": the mission's
+    start on its clock, "origin_ned": its local origin in the simulator's NED frame}. Each
+    position is then paired with the last target sent at or before it (PX4 streams the two from
+    different topics), each attitude with the last attitude target."""
     if not os.path.exists(path):
         raise LogError(f"{path}: no such file")
     st = os.stat(path)
-    return _load_tlog(os.path.abspath(path), st.st_size, st.st_mtime_ns)
+    key = None if frame is None else (float(frame["t0_ms"]), tuple(float(v) for v in frame["origin_ned"]))
+    return _load_tlog(os.path.abspath(path), st.st_size, st.st_mtime_ns, key)
 
 
 @functools.lru_cache(maxsize=8)
-def _load_tlog(path: str, size: int, mtime_ns: int) -> dict:
+def _load_tlog(path: str, size: int, mtime_ns: int, frame=None) -> dict:
     try:
         msgs = tlogread.read(path, TLOG_TYPES)
     except OSError as e:
         raise LogError(f"{path}: cannot read: {e}") from None
-    return _from_messages(path, msgs)
+    return _from_messages(path, msgs, frame)
+
+
+def _held(a: dict, b: dict):
+    """(times of a, a's values, b's last value at or before each): b held between its samples;
+    a's samples before b's first are left out."""
+    ka, kb = np.array(sorted(a), dtype=float), np.array(sorted(b), dtype=float)
+    j = np.searchsorted(kb, ka, side="right") - 1
+    ok = j >= 0
+    vb = [b[k] for k in sorted(b)]
+    return ka[ok], np.array([a[k] for k, o in zip(sorted(a), ok) if o]), np.array([vb[i] for i in j[ok]])
 
 
 TLOG_TYPES = ("LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED", "ATTITUDE", "ATTITUDE_TARGET",
               "DEBUG_FLOAT_ARRAY")
 
 
-def _from_messages(path: str, msgs: dict) -> dict:
+def _from_messages(path: str, msgs: dict, frame=None) -> dict:
     lp, pt, att, at, ctrl = {}, {}, {}, {}, []
     for _, m in msgs["LOCAL_POSITION_NED"]:
         lp[m["time_boot_ms"]] = (m["x"], m["y"], m["z"], m["vx"], m["vy"], m["vz"])
@@ -73,7 +90,9 @@ def _from_messages(path: str, msgs: dict) -> dict:
                        "not a flight log, or no mission was flown")
     out = {"path": path}
     # mission clock: from the FC's CTRL array when present, else the first position target
-    if ctrl:
+    if frame is not None:
+        t0_ms = frame[0]
+    elif ctrl:
         tu = np.array([c[0] for c in ctrl], dtype=np.int64)
         data = np.array([c[1][:len(CTRL_FIELDS)] for c in ctrl], dtype=float)
         i0 = int(np.argmin(data[:, 0]))
@@ -82,10 +101,16 @@ def _from_messages(path: str, msgs: dict) -> dict:
         out["ctrl"]["t"] = (tu / 1000.0 - t0_ms) / 1000.0
     else:
         t0_ms = float(min(pt))
-    keys = sorted(set(lp) & set(pt))
-    P = np.array([lp[k] for k in keys])
-    R = np.array([pt[k] for k in keys])
-    t = (np.array(keys, dtype=float) - t0_ms) / 1000.0
+    if frame is None:
+        keys = sorted(set(lp) & set(pt))
+        P = np.array([lp[k] for k in keys])
+        R = np.array([pt[k] for k in keys])
+        kt = np.array(keys, dtype=float)
+    else:                       # another autopilot's local frame: shifted into the simulator's
+        kt, P, R = _held(lp, pt)
+        o = np.array(frame[1] + (0.0, 0.0, 0.0))
+        P, R = P + o, R + o
+    t = (kt - t0_ms) / 1000.0
     sel = t >= -1e-9
     # NED -> z up: x = N, y = -E, z = -D
     flip = np.array([1.0, -1.0, -1.0])
@@ -93,11 +118,16 @@ def _from_messages(path: str, msgs: dict) -> dict:
     out["pos"] = P[sel, :3] * flip
     out["vel"] = P[sel, 3:6] * flip
     out["ref"] = R[sel, :3] * flip
-    akeys = sorted(set(att) & set(at))
+    akeys = sorted(set(att) & set(at)) if frame is None else (att and at and sorted(att))
     if akeys:
-        A = np.array([att[k] for k in akeys])
-        Q = _quat_to_euler(np.array([at[k] for k in akeys]))
-        ta = (np.array(akeys, dtype=float) - t0_ms) / 1000.0
+        if frame is None:
+            A = np.array([att[k] for k in akeys])
+            Q = _quat_to_euler(np.array([at[k] for k in akeys]))
+            ka = np.array(akeys, dtype=float)
+        else:
+            ka, A, Qr = _held(att, at)
+            Q = _quat_to_euler(Qr)
+        ta = (ka - t0_ms) / 1000.0
         sa = ta >= -1e-9
         out["att_t"] = ta[sa]
         out["att"] = A[sa] * flip          # (phi, theta, psi) = (roll, -pitch, -yaw)

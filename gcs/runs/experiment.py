@@ -27,6 +27,7 @@ from gcs.report import experiment as report
 from gcs.report.figures import FigureData
 from gcs.runs.flight import Phases, fly_one, start_run
 from gcs.runs.inprocess import warm
+from gcs.runs.px4 import NAME as PX4, fly_px4, load_log as px4_log
 from gcs.runs.replay import Replays
 from sitl.truthlog import load as load_truth
 
@@ -39,13 +40,20 @@ def mission_rows(path: str, duration: float):
     return d[(d["t_flight"] >= 0) & (d["t_flight"] <= duration + 1e-9)]
 
 
+def log_of(exp, out_dir: str, r):
+    """A run's telemetry log as arrays (PX4's: in the simulator's frame, gcs.runs.px4)."""
+    if "frame" in r.flight:
+        return px4_log(exp, out_dir, r.flight)
+    return load_tlog(os.path.join(out_dir, r.flight["tlog"]))
+
+
 def results_of(exp, runs: dict, certs: dict, duration: float, seed: int, out_dir: str, replays: Replays):
     """The experiment's results (gcs.analysis.results), and the figures' data: every run's log
     read once, checked; its truth log summarised; its promise checked on its replay."""
     veh = exp.sitl.vehicle
     logs, truths, sliding = {}, {}, {}
     for c, r in runs.items():
-        log = logs[c] = load_tlog(os.path.join(out_dir, r.flight["tlog"]))
+        log = logs[c] = log_of(exp, out_dir, r)
         r.checks = checks(log, exp, c, duration)
         tp = os.path.join(out_dir, r.flight["truth"])
         d = truths[c] = mission_rows(tp, duration)
@@ -54,7 +62,10 @@ def results_of(exp, runs: dict, certs: dict, duration: float, seed: int, out_dir
             r.scores["telemetry_indices"] = {g: r.scores[g] for g in sc if g in r.scores}
             r.scores.update(sc)
             r.scores["estimator"] = err
-        if d is not None:
+        if d is not None and c == PX4:         # its own controller: no law, no promise, no replay
+            r.truth_log = truth_summary(tp, duration, veh.mass, veh.g)
+            r.promise = {"why_not": "PX4's own controller: the promises are the laws'"}
+        elif d is not None:
             r.truth_log = truth_summary(tp, duration, veh.mass, veh.g)
             try:
                 r.promise = promise_of(exp, c, d, replays.of(c, d), duration)
@@ -81,9 +92,9 @@ def figure_data(exp, summary, out_dir: str) -> FigureData:
     replays = Replays(exp, summary.seed, summary.duration)
     logs, truths, sliding = {}, {}, {}
     for c, r in summary.controllers.items():
-        logs[c] = load_tlog(os.path.join(out_dir, r.flight["tlog"]))
+        logs[c] = log_of(exp, out_dir, r)
         d = truths[c] = mission_rows(os.path.join(out_dir, r.flight["truth"]), summary.duration)
-        if d is not None:
+        if d is not None and c != PX4:
             sliding[c] = replays.sliding(c, d)
     return FigureData(logs, truths, sliding)
 
@@ -105,7 +116,7 @@ def certificates(exp, force: bool, log):
 
 def run_experiment(config_path: str, out_dir: str, duration=None, controllers=None, seed=None,
                    log=lambda s: print(s, flush=True), wind_window=None, t0=None, signing_key=None,
-                   force=False) -> dict:
+                   force=False, px4=None, px4_speed=4.0) -> dict:
     phases = Phases(t0)
     exp = load(config_path)
     if signing_key:                 # the runs' GCS links signed with this key (fc/signing.py)
@@ -122,6 +133,11 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
         raise ConfigError(str(e)) from None
     exp = dataclasses.replace(exp.with_controllers(controllers or exp.controllers), seed=seed)
     ctrls = exp.controllers
+    if px4 and (exp.sitl.sensors is None or not exp.sitl.rotor_level):
+        raise ConfigError(f"{exp.path}: --px4 needs a rotor-level vehicle with sensors (PX4 sends motor "
+                          "outputs and flies on its own estimator), e.g. configs/experiments/iris_sensors_circle.yaml")
+    if px4 and not (os.path.isfile(px4) and os.access(px4, os.X_OK)):
+        raise ConfigError(f"--px4 {px4}: not an executable file (the command that starts PX4 SITL, airframe 10016)")
     make_out_dir(out_dir)
     log(f"gcs: experiment {exp.name}: {', '.join(ctrls)}; {duration:g} s each, seed {seed}; "
         f"output in {out_dir}")
@@ -144,6 +160,8 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
                               notes=lines, signing_key=signing_key)
         except GcsError as e:
             raise ExperimentError(f"{c}: {e}") from None
+    if px4:                 # PX4's own controller on the same vehicle, sensors, gusts and reference
+        runs[PX4] = fly_px4(exp, out_dir, duration, seed, px4, px4_speed, log, phases)
     replays = Replays(exp, seed, duration, items)
     summary, data = results_of(exp, runs, certs, duration, seed, out_dir, replays)
     phases.done("results")
@@ -151,13 +169,13 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
     del replays, data
     phases.done("figures and report")
     total = phases.total()
-    summary.wall_time = {"seconds": total, "real_time_factor": duration * len(ctrls) / total,
+    summary.wall_time = {"seconds": total, "real_time_factor": duration * len(runs) / total,
                          "phases": [{"phase": n, "seconds": s} for n, s in phases.rows]}
     out = summary.to_dict()
     path = os.path.join(out_dir, "results.json")
     write_json(path, out, indent=2, safe=False)
     for p in [path] + written:
         log(f"gcs: wrote {p}")
-    log(f"gcs: {total:.1f} s in all for {duration * len(ctrls):g} s of flight "
-        f"({duration * len(ctrls) / total:.1f}x real time): {phases.line()}")
+    log(f"gcs: {total:.1f} s in all for {duration * len(runs):g} s of flight "
+        f"({duration * len(runs) / total:.1f}x real time): {phases.line()}")
     return out

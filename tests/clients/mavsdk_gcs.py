@@ -1,6 +1,7 @@
 """MAVSDK-Python 4.x (native binding) as a ground station against our fc.
 
-usage: mavsdk_gcs.py URL    e.g. udpin://127.0.0.1:14550
+usage: mavsdk_gcs.py URL [FLOAT_PARAM=V INT_PARAM=V]    e.g. udpin://127.0.0.1:14550
+(default Z_K1=12.0 CTRL_TYPE=1, two of our FC's parameters; another autopilot's may be named).
 Prints one JSON object with what each step returned; exits by itself (every await bounded).
 """
 import asyncio
@@ -31,7 +32,7 @@ async def first(gen_factory, n=1):
     return got
 
 
-async def main(url):
+async def main(url, fparam, iparam):
     sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     await asyncio.wait_for(sdk.add_any_connection(url), T)
     drone = await sdk.first_autopilot(timeout_s=15.0)
@@ -42,10 +43,10 @@ async def main(url):
     allp = await asyncio.wait_for(param.get_all_params(), 30)
     out["int_params"] = len(allp.int_params)
     out["float_params"] = len(allp.float_params)
-    await asyncio.wait_for(param.set_param_float("Z_K1", 12.0), T)
-    out["Z_K1"] = await asyncio.wait_for(param.get_param_float("Z_K1"), T)
-    await asyncio.wait_for(param.set_param_int("CTRL_TYPE", 1), T)
-    out["CTRL_TYPE"] = await asyncio.wait_for(param.get_param_int("CTRL_TYPE"), T)
+    await asyncio.wait_for(param.set_param_float(fparam[0], fparam[1]), T)
+    out[fparam[0]] = await asyncio.wait_for(param.get_param_float(fparam[0]), T)
+    await asyncio.wait_for(param.set_param_int(iparam[0], iparam[1]), T)
+    out[iparam[0]] = await asyncio.wait_for(param.get_param_int(iparam[0]), T)
     tel = TelemetryAsync(drone)
     pv = await asyncio.wait_for(first(tel.subscribe_position_velocity_ned, 3), T)
     out["position_ned"] = [pv[-1].position.north_m, pv[-1].position.east_m, pv[-1].position.down_m]
@@ -60,10 +61,13 @@ async def main(url):
         items.append(MissionItem(seq=i, frame=1, command=16, current=0, autocontinue=1, param1=0.0,
                                  param2=0.0, param3=0.0, param4=0.0, x=int(n * 1e4), y=int(e * 1e4),
                                  z=d, mission_type=0))
-    await asyncio.wait_for(mr.upload_mission(items), 30)
-    back = await asyncio.wait_for(mr.download_mission(), 30)
-    out["mission_round_trip"] = [(b.command, b.frame, b.x, b.y) for b in back] == \
-        [(a.command, a.frame, a.x, a.y) for a in items]
+    try:
+        await asyncio.wait_for(mr.upload_mission(items), 30)
+        back = await asyncio.wait_for(mr.download_mission(), 30)
+        out["mission_round_trip"] = [(b.command, b.frame, b.x, b.y) for b in back] == \
+            [(a.command, a.frame, a.x, a.y) for a in items]
+    except Exception as e:      # said, and the flow goes on (arm, disarm)
+        out["mission_error"] = f"{type(e).__name__}: {e}"
     act = ActionAsync(drone)
     await asyncio.wait_for(act.arm(), T)
     await asyncio.sleep(1.5)
@@ -73,12 +77,20 @@ async def main(url):
     out["armed_after_disarm"] = (await asyncio.wait_for(first(tel.subscribe_armed), T))[0]
 
 
-async def runner(url):
+async def runner(url, fparam=("Z_K1", 12.0), iparam=("CTRL_TYPE", 1)):
     try:
-        await asyncio.wait_for(main(url), 240)
+        await asyncio.wait_for(main(url, fparam, iparam), 240)
     except Exception as e:  # report what failed; the test decides
         out["error"] = f"{type(e).__name__}: {e}"
     print(json.dumps(out), flush=True)
     os._exit(0)   # native threads must not keep the process alive
 
-asyncio.run(runner(sys.argv[1]))
+def _assign(text, kind):
+    name, value = text.split("=", 1)
+    return name, kind(value)
+
+
+if len(sys.argv) > 2:
+    asyncio.run(runner(sys.argv[1], _assign(sys.argv[2], float), _assign(sys.argv[3], int)))
+else:
+    asyncio.run(runner(sys.argv[1]))
