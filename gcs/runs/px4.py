@@ -13,7 +13,8 @@ reference would measure that schedule, not the tracking.
 
 The sequence: PX4 started with its height on the barometer alone (EKF2_HGT_REF 0, EKF2_GPS_CTRL
 5: no GPS altitude; set at boot, EKF2 reads them when it starts; ours flies the barometer's
-height alone too, and the simulated GPS's wanders by metres); its heartbeat; its parameters read back and written to PX4.params; its local origin read (GPS_GLOBAL_ORIGIN); the reference's first point
+height alone too, and the simulated GPS's wanders by metres); its heartbeat; its GPS delay and barometer noise set to what our
+estimator assumes (EKF2_GPS_DELAY 110 ms, EKF2_BARO_NOISE 0.5 m); its parameters read back and written to PX4.params; its local origin read (GPS_GLOBAL_ORIGIN); the reference's first point
 streamed, OFFBOARD selected, armed once PX4's pre-flight checks pass (mission time 0: the first
 armed step of the truth log); the reference streamed until the mission time reaches the
 duration; disarmed. The log is read in the simulator's frame (gcs.analysis.tlog, frame=) and
@@ -31,7 +32,7 @@ from fc.common.geo import global_to_ned
 from gcs.analysis.results import RunResult
 from gcs.analysis.tlog import analyze, load_tlog
 from gcs.errors import ExperimentError
-from gcs.link.client import Client, GcsError
+from gcs.link.client import REAL32, Client, GcsError
 from gcs.link.launcher import LaunchError
 from gcs.link.params_file import write
 from gcs.link.px4_sitl import Px4InOurSim
@@ -47,6 +48,12 @@ OFFBOARD = 6                # PX4_CUSTOM_MAIN_MODE_OFFBOARD
 # (EST_GPS_HGT 0): EKF2_GPS_CTRL 5 = latitude / longitude and 3D velocity (PX4's default 7 adds
 # the GPS altitude, whose metres of wander would follow)
 SET_PARAMS = {"EKF2_HGT_REF": 0, "EKF2_GPS_CTRL": 5}
+# and, over MAVLink once it runs (PX4's SITL start-up sets the delay after the environment's
+# values), what our estimator is told of the sensors: the receiver's latency (EST_GPS_DELAY 110 ms,
+# PX4's own default; its SITL airframes set 10 ms, for Gazebo's receiver) and the barometer's
+# error (EST_BARO_NOISE 0.5 m; PX4's default 3.5 m leaves its height to the accelerometer and GPS
+# velocity, and it wandered by 1 m after the gusts)
+LIVE_PARAMS = {"EKF2_GPS_DELAY": 110.0, "EKF2_BARO_NOISE": 0.5}
 TYPE_MASK = 2048            # position, velocity, acceleration, yaw used; yaw rate ignored
 READY_S = 180.0             # wall s for PX4 to boot, fix, pass its checks and arm
 
@@ -197,6 +204,8 @@ def fly_px4(exp, out_dir: str, duration: float, seed: int, command: str, speed: 
             if hb.autopilot != mavlink.MAV_AUTOPILOT_PX4:
                 raise ExperimentError(f"{NAME}: the autopilot on {sim.gcs_url} is not PX4 (autopilot {hb.autopilot})")
             client.capabilities()
+            for name, v in LIVE_PARAMS.items():
+                client.set_param(name, v, ptype=REAL32)
             for msg in (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_ATTITUDE,
                         mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED):
                 client.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg, 1e6 / RATE_HZ, check=False)
@@ -206,7 +215,7 @@ def fly_px4(exp, out_dir: str, duration: float, seed: int, command: str, speed: 
                 if params.get(name) != v:
                     raise ExperimentError(f"{NAME}: parameter {name} reads {params.get(name)}, set {v} at boot")
             log(f"gcs: {NAME}: {len(params)} parameters read ({NAME}.params); "
-                + ", ".join(f"{k} = {v}" for k, v in SET_PARAMS.items()))
+                + ", ".join(f"{k} = {v:g}" for k, v in {**SET_PARAMS, **LIVE_PARAMS}.items()))
             if phases:
                 phases.done(f"{NAME}: boot and parameters")
             t_fly = time.monotonic()
@@ -243,7 +252,7 @@ def fly_px4(exp, out_dir: str, duration: float, seed: int, command: str, speed: 
     flight = {"wall_seconds": wall, "flight_wall_seconds": fly_wall, "simulated_seconds": duration,
               "real_time_factor": duration / fly_wall, "exit_codes": codes, "tlog": os.path.basename(tlog),
               "truth": os.path.basename(truth), "messages_received": client.received, "autopilot": "PX4 SITL",
-              "frame": frame, "params": f"{NAME}.params", "set_params": dict(SET_PARAMS), "speed": speed,
+              "frame": frame, "params": f"{NAME}.params", "set_params": {**SET_PARAMS, **LIVE_PARAMS}, "speed": speed,
               "refusals_before_arming": f.refusals}
     scores = analyze(load_log(exp, out_dir, flight), duration)
     log(f"gcs: {NAME}: done in {wall:.1f} s wall ({flight['real_time_factor']:.2f}x real time in flight); "
