@@ -16,7 +16,10 @@ gave (a simulator that holds its clock until the FC arms: sitl --hold-at).
 The HIL link is a supervised session with one simulator: the one the FC was started for
 (`fcu --hil-peer`: nobody else is ever heard), or else the sender of the first valid state.
 A state is used only if its time follows the last one's by at most MAX_STEP_US; anything else
-is counted and reported (STATUSTEXT, the first few and then every 1000th), never stepped. A
+is counted and reported (STATUSTEXT, the first few and then every 1000th), never stepped, except
+a clock that leaps forward by up to LEAP_US while disarmed (jMAVSim runs free, at its own pace,
+until the first answer): that is said and taken, the vehicle on the ground (a lockstep simulator waits for
+the answer to it, and would wait for ever). A
 new session (another simulator after SIM_SILENCE s of silence, or the same one with its clock
 restarted) begins only while the vehicle is disarmed; armed, the session is kept whatever
 arrives, and a silent simulator is announced and, after COM_HIL_LOSS_T, met with the failsafe
@@ -48,6 +51,7 @@ from .telemetry_format import Packer
 from .trajectory import traj_eval
 
 MAX_STEP_US = 100_000       # the largest simulation step a state may follow the last one by
+LEAP_US = 10_000_000        # disarmed, a forward leap up to this is taken (a free-running simulator)
 
 
 class Node:
@@ -280,13 +284,17 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                 if tu == last_tu:       # resent, and armed (or disarmed) since the answer: answered anew
                     s, sensed = flight.last_state, None     # on the state (the estimate) it gave, once
                 elif last_tu is not None and not (last_tu < tu <= last_tu + MAX_STEP_US):
-                    if cmdr.armed or flight.sim_alive():
+                    if not cmdr.armed and last_tu < tu <= last_tu + LEAP_US and flight.sim_alive():
+                        node.out.text(f"Simulator clock leapt {(tu - last_tu) / 1e6:.3f} s forward (disarmed: "
+                                      "taken)", R.MAV_SEVERITY_INFO)
+                    elif cmdr.armed or flight.sim_alive():
                         reject(f"time {tu / 1e6:.6f} s does not follow {last_tu / 1e6:.6f} s")
                         continue
-                    last_tu = None          # the simulator restarted after a silence: its own clock
-                    cmdr.new_session()
-                    node.out.text(f"Simulator clock restarted at {tu / 1e6:.3f} s: a new session",
-                                  R.MAV_SEVERITY_WARNING)
+                    else:
+                        last_tu = None          # the simulator restarted after a silence: its own clock
+                        cmdr.new_session()
+                        node.out.text(f"Simulator clock restarted at {tu / 1e6:.3f} s: a new session",
+                                      R.MAV_SEVERITY_WARNING)
                 try:
                     if sensed is not None:      # the estimator takes the sample: the laws fly its estimate
                         s = est.sense(sensed[1], sensed[2], not cmdr.armed)

@@ -3,7 +3,7 @@
     gcs synth --alpha A --eps E [--objective O] [--json] [--physical]   LMI synthesis (Proposition 2)
     gcs synth --verify K1 K2 --alpha A --eps E [--json]                  certify given gains
     gcs synth --alpha LO:HI:N --eps LO:HI:N --out DIR                    the alpha-eps design map
-    gcs experiment CONFIG.yaml --out DIR [--duration S] [--controllers PD,DSMC,ISMC] [--seed N] [--px4 CMD]
+    gcs experiment CONFIG.yaml --out DIR [--duration S] [--controllers PD,DSMC,ISMC] [--seed N] [--px4 CMD | --jmavsim CMD]
     gcs analyze LOG.tlog [--json] [--duration S]
     gcs params save|load FILE.params / upload GAINS.yaml [--alpha A --eps E] [--force]
     gcs campaign CONFIG.yaml --out DIR [--seeds 1-32] [--controllers ...] [--duration S] [--workers N | --scheduler ADDR | --serial]
@@ -66,6 +66,11 @@ def main(argv=None) -> int:
                         "as its argument); it flies the reference in offboard mode in sitl --px4 (sensor configs)")
     e.add_argument("--px4-speed", type=float, default=4.0, metavar="X",
                    help="real-time factor of the PX4 run (PX4_SIM_SPEED_FACTOR, the simulator paced; default 4)")
+    e.add_argument("--jmavsim", default=None, metavar="CMD",
+                   help="fly the laws in jMAVSim instead of our simulator: CMD starts it (CMD PORT RATE -f SPEED); "
+                        "the FC gets jMAVSim's airframe (configs/airframes/jmavsim.params); no gusts, no truth log")
+    e.add_argument("--jmavsim-speed", type=float, default=4.0, metavar="X",
+                   help="jMAVSim's lockstep speed (-f; default 4)")
     e.set_defaults(command="flights:experiment")
     ca = sub.add_parser("campaign", help="many in-process runs on Dask, scored, with statistics and the paper's claims")
     ca.add_argument("config", help="campaign YAML (configs/campaigns/...) or an experiment YAML")

@@ -14,14 +14,24 @@ PREARM_OK = 0x10000000          # SYS_STATUS health: MAV_SYS_STATUS_PREARM_CHECK
 
 
 def wait_armable(sim, timeout=120.0):
-    """Until PX4's SYS_STATUS says its pre-arm checks pass (our simulated GPS's white noise trips
-    its stationary drift checks for a while after boot), read on PX4's payload link (14280 + i):
-    PX4 answers one partner per UDP link, the first it hears, and the ground station's and the
-    API's links are the clients' under test."""
+    """The parameters gcs experiment --px4 sets once PX4 runs (gcs.runs.px4.LIVE_PARAMS: the GPS
+    delay and barometer noise our estimator assumes), then until PX4's SYS_STATUS says its
+    pre-arm checks pass (our simulated GPS's white noise trips its stationary drift checks for a
+    while after boot); on PX4's payload link (14280 + i): PX4 answers one partner per UDP link,
+    the first it hears, and the ground station's and the API's links are the clients' under test."""
     from pymavlink import mavutil
+    from gcs.runs.px4 import LIVE_PARAMS
     m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{14280 + sim.instance}", source_system=254)
     try:
         end = time.monotonic() + timeout
+        for name, v in LIVE_PARAMS.items():
+            while True:
+                m.mav.param_set_send(sim.sysid, 1, name.encode(), v, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+                r = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=1.0)
+                if r is not None and r.param_id == name and abs(r.param_value - v) < 1e-6:
+                    break
+                sim.alive()
+                assert time.monotonic() < end, f"PX4 did not take {name} = {v}"
         while time.monotonic() < end:
             sim.alive()
             m.mav.heartbeat_send(6, 8, 0, 0, 0)

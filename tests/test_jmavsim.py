@@ -118,3 +118,27 @@ def test_our_fc_flies_a_mission_in_jmavsim(tmp_path, truth):
     assert 2.5 < top < 4.0, top
     assert landed, log[-3000:]
     assert "connected to the simulator" in log and "HIL state rejected" not in log, log[-3000:]
+
+
+def test_gcs_experiment_flies_the_laws_in_jmavsim(tmp_path):
+    """`gcs experiment --jmavsim`: the same config, logs and report, the laws flown in jMAVSim
+    (each run a fresh jMAVSim, our FC with its airframe, armed once its GPS fixes), scored on the
+    telemetry (no truth log there); the report says where it flew."""
+    import json
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "gcs", "experiment",
+                        os.path.join(ROOT, "configs", "experiments", "iris_sensors_circle.yaml"), "--out", str(out),
+                        "--duration", "30", "--controllers", "PD,DSMC", "--jmavsim", JMAVSIM],
+                       capture_output=True, text=True, env=env(), timeout=900)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    r = json.loads((out / "results.json").read_text())
+    for c in ("PD", "DSMC"):
+        x = r["controllers"][c]
+        assert x["simulator"]["name"] == "jMAVSim" and "truth_log" not in x
+        assert x["mission_time"] >= 29.9
+        # the circle of radius 5 m at 4 m, flown: the FC's own telemetry within 1 m on average
+        assert x["translation"]["IAE"] < 30.0 and x["altitude"]["IAE"] < 15.0, x["translation"]
+        params = (out / f"{c}.params").read_text()
+        assert "\tVEH_MASS\t0.8" in params and "\tCA_ROTOR0_PX\t0.116673" in params   # jMAVSim's airframe
+    md = (out / "report.md").read_text()
+    assert "**Flown in jMAVSim** (PD, DSMC" in md and "| PD |" in md

@@ -23,9 +23,10 @@ def test_mavsdk_mission_and_rtl_flown_by_px4(tmp_path):
         r, steps, _ = _examples("mission", sim.mavsdk_url)
     assert r["progress"][-1] == [6, 6] and steps["finished"]["progress"] == 6
     cur = [c for c, _ in r["progress"]]
-    # PX4 resumes a paused mission at the item before the one it was flying to (ours: where it was)
+    # PX4 resumes a paused mission at the item it was flying to, or at the one before it (both
+    # seen: 2 -> 1, the leg flown again, and 2 -> 3); ours resumes where it was
     i = cur.index(2)
-    assert cur[i + 1] == 1 and cur[i + 1:] == sorted(cur[i + 1:]), cur
+    assert cur[i + 1] in (1, 2, 3) and cur[i + 1:] == sorted(cur[i + 1:]), cur
     modes = r["flight_modes"]
     assert modes[modes.index("MISSION"):][:3] == ["MISSION", "HOLD", "MISSION"], modes
     assert "RETURN_TO_LAUNCH" in modes, modes
@@ -100,3 +101,23 @@ def test_mavproxy_against_px4(tmp_path):
     assert f"online system {sim.sysid}" in out or f"Detected vehicle {sim.sysid}:1" in out, out[-3000:]
     assert "MPC_XY_P" in out and "0.9" in out, out[-3000:]
     assert "ACCEPTED" in out or "accepted" in out, out[-3000:]
+
+
+def test_mavproxy_flight_against_px4(tmp_path):
+    """The flight typed into MAVProxy (tests/test_clients.py::test_mavproxy_flight) with PX4:
+    arm, a takeoff, a waypoint file, MISSION by DO_SET_MODE, RTL to landed and disarmed."""
+    (tmp_path / "square.txt").write_text(
+        "QGC WPL 110\n"
+        "0\t1\t3\t16\t0\t0\t0\t0\t47.3977800\t8.5455940\t3.000000\t1\n"
+        "1\t0\t3\t16\t0\t0\t0\t0\t47.3977800\t8.5456500\t3.000000\t1\n"
+        "2\t0\t3\t16\t0\t0\t0\t0\t47.3978200\t8.5456500\t4.000000\t1\n")
+    with px4_in_our_sim(tmp_path) as sim:
+        out = _mavproxy(sim.gcs_url, [
+            ("param set MIS_TAKEOFF_ALT 3", r"MIS_TAKEOFF_ALT", 30),
+            ("arm throttle", r"ARMED", 20),
+            ("takeoff 491", r"Takeoff detected|TAKEOFF", 30),
+            ("wp load square.txt", r"ACCEPTED|accepted", 20),
+            ("long DO_SET_MODE 1 4 4", r"MISSION>|Mission finished|mission", 60),
+            ("long NAV_RETURN_TO_LAUNCH", r"Disarmed by landing|DISARMED", 120),
+        ], str(tmp_path), wait=15.0)
+    assert "ARMED" in out and ("RTL>" in out or "RTL" in out), out[-3000:]

@@ -314,6 +314,11 @@ def test_fc_answers_only_its_simulator_and_only_a_clock_that_follows():
         sim.sendto(st[1], ("127.0.0.1", h))       # the next real state is answered, stamped 1 ms
         ans = hil.make_mav(1, 1)[0].parse_buffer(sim.recvfrom(300)[0])[0]
         assert ans.get_type() == "HIL_ACTUATOR_CONTROLS" and ans.time_usec == 1000
+        # disarmed, a leap of 0.5 s forward is taken and said (jMAVSim runs free until its first
+        # answer, and in lockstep it waits for the answer to the state it sent)
+        sim.sendto(_state_frames(1, t0=501_000)[0], ("127.0.0.1", h))
+        ans = hil.make_mav(1, 1)[0].parse_buffer(sim.recvfrom(300)[0])[0]
+        assert ans.get_type() == "HIL_ACTUATOR_CONTROLS" and ans.time_usec == 501_000
     finally:
         fc.send_signal(signal.SIGTERM)
         out, _ = fc.communicate(timeout=10)
@@ -324,7 +329,7 @@ def test_fc_answers_only_its_simulator_and_only_a_clock_that_follows():
             gcs_text += gsock.recvfrom(65535)[0]
     except socket.timeout:
         pass
-    assert b"does not follow" in gcs_text, out
+    assert b"does not follow" in gcs_text and b"leapt 0.500 s forward" in gcs_text, out
 
 
 @pytest.mark.process

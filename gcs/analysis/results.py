@@ -8,7 +8,9 @@ from dataclasses import dataclass, field
 from gcs.link.jsonio import json_safe
 
 FLIGHT_KEYS = ("wall_seconds", "flight_wall_seconds", "simulated_seconds", "real_time_factor",
-               "exit_codes", "tlog", "truth", "messages_received")
+               "exit_codes", "tlog", "truth", "messages_received",
+               # a run with a counterpart not ours (gcs.runs.px4, gcs.runs.external)
+               "autopilot", "frame", "params", "set_params", "speed", "refusals_before_arming", "simulator")
 
 
 @dataclass

@@ -81,15 +81,18 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
         summary.notes.append(f"figures failed: {e}")
     C = summary.controllers
     lines = [f"# {summary.title or summary.experiment}", ""]
-    lines += [f"Mission {summary.duration:g} s per controller, RK4 step {summary.step * 1e3:g} ms, "
+    elsewhere = all(r.flight.get("simulator") for r in C.values())     # every run in another simulator
+    lines += [f"Mission {summary.duration:g} s per controller, "
+              + (f"RK4 step {summary.step * 1e3:g} ms, " if not elsewhere else "in another simulator (below), ")
               + (f"on the rotor-level vehicle {summary.vehicle['name']} ({summary.vehicle['rotors']} rotors: "
-                 "motor outputs on the HIL link; see Constants), " if summary.vehicle else "")
+                 "motor outputs on the HIL link; see Constants), " if summary.vehicle and not elsewhere else "")
               + ("the FC on its estimator's estimate from sensors (scored on the truth log), "
                  if any(r.scores.get("estimator") for r in C.values()) else "")
               +
               f"gust seed {summary.seed}. Each run is three processes (`sitl`, `fc`, `gcs`) over "
               "MAVLink 2 / UDP; indices are computed from the telemetry logs (`gcs analyze`), "
               "t counted from the mission start.", ""]
+    lines += external_lines(C)
     g = summary.gusts or {}
     if g.get("note"):
         lines += [f"**Note: {g['note']}.**", ""]
@@ -260,6 +263,26 @@ def ismc_switching_amplitudes(summary) -> dict:
 def _order(C, key, idx="ISE"):
     vals = [(r.indices(key)[idx], c) for c, r in C.items() if r.indices(key)]
     return [c for _, c in sorted(vals)]
+
+
+def external_lines(C) -> list:
+    """What differs in the runs flown with a counterpart that is not ours (gcs.runs.px4, --jmavsim)."""
+    out = []
+    px = C.get("PX4")
+    if px is not None:
+        sp = ", ".join(f"{k} {v:g}" for k, v in (px.flight.get("set_params") or {}).items())
+        out += ["**PX4**: PX4 SITL's own multicopter controller and estimator (EKF2; " + sp + ") in `sitl "
+                "--px4` on the same vehicle, sensors and gusts, flying the reference offboard (position, "
+                "velocity, acceleration); scored on the same truth, its attitude error against its own "
+                "ATTITUDE_TARGET; no FC-side energy, sliding variables or promise (docs/RESULTS.md).", ""]
+    sims = {c: r.flight["simulator"] for c, r in C.items() if r.flight.get("simulator")}
+    if sims:
+        s = next(iter(sims.values()))
+        out += [f"**Flown in {s['name']}** ({', '.join(sims)}; {s['speed']:g}x real time), not in our simulator: "
+                f"its vehicle (the FC's airframe {s['airframe']}), its sensors, none of the configuration's "
+                "gusts, and no truth log: the indices are the FC's telemetry (its estimate, or the "
+                "simulator's ground truth with EST_TRUTH 2).", ""]
+    return out
 
 
 def comparison_notes(summary, tables) -> list:

@@ -27,9 +27,13 @@ from gcs.report import experiment as report
 from gcs.report.figures import FigureData
 from gcs.runs.flight import Phases, fly_one, start_run
 from gcs.runs.inprocess import warm
+from gcs.runs.external import ARM_FOR, check_external, jmavsim_params, start_in_jmavsim
 from gcs.runs.px4 import NAME as PX4, fly_px4, load_log as px4_log
 from gcs.runs.replay import Replays
 from sitl.truthlog import load as load_truth
+
+
+AIRFRAME_NAME = "configs/airframes/jmavsim.params"
 
 
 def mission_rows(path: str, duration: float):
@@ -116,7 +120,7 @@ def certificates(exp, force: bool, log):
 
 def run_experiment(config_path: str, out_dir: str, duration=None, controllers=None, seed=None,
                    log=lambda s: print(s, flush=True), wind_window=None, t0=None, signing_key=None,
-                   force=False, px4=None, px4_speed=4.0) -> dict:
+                   force=False, px4=None, px4_speed=4.0, jmavsim=None, jmavsim_speed=4.0) -> dict:
     phases = Phases(t0)
     exp = load(config_path)
     if signing_key:                 # the runs' GCS links signed with this key (fc/signing.py)
@@ -133,11 +137,7 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
         raise ConfigError(str(e)) from None
     exp = dataclasses.replace(exp.with_controllers(controllers or exp.controllers), seed=seed)
     ctrls = exp.controllers
-    if px4 and (exp.sitl.sensors is None or not exp.sitl.rotor_level):
-        raise ConfigError(f"{exp.path}: --px4 needs a rotor-level vehicle with sensors (PX4 sends motor "
-                          "outputs and flies on its own estimator), e.g. configs/experiments/iris_sensors_circle.yaml")
-    if px4 and not (os.path.isfile(px4) and os.access(px4, os.X_OK)):
-        raise ConfigError(f"--px4 {px4}: not an executable file (the command that starts PX4 SITL, airframe 10016)")
+    check_external(exp, px4, jmavsim)
     make_out_dir(out_dir)
     log(f"gcs: experiment {exp.name}: {', '.join(ctrls)}; {duration:g} s each, seed {seed}; "
         f"output in {out_dir}")
@@ -151,15 +151,20 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
     exp, certs, lines = certificates(exp, force, log)     # before any process starts: nothing flies if refused
     phases.done("gain certificates")
     items = exp.items(duration)
-    first = start_run(exp, ctrls[0], out_dir, seed, log, signing_key)
+    first = None if jmavsim else start_run(exp, ctrls[0], out_dir, seed, log, signing_key)
+    over = jmavsim_params() if jmavsim else None
     runs = {}
     for i, c in enumerate(ctrls):
         try:
+            started = (start_in_jmavsim(c, out_dir, jmavsim, jmavsim_speed, log, signing_key) if jmavsim
+                       else first if i == 0 else None)
             runs[c] = fly_one(exp, c, out_dir, duration, seed, log, items=items, phases=phases,
-                              started=first if i == 0 else None, runs_after=len(ctrls) - 1 - i,
-                              notes=lines, signing_key=signing_key)
+                              started=started, runs_after=len(ctrls) - 1 - i, notes=lines,
+                              signing_key=signing_key, params_over=over, arm_for=ARM_FOR if jmavsim else 0.0)
         except GcsError as e:
             raise ExperimentError(f"{c}: {e}") from None
+        if jmavsim:
+            runs[c].flight["simulator"] = {"name": "jMAVSim", "speed": jmavsim_speed, "airframe": AIRFRAME_NAME}
     if px4:                 # PX4's own controller on the same vehicle, sensors, gusts and reference
         runs[PX4] = fly_px4(exp, out_dir, duration, seed, px4, px4_speed, log, phases)
     replays = Replays(exp, seed, duration, items)

@@ -83,12 +83,31 @@ def _wait_for_hold(client, ctrl: str, alive, timeout: float = 60.0):
     raise ExperimentError(f"{ctrl}: the simulation did not reach {SETTLE_S:g} s on the ground in {timeout:g} s")
 
 
+def _arm(client, ctrl: str, arm_for: float, alive, log):
+    """Arm; with arm_for > 0 ask again every 0.5 s while the autopilot refuses, for that long."""
+    t_end = time.monotonic() + arm_for
+    while True:
+        try:
+            client.arm(True)
+            return
+        except GcsError as e:
+            if time.monotonic() >= t_end:
+                raise
+            if "refused" not in str(e):
+                raise
+            alive()
+            time.sleep(0.5)
+
+
 def fly_one(exp, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
-            items=None, phases=None, started=None, runs_after: int = 0, notes=(), signing_key=None) -> RunResult:
+            items=None, phases=None, started=None, runs_after: int = 0, notes=(), signing_key=None,
+            params_over=None, arm_for: float = 0.0) -> RunResult:
     """One controller's run of exp through three processes (its parameters set and read back,
     the mission uploaded, armed, logged to its end). runs_after: how many runs follow it (for the
     estimate of the experiment's end, said early); notes: the ground station's lines written
-    into the log (the certificates)."""
+    into the log (the certificates); params_over: parameters over the experiment's (another
+    simulator's airframe); arm_for: s to keep asking while arming is refused (a simulator whose
+    GPS takes a while to fix)."""
     if items is None:
         items = exp.items(duration)
     tlog = os.path.join(out_dir, f"{ctrl}.tlog")
@@ -111,7 +130,7 @@ def fly_one(exp, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
         phases.done(f"{ctrl}: processes up")
         client.capabilities()
         params = client.fetch_params()
-        values = exp.params_for(ctrl)
+        values = {**exp.params_for(ctrl), **(params_over or {})}
         for name, v in values.items():
             if name not in params:
                 raise ExperimentError(f"the autopilot has no parameter {name}")
@@ -132,9 +151,9 @@ def fly_one(exp, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
         client.upload_mission(items)
         log(f"gcs: {ctrl}: mission accepted in {time.monotonic() - t_up:.1f} s; MISSION mode, arming")
         client.set_mode(MISSION)
-        if getattr(exp.sitl, "sensors", None) is not None:
+        if getattr(exp.sitl, "sensors", None) is not None and not arm_for:
             _wait_for_hold(client, ctrl, alive)
-        client.arm(True)
+        _arm(client, ctrl, arm_for, alive, log)
         phases.done("mission upload")
         t_fly = time.monotonic()
         last_t, next_report = -1.0, 0.1 * duration
