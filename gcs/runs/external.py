@@ -6,9 +6,9 @@ from __future__ import annotations
 import os
 
 from gcs.errors import ConfigError, ExperimentError
-from gcs.link.client import Client
 from gcs.link.jmavsim import AIRFRAME, JmavsimPair, airframe
 from gcs.link.launcher import LaunchError
+from gcs.runs.flight import start_with_client
 
 ARM_FOR = 90.0          # s of wall time to keep asking to arm: jMAVSim's GPS fixes ~8 s of its time in
 
@@ -38,16 +38,8 @@ def start_in_jmavsim(ctrl: str, out_dir: str, command: str, speed: float, log=pr
                            sim_out=os.path.join(out_dir, f"{ctrl}.jmavsim.log"), log=log)
     except LaunchError as e:
         raise ExperimentError(str(e)) from None
-    client = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=os.path.join(out_dir, f"{ctrl}.tlog"), log=log,
-                    signing_key=signing_key, peer=pair.gcs_peer)
-    log(f"gcs: {ctrl}: in jMAVSim ({speed:g}x real time, TCP {pair.port}), airframe {os.path.relpath(AIRFRAME)}")
-    try:
-        pair.start()
-    except BaseException:
-        client.close()
-        pair.stop()
-        raise
-    return pair, client
+    log(f"gcs: {ctrl}: in jMAVSim ({speed:g}x real time, TCP {pair.port}), airframe {AIRFRAME}")
+    return start_with_client(pair, ctrl, out_dir, log, signing_key)
 
 
 def jmavsim_params() -> dict:

@@ -51,8 +51,14 @@ def start_run(exp, ctrl: str, out_dir: str, seed: int, log=print, signing_key=No
                 link_timeout=20, sitl_args=(("--wind-window", *win) if win else ()) + hold,
                 fc_out=os.path.join(out_dir, f"{ctrl}.fc.log"),
                 sitl_out=os.path.join(out_dir, f"{ctrl}.sitl.log"), log=log, signing_key=key, transport=transport)
+    return start_with_client(pair, ctrl, out_dir, log, key)
+
+
+def start_with_client(pair, ctrl: str, out_dir: str, log=print, signing_key=None):
+    """The client listening on pair's GCS link (logging to DIR/<ctrl>.tlog), then the pair
+    started (a Pair, or another of its kind: gcs.link.jmavsim): (pair, client)."""
     client = Client(f"udpin:127.0.0.1:{pair.gcs_port}", tlog=os.path.join(out_dir, f"{ctrl}.tlog"), log=log,
-                    signing_key=key, peer=pair.gcs_peer)
+                    signing_key=signing_key, peer=pair.gcs_peer)
     try:
         pair.start()
     except BaseException:
