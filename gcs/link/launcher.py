@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -39,19 +40,46 @@ def free_udp_port() -> int:
     one another process on this machine took through this function in the last PORT_HOLD
     seconds (the kernel may offer a closed probe's port again, to this process or another,
     before the process it was meant for has bound it: two pairs started together, or the test
-    suite's parallel workers, would collide). The claims are files in PORT_DIR."""
+    suite's parallel workers, would collide). The claims are files in PORT_DIR. Where the
+    kernel's automatic (ephemeral) range is known, the port is drawn below it, so that no
+    client's automatic port (pymavlink's, MAVSDK's, MAVProxy's udpout) can take it between the
+    probe and the bind; elsewhere it is the kernel's pick."""
     if not _GIVEN:
         _prune_claims()
     while True:
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-        s.close()
-        if port in _GIVEN:
+        port = _probe_port()
+        if port is None or port in _GIVEN:
             continue
         _GIVEN.add(port)
         if _claim(port):
             return port
+
+
+def _ephemeral_floor():
+    try:
+        with open("/proc/sys/net/ipv4/ip_local_port_range") as f:
+            return int(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+FIXED_LOW = 20000               # below this: the services' and MAVLink's well-known ports (14550, ...)
+_FLOOR = _ephemeral_floor()
+
+
+def _probe_port():
+    """A UDP port that binds on loopback now (None: that one did not)."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        if _FLOOR is not None and _FLOOR - FIXED_LOW > 1000:
+            s.bind(("127.0.0.1", random.randrange(FIXED_LOW, _FLOOR)))
+        else:
+            s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+    except OSError:
+        return None
+    finally:
+        s.close()
 
 
 def _prune_claims():
