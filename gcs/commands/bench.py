@@ -38,6 +38,7 @@ from gcs.config.trajectories import Circle, mission_items
 from gcs.link.client import Client
 from gcs.link.launcher import Pair, env
 from gcs.runs.campaign import run_campaign
+from gcs.runs.flight import arm_when_ready
 from gcs.runs.inprocess import simulate
 from sitl.config import load
 from sitl.dynamics import rk4_k
@@ -198,7 +199,7 @@ def lockstep(duration, out_dir, tag="bench", sitl_path=None, params=None):
             c.set_param(k, v)
         c.upload_mission(mission_items(exp.trajectory_obj, duration, 0.1, 10, 1))
         c.set_mode(MISSION)
-        c.arm(True)
+        arm_when_ready(c, 30.0, pair.alive)     # on sensors: once the estimator has its first GPS fix
         tf = time.perf_counter()
         rss = {"fc": 0.0, "sitl": 0.0}
         last = 0.0

@@ -89,7 +89,7 @@ def _wait_for_hold(client, ctrl: str, alive, timeout: float = 60.0):
     raise ExperimentError(f"{ctrl}: the simulation did not reach {SETTLE_S:g} s on the ground in {timeout:g} s")
 
 
-def _arm(client, ctrl: str, arm_for: float, alive, log):
+def arm_when_ready(client, arm_for: float, alive=lambda: None):
     """Arm; with arm_for > 0 ask again every 0.5 s while the autopilot refuses, for that long."""
     t_end = time.monotonic() + arm_for
     while True:
@@ -159,7 +159,7 @@ def fly_one(exp, ctrl: str, out_dir: str, duration: float, seed: int, log=print,
         client.set_mode(MISSION)
         if getattr(exp.sitl, "sensors", None) is not None and not arm_for:
             _wait_for_hold(client, ctrl, alive)
-        _arm(client, ctrl, arm_for, alive, log)
+        arm_when_ready(client, arm_for, alive)
         phases.done("mission upload")
         t_fly = time.monotonic()
         last_t, next_report = -1.0, 0.1 * duration
