@@ -52,7 +52,8 @@ def test_the_estimate_in_the_telemetry_is_the_fcs_not_the_truth(sensed_runs):
     log = load_tlog(str(out / "PD.tlog"))
     d = load_truth(str(out / "PD.truth.npy"))
     d = d[d["t_flight"] >= 0]
-    late = log["pos_t"] > 15
+    # (the telemetry may hold a sample at the mission's very end, after the truth log's last row)
+    late = (log["pos_t"] > 15) & (log["pos_t"] <= d["t_flight"][-1])
     i = np.searchsorted(d["t_flight"], log["pos_t"][late] - 5e-7)
     p = log["pos"][late]
     de = np.hypot(p[:, 0] - d["px"][i], p[:, 1] - d["py"][i])
