@@ -169,6 +169,11 @@ async def takeoff_and_land_flow(drone):
 
     async def alt_off():
         return abs((await telemetry.position()).relative_altitude_m - 4.0)
+
+    async def below_1m():
+        return 0.0 if (await telemetry.position()).relative_altitude_m > 1.0 else 1.0
+    # a loaded machine: PX4 may leave the ground many wall seconds after the takeoff's ack
+    await settled(below_1m, 0, 90)
     await settled(alt_off, 8, 16)
     pos = await telemetry.position()
     step("flying", rel_alt=round(pos.relative_altitude_m, 2))
