@@ -7,6 +7,8 @@
     gcs analyze LOG.tlog [--json] [--duration S]
     gcs params save|load FILE.params / upload GAINS.yaml [--alpha A --eps E] [--force]
     gcs campaign CONFIG.yaml --out DIR [--seeds 1-32] [--controllers ...] [--duration S] [--workers N | --scheduler ADDR | --serial]
+    gcs sensitivity SPACE.yaml --out DIR [--seeds 1-8] [--morris-only] [--workers N | --scheduler ADDR | --serial]
+    gcs calibrate SPACE.yaml --out DIR [--evaluations N] [--factors a,b]   the reading closest to the paper
     gcs launch [--speed X | --fast] [--gcs udpout:HOST:PORT]
     gcs bench
 """
@@ -92,6 +94,29 @@ def main(argv=None) -> int:
                     help="output directory (runs.parquet, runs.jsonl, campaign.json, campaign.md); "
                          "finished runs found there are not flown again")
     ca.set_defaults(command="flights:campaign")
+    for name, what in (("sensitivity", "Morris then Sobol sensitivity of the paper's claims over a space of "
+                                        "open constants (configs/sensitivity/)"),
+                       ("calibrate", "the reading of the open constants closest to the paper's Tables 3-5 "
+                                     "and energies, and which reading makes each claim hold")):
+        sp = sub.add_parser(name, help=what)
+        sp.add_argument("space", help="space YAML (configs/sensitivity/...)")
+        sp.add_argument("--out", required=True, help="output directory (shared by both commands: runs found "
+                        "there in DIR/<experiment>/runs.jsonl are not flown again)")
+        sp.add_argument("--seeds", default=None, help="gust seeds (default: the space's; at least 8 settle a point)")
+        sp.add_argument("--duration", type=float, default=None, help="mission length, s (default: the space's)")
+        sp.add_argument("--workers", type=int, default=None, help="local Dask worker processes (default: cores)")
+        sp.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="a running Dask scheduler (tcp://HOST:8786) instead of a local cluster")
+        sp.add_argument("--serial", action="store_true", help="one run at a time in this process (no Dask)")
+        if name == "sensitivity":
+            sp.add_argument("--morris-only", action="store_true", help="the screening alone, no Sobol indices")
+        else:
+            sp.add_argument("--evaluations", type=int, default=None,
+                            help="readings the optimiser may try (default: the space's calibrate.evaluations)")
+            sp.add_argument("--factors", default=None,
+                            help="comma list of the factors to calibrate (default: those DIR/sensitivity.json "
+                                 "ranks first for the distance, else every continuous one)")
+        sp.set_defaults(command=f"sensitivity:{name}")
     n = sub.add_parser("analyze", help="error indices and energy from a .tlog")
     n.add_argument("log")
     n.add_argument("--duration", type=float, default=None, help="analyse [0, S] of mission time")

@@ -124,7 +124,8 @@ def jobs_of(exp, s) -> list:
 def fly(shared: dict, job: dict) -> dict:
     """One run, scored as it flies; returns its row (plain values)."""
     ov = dict(job["overrides"])
-    cfg, params = shared["sitl_cfg"], shared["params"]
+    # a sensitivity point carries its own simulator config and parameters (gcs.runs.sensitivity)
+    cfg, params = job.get("sitl_cfg", shared["sitl_cfg"]), job.get("params", shared["params"])
     if "vehicle" in ov:
         cfg, params = with_vehicle(cfg, params, ov.pop("vehicle"))
     if "sensors" in ov:
@@ -207,8 +208,9 @@ class Store:
 class Progress:
     """A progress bar on stderr: runs done, rate and ETA (one line per tenth when not a terminal)."""
 
-    def __init__(self, total: int, log=None, stream=sys.stderr):
+    def __init__(self, total: int, log=None, stream=sys.stderr, name="gcs campaign"):
         self.total, self.done, self.t0 = total, 0, time.monotonic()
+        self.name = name
         self.stream = stream
         self.tty = hasattr(stream, "isatty") and stream.isatty()
         self.next = 0
@@ -220,9 +222,9 @@ class Progress:
         eta = (self.total - self.done) / rate if rate > 0 else math.inf
         n = 30
         fill = int(n * self.done / self.total) if self.total else n
-        return (f"gcs campaign: [{'#' * fill}{'.' * (n - fill)}] {self.done}/{self.total} runs, "
+        return (f"{self.name}: [{'#' * fill}{'.' * (n - fill)}] {self.done}/{self.total} runs, "
                 f"{rate:.2f} runs/s, ETA {eta:.0f} s" if math.isfinite(eta) else
-                f"gcs campaign: [{'#' * fill}{'.' * (n - fill)}] {self.done}/{self.total} runs")
+                f"{self.name}: [{'#' * fill}{'.' * (n - fill)}] {self.done}/{self.total} runs")
 
     def step(self):
         self.done += 1
@@ -263,7 +265,7 @@ def execute(todo, shared, store: Store, progress: Progress, workers=None, schedu
         where = f"a local Dask cluster of {workers} worker processes"
     try:
         n = len(client.scheduler_info(n_workers=-1)["workers"])
-        log(f"gcs campaign: running on {where} ({n} workers)")
+        log(f"{progress.name}: running on {where} ({n} workers)")
         sh = client.scatter(shared, broadcast=True)
         futs = [client.submit(fly, sh, job, key=f"run-{job['id']}", pure=False) for job in todo]
         for f in as_completed(futs):

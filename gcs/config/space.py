@@ -1,0 +1,299 @@
+"""A sensitivity space: configs/sensitivity/*.yaml, the open constants of the paper's scenario,
+each with a plausible range and where that range comes from, and the experiments flown over it.
+
+    name: paper
+    experiments: [../experiments/paper_circle.yaml, ../experiments/paper_rose.yaml]
+    seeds: 1-8                  # paired: the same gust realisations at every point
+    duration: 500               # default: the experiments'
+    morris: {trajectories: 4, levels: 4, seed: 1}
+    sobol: {n: 8, factors: 3, seed: 1}      # Sobol over the `factors` that Morris ranks first
+    calibrate: {evaluations: 24}
+    factors:
+      drag:                     # one open constant
+        target: wind.drag_coeff # what it sets (TARGETS below)
+        range: [0.25, 4.0]
+        default: 1.0            # our reading (the value the experiments fly)
+        log: true               # sampled uniformly in its logarithm
+        source: "..."           # where the range comes from
+      ismc_form: {target: params.ISMC_FORM, levels: [0, 1], default: 0, controllers: [ISMC], source: ...}
+      rho: {target: params.scale, params: [Z_RHO, PHI_RHO], range: [0.5, 2], default: 1, ...}
+
+A factor is sampled as u in [0, 1] (SALib's unit cube) and read as a value by `value(f, u)`;
+`configure(exp, reading)` gives the simulator config and FC parameters of a run at that reading
+(pure: nothing is written into the experiment). `controllers` says which laws a factor acts on
+(default all): a run of another law does not depend on it, so its runs are shared
+(`effective`), and an experiment that flies none of them leaves the factor out.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass
+
+from fc.param_table import BY_NAME, PARAMS, ParamError, ParamStore
+from gcs.config.experiment import load as load_experiment, load_yaml
+from gcs.config.campaign import parse_seeds
+from gcs.config.trajectories import check_duration
+from gcs.errors import ConfigError
+
+# what a factor can set: its target and what the value means
+TARGETS = {
+    "wind.drag_coeff": "c of the gust force Delta = c (gust - r v), N per m/s, on every axis",
+    "wind.drag_z": "c on the vertical axis alone, N per m/s",
+    "wind.relative": "r, the air-relative velocity term of the gust force (0 gust only, 1 full drag)",
+    "wind.airspeed": "V of the Dryden shaping filters, m/s",
+    "wind.sigma_scale": "the Dryden intensities sigma_u, sigma_v, sigma_w, times this",
+    "wind.window_start": "the gust window's start, s of flight (its length kept)",
+    "wind.window_length": "the gust window's length, s",
+    "initial.offset_scale": "the initial position's offset from the reference's start, times this",
+    "params.scale": "the listed FC parameters, each times this",
+    "vehicle.motor_tau_scale": "every motor's time constants (up and down), times this",
+    "sensors.noise_scale": "every sensor's white noise (gyro, accelerometer, magnetometer, barometer, GPS), times this",
+}
+NOISE_FIELDS = ("gyro_noise_density", "accel_noise_density", "mag_noise_density", "baro_noise",
+                "gps_xy_sigma", "gps_z_sigma", "gps_vxy_sigma", "gps_vz_sigma")
+KEYS = {"target", "range", "default", "log", "levels", "params", "controllers", "source"}
+
+
+@dataclass(frozen=True)
+class Factor:
+    name: str
+    target: str
+    lo: float
+    hi: float
+    default: float
+    log: bool = False
+    levels: tuple = ()          # a discrete factor's values (u in [0, 1] picks one)
+    params: tuple = ()          # params.scale: the parameters it multiplies; params.NAME: (NAME,)
+    controllers: tuple = ()     # the laws it acts on (empty: all)
+    source: str = ""
+
+    def acts_on(self, controller: str) -> bool:
+        return not self.controllers or controller in self.controllers
+
+    def describe(self) -> str:
+        rng = (" or ".join(f"{v:g}" for v in self.levels) if self.levels else
+               f"{self.lo:g} .. {self.hi:g}" + (" (log)" if self.log else ""))
+        return rng
+
+
+@dataclass(frozen=True)
+class Space:
+    name: str
+    path: str
+    experiments: tuple          # gcs.config.experiment.Experiment, each
+    seeds: tuple
+    duration: float
+    factors: tuple              # Factor, each
+    morris: dict
+    sobol: dict
+    calibrate: dict
+
+    def factors_for(self, exp) -> tuple:
+        """The factors acting on at least one of exp's controllers (the others change nothing)."""
+        return tuple(f for f in self.factors if any(f.acts_on(c) for c in exp.controllers))
+
+
+def value(f: Factor, u: float) -> float:
+    """The factor's value at u in [0, 1]: linear or logarithmic in its range, or a level."""
+    u = min(max(float(u), 0.0), 1.0)
+    if f.levels:
+        return float(f.levels[min(int(u * len(f.levels)), len(f.levels) - 1)])
+    if f.log:
+        return f.lo * (f.hi / f.lo) ** u
+    return f.lo + (f.hi - f.lo) * u
+
+
+def unit(f: Factor, v: float) -> float:
+    """value's inverse (a level: the middle of its share of [0, 1])."""
+    if f.levels:
+        i = list(f.levels).index(v)
+        return (i + 0.5) / len(f.levels)
+    if f.log:
+        return math.log(v / f.lo) / math.log(f.hi / f.lo)
+    return (v - f.lo) / (f.hi - f.lo)
+
+
+def defaults(factors) -> dict:
+    return {f.name: f.default for f in factors}
+
+
+def effective(factors, reading: dict, controller: str) -> dict:
+    """The reading as a run of `controller` sees it: factors that do not act on it at default."""
+    return {f.name: (reading.get(f.name, f.default) if f.acts_on(controller) else f.default) for f in factors}
+
+
+def configure(exp, factors, reading: dict):
+    """(simulator config, FC parameters) of a run of exp at `reading` (factor name -> value)."""
+    cfg, params = exp.sitl, dict(exp.params)
+    wind, veh, sens = cfg.wind, cfg.vehicle, cfg.sensors
+    state = list(cfg.initial_state)
+    w = {}
+    for f in factors:
+        v = float(reading.get(f.name, f.default))
+        t = f.target
+        if t == "wind.drag_coeff":
+            w["drag_all"] = v
+        elif t == "wind.drag_z":
+            w["drag_z"] = v
+        elif t == "wind.relative":
+            w["relative"] = v
+        elif t == "wind.airspeed":
+            w["airspeed"] = v
+        elif t == "wind.sigma_scale":
+            w.update(sigma_u=wind.sigma_u * v, sigma_v=wind.sigma_v * v, sigma_w=wind.sigma_w * v)
+        elif t == "wind.window_start":
+            a, b = w.get("window", wind.window)
+            w["window"] = (v, v + (b - a))
+        elif t == "wind.window_length":
+            a, _ = w.get("window", wind.window)
+            w["window"] = (a, a + v)
+        elif t == "initial.offset_scale":
+            r0 = start_of(exp)
+            for i in range(3):
+                state[i] = r0[i] + v * (cfg.initial_state[i] - r0[i])
+            state[2] = max(state[2], 0.0)
+        elif t == "params.scale":
+            for p in f.params:
+                params[p] = float(exp.params.get(p, PARAMS[BY_NAME[p]].default)) * v
+        elif t.startswith("params."):
+            params[t[len("params."):]] = v
+        elif t == "vehicle.motor_tau_scale":
+            veh = dataclasses.replace(veh, tau_up=cfg.vehicle.tau_up * v, tau_down=cfg.vehicle.tau_down * v)
+        elif t == "sensors.noise_scale":
+            sens = dataclasses.replace(sens, **{k: getattr(cfg.sensors, k) * v for k in NOISE_FIELDS})
+    if "drag_all" in w or "drag_z" in w:
+        c = wind.drag_coeff
+        a = w.pop("drag_all", None)
+        c = (a, a, a) if a is not None else tuple(c)
+        z = w.pop("drag_z", None)
+        w["drag_coeff"] = (c[0], c[1], z if z is not None else c[2])
+    if w:
+        wind = dataclasses.replace(wind, **w)
+    return dataclasses.replace(cfg, wind=wind, vehicle=veh, sensors=sens, initial_state=state), params
+
+
+def start_of(exp) -> tuple:
+    """The reference's position at t = 0 (where the initial offset is measured from)."""
+    from fc.mission_encoding import trajectory_from_items
+    from fc.trajectory import traj_eval
+    traj, _, _ = trajectory_from_items(exp.items(min(exp.duration, 1.0)))
+    r = traj_eval(traj.X, traj.C, traj.off, traj.Y, 0.0)
+    return float(r[0]), float(r[1]), float(r[2])
+
+
+# ------------------------------------------------------------------ reading the file
+
+def _num(d, key, where):
+    try:
+        return float(d[key])
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where}.{key}: a number, got {d[key]!r}") from None
+
+
+def _factor(name, d, where) -> Factor:
+    if not isinstance(d, dict):
+        raise ConfigError(f"{where}: a mapping (target, range or levels, default, source)")
+    bad = set(d) - KEYS
+    if bad:
+        raise ConfigError(f"{where}: unknown key(s) {sorted(bad)} (known: {', '.join(sorted(KEYS))})")
+    t = d.get("target")
+    if not isinstance(t, str) or (t not in TARGETS and not t.startswith("params.")):
+        raise ConfigError(f"{where}.target: one of {', '.join(TARGETS)} or params.NAME, got {t!r}")
+    params = ()
+    if t == "params.scale":
+        ps = d.get("params")
+        if not isinstance(ps, list) or not ps:
+            raise ConfigError(f"{where}.params: the FC parameters it scales, a list")
+        params = tuple(ps)
+    elif t.startswith("params."):
+        params = (t[len("params."):],)
+    for p in params:
+        if p not in BY_NAME:
+            raise ConfigError(f"{where}: {p} is not an FC parameter")
+    if not str(d.get("source", "")).strip():
+        raise ConfigError(f"{where}.source: say where the range comes from")
+    if "default" not in d:
+        raise ConfigError(f"{where}.default: our reading (the value the experiments fly)")
+    default = _num(d, "default", where)
+    if "levels" in d:
+        lv = d["levels"]
+        if not isinstance(lv, list) or len(lv) < 2:
+            raise ConfigError(f"{where}.levels: a list of at least two values")
+        levels = tuple(float(x) for x in lv)
+        lo, hi = min(levels), max(levels)
+        if default not in levels:
+            raise ConfigError(f"{where}.default {default:g} is not one of its levels")
+    else:
+        r = d.get("range")
+        if not isinstance(r, list) or len(r) != 2:
+            raise ConfigError(f"{where}.range: [low, high]")
+        lo, hi = _num({"range[0]": r[0]}, "range[0]", where), _num({"range[1]": r[1]}, "range[1]", where)
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ConfigError(f"{where}.range: low < high, both finite, got {r}")
+        if not lo <= default <= hi:
+            raise ConfigError(f"{where}.default {default:g} is outside its range {lo:g} .. {hi:g}")
+        if d.get("log") and lo <= 0:
+            raise ConfigError(f"{where}: a log range needs low > 0")
+        levels = ()
+    f = Factor(name, t, lo, hi, default, bool(d.get("log", False)), levels, params,
+               tuple(d.get("controllers") or ()), str(d["source"]).strip())
+    if t.startswith("params.") and t != "params.scale":     # every value must be one the FC takes
+        for v in (levels or (lo, hi)):
+            try:
+                ParamStore().set(params[0], v)
+            except (ParamError, TypeError, ValueError) as e:
+                raise ConfigError(f"{where}: {e}") from None
+    return f
+
+
+def _section(d, key, want: dict, where):
+    s = d.get(key) or {}
+    if not isinstance(s, dict) or set(s) - set(want):
+        raise ConfigError(f"{where}.{key}: a mapping of {', '.join(want)}")
+    out = dict(want)
+    for k, v in s.items():
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ConfigError(f"{where}.{key}.{k}: a whole number >= 1, got {v!r}")
+        out[k] = v
+    return out
+
+
+def load(path: str, seeds=None, duration=None) -> Space:
+    path = os.path.abspath(path)
+    d = load_yaml(path)
+    where = os.path.basename(path)
+    bad = set(d) - {"name", "experiments", "seeds", "duration", "morris", "sobol", "calibrate", "factors"}
+    if bad:
+        raise ConfigError(f"{where}: unknown key(s) {sorted(bad)}")
+    ex = d.get("experiments")
+    if not isinstance(ex, list) or not ex:
+        raise ConfigError(f"{where}.experiments: a list of experiment configs")
+    exps = tuple(load_experiment(os.path.join(os.path.dirname(path), e)) for e in ex)
+    try:
+        sd = parse_seeds(str(seeds if seeds is not None else d.get("seeds", "1-8")))
+    except ValueError as e:
+        raise ConfigError(f"{where}.seeds: {e}") from None
+    try:
+        dur = check_duration(duration if duration is not None else d.get("duration", exps[0].duration))
+    except ValueError as e:
+        raise ConfigError(f"{where}.duration: {e}") from None
+    fs = d.get("factors")
+    if not isinstance(fs, dict) or not fs:
+        raise ConfigError(f"{where}.factors: a mapping of factor names to their declarations")
+    factors = tuple(_factor(str(n), v, f"{where}.factors.{n}") for n, v in fs.items())
+    for f in factors:
+        for e in exps:
+            if not any(f.acts_on(c) for c in e.controllers):
+                continue
+            if f.target.startswith("vehicle.") and not e.sitl.rotor_level:
+                raise ConfigError(f"{where}.factors.{f.name}: {e.name}'s vehicle has no motors")
+            if f.target.startswith("sensors.") and e.sitl.sensors is None:
+                raise ConfigError(f"{where}.factors.{f.name}: {e.name} flies on the true state, no sensors")
+            if f.target.startswith("wind.window") and not e.sitl.wind.window:
+                raise ConfigError(f"{where}.factors.{f.name}: {e.name}'s gusts have no window")
+    return Space(str(d.get("name") or os.path.splitext(where)[0]), path, exps, tuple(sd), dur, factors,
+                 _section(d, "morris", {"trajectories": 4, "levels": 4, "seed": 1}, where),
+                 _section(d, "sobol", {"n": 8, "factors": 3, "seed": 1}, where),
+                 _section(d, "calibrate", {"evaluations": 24}, where))
