@@ -68,8 +68,9 @@ LAYERS = {"errors": 0, "link": 0, "config": 1, "design": 2, "analysis": 3, "repo
           "commands": 6, "cli": 6, "__main__": 6, "__init__": 0}
 # what a function may import where it runs, rather than at the top: heavy and optional packages
 # whose cost is the point (matplotlib only to draw, Dask and pandas only in a campaign, pymavlink's
-# reader only as the tests' reference, fc.node only to load its kernels)
-LOCAL_OK = ("matplotlib", "dask", "distributed", "pandas", "pyarrow", "pymavlink", "fc.node")
+# reader only as the tests' reference, fc.node only to load its kernels, SALib only in a
+# sensitivity analysis)
+LOCAL_OK = ("matplotlib", "dask", "distributed", "pandas", "pyarrow", "pymavlink", "fc.node", "SALib")
 
 
 def _modules():

@@ -48,7 +48,8 @@ def test_a_wheel_installs_everything_and_flies(tmp_path):
     configs = where["configs"]
     for f in ("sitl.yaml", "sitl_iris_sensors.yaml", "experiments/paper_circle.yaml",
               "experiments/iris_sensors_circle.yaml", "campaigns/paper_rose.yaml", "gains/table2.yaml",
-              "trajectories/rose.yaml", "vehicles/iris.yaml", "airframes/jmavsim.params"):
+              "trajectories/rose.yaml", "vehicles/iris.yaml", "airframes/jmavsim.params",
+              "sensitivity/paper.yaml"):
         assert os.path.exists(os.path.join(configs, f)), f
     bin_ = env_dir / "bin"
     p = run(str(bin_ / "gcs"), "synth", "--verify", "11.0762", "7.9104", "--alpha", "0.89", "--eps", "0.05")

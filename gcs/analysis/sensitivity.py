@@ -39,11 +39,13 @@ def _ln(v) -> float:
     return math.log(CAP) if not math.isfinite(v) or v > CAP else math.log(max(v, 1e-300))
 
 
-def claims_of(exp) -> list:
-    return for_experiment(exp.name, exp.controllers)
+def claims_of(exp, claims_as=None) -> list:
+    """The paper's claims an experiment tests: its own, or those of the paper's experiment it
+    stands for (`claims_as`: a realistic vehicle flying Section 4.1's mission)."""
+    return for_experiment(claims_as or exp.name, exp.controllers)
 
 
-def point_outputs(exp, rows: dict, seeds) -> dict:
+def point_outputs(exp, rows: dict, seeds, claims=None) -> dict:
     """rows[(controller, seed)] -> the run's row. Returns {"claims": {id: {...}}, "indices": {...}}."""
     out = {"claims": {}, "indices": {}, "capped": 0}
     for c in exp.controllers:
@@ -51,7 +53,7 @@ def point_outputs(exp, rows: dict, seeds) -> dict:
             vals = [rows[(c, s)][m] for s in seeds]
             out["capped"] += sum(1 for v in vals if not math.isfinite(v) or v > CAP)
             out["indices"][f"{c}:{m}"] = float(np.mean([_ln(v) for v in vals]))
-    for cl in claims_of(exp):
+    for cl in claims_of(exp) if claims is None else claims:
         others = [o for o in cl["among"] if o != cl["best"]]
         d = [min(_ln(rows[(o, s)][cl["metric"]]) for o in others) - _ln(rows[(cl["best"], s)][cl["metric"]])
              for s in seeds]
@@ -63,8 +65,8 @@ def point_outputs(exp, rows: dict, seeds) -> dict:
     return out
 
 
-def output_names(exp) -> list:
-    return [f"claim:{cl['id']}" for cl in claims_of(exp)] + [f"{c}:{m}" for c in exp.controllers
+def output_names(exp, claims=None) -> list:
+    return [f"claim:{cl['id']}" for cl in (claims_of(exp) if claims is None else claims)] + [f"{c}:{m}" for c in exp.controllers
                                                              for m in TABLE_METRICS]
 
 

@@ -31,7 +31,9 @@ import math
 import os
 from dataclasses import dataclass
 
+from fc.mission_encoding import trajectory_from_items
 from fc.param_table import BY_NAME, PARAMS, ParamError, ParamStore
+from fc.trajectory import traj_eval
 from gcs.config.experiment import load as load_experiment, load_yaml
 from gcs.config.campaign import parse_seeds
 from gcs.config.trajectories import check_duration
@@ -86,6 +88,7 @@ class Space:
     seeds: tuple
     duration: float
     factors: tuple              # Factor, each
+    claims_as: dict             # experiment name -> the paper experiment whose claims it tests
     morris: dict
     sobol: dict
     calibrate: dict
@@ -176,8 +179,6 @@ def configure(exp, factors, reading: dict):
 
 def start_of(exp) -> tuple:
     """The reference's position at t = 0 (where the initial offset is measured from)."""
-    from fc.mission_encoding import trajectory_from_items
-    from fc.trajectory import traj_eval
     traj, _, _ = trajectory_from_items(exp.items(min(exp.duration, 1.0)))
     r = traj_eval(traj.X, traj.C, traj.off, traj.Y, 0.0)
     return float(r[0]), float(r[1]), float(r[2])
@@ -270,7 +271,15 @@ def load(path: str, seeds=None, duration=None) -> Space:
     ex = d.get("experiments")
     if not isinstance(ex, list) or not ex:
         raise ConfigError(f"{where}.experiments: a list of experiment configs")
-    exps = tuple(load_experiment(os.path.join(os.path.dirname(path), e)) for e in ex)
+    exps, claims_as = [], {}
+    for i, e in enumerate(ex):      # a path, or {config: path, claims: paper_circle}
+        c = e.get("config") if isinstance(e, dict) else e
+        if not isinstance(c, str) or (isinstance(e, dict) and set(e) - {"config", "claims"}):
+            raise ConfigError(f"{where}.experiments[{i + 1}]: a config's path, or {{config: PATH, claims: NAME}}")
+        exps.append(load_experiment(os.path.join(os.path.dirname(path), c)))
+        if isinstance(e, dict) and e.get("claims"):     # checked by gcs.runs.sensitivity.Flights
+            claims_as[exps[-1].name] = str(e["claims"])
+    exps = tuple(exps)
     try:
         sd = parse_seeds(str(seeds if seeds is not None else d.get("seeds", "1-8")))
     except ValueError as e:
@@ -293,7 +302,7 @@ def load(path: str, seeds=None, duration=None) -> Space:
                 raise ConfigError(f"{where}.factors.{f.name}: {e.name} flies on the true state, no sensors")
             if f.target.startswith("wind.window") and not e.sitl.wind.window:
                 raise ConfigError(f"{where}.factors.{f.name}: {e.name}'s gusts have no window")
-    return Space(str(d.get("name") or os.path.splitext(where)[0]), path, exps, tuple(sd), dur, factors,
+    return Space(str(d.get("name") or os.path.splitext(where)[0]), path, exps, tuple(sd), dur, factors, claims_as,
                  _section(d, "morris", {"trajectories": 4, "levels": 4, "seed": 1}, where),
                  _section(d, "sobol", {"n": 8, "factors": 3, "seed": 1}, where),
                  _section(d, "calibrate", {"evaluations": 24}, where))

@@ -23,11 +23,13 @@ import os
 import time
 
 import numpy as np
+from scipy.optimize import minimize
 
 from gcs.analysis import sensitivity as sa
 from gcs.config.space import defaults, unit, value
 from gcs.errors import ConfigError
 from gcs.link.jsonio import write_json
+from gcs.report.sensitivity import calibration_report
 from gcs.runs.sensitivity import Flights, _best
 
 
@@ -58,7 +60,6 @@ def _choose(space, out_dir, names):
 
 def run_calibrate(space, out_dir: str, workers=None, scheduler=None, serial=False, log=print, evaluations=None,
                   factors=None) -> dict:
-    from scipy.optimize import minimize
     t0 = time.monotonic()
     os.makedirs(out_dir, exist_ok=True)
     budget = int(evaluations or space.calibrate["evaluations"])
@@ -135,7 +136,6 @@ def _simplex(x0):
 
 
 def _write(space, out_dir, chosen, why, targets, tried, best, wall, log) -> dict:
-    from gcs.report.sensitivity import calibration_report
     claims = {}
     sens = os.path.join(out_dir, "sensitivity.json")
     s = json.load(open(sens)) if os.path.exists(sens) else {"experiments": {}}
@@ -147,7 +147,7 @@ def _write(space, out_dir, chosen, why, targets, tried, best, wall, log) -> dict
             pts += list(zip(se["morris"]["readings"], se["morris"]["points"]))
             if "sobol" in se:
                 pts += list(zip(se["sobol"]["readings"], se["sobol"]["points"]))
-        for cl in sa.claims_of(e):
+        for cl in sa.claims_of(e, space.claims_as.get(e.name)):
             cid = cl["id"]
             at = best["outputs"][e.name]["claims"][cid]
             claims[f"{e.name}:{cid}"] = {"experiment": e.name, "claim": cid, "text": cl["text"],

@@ -26,7 +26,9 @@ import numpy as np
 
 from fc.laws import IDS
 from gcs.analysis import sensitivity as sa
+from gcs.errors import ConfigError
 from gcs.config.space import configure, defaults, effective, unit, value
+from gcs.report.sensitivity import write_report
 from gcs.runs.campaign import Progress, Store, execute, fly
 
 
@@ -44,6 +46,11 @@ class Flights:
                  label="gcs sensitivity"):
         self.space, self.exp, self.log, self.label = space, exp, log, label
         self.factors = space.factors_for(exp)
+        self.claims = sa.claims_of(exp, space.claims_as.get(exp.name))
+        if exp.name in space.claims_as and not self.claims:
+            raise ConfigError(f"{space.name}: {exp.name} tests the claims of {space.claims_as[exp.name]!r}: the "
+                              f"paper has none for {', '.join(exp.controllers)} there (paper_circle: PD, DSMC, "
+                              "ISMC; paper_rose: ISMC, ASMC, HINF)")
         self.seeds, self.duration = space.seeds, space.duration
         self.items = exp.items(self.duration)
         self.dir = os.path.join(out_dir, exp.name)
@@ -105,7 +112,7 @@ class Flights:
         outs = []
         for mine in ids:
             rows = {k: self.store.rows[rid] for k, rid in mine.items()}
-            po = sa.point_outputs(self.exp, rows, self.seeds)
+            po = sa.point_outputs(self.exp, rows, self.seeds, self.claims)
             po["distance"] = sa.distance({self.exp.name: po}, sa.paper_targets([self.exp]))
             outs.append(po)
         return outs
@@ -120,11 +127,11 @@ def _vectors(outs, names) -> np.ndarray:
 
 def analyse_experiment(fl: Flights, out_dir: str, methods=("morris", "sobol")) -> dict:
     space, exp, factors = fl.space, fl.exp, fl.factors
-    names = sa.output_names(exp) + ["distance"]
+    names = sa.output_names(exp, fl.claims) + ["distance"]
     res = {"experiment": exp.name, "controllers": list(exp.controllers), "seeds": list(fl.seeds),
            "duration": fl.duration, "factors": [f.name for f in factors],
            "claims": {cl["id"]: {k: cl[k] for k in ("text", "metric", "best", "among", "source")}
-                      for cl in sa.claims_of(exp)}}
+                      for cl in fl.claims}, "claims_as": space.claims_as.get(exp.name, exp.name)}
     d = defaults(factors)
     res["default"] = {"reading": d, **fl.outputs([d], "our reading")[0]}
     from SALib.sample import morris as ms, sobol as ss         # (heavy, and only here)
@@ -171,7 +178,6 @@ def start_unit(fl: Flights, reading: dict) -> list:
 
 def run_sensitivity(space, out_dir: str, workers=None, scheduler=None, serial=False, log=print,
                     methods=("morris", "sobol")) -> dict:
-    from gcs.report.sensitivity import write_report
     t0 = time.monotonic()
     os.makedirs(out_dir, exist_ok=True)
     log(f"gcs sensitivity: {space.name}: {len(space.factors)} factors, {len(space.experiments)} experiments, "
