@@ -66,7 +66,7 @@ factors:
     target: params.scale
     params: [Z_R, PHI_R, THE_R, PSI_R]
     controllers: [ISMC]
-    range: [0.5, 2.0]
+    range: [0.02, 2.0]
     log: true
     default: 1.0
     source: "as configs/sensitivity/paper.yaml"

@@ -65,10 +65,10 @@ factors:
     target: params.scale
     params: [Z_R, PHI_R, THE_R, PSI_R]
     controllers: [ISMC]
-    range: [0.5, 2.0]
+    range: [0.02, 2.0]
     log: true
     default: 1.0
-    source: "Table 2's R (1, 2) with G = [0.1, 0.1], the same unit question as rho"
+    source: "Table 2's R (1, 2) with G = [0.1, 0.1]: the literal (56) switches with rho = (G G^T)^-1 R = 50 R; read as rho = R it is 1/50 of ours (READING); up to twice ours for the unit question of rho"
   ismc_form:
     target: params.ISMC_FORM
     levels: [0, 1]
