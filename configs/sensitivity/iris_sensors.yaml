@@ -11,7 +11,7 @@ seeds: 1-8
 duration: 500
 morris: {trajectories: 3, levels: 4, seed: 1}
 sobol: {n: 8, factors: 3, seed: 1}
-calibrate: {evaluations: 16}
+calibrate: {evaluations: 16, factors: 2}
 factors:
   motor_tau:
     target: vehicle.motor_tau_scale

@@ -7,7 +7,7 @@ each with a plausible range and where that range comes from, and the experiments
     duration: 500               # default: the experiments'
     morris: {trajectories: 4, levels: 4, seed: 1}
     sobol: {n: 8, factors: 3, seed: 1}      # Sobol over the `factors` that Morris ranks first
-    calibrate: {evaluations: 24}
+    calibrate: {evaluations: 24, factors: 2}  # readings tried; factors calibrated per experiment
     factors:
       drag:                     # one open constant
         target: wind.drag_coeff # what it sets (TARGETS below)
@@ -305,4 +305,4 @@ def load(path: str, seeds=None, duration=None) -> Space:
     return Space(str(d.get("name") or os.path.splitext(where)[0]), path, exps, tuple(sd), dur, factors, claims_as,
                  _section(d, "morris", {"trajectories": 4, "levels": 4, "seed": 1}, where),
                  _section(d, "sobol", {"n": 8, "factors": 3, "seed": 1}, where),
-                 _section(d, "calibrate", {"evaluations": 24}, where))
+                 _section(d, "calibrate", {"evaluations": 24, "factors": 2}, where))

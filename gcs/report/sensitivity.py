@@ -89,10 +89,17 @@ def figure(res, path) -> str:
             v = np.array([m[f]["mu_star"] if f in m else np.nan for f in names])
             top = np.nanmax(v) if np.any(np.isfinite(v)) and np.nanmax(v) > 0 else 1.0
             rows.append(v / top)
-            labels.append(f"{e['experiment']}: {cid}")
-    fig, ax = plt.subplots(figsize=(1.0 + 0.55 * len(names), 1.2 + 0.32 * len(rows)))
+            cl = e["claims"][cid]
+            others = [c for c in cl["among"] if c != cl["best"]]
+            labels.append(f"{e['experiment']}: {cl['best']} < {', '.join(others)}, {cl['metric']}")
+    fig, ax = plt.subplots(figsize=(max(8.0, 3.5 + 0.6 * len(names)), 1.6 + 0.34 * len(rows)))
     a = np.ma.masked_invalid(np.array(rows))
     im = ax.imshow(a, cmap="viridis", vmin=0, vmax=1, aspect="auto")
+    for i, r in enumerate(rows):
+        for j, v in enumerate(r):
+            if np.isfinite(v):
+                ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6,
+                        color="black" if v > 0.6 else "white")
     ax.set_xticks(range(len(names)), names, rotation=45, ha="right")
     ax.set_yticks(range(len(labels)), labels, fontsize=8)
     ax.set_title("Which open constant moves which claim (Morris mu*, each row over its largest;\n"

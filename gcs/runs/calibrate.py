@@ -6,7 +6,7 @@ paper's Tables 3-5 and its energies that the space's experiments fly, of ln(ours
 ours the mean over the space's seeds of ln(index): one reading for both experiments (the paper
 flew one set-up). The optimiser is scipy's bounded Nelder-Mead on the unit cube of the factors
 calibrated (`--factors`, default: the continuous factors that DIR/sensitivity.json's Morris ranks
-first for the distance, two per experiment, else every continuous one), the others at default,
+first for the distance, `calibrate.factors` per experiment, else every continuous one), the others at default,
 started from the better of ours and the closest reading the sensitivity analysis sampled, within
 `--evaluations` readings; each discrete factor is then tried at its other levels. Runs are shared
 with `gcs sensitivity` (the same DIR/<experiment>/runs.jsonl), so a resumed calibration flies only
@@ -53,7 +53,7 @@ def _choose(space, out_dir, names):
         for n in sorted(m, key=lambda k: -m[k]["mu_star"]):
             if n not in pick and any(f.name == n for f in cont):
                 pick.append(n)
-                if sum(1 for x in pick if x in m) >= 2:
+                if sum(1 for x in pick if x in m) >= space.calibrate["factors"]:
                     break
     return [f for f in cont if f.name in pick], "ranked first by Morris for the distance (sensitivity.json)"
 
@@ -92,9 +92,13 @@ def run_calibrate(space, out_dir: str, workers=None, scheduler=None, serial=Fals
             with open(sens) as f:
                 s = json.load(f)
             cand = dict(base)
-            for e in s["experiments"].values():
+            held = {f.name for f in chosen} | {f.name for f in space.factors if f.levels}
+            # the calibrated factors and the discrete ones at the closest sampled reading of each
+            # experiment, the one that the sampling improved most deciding a factor both have
+            for e in sorted(s["experiments"].values(),
+                            key=lambda e: e["default"]["distance"] - e["closest_sampled"]["distance"]):
                 for k, v in e["closest_sampled"]["reading"].items():
-                    if any(c.name == k for c in chosen):
+                    if k in held:
                         cand[k] = v
             if cand != base and len(tried) < budget and evaluate(cand, "the closest sampled") < d0:
                 start = cand

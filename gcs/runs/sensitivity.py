@@ -161,7 +161,7 @@ def analyse_experiment(fl: Flights, out_dir: str, methods=("morris", "sobol")) -
     bd = min(pts, key=lambda p: p[1]["distance"])
     res["closest_sampled"] = {"reading": bd[0], "distance": bd[1]["distance"],
                               "claims": {c: bd[1]["claims"][c]["verdict"] for c in res["claims"]}}
-    res["flown"], res["runs"] = sum(1 for _ in fl.store.rows), len(fl.store.rows)
+    res["runs"] = len(fl.store.rows)          # distinct runs behind every point (shared ones once)
     return res
 
 
