@@ -4,8 +4,9 @@ usage: python scripts/bench_sensitivity.py [SPACE.yaml] [--points N] [--rounds R
 
 Each round flies the same N Morris points of the space's first experiment (every controller, the
 space's seeds) into a fresh folder, once on a local Dask cluster of 1 worker and once of 2, in
-turn; the figure is runs over the wall time from the cluster's start to the last row (what
-`gcs sensitivity` spends per design). Prints a table, the machine's load and one JSON line;
+turn; the figure is runs over the wall time from the first submission to the last row (what a
+design costs inside `gcs sensitivity`, whose cluster starts once); the cluster's start is said
+beside it. Prints a table, the machine's load and one JSON line;
 writes only into a temporary folder, removed after."""
 import argparse
 import json
@@ -22,21 +23,27 @@ from SALib.sample import morris as ms  # noqa: E402
 
 from gcs.analysis import sensitivity as sa  # noqa: E402
 from gcs.config.space import load, value  # noqa: E402
+from gcs.runs.campaign import close_cluster, open_cluster  # noqa: E402
 from gcs.runs.sensitivity import Flights  # noqa: E402
 
 
 def once(space, readings, workers) -> dict:
     d = tempfile.mkdtemp(prefix="bench_sensitivity_")
+    t0 = time.monotonic()
+    session = open_cluster(workers)
+    t_start = time.monotonic() - t0
     try:
-        fl = Flights(space, space.experiments[0], d, workers=workers, log=lambda m: None)
+        fl = Flights(space, space.experiments[0], d, workers=workers, log=lambda m: None, session=session)
         fl.store.rows["seed-cost"] = {"id": "seed-cost", "wall_seconds": 1.0}      # no serial first run
         t0 = time.monotonic()
         fl.outputs(readings, "bench")
         wall = time.monotonic() - t0
         n = len(fl.store.rows) - 1
         fl.close()
-        return {"workers": workers, "runs": n, "wall_s": wall, "runs_per_s": n / wall}
+        return {"workers": workers, "runs": n, "wall_s": wall, "runs_per_s": n / wall,
+                "cluster_start_s": t_start}
     finally:
+        close_cluster(session)
         shutil.rmtree(d, ignore_errors=True)
 
 

@@ -122,13 +122,15 @@ def sobol_figure(res, path) -> str | None:
     for ax, e in zip(axes[:, 0], exps):
         fs, cids = e["sobol"]["factors"], list(e["claims"])
         w = 0.8 / len(fs)
+        top = 1.2
         for i, f in enumerate(fs):
             st = [e["sobol"]["indices"][f"claim:{c}"][f]["ST"] for c in cids]
             ci = [e["sobol"]["indices"][f"claim:{c}"][f]["ST_conf"] for c in cids]
             ax.bar(np.arange(len(cids)) + i * w, st, w, yerr=ci, capsize=2, label=f)
+            top = max(top, max(st) * 1.1)
         ax.set_xticks(np.arange(len(cids)) + 0.4 - w / 2, cids, rotation=30, ha="right", fontsize=8)
         ax.set_ylabel("total Sobol index ST")
-        ax.set_ylim(0, 1.2)
+        ax.set_ylim(0, top)       # ST is in [0, 1]; a small sample's estimate may exceed 1
         ax.set_title(f"{e['experiment']}: total Sobol indices of the claims' margins (95 % bootstrap)", fontsize=9)
         ax.legend(fontsize=8)
     fig.tight_layout()

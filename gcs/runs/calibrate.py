@@ -30,6 +30,7 @@ from gcs.config.space import defaults, unit, value
 from gcs.errors import ConfigError
 from gcs.link.jsonio import write_json
 from gcs.report.sensitivity import calibration_report
+from gcs.runs.campaign import close_cluster, open_cluster
 from gcs.runs.sensitivity import Flights, _best
 
 
@@ -69,7 +70,9 @@ def run_calibrate(space, out_dir: str, workers=None, scheduler=None, serial=Fals
     targets = sa.paper_targets(space.experiments)
     if not targets:
         raise ConfigError(f"{space.name}: its experiments print none of the paper's tables to calibrate against")
-    fls = [Flights(space, e, out_dir, workers, scheduler, serial, log, label="gcs calibrate") for e in space.experiments]
+    session = None if serial else open_cluster(workers or os.cpu_count() or 1, scheduler)
+    fls = [Flights(space, e, out_dir, workers, scheduler, serial, log, label="gcs calibrate", session=session)
+           for e in space.experiments]
     base = defaults(space.factors)
     log(f"gcs calibrate: {space.name}: distance over {len(targets)} of the paper's entries; factors "
         f"{', '.join(f.name for f in chosen) or 'none'} ({why}); at most {budget} readings of "
@@ -126,6 +129,8 @@ def run_calibrate(space, out_dir: str, workers=None, scheduler=None, serial=Fals
     finally:
         for fl in fls:
             fl.close()
+        if session is not None:
+            close_cluster(session)
     return _write(space, out_dir, chosen, why, targets, tried, best, time.monotonic() - t0, log)
 
 

@@ -247,22 +247,34 @@ def _local_cluster(workers: int):
     return Client(cluster), cluster
 
 
+def open_cluster(workers=None, scheduler=None) -> tuple:
+    """(client, local cluster or None, where): a running scheduler's, else a local cluster."""
+    from dask.distributed import Client        # (heavy, and only here)
+    if scheduler:
+        return Client(scheduler, timeout="20s"), None, f"the Dask scheduler at {scheduler}"
+    client, cluster = _local_cluster(workers)
+    return client, cluster, f"a local Dask cluster of {workers} worker processes"
+
+
+def close_cluster(session):
+    client, cluster, _ = session
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
 def execute(todo, shared, store: Store, progress: Progress, workers=None, scheduler=None,
-            serial=False, log=print) -> dict:
-    """Fly the jobs; rows go to the store as they finish. Returns where they ran."""
+            serial=False, log=print, session=None) -> dict:
+    """Fly the jobs; rows go to the store as they finish. Returns where they ran. `session`: an
+    open_cluster kept open by the caller across many calls (else one is opened and closed here)."""
     if serial:
         for job in todo:
             store.add(fly(shared, job))
             progress.step()
         return {"backend": "serial (this process)", "workers": 1}
-    from dask.distributed import Client, as_completed
-    cluster = None
-    if scheduler:
-        client = Client(scheduler, timeout="20s")
-        where = f"the Dask scheduler at {scheduler}"
-    else:
-        client, cluster = _local_cluster(workers)
-        where = f"a local Dask cluster of {workers} worker processes"
+    from dask.distributed import as_completed
+    own = session is None
+    client, _, where = session = open_cluster(workers, scheduler) if own else session
     try:
         n = len(client.scheduler_info(n_workers=-1)["workers"])
         log(f"{progress.name}: running on {where} ({n} workers)")
@@ -273,9 +285,8 @@ def execute(todo, shared, store: Store, progress: Progress, workers=None, schedu
             progress.step()
         return {"backend": where, "workers": n}
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        if own:
+            close_cluster(session)
 
 
 # ------------------------------------------------------------------ the command

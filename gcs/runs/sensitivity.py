@@ -29,7 +29,7 @@ from gcs.analysis import sensitivity as sa
 from gcs.errors import ConfigError
 from gcs.config.space import configure, defaults, effective, unit, value
 from gcs.report.sensitivity import write_report
-from gcs.runs.campaign import Progress, Store, execute, fly
+from gcs.runs.campaign import Progress, Store, close_cluster, execute, fly, open_cluster
 
 
 def run_key(exp, controller: str, seed: int, duration: float, eff: dict) -> str:
@@ -43,8 +43,9 @@ class Flights:
     """One experiment's runs at readings of the space: flown once, kept in DIR/<name>/runs.jsonl."""
 
     def __init__(self, space, exp, out_dir: str, workers=None, scheduler=None, serial=False, log=print,
-                 label="gcs sensitivity"):
+                 label="gcs sensitivity", session=None):
         self.space, self.exp, self.log, self.label = space, exp, log, label
+        self.session = session          # gcs.runs.campaign.open_cluster, kept open by the caller
         self.factors = space.factors_for(exp)
         self.claims = sa.claims_of(exp, space.claims_as.get(exp.name))
         if exp.name in space.claims_as and not self.claims:
@@ -105,7 +106,7 @@ class Flights:
             t0 = time.monotonic()
             try:
                 execute(todo, self.shared, self.store, Progress(len(todo), self.log, name=self.label),
-                        self.workers, self.scheduler, self.serial, self.log)
+                        self.workers, self.scheduler, self.serial, self.log, self.session)
             finally:
                 self.store.write_parquet()
             self.flown_wall += time.monotonic() - t0
@@ -187,17 +188,22 @@ def run_sensitivity(space, out_dir: str, workers=None, scheduler=None, serial=Fa
                             controllers=list(f.controllers), params=list(f.params), source=f.source)
                        for f in space.factors], "experiments": {}}
     walls = {}
-    for exp in space.experiments:
-        for c in exp.controllers:
-            if c not in IDS:
-                raise ValueError(f"{exp.name}: unknown controller {c}")
-        fl = Flights(space, exp, out_dir, workers, scheduler, serial, log)
-        te = time.monotonic()
-        try:
-            res["experiments"][exp.name] = analyse_experiment(fl, out_dir, methods)
-        finally:
-            fl.close()
-        walls[exp.name] = {"wall_seconds": time.monotonic() - te, "flight_wall_seconds": fl.flown_wall}
+    session = None if serial else open_cluster(workers or os.cpu_count() or 1, scheduler)
+    try:
+        for exp in space.experiments:
+            for c in exp.controllers:
+                if c not in IDS:
+                    raise ValueError(f"{exp.name}: unknown controller {c}")
+            fl = Flights(space, exp, out_dir, workers, scheduler, serial, log, session=session)
+            te = time.monotonic()
+            try:
+                res["experiments"][exp.name] = analyse_experiment(fl, out_dir, methods)
+            finally:
+                fl.close()
+            walls[exp.name] = {"wall_seconds": time.monotonic() - te, "flight_wall_seconds": fl.flown_wall}
+    finally:
+        if session is not None:
+            close_cluster(session)
     res["cost"] = {"per_experiment": walls, "wall_seconds": time.monotonic() - t0,
                    "workers": 1 if serial else (workers or os.cpu_count() or 1),
                    "backend": f"Dask scheduler {scheduler}" if scheduler else "serial" if serial else "local Dask"}
