@@ -12,7 +12,7 @@ seeds: 1-8
 duration: 500
 morris: {trajectories: 4, levels: 4, seed: 1}
 sobol: {n: 8, factors: 3, seed: 1}
-calibrate: {evaluations: 30, factors: 2}    # readings tried; factors calibrated per experiment
+calibrate: {evaluations: 30, factors: 3}    # readings tried; factors calibrated per experiment
 factors:
   drag:
     target: wind.drag_coeff

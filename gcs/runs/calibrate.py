@@ -48,14 +48,11 @@ def _choose(space, out_dir, names):
         return cont, "every continuous factor (no sensitivity.json in DIR)"
     with open(p) as f:
         sens = json.load(f)
-    pick = []
-    for e in sens["experiments"].values():
+    pick, names = [], {f.name for f in cont}
+    for e in sens["experiments"].values():      # each experiment's own first k, together
         m = e["morris"]["indices"]["distance"]
-        for n in sorted(m, key=lambda k: -m[k]["mu_star"]):
-            if n not in pick and any(f.name == n for f in cont):
-                pick.append(n)
-                if sum(1 for x in pick if x in m) >= space.calibrate["factors"]:
-                    break
+        mine = [n for n in sorted(m, key=lambda k: -m[k]["mu_star"]) if n in names][:space.calibrate["factors"]]
+        pick += [n for n in mine if n not in pick]
     return [f for f in cont if f.name in pick], "ranked first by Morris for the distance (sensitivity.json)"
 
 
