@@ -44,6 +44,7 @@ def test_the_paper_space_at_our_reading_is_the_experiment_itself():
     fr = [f.name for f in s.factors_for(rose)]
     assert "rho" in fc_ and "asmc_kappa" not in fc_ and "hinf_gain" not in fc_
     assert "rho" not in fr and {"asmc_kappa", "asmc_eps", "hinf_gain", "ismc_r"} <= set(fr)
+    assert "rose_size" in fr and "rose_size" not in fc_         # the circle is the paper's eq. (69)
     for e in (circle, rose):
         cfg, params = sp.configure(e, s.factors_for(e), sp.defaults(s.factors))
         assert cfg.as_dict() == e.sitl.as_dict() and params == dict(e.params)
@@ -54,7 +55,7 @@ def test_the_paper_space_at_our_reading_is_the_experiment_itself():
 def test_a_reading_sets_what_its_factors_say():
     s = sp.load(PAPER)
     e = s.experiments[0]
-    cfg, p = sp.configure(e, s.factors, {"drag": 2.0, "relative": 0.5, "airspeed": 3.0, "intensity": 2.0,
+    cfg, p = sp.configure(e, s.factors_for(e), {"drag": 2.0, "relative": 0.5, "airspeed": 3.0, "intensity": 2.0,
                                          "gust_start": 155.0, "offset": 0.5, "ref_bw": 10.0, "rho": 2.0})
     w0 = e.sitl.wind
     assert cfg.wind.drag_coeff == (2.0, 2.0, 2.0) and cfg.wind.relative == 0.5 and cfg.wind.airspeed == 3.0
@@ -68,6 +69,20 @@ def test_a_reading_sets_what_its_factors_say():
     # a law another factor does not act on sees that factor at default
     rd = {"rho": 2.0, "ismc_r": 0.5}
     assert sp.effective(s.factors, rd, "PD")["rho"] == 1.0 and sp.effective(s.factors, rd, "DSMC")["rho"] == 2.0
+
+
+def test_a_trajectory_factor_gives_the_runs_their_own_reference():
+    s = sp.load(PAPER)
+    rose = s.experiments[1]
+    f = s.factors_for(rose)
+    assert sp.items_for(rose, f, sp.defaults(f), 50.0) is None        # ours: the experiment's items
+    items = sp.items_for(rose, f, {"rose_size": 10.0, "rose_rate": 0.15}, 50.0)
+    from gcs.config.trajectories import mission_items
+    import dataclasses
+    want = mission_items(dataclasses.replace(rose.trajectory_obj, a=10.0, omega=0.15), 50.0, rose.sample_dt,
+                         rose.knots_xy, rose.knots_z)
+    assert items == want and rose.trajectory_obj.a == 5.0
+    assert sp.start_of(rose, sp.trajectory(rose, f, {"rose_size": 10.0}))[0] == pytest.approx(10.0)
 
 
 def test_values_and_units_round_trip():
@@ -99,6 +114,10 @@ def test_values_and_units_round_trip():
      "no sensors"),
     ({"factors": {"x": {"target": "wind.relative", "range": [0, 1], "default": 0, "source": "s", "typo": 1}}},
      "unknown key"),
+    ({"factors": {"x": {"target": "trajectory.nope", "range": [1, 2], "default": 1, "source": "s"}}},
+     "trajectory has no 'nope'"),
+    ({"factors": {"x": {"target": "wind.relative", "range": [0, 1], "default": 0, "source": "s",
+                        "experiments": ["paper_rose"]}}}, "not among the space's"),
     ({"morris": {"trajectories": 0}}, "whole number"),
     ({"seeds": "5-2"}, "empty seed range"),
     ({"experiments": []}, "experiments"),

@@ -5,7 +5,8 @@
 # Not factors, and why: the gusts' axes (the paper gives its intensities "along the vehicle frame
 # axes"; ours act on the world's: with sigma_u = sigma_v, equal coefficients and the yaw held at 0
 # the two differ only by the tilt, a few degrees), the Dryden lengths L_u, L_v, L_w (given), the
-# gains of Table 2 (given; their certificate is checked before flying).
+# gains of Table 2 (given; their certificate is checked before flying). The circle is eq. (69), given;
+# the rose is ours (the paper gives no numbers): its size and rate are factors of the rose alone.
 name: paper
 experiments: [../experiments/paper_circle.yaml, ../experiments/paper_rose.yaml]
 seeds: 1-8
@@ -99,3 +100,17 @@ factors:
     log: true
     default: 1.0
     source: "the H-infinity law's a and b (eq. 67) are not given; ours from the LMI gains (docs/RESULTS.md)"
+  rose_size:
+    target: trajectory.a
+    experiments: [paper_rose]
+    range: [2.5, 10.0]
+    log: true
+    default: 5.0
+    source: "the rose is not parameterised by the paper (\"high manoeuvrability and high speed\"); ours a = 5 m: half to twice"
+  rose_rate:
+    target: trajectory.omega
+    experiments: [paper_rose]
+    range: [0.15, 0.45]
+    log: true
+    default: 0.3
+    source: "ours 0.3 rad/s (3 m/s, 2.25 m/s^2 at a = 5 m); with rose_size up to 9 m/s and 10 m/s^2 (46 degrees of tilt)"

@@ -36,7 +36,7 @@ from fc.param_table import BY_NAME, PARAMS, ParamError, ParamStore
 from fc.trajectory import traj_eval
 from gcs.config.experiment import load as load_experiment, load_yaml
 from gcs.config.campaign import parse_seeds
-from gcs.config.trajectories import check_duration
+from gcs.config.trajectories import check_duration, mission_items
 from gcs.errors import ConfigError
 
 # what a factor can set: its target and what the value means
@@ -52,10 +52,11 @@ TARGETS = {
     "params.scale": "the listed FC parameters, each times this",
     "vehicle.motor_tau_scale": "every motor's time constants (up and down), times this",
     "sensors.noise_scale": "every sensor's white noise (gyro, accelerometer, magnetometer, barometer, GPS), times this",
+    "trajectory.NAME": "a number of the experiment's reference (configs/trajectories/): the rose's a or omega",
 }
 NOISE_FIELDS = ("gyro_noise_density", "accel_noise_density", "mag_noise_density", "baro_noise",
                 "gps_xy_sigma", "gps_z_sigma", "gps_vxy_sigma", "gps_vz_sigma")
-KEYS = {"target", "range", "default", "log", "levels", "params", "controllers", "source"}
+KEYS = {"target", "range", "default", "log", "levels", "params", "controllers", "experiments", "source"}
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,7 @@ class Factor:
     params: tuple = ()          # params.scale: the parameters it multiplies; params.NAME: (NAME,)
     controllers: tuple = ()     # the laws it acts on (empty: all)
     source: str = ""
+    experiments: tuple = ()     # the experiments it belongs to (empty: all; the paper fixes the circle)
 
     def acts_on(self, controller: str) -> bool:
         return not self.controllers or controller in self.controllers
@@ -95,7 +97,8 @@ class Space:
 
     def factors_for(self, exp) -> tuple:
         """The factors acting on at least one of exp's controllers (the others change nothing)."""
-        return tuple(f for f in self.factors if any(f.acts_on(c) for c in exp.controllers))
+        return tuple(f for f in self.factors if any(f.acts_on(c) for c in exp.controllers)
+                     and (not f.experiments or exp.name in f.experiments))
 
 
 def value(f: Factor, u: float) -> float:
@@ -131,6 +134,7 @@ def configure(exp, factors, reading: dict):
     """(simulator config, FC parameters) of a run of exp at `reading` (factor name -> value)."""
     cfg, params = exp.sitl, dict(exp.params)
     wind, veh, sens = cfg.wind, cfg.vehicle, cfg.sensors
+    traj = trajectory(exp, factors, reading)
     state = list(cfg.initial_state)
     w = {}
     for f in factors:
@@ -152,8 +156,10 @@ def configure(exp, factors, reading: dict):
         elif t == "wind.window_length":
             a, _ = w.get("window", wind.window)
             w["window"] = (a, a + v)
+        elif t.startswith("trajectory."):
+            pass                        # trajectory() below
         elif t == "initial.offset_scale":
-            r0 = start_of(exp)
+            r0 = start_of(exp, traj)
             for i in range(3):
                 state[i] = r0[i] + v * (cfg.initial_state[i] - r0[i])
             state[2] = max(state[2], 0.0)
@@ -177,10 +183,27 @@ def configure(exp, factors, reading: dict):
     return dataclasses.replace(cfg, wind=wind, vehicle=veh, sensors=sens, initial_state=state), params
 
 
-def start_of(exp) -> tuple:
+def trajectory(exp, factors, reading: dict):
+    """The reference of a run at `reading` (the experiment's own with its trajectory factors)."""
+    over = {f.target[len("trajectory."):]: float(reading.get(f.name, f.default))
+            for f in factors if f.target.startswith("trajectory.")}
+    return dataclasses.replace(exp.trajectory_obj, **over) if over else exp.trajectory_obj
+
+
+def items_for(exp, factors, reading: dict, duration: float):
+    """The timed mission a run at `reading` flies; None where it is the experiment's own."""
+    traj = trajectory(exp, factors, reading)
+    if traj is exp.trajectory_obj or traj == exp.trajectory_obj:
+        return None
+    return mission_items(traj, duration, exp.sample_dt, exp.knots_xy, exp.knots_z)
+
+
+def start_of(exp, traj=None) -> tuple:
     """The reference's position at t = 0 (where the initial offset is measured from)."""
-    traj, _, _ = trajectory_from_items(exp.items(min(exp.duration, 1.0)))
-    r = traj_eval(traj.X, traj.C, traj.off, traj.Y, 0.0)
+    items = (exp.items(min(exp.duration, 1.0)) if traj is None or traj is exp.trajectory_obj else
+             mission_items(traj, min(exp.duration, 1.0), exp.sample_dt, exp.knots_xy, exp.knots_z))
+    tr, _, _ = trajectory_from_items(items)
+    r = traj_eval(tr.X, tr.C, tr.off, tr.Y, 0.0)
     return float(r[0]), float(r[1]), float(r[2])
 
 
@@ -200,7 +223,7 @@ def _factor(name, d, where) -> Factor:
     if bad:
         raise ConfigError(f"{where}: unknown key(s) {sorted(bad)} (known: {', '.join(sorted(KEYS))})")
     t = d.get("target")
-    if not isinstance(t, str) or (t not in TARGETS and not t.startswith("params.")):
+    if not isinstance(t, str) or (t not in TARGETS and not t.startswith(("params.", "trajectory."))):
         raise ConfigError(f"{where}.target: one of {', '.join(TARGETS)} or params.NAME, got {t!r}")
     params = ()
     if t == "params.scale":
@@ -239,7 +262,7 @@ def _factor(name, d, where) -> Factor:
             raise ConfigError(f"{where}: a log range needs low > 0")
         levels = ()
     f = Factor(name, t, lo, hi, default, bool(d.get("log", False)), levels, params,
-               tuple(d.get("controllers") or ()), str(d["source"]).strip())
+               tuple(d.get("controllers") or ()), str(d["source"]).strip(), tuple(d.get("experiments") or ()))
     if t.startswith("params.") and t != "params.scale":     # every value must be one the FC takes
         for v in (levels or (lo, hi)):
             try:
@@ -293,8 +316,12 @@ def load(path: str, seeds=None, duration=None) -> Space:
         raise ConfigError(f"{where}.factors: a mapping of factor names to their declarations")
     factors = tuple(_factor(str(n), v, f"{where}.factors.{n}") for n, v in fs.items())
     for f in factors:
+        bad = set(f.experiments) - {e.name for e in exps}
+        if bad:
+            raise ConfigError(f"{where}.factors.{f.name}.experiments: {', '.join(sorted(bad))} not among the "
+                              f"space's ({', '.join(e.name for e in exps)})")
         for e in exps:
-            if not any(f.acts_on(c) for c in e.controllers):
+            if not any(f.acts_on(c) for c in e.controllers) or (f.experiments and e.name not in f.experiments):
                 continue
             if f.target.startswith("vehicle.") and not e.sitl.rotor_level:
                 raise ConfigError(f"{where}.factors.{f.name}: {e.name}'s vehicle has no motors")
@@ -302,6 +329,11 @@ def load(path: str, seeds=None, duration=None) -> Space:
                 raise ConfigError(f"{where}.factors.{f.name}: {e.name} flies on the true state, no sensors")
             if f.target.startswith("wind.window") and not e.sitl.wind.window:
                 raise ConfigError(f"{where}.factors.{f.name}: {e.name}'s gusts have no window")
+            if f.target.startswith("trajectory."):
+                k = f.target[len("trajectory."):]
+                if k not in getattr(e.trajectory_obj, "__dataclass_fields__", {}):
+                    raise ConfigError(f"{where}.factors.{f.name}: {e.name}'s trajectory has no {k!r} (it has "
+                                      f"{', '.join(e.trajectory_obj.__dataclass_fields__)})")
     return Space(str(d.get("name") or os.path.splitext(where)[0]), path, exps, tuple(sd), dur, factors, claims_as,
                  _section(d, "morris", {"trajectories": 4, "levels": 4, "seed": 1}, where),
                  _section(d, "sobol", {"n": 8, "factors": 3, "seed": 1}, where),

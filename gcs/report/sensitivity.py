@@ -52,9 +52,15 @@ def claim_lines(name, e, factors) -> list:
            + (f"; Sobol: base {e['sobol']['n']} over {', '.join(e['sobol']['factors'])} "
               f"({len(e['sobol']['points'])} points)" if "sobol" in e else "") + ".", "",
            "Margin: the seed-paired mean of ln(the best other / the claimed best), > 0 where the claim holds "
-           "(95 % t interval over the seeds); share: the points where the interval is above 0 (Wilson 95 %).", ""]
+           "(95 % t interval over the seeds; +0.29 is the claimed best's index 1.34 times below the best "
+           "other's). Morris mu*: the mean absolute change of the margin when the factor takes one step of "
+           "its grid (two thirds of its range on four levels), the others anywhere; Sobol ST: the share of "
+           "the margin's variance over the Sobol factors that involves the factor. Holds at: the share of a "
+           "design's points where the margin's interval is above 0 (Wilson 95 %); the Morris points cover "
+           "the whole space, the Sobol points vary only the Sobol factors.", ""]
     out += md.header("Claim", "Decided by (Morris mu*, top 3)", "Sobol ST (top)", "Ours: margin [95 %]",
-                     "Verdict (ours)", "Holds at (Morris)", "Holds at (Sobol)", "Largest margin and where")
+                     "Verdict (ours)", "Holds at (Morris points)", "Holds at (Sobol points)",
+                     "Largest margin and where")
     for cid, cl in e["claims"].items():
         m = mo["indices"][f"claim:{cid}"]
         top = sorted(m, key=lambda f: -m[f]["mu_star"])[:3]

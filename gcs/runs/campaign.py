@@ -133,7 +133,7 @@ def fly(shared: dict, job: dict) -> dict:
     p = dict(params, **ov, CTRL_TYPE=IDS[job["controller"]])
     t0 = time.perf_counter()
     keep = bool(shared.get("truth_dir"))
-    r = simulate(cfg, p, shared["items"], shared["duration"], seed=job["seed"], keep_truth=keep)
+    r = simulate(cfg, p, job.get("items", shared["items"]), shared["duration"], seed=job["seed"], keep_truth=keep)
     row = {"id": job["id"], "point": job["point"], "controller": job["controller"], "seed": job["seed"]}
     sc = r["scores"]
     for g in GROUPS:

@@ -27,7 +27,7 @@ import numpy as np
 from fc.laws import IDS
 from gcs.analysis import sensitivity as sa
 from gcs.errors import ConfigError
-from gcs.config.space import configure, defaults, effective, unit, value
+from gcs.config.space import configure, defaults, effective, items_for, unit, value
 from gcs.report.sensitivity import write_report
 from gcs.runs.campaign import Progress, Store, close_cluster, execute, fly, open_cluster
 
@@ -72,15 +72,18 @@ class Flights:
             mine = {}
             for c in self.exp.controllers:
                 eff = effective(self.factors, r, c)
-                cfg = params = None
+                cfg = params = items = None
                 for sd in self.seeds:
                     rid = run_key(self.exp, c, sd, self.duration, eff)
                     mine[(c, sd)] = rid
                     if rid not in self.store.rows and rid not in todo:
                         if cfg is None:
                             cfg, params = configure(self.exp, self.factors, eff)
+                            items = items_for(self.exp, self.factors, eff, self.duration)
                         todo[rid] = {"id": rid, "point": f"p{i}", "controller": c, "seed": int(sd),
                                      "overrides": {}, "sitl_cfg": cfg, "params": params}
+                        if items is not None:       # a reference of its own (a trajectory factor)
+                            todo[rid]["items"] = items
             ids.append(mine)
         return ids, list(todo.values())
 
