@@ -7,8 +7,8 @@ ours the mean over the space's seeds of ln(index): one reading for both experime
 flew one set-up). The optimiser is scipy's bounded Nelder-Mead on the unit cube of the factors
 calibrated (`--factors`, default: the continuous factors that DIR/sensitivity.json's Morris ranks
 first for the distance, `calibrate.factors` per experiment, else every continuous one), the others at default,
-started from the better of ours and the closest reading the sensitivity analysis sampled, within
-`--evaluations` readings; each discrete factor is then tried at its other levels. Runs are shared
+started from the best of ours and the closest readings the sensitivity analysis sampled (each
+experiment's, whole, and the two merged), within `--evaluations` readings; each discrete factor is then tried at its other levels. Runs are shared
 with `gcs sensitivity` (the same DIR/<experiment>/runs.jsonl), so a resumed calibration flies only
 what it has not flown.
 
@@ -86,22 +86,22 @@ def run_calibrate(space, out_dir: str, workers=None, scheduler=None, serial=Fals
 
     try:
         d0 = evaluate(base, "our reading")
-        start = dict(base)
+        start, d_start = dict(base), d0
         sens = os.path.join(out_dir, "sensitivity.json")
-        if os.path.exists(sens) and chosen:     # the closest sampled readings, per experiment
+        if os.path.exists(sens):        # the closest sampled readings: each whole, and merged
             with open(sens) as f:
                 s = json.load(f)
-            cand = dict(base)
-            held = {f.name for f in chosen} | {f.name for f in space.factors if f.levels}
-            # the calibrated factors and the discrete ones at the closest sampled reading of each
-            # experiment, the one that the sampling improved most deciding a factor both have
-            for e in sorted(s["experiments"].values(),
-                            key=lambda e: e["default"]["distance"] - e["closest_sampled"]["distance"]):
-                for k, v in e["closest_sampled"]["reading"].items():
-                    if k in held:
-                        cand[k] = v
-            if cand != base and len(tried) < budget and evaluate(cand, "the closest sampled") < d0:
-                start = cand
+            es = sorted(s["experiments"].values(),      # the most improved decides a shared factor
+                        key=lambda e: e["default"]["distance"] - e["closest_sampled"]["distance"])
+            merged, cands = dict(base), []
+            for e in es:
+                merged.update({k: v for k, v in e["closest_sampled"]["reading"].items() if k in base})
+                cands.append(dict(base, **{k: v for k, v in e["closest_sampled"]["reading"].items() if k in base}))
+            for i, c in enumerate([merged] + cands):
+                if c != base and c not in [t["reading"] for t in tried] and len(tried) < budget:
+                    d = evaluate(c, "the closest sampled, merged" if i == 0 else "the closest sampled")
+                    if d < d_start:
+                        start, d_start = c, d
 
         def objective(u):
             r = dict(start, **{f.name: value(f, x) for f, x in zip(chosen, u)})
