@@ -289,8 +289,8 @@ def test_gcs_launch_runs_a_pair_and_stops_it(tmp_path):
         assert a is not None and b is not None
         # 2 s of simulation took about 2 s of wall time: real time (behind it on a loaded machine,
         # and ahead of it while catching up after: 0.89 s seen on a busy one), not the
-        # lockstep's 0.1 s
-        assert 0.5 < wall < 4.0, wall
+        # lockstep's 0.1 s (4.2 s seen in a loaded CI run)
+        assert 0.5 < wall < 8.0, wall
     finally:
         p.send_signal(signal.SIGINT)
         out, _ = p.communicate(timeout=20)

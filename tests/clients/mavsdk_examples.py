@@ -6,7 +6,8 @@ Each flow follows its MAVSDK example step by step (the same plugins, calls and o
 mission example's pause and continue, camera and gimbal actions, and RTL after the mission;
 takeoff and land's takeoff and RTL altitudes read first); the changes are only these: the
 connection URL is an argument, the mission's waypoints lie a few metres from home at 5 m
-instead of tens of metres at 10 m (a shorter flight), every wait is bounded, and the offboard
+instead of tens of metres at 10 m (a shorter flight), every wait is bounded (arming is retried
+while the autopilot denies it), and the offboard
 flow takes its first setpoint at the vehicle's own position (PX4's local origin is where the
 vehicle boots; ours is the configured origin, HOME_LAT / HOME_LON, a few metres away).
 Prints one JSON object: what each step returned and what telemetry showed.
@@ -61,6 +62,19 @@ async def wait_ready(telemetry):
     step("ready")
 
 
+async def arm(action, within=90.0):
+    """action.arm(), retried while the autopilot denies it (PX4's pre-arm health checks can flap
+    for a while after they first pass: its GPS drift checks on a simulated receiver's noise)."""
+    t_end = time.monotonic() + within
+    while True:
+        try:
+            return await action.arm()
+        except Exception as e:          # MAVSDK's ActionError: COMMAND_DENIED while unhealthy
+            if "DENIED" not in str(e).upper() or time.monotonic() > t_end:
+                raise
+            await asyncio.sleep(2)
+
+
 async def watch(telemetry):
     """Flight modes, landed states and the highest altitude, as MAVSDK reports them."""
     out["flight_modes"], out["max_rel_alt"] = [], 0.0
@@ -112,7 +126,7 @@ async def mission_flow(drone):
                      for n, e, v, ft, gp, gy, ca in wps]
     await mission.upload_mission(MissionPlan(mission_items))
     step("uploaded", items=len(mission_items))
-    await action.arm()
+    await arm(action)
     step("armed")
     want_to_pause = asyncio.Event()
     progress = []
@@ -154,7 +168,7 @@ async def takeoff_and_land_flow(drone):
     takeoff_alt = await action.get_takeoff_altitude()
     rtl_alt = await action.get_return_to_launch_altitude()
     step("altitudes", takeoff=takeoff_alt, rtl=rtl_alt)
-    await action.arm()
+    await arm(action)
     step("armed")
     await action.takeoff()
     step("takeoff")
@@ -205,7 +219,7 @@ async def offboard_flow(drone):
     tasks = await watch(telemetry)
     pv = await telemetry.position_velocity_ned()
     n0, e0 = pv.position.north_m, pv.position.east_m
-    await action.arm()
+    await arm(action)
     step("armed")
     await offboard.set_position_ned(PositionNedYaw(n0, e0, 0.0, 0.0))
     await offboard.start()
