@@ -27,7 +27,7 @@ import numpy as np
 from fc.laws import IDS
 from gcs.analysis import sensitivity as sa
 from gcs.errors import ConfigError
-from gcs.config.space import configure, defaults, effective, items_for, unit, value
+from gcs.config.space import configure, defaults, effective, items_for, value
 from gcs.report.sensitivity import write_report
 from gcs.runs.campaign import Progress, Store, close_cluster, execute, fly, open_cluster
 
@@ -88,7 +88,7 @@ class Flights:
         return ids, list(todo.values())
 
     def run_cost(self) -> float:
-        """Seconds of one run here: the mean of those flown, else one flown now (kept)."""
+        """Seconds of one run here: the mean of those flown (0 before any: `outputs` flies one first)."""
         done = [r["wall_seconds"] for r in self.store.rows.values() if "wall_seconds" in r]
         return float(np.mean(done)) if done else 0.0
 
@@ -174,10 +174,6 @@ def _best(pts, cid) -> dict:
     c = po["claims"][cid]
     return {"reading": r, "margin": c["margin"], "ci95": c["ci95"], "verdict": c["verdict"],
             "of_points": len(pts)}
-
-
-def start_unit(fl: Flights, reading: dict) -> list:
-    return [unit(f, reading[f.name]) for f in fl.factors]
 
 
 def run_sensitivity(space, out_dir: str, workers=None, scheduler=None, serial=False, log=print,
