@@ -8,6 +8,13 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 os.environ.setdefault("MAVLINK20", "1")
 
+# matplotlib builds its font cache on its first import in a fresh HOME, running `fc-list`: done
+# here, before any test, so that a test drawing a figure does not start that process itself
+# (the fixture below refuses processes to unmarked tests)
+import matplotlib  # noqa: E402
+matplotlib.use("Agg")
+import matplotlib.font_manager  # noqa: E402,F401
+
 
 @pytest.fixture()
 def fc():
