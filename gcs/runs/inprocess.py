@@ -33,7 +33,7 @@ from sitl.config import load as load_sitl
 from fc import airframe, allocation
 from gcs.runs.inprocess_sensed import SETTLE_S, simulate_sensed
 from gcs.runs.scoring import (N_REF, SCORE_LEN, _held, _record, held_counted, mix_counted,  # noqa: F401 (N_REF: the replay's)
-                              streamed_scores)
+                              new_scores, streamed_health, streamed_scores)
 from sitl.simulator import NOISE_BLOCK, Simulator, sim_apply, sim_apply_rotors
 from sitl.truthlog import dtype, fields
 
@@ -44,7 +44,8 @@ def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, C, HO, TX, TC, off, TY
     their n unit draws) under the FC's control on its control clock C (fc.control.control_due;
     HO: the law's last outputs, held between the clock's ticks); fills rows (n x 26, the truth
     log) and refs (n x N_REF) if keep, else writes every row into rows[0]; streams the error
-    indices into S (SCORE_LEN, gcs/runs/scoring.py; PE, QE the indices' exponents) either way.
+    indices and the run's health into S (SCORE_LEN, gcs/runs/scoring.py; PE, QE the indices'
+    exponents) either way.
     Returns the energy."""
     h = h_us * 1e-6
     for j in range(n):
@@ -63,7 +64,7 @@ def run_kernel(k0, n, h_us, P, X, I, noise, energy, G, M, C, HO, TX, TC, off, TY
         # the simulator's step, armed from step 0
         row = rows[j] if keep else rows[0]
         sim_apply(P, X, I, noise, u, True, row)
-        _record(S, PE, QE, row, HO, ref, refs, j, keep)
+        _record(S, PE, QE, row, HO, ref, refs, j, keep, P)
     return energy
 
 
@@ -94,7 +95,7 @@ def run_kernel_rotors(k0, n, h_us, P, X, I, noise, R, W, A, energy, G, M, C, HO,
         energy = energy_step(energy, HO, h)
         row = rows[j] if keep else rows[0]
         sim_apply_rotors(P, X, I, noise, R, W, cmd, True, row)
-        _record(S, PE, QE, row, HO, ref, refs, j, keep)
+        _record(S, PE, QE, row, HO, ref, refs, j, keep, P)
     return energy
 
 
@@ -117,7 +118,7 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
     rows = np.zeros((n if keep_truth else 1, len(fields(sim.n_rotors))))
     refs = np.zeros((n if keep_truth else 1, N_REF))
     energy = 0.0
-    S = np.zeros(SCORE_LEN)
+    S = new_scores()
     HO = np.zeros(OUT_LEN)
     if store.get("CA_ROTOR_COUNT") != sim.n_rotors:
         raise ValueError(f"the FC's airframe has CA_ROTOR_COUNT {store.get('CA_ROTOR_COUNT')}, the "
@@ -153,6 +154,7 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
         res["rotors"] = {"saturated_fraction": stats[0] / max(stats[2], 1.0),
                          "command_variation_per_s": stats[1] / (n * h_us * 1e-6),
                          "final_speeds": [float(x) for x in sim.W]}
+    res["health"] = streamed_health(S, h_us * 1e-6, res["rotors"]["saturated_fraction"] if rotor_level else None)
     if keep_truth:
         res["truth"] = rows.view(dtype(sim.n_rotors)).ravel()
         res["reference"] = refs

@@ -21,7 +21,8 @@ from fc.estimator import E_REST
 from fc.mission_encoding import trajectory_from_items
 from fc.trajectory import traj_eval
 from gcs.analysis.indices import P_EXP, Q_EXP
-from gcs.runs.scoring import N_REF, SCORE_LEN, _TWO_PI, _held, _record, held_counted, mix_counted, streamed_scores
+from gcs.runs.scoring import (N_REF, _TWO_PI, _held, _record, held_counted, mix_counted, new_scores, streamed_health,
+                              streamed_scores)
 from sitl.sensed import sense_and_pack
 from sitl.simulator import I_HUS, I_K, NOISE_BLOCK, Simulator, sim_apply, sim_apply_rotors
 from sitl.truthlog import ROW_TF, dtype, fields
@@ -93,7 +94,7 @@ def run_kernel_sensed(e0, n_ex, settle, sub, P, X, I, noise, R, W, rotor, SP, SX
                 sim_apply(P, X, I, noise, u, armed, row)
             if armed:
                 rk = traj_eval(TX, TC, off, TY, row[ROW_TF])
-                _record(S, PE, QE, row, HO, rk, refs, j * sub + k, keep)
+                _record(S, PE, QE, row, HO, rk, refs, j * sub + k, keep, P)
         T = sub * hus * 1e-6
         acc_w[0], acc_w[1], acc_w[2] = (X[3] - v0) / T, (X[4] - v1) / T, (X[5] - v2) / T
     return energy
@@ -119,7 +120,7 @@ def simulate_sensed(sitl_cfg, store, items, duration: float, seed, keep_truth: b
     nr = sim.n_rotors
     scratch, cmd, prev, stats = np.zeros(3 * allocation.MAX_ROTORS), np.zeros(nr), np.zeros(nr), np.zeros(3)
     z = sim.sensed
-    S = np.zeros(SCORE_LEN)
+    S = new_scores()
     v = np.zeros(SENSOR_OUT)
     acc_w = np.zeros(3)
     E = np.zeros(6)
@@ -143,13 +144,15 @@ def simulate_sensed(sitl_cfg, store, items, duration: float, seed, keep_truth: b
            "real_time_factor": n * sim.h_us * 1e-6 / wall, "energy": energy, "final_state": list(sim.state),
            "settle_seconds": settle * h_ctrl, "scores": streamed_scores(S, energy)}
     c = max(E[4], 1.0)
-    res["estimator"] = {"horizontal_rms_m": math.sqrt(E[0] / c), "horizontal_max_m": E[5],
+    res["estimator"] = {"horizontal_rms_m": math.sqrt(E[0] / c), "horizontal_max_m": float(E[5]),
                         "vertical_rms_m": math.sqrt(E[1] / c), "roll_pitch_rms_rad": math.sqrt(E[2] / c),
                         "yaw_rms_rad": math.sqrt(E[3] / c)}
     if rotor:
         res["rotors"] = {"saturated_fraction": stats[0] / max(stats[2], 1.0),
                          "command_variation_per_s": stats[1] / max(sim_s, 1e-9),
                          "final_speeds": [float(x) for x in sim.W]}
+    res["health"] = streamed_health(S, sim.h_us * 1e-6, res["rotors"]["saturated_fraction"] if rotor else None,
+                                    res["estimator"])
     if keep_truth:
         kept = rows_all[settle * sub:settle * sub + nrows]
         res["truth"] = kept.copy().view(dtype(sim.n_rotors)).ravel()

@@ -5,12 +5,16 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from fc import allocation
 from fc.common import hil
 from fc.control import OUT_CMD_ATT, OUT_REF_ATT, OUT_REF_ATT_RATE, OUT_SIGMA
 from fc.common.jit import kernel
+from gcs.analysis.flags import AIRBORNE, ATTITUDE_RUNAWAY, SUBS, TUMBLE, YAW_RUNAWAY
 from gcs.analysis.indices import INDEX_NAMES, INDICES
-from sitl.truthlog import ROW_S, ROW_TF
+from sitl.simulator import P_VP
+from sitl.truthlog import ROW_DELTA, ROW_LANDED, ROW_S, ROW_TF, ROW_U
 
 N_REF = 16          # per step: reference x, y, z, the attitude command phi_c, theta_c, r_psi, the
                     # sliding variables of z, phi, theta, psi (NaN for laws without one), and the
@@ -22,8 +26,23 @@ N_REF = 16          # per step: reference x, y, z, the attitude command phi_c, t
 # (gcs.analysis.indices.INDICES, K of them) of group g: the trapezoid rule of
 # gcs.analysis.indices.indices, one step at a time, for t^q |e|^p with the exponents PE, QE
 K_INDICES = len(INDICES)
-SCORE_LEN = 8 + 3 * K_INDICES
+# then the run's health (gcs.analysis.flags), from H = HEALTH_AT on: [H] the largest tilt, [H+1] when
+# the vehicle was lost (-1: never), [H+2] the largest roll / pitch error after the climb, [H+3] when
+# it first passed ATTITUDE_RUNAWAY (-1), [H+4] / [H+5] the same of the yaw error, [H+6] the largest
+# |psi|, [H+7+i] the largest |sigma_i| after the climb, [H+11+i] its time, [H+15+i] the last |sigma_i|,
+# [H+19] rows with a gust force, [H+20] rows with the ideal vehicle's input at a limit
+HEALTH_AT = 8 + 3 * K_INDICES
+H_LEN = 21
+SCORE_LEN = HEALTH_AT + H_LEN
 _TWO_PI = 2.0 * math.pi
+
+
+def new_scores():
+    """The streamed scores and health before the first step (the health's times at -1: not yet)."""
+    S = np.zeros(SCORE_LEN)
+    for i in (1, 3, 5):
+        S[HEALTH_AT + i] = -1.0
+    return S
 
 
 @kernel(inline=True)
@@ -60,12 +79,52 @@ def score_step(S, PE, QE, t, ea0, ea1, ea2, ex, ey, ez):
     S[5], S[6], S[7] = n2a, n2z, n2t
 
 
+@kernel
+def health_step(S, P, row, o, ea0, ea1, ea2):
+    """One row of the run's health (gcs.analysis.flags.health computes the same from a kept log);
+    ea0..2 the attitude errors the indices score, P the simulator's constants (its input limits)."""
+    H = HEALTH_AT
+    t = row[ROW_TF]
+    phi, theta, psi = row[ROW_S + 6], row[ROW_S + 7], row[ROW_S + 8]
+    tilt = max(abs(phi), abs(theta))
+    S[H] = max(S[H], tilt)
+    if S[H + 1] < 0.0 and (tilt > TUMBLE or (row[ROW_LANDED] > 0.0 and t > AIRBORNE)):
+        S[H + 1] = t
+    S[H + 6] = max(S[H + 6], abs(psi))
+    if t >= AIRBORNE:
+        rp = math.hypot(ea0, ea1)
+        if rp > S[H + 2]:
+            S[H + 2] = rp
+        if S[H + 3] < 0.0 and rp > ATTITUDE_RUNAWAY:
+            S[H + 3] = t
+        yw = abs((ea2 + math.pi) % _TWO_PI - math.pi)
+        if yw > S[H + 4]:
+            S[H + 4] = yw
+        if S[H + 5] < 0.0 and yw > YAW_RUNAWAY:
+            S[H + 5] = t
+        for i in range(4):
+            sg = abs(o[OUT_SIGMA + i])
+            if sg > S[H + 7 + i]:
+                S[H + 7 + i] = sg
+                S[H + 11 + i] = t
+    for i in range(4):
+        S[H + 15 + i] = abs(o[OUT_SIGMA + i])
+    if row[ROW_DELTA] != 0.0 or row[ROW_DELTA + 1] != 0.0 or row[ROW_DELTA + 2] != 0.0:
+        S[H + 19] += 1.0
+    uz, tq = row[ROW_U], P[P_VP + 7]
+    if (uz <= P[P_VP + 5] or uz >= P[P_VP + 6] or abs(row[ROW_U + 1]) >= tq or abs(row[ROW_U + 2]) >= tq
+            or abs(row[ROW_U + 3]) >= tq):
+        S[H + 20] += 1.0
+
+
 @kernel(inline=True)
-def _record(S, PE, QE, row, o, ref, refs, j, keep):
-    """After a step: its error indices streamed (score_step), and if keep its reference row."""
-    score_step(S, PE, QE, row[ROW_TF], row[ROW_S + 6] - o[OUT_CMD_ATT], row[ROW_S + 7] - o[OUT_CMD_ATT + 1],
-               row[ROW_S + 8] - o[OUT_REF_ATT + 2], row[ROW_S] - ref[0], row[ROW_S + 1] - ref[1],
+def _record(S, PE, QE, row, o, ref, refs, j, keep, P):
+    """After a step: its error indices and health streamed (score_step, health_step), and if keep
+    its reference row."""
+    ea0, ea1, ea2 = row[ROW_S + 6] - o[OUT_CMD_ATT], row[ROW_S + 7] - o[OUT_CMD_ATT + 1], row[ROW_S + 8] - o[OUT_REF_ATT + 2]
+    score_step(S, PE, QE, row[ROW_TF], ea0, ea1, ea2, row[ROW_S] - ref[0], row[ROW_S + 1] - ref[1],
                row[ROW_S + 2] - ref[2])
+    health_step(S, P, row, o, ea0, ea1, ea2)
     if keep:
         rf = refs[j]
         rf[0], rf[1], rf[2] = ref[0], ref[1], ref[2]
@@ -75,6 +134,28 @@ def _record(S, PE, QE, row, o, ref, refs, j, keep):
         for i in range(3):
             rf[10 + i] = o[OUT_REF_ATT + i]
             rf[13 + i] = o[OUT_REF_ATT_RATE + i]
+
+
+def streamed_health(S, h: float, saturated_share=None, estimate=None) -> dict:
+    """The health health_step streamed, in gcs.analysis.flags.health's layout (h: the row's step;
+    saturated_share: a rotor-level vehicle's from its mixer, else the ideal vehicle's rows)."""
+    H = HEALTH_AT
+    t = lambda v: None if v < 0.0 else float(v)      # noqa: E731
+    rows = int(S[0])
+    out = {"rows": rows, "max_tilt_rad": float(S[H]), "lost_at_s": t(S[H + 1]),
+           "roll_pitch_error_max_rad": float(S[H + 2]), "roll_pitch_runaway_at_s": t(S[H + 3]),
+           "yaw_error_max_rad": float(S[H + 4]), "yaw_runaway_at_s": t(S[H + 5]),
+           "psi_max_abs_rad": float(S[H + 6]), "gust_seconds": float(S[H + 19]) * h,
+           "saturated_share": (float(saturated_share) if saturated_share is not None
+                               else float(S[H + 20]) / max(rows, 1)), "sliding": {}}
+    for i, sub in enumerate(SUBS):
+        if math.isfinite(S[H + 15 + i]):        # NaN: this subsystem's law has no sliding variable
+            out["sliding"][sub] = {"max_after_climb": float(S[H + 7 + i]),
+                                   "at_s": float(S[H + 11 + i]) if S[H + 7 + i] > 0 else None,
+                                   "final": float(S[H + 15 + i])}
+    if estimate is not None:
+        out["estimate"] = dict(estimate)
+    return out
 
 
 def streamed_scores(S, energy) -> dict:
