@@ -7,7 +7,9 @@ import numpy as np
 
 from fc import laws
 from fc.param_decl import SUBSYSTEMS, input_gain
-from gcs.analysis.indices import energy, hover_energy_floor
+from gcs.analysis.estimate import truth_attitude_errors, truth_errors
+from gcs.analysis.flags import AIRBORNE, TUMBLE
+from gcs.analysis.indices import energy, hover_energy_floor, wrap
 from gcs.analysis.rotors import motor_summary
 from sitl.truthlog import load as load_truth
 
@@ -43,10 +45,6 @@ def truth_summary(path, duration, mass, g):
             "disturbance_rms": np.sqrt(np.mean(F[on] ** 2, axis=0)).tolist() if on.any() else [0, 0, 0],
             "disturbance_max": np.abs(F).max(axis=0).tolist() if len(F) else [0, 0, 0],
             "disturbance_on_seconds": float(on.sum() * (t[1] - t[0])) if len(t) > 1 else 0.0}
-
-
-TUMBLE = 1.4        # rad of roll or pitch (80 deg, TILT_MAX): a multirotor flying a mission does not
-AIRBORNE = 10.0     # s of mission: the climb is over; on the ground after it, the vehicle is lost
 
 
 def lost_control(d) -> dict | None:
@@ -89,14 +87,62 @@ def law_checks(c, p, ctrl, duration, h) -> dict:
     return out
 
 
-def checks(log, exp, ctrl, duration):
-    """The acceptance figures of one run (exp: gcs.config.experiment.Experiment), from its log."""
-    t = log["pos_t"]
-    sel = t <= duration + 1e-9
-    t, e = t[sel], (log["pos"] - log["ref"])[sel]
+def share(t, y, a: float, b: float) -> float | None:
+    """The share of the integral of y over the whole record that falls in [a, b) (trapezoid rule
+    on the samples; None if the integral is 0)."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    if len(t) < 2:
+        return None
+    seg = 0.5 * (y[1:] + y[:-1]) * np.diff(t)
+    tot = float(seg.sum())
+    if not tot > 0:
+        return None
+    m = (t[:-1] >= a) & (t[:-1] < b)
+    return float(seg[m].sum()) / tot
+
+
+def where_errors_come_from(t, e, ta, ea, win) -> dict:
+    """Where each group's error accrues (the numbers the report's words are chosen by): the
+    initial offset, the shares of the translation ISE and of the attitude IAE in the climb's first
+    AIRBORNE s and in the gust window, the largest roll / pitch command in the first 2 s."""
+    out = {}
+    if len(t):
+        out["initial_offset_m"] = float(np.linalg.norm(e[0]))
+        n2 = np.sum(e * e, axis=1)
+        out["translation_ISE_share_first_10s"] = share(t, n2, -1.0, AIRBORNE)
+        if win:
+            out["translation_ISE_share_gusts"] = share(t, n2, win[0], win[1])
+    if ta is not None and len(ta):
+        n1 = np.linalg.norm(ea, axis=1)
+        out["attitude_IAE_share_first_10s"] = share(ta, n1, -1.0, AIRBORNE)
+        if win:
+            out["attitude_IAE_share_gusts"] = share(ta, n1, win[0], win[1])
+    return out
+
+
+def checks(log, exp, ctrl, duration, truth=None):
+    """The acceptance figures of one run (exp: gcs.config.experiment.Experiment), from its log;
+    with a truth log of a flight on sensors, the position and attitude errors are the truth's
+    (what the indices score: the telemetry is the FC's estimate)."""
+    if truth is not None and getattr(exp.sitl, "sensors", None) is not None:
+        t, e = truth_errors(log, truth, duration)
+        ta, ea = truth_attitude_errors(log, truth, duration) if "att_t" in log else (None, None)
+    else:
+        t = log["pos_t"]
+        sel = t <= duration + 1e-9
+        t, e = t[sel], (log["pos"] - log["ref"])[sel]
+        ta = ea = None
+        if "att_t" in log:
+            sa = log["att_t"] <= duration + 1e-9
+            ta, ea = log["att_t"][sa], (log["att"] - log["att_ref"])[sa]
+            ea[:, 2] = wrap(ea[:, 2])
     en = np.linalg.norm(e, axis=1)
     win = exp.wind_window
-    out = {}
+    out = where_errors_come_from(t, e, ta, ea, win)
+    if "att_t" in log:
+        early = log["att_t"] <= 2.0
+        if early.any():
+            out["attitude_command_max_first_2s_rad"] = float(np.abs(log["att_ref"][early, :2]).max())
     for t1 in (10.0, 20.0, 60.0):
         m = t >= t1
         out[f"max_position_error_after_{int(t1)}s"] = float(en[m].max()) if m.any() else None

@@ -49,6 +49,15 @@ def truth_errors(log: dict, truth, duration: float):
     return t, np.stack([tr["px"], tr["py"], tr["pz"]], axis=1) - log["ref"][sel]
 
 
+def truth_attitude_errors(log: dict, truth, duration: float):
+    """(the telemetry's attitude times over the mission, the true attitude's error from the
+    attitude command there, yaw wrapped): what a flight on sensors is scored on."""
+    ta, sa, tt = _sampled(log, "att_t", truth, duration)
+    ea = np.stack([tt["phi"], tt["theta"], tt["psi"]], axis=1) - log["att_ref"][sa]
+    ea[:, 2] = _wrap(ea[:, 2])
+    return ta, ea
+
+
 def on_truth(log: dict, truth, duration: float) -> tuple:
     """(indices on truth in analyze()'s layout for translation, altitude, attitude; the
     estimate's error) over [0, duration] of mission time."""
@@ -64,8 +73,7 @@ def on_truth(log: dict, truth, duration: float) -> tuple:
     if "att_t" in log:
         ta, sa, tt = _sampled(log, "att_t", truth, duration)
         a = np.stack([tt["phi"], tt["theta"], tt["psi"]], axis=1)
-        ea = a - log["att_ref"][sa]
-        ea[:, 2] = _wrap(ea[:, 2])
+        _, ea = truth_attitude_errors(log, truth, duration)
         scores["attitude"] = indices(ta, ea)
         da = log["att"][sa] - a
         da[:, 2] = _wrap(da[:, 2])

@@ -23,6 +23,12 @@ class RunResult:
     checks: dict = field(default_factory=dict)
     truth_log: dict | None = None
     promise: dict | None = None
+    health: dict | None = None           # gcs.analysis.flags.health: what the flags read
+    flags: list = field(default_factory=list)     # gcs.analysis.flags.flags: what went wrong
+
+    @property
+    def failed(self) -> bool:
+        return any(f.get("severity") == "failure" for f in self.flags)
 
     def indices(self, group: str) -> dict | None:
         return self.scores.get(group)
@@ -39,14 +45,18 @@ class RunResult:
             d["truth_log"] = self.truth_log
         if self.promise is not None:
             d["promise"] = self.promise
+        if self.health is not None:
+            d["health"] = self.health
+        d["flags"] = list(self.flags)
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "RunResult":
         flight = {k: d[k] for k in FLIGHT_KEYS if k in d}
-        extra = {"checks", "truth_log", "promise"}
+        extra = {"checks", "truth_log", "promise", "health", "flags"}
         scores = {k: v for k, v in d.items() if k not in flight and k not in extra}
-        return cls(scores, flight, d.get("checks") or {}, d.get("truth_log"), d.get("promise"))
+        return cls(scores, flight, d.get("checks") or {}, d.get("truth_log"), d.get("promise"), d.get("health"),
+                   list(d.get("flags") or []))
 
 
 @dataclass

@@ -7,14 +7,13 @@ import math
 import os
 
 from fc import laws
-from fc.laws import ismc
-from fc.param_decl import SUBSYSTEMS
-from fc.param_table import defaults
 from fc.common.files import write_atomic
 from gcs.analysis.indices import ENERGY_UNIT, ERROR_UNIT, GROUPS, INDEX_NAMES, index_unit
 from gcs.config.paper import PAPER, PAPER_ENERGY, paper_value
 from gcs.report import figures, promise as promise_report
 from gcs.report import markdown as md
+from gcs.report.flagwords import label, status
+from gcs.report.verdicts import comparison_notes, summary_lines
 from gcs.report.markdown import num as _fmt
 
 
@@ -93,6 +92,7 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
               "MAVLink 2 / UDP; indices are computed from the telemetry logs (`gcs analyze`), "
               "t counted from the mission start.", ""]
     lines += external_lines(C)
+    lines += summary_lines(summary, exp)
     g = summary.gusts or {}
     if g.get("note"):
         lines += [f"**Note: {g['note']}.**", ""]
@@ -109,7 +109,7 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
         lines += md.header("Controller", *units, *(f"paper {u}" for u in units))
         for c, r in C.items():
             v = r.indices(key) or {}
-            lines.append(md.row(c, *(_fmt(v.get(k)) for k in INDEX_NAMES),
+            lines.append(md.row(label(c, r.flags), *(_fmt(v.get(k)) for k in INDEX_NAMES),
                                 *(_fmt(paper_value(pk, c, k)) for k in INDEX_NAMES)))
         if pk in PAPER:
             lines.append(f"\nPaper: {PAPER[pk]['title']}.")
@@ -120,7 +120,7 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
         lines += md.header("Controller", *(f"{k} ({index_unit('attitude', k)})" for k in INDEX_NAMES))
         for c, r in C.items():
             v = r.indices("attitude_filtered") or {}
-            lines.append(md.row(c, *(_fmt(v.get(k)) for k in INDEX_NAMES)))
+            lines.append(md.row(label(c, r.flags), *(_fmt(v.get(k)) for k in INDEX_NAMES)))
         lines.append("")
     ek = tables.get("energy")
     lines += ["## Control energy (eq. 71), u = (u_z, tau_phi, tau_theta, tau_psi)", "",
@@ -131,15 +131,16 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
     for c, r in C.items():
         tl = r.truth_log or {}
         pe = PAPER_ENERGY.get(ek, {}).get(c)
-        lines.append(f"| {c} | {_fmt(r.energy)} | {_fmt(r.scores.get('energy_sampled'))} | "
+        lines.append(f"| {label(c, r.flags)} | {_fmt(r.energy)} | {_fmt(r.scores.get('energy_sampled'))} | "
                      f"{_fmt(tl.get('energy_applied'))} | {_fmt(pe)} |")
     lines += ["", "## Checks", "",
-              "| Controller | max \\|e\\| after 10 s (m) | same, outside gusts | after 60 s | max \\|e_z\\| calm (m) | "
-              "rms e_z calm (m) | max \\|e_z\\| in gusts (m) | wall (s) | real-time factor |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "| Controller | status (flags) | max \\|e\\| after 10 s (m) | same, outside gusts | after 60 s | "
+              "max \\|e_z\\| calm (m) | rms e_z calm (m) | max \\|e_z\\| in gusts (m) | wall (s) | real-time factor |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for c, r in C.items():
         k = r.checks
-        lines.append(f"| {c} | {_fmt(k.get('max_position_error_after_10s'))} | "
+        st = status(r.flags) if r.health is not None else "not judged (no truth log)"
+        lines.append(f"| {c} | {st} | {_fmt(k.get('max_position_error_after_10s'))} | "
                      f"{_fmt(k.get('max_position_error_after_10s_outside_gusts'))} | "
                      f"{_fmt(k.get('max_position_error_after_60s'))} | "
                      f"{_fmt(k.get('max_abs_ez_calm'))} | {_fmt(k.get('rms_ez_calm'))} | "
@@ -171,13 +172,17 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
         lines.append("")
     lines += promise_report.certificate_section(summary)
     lines += ["## What differs from the paper, and why", ""]
-    lines += comparison_notes(summary, tables)
+    lines += comparison_notes(summary, exp)
     lines += ["", "## Constants the paper leaves open", ""] + md.header("What", "Value used")
     for k, v in summary.open_constants:
         lines.append(md.row(k, v))
     figs = [os.path.basename(p) for p in written if p.endswith(".png")]
     if figs:
-        lines += ["", "## Figures", ""]
+        lines += ["", "## Figures", "", "Named by the paper's figure each stands for where it has one (the "
+                  "config's `figures:`), else by what it shows:", ""]
+        for f in figs:
+            lines.append(f"- `{f}`: {figures.what_it_shows(f, exp.figures or {})}")
+        lines.append("")
         for f in figs:
             lines.append(f"![{f}]({f})")
     if summary.notes:
@@ -254,17 +259,6 @@ def estimator_section(C) -> list:
     return lines + [""]
 
 
-def ismc_switching_amplitudes(summary) -> dict:
-    """Physical amplitude of the ISMC switching input u2 per channel (N for z, N m for angles)."""
-    p = defaults(**summary.parameters)
-    return {sub: ismc.physical_amplitude(p, sub) for sub in SUBSYSTEMS}
-
-
-def _order(C, key, idx="ISE"):
-    vals = [(r.indices(key)[idx], c) for c, r in C.items() if r.indices(key)]
-    return [c for _, c in sorted(vals)]
-
-
 def external_lines(C) -> list:
     """What differs in the runs flown with a counterpart that is not ours (gcs.runs.px4, --jmavsim)."""
     out = []
@@ -282,80 +276,4 @@ def external_lines(C) -> list:
                 f"its vehicle (the FC's airframe {s['airframe']}), its sensors, none of the configuration's "
                 "gusts, and no truth log: the indices are the FC's telemetry (its estimate, or the "
                 "simulator's ground truth with EST_TRUTH 2).", ""]
-    return out
-
-
-def comparison_notes(summary, tables) -> list:
-    """What our numbers say beside the paper's: orderings and ratios computed, reasons stated."""
-    C = summary.controllers
-    out = []
-    for key in ("attitude", "altitude", "translation"):
-        pk = tables.get(key)
-        if pk not in PAPER:
-            continue
-        ours = _order(C, key)
-        paper = [c for _, c in sorted((v[1], c) for c, v in PAPER[pk]["rows"].items() if c in C)]
-        out.append(f"- {key.capitalize()} ISE ordering, best first: ours {' < '.join(ours)}; paper "
-                   f"{' < '.join(paper)}{' (same)' if ours == paper else ' (differs)'}.")
-    ek = tables.get("energy")
-    floor = summary.hover_energy_floor
-    if ek in PAPER_ENERGY:
-        ours = [c for _, c in sorted((r.energy, c) for c, r in C.items() if r.energy is not None)]
-        paper = [c for _, c in sorted((v, c) for c, v in PAPER_ENERGY[ek].items() if c in C)]
-        out.append(f"- Energy ordering, lowest first: ours {' < '.join(ours)}; paper {' < '.join(paper)}"
-                   f"{' (same)' if ours == paper else ' (differs)'}. Relative to the hover floor: "
-                   + ", ".join(f"{c} {100 * (r.energy / floor - 1):+.1f} %" for c, r in C.items()
-                               if r.energy is not None) + ".")
-    if "PD" in C and "DSMC" in C and C["PD"].indices("altitude") and C["DSMC"].indices("altitude"):
-        ratio = C["DSMC"].indices("altitude")["ISE"] / max(C["PD"].indices("altitude")["ISE"], 1e-300)
-        out.append(f"- DSMC vs PD altitude ISE: ratio {ratio:.2f} (paper 0.006). On sigma = 0 the DSMC "
-                   "is exactly the PD law u = -(k1 e + k2 e') with the same gains (Section 3.1), and "
-                   "the altitude PD has no feed-forward either, so a faithful DSMC tracks altitude like "
-                   "the PD; its switching acts only on sigma's reaching phase and chattering band.")
-    if "ISMC" in C and C["ISMC"].indices("altitude") and tables.get("altitude") == "table4":
-        others = [C[c].indices("altitude")["ISE"] for c in C if c != "ISMC" and C[c].indices("altitude")]
-        if others:
-            ratio = C["ISMC"].indices("altitude")["ISE"] / max(min(others), 1e-300)
-            gusts = (summary.gusts or {}).get("seconds_in_mission", 1.0) > 0
-            out.append(f"- ISMC altitude ISE is {ratio:.3g} times the best of the others (paper: the "
-                       "ISMC's altitude error is large, Table 4). With the literal reading of (56) its "
-                       "altitude switching amplitude is M * 10 m/s^2 = 16 N, larger than the gust "
-                       "forces, so the integral surface holds e_z at the nominal response "
-                       + ("and rejects the gusts; the price is energy." if gusts else
-                          "(no gust acted in this run: it says nothing here about rejecting them)."))
-        if C["ISMC"].energy is not None:
-            amps = ismc_switching_amplitudes(summary)
-            sq = sum(a * a for a in amps.values())
-            out.append(f"- ISMC energy {C['ISMC'].energy:.4g} over {summary.duration:g} s vs the "
-                       f"paper's {PAPER_ENERGY.get(ek, {}).get('ISMC', float('nan')):.4g} over 500 s: the switching term "
-                       "of each channel is on for the whole flight, amplitudes "
-                       + ", ".join(f"{k} {v:.3g}" for k, v in amps.items())
-                       + f" (N, N m), which adds about {sq:.0f} N^2 on average, "
-                       f"{sq * summary.duration:.3g} over the mission. Yaw is excited only by the "
-                       "float32 rounding of the HIL messages (C = 0, no gust torques), which is enough "
-                       "to make its sign term switch.")
-    if C and all(r.indices("attitude") for r in C.values()):
-        out.append("- Attitude indices are dominated by the first seconds: the vehicle starts 4.2 m "
-                   "from the reference and the outer loop commands a step of about 0.5 rad at t = 0 "
-                   "(eq. 14), which every attitude loop tracks with a lag; only the PD carries the r'' "
-                   "feed-forward of eqs. (15), (20), the sliding-mode and H-infinity laws carry none.")
-    k = [r.checks.get("max_position_error_after_10s") for r in C.values()]
-    k2 = [r.checks.get("max_position_error_after_10s_outside_gusts") for r in C.values()]
-    if all(v is not None for v in k + k2):
-        out.append(f"- After the climb, the largest position error is {max(k):.3g} m; outside the gust "
-                   f"window and the 10 s after it, {max(k2):.3g} m. The x/y outer loop is a PD "
-                   "(k = (2, 2.4), (2, 5)) with the r'' feed-forward and no integral action, so a "
-                   "steady gust force F shifts the vehicle by about F / (M k1).")
-    if tables.get("translation") == "table5":
-        T = summary.duration
-        ours = {c: math.sqrt(r.indices("translation")["ISE"] / T) for c, r in C.items() if r.indices("translation")}
-        paper = {c: math.sqrt(v[1] / 500.0) for c, v in PAPER["table5"]["rows"].items()}
-        out.append("- Size of the translation errors: RMS |e| = sqrt(ISE / T) is "
-                   + ", ".join(f"{c} {v:.3g} m" for c, v in ours.items()) + " for us, "
-                   + ", ".join(f"{c} {v:.3g} m" for c, v in paper.items()) + " in the paper's Table 5. "
-                   "The paper does not give the rose's size or speed (ours: configs/trajectories/rose.yaml); "
-                   "our outer loop carries the reference acceleration r'' as feed-forward, so most of "
-                   "our error is the initial 4.2 m offset and the gust window, not tracking lag.")
-    out.append("- Orders of magnitude, not digits: one gust realisation of an unknown seed, a gust "
-               "force model the paper does not state, and a reference filter of our choice.")
     return out

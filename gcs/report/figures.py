@@ -11,32 +11,100 @@ interval with its min-max band, beside a 40 ms window at full rate.
 """
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from fc import laws
-from fc.param_decl import input_gain
+from gcs.report.fast_figures import (ZOOM, _fast_figure, _laws, _shade, envelope, min_span,  # noqa: F401 (ZOOM,
+                                     sliding, zoom_start)                                         # envelope: re-exported)
 from gcs.report.style import sty
 from gcs.analysis.estimate import truth_errors
 from sitl.truthlog import rotor_count
 
 INPUTS = (("u_z", "$u_z$ (N)"), ("tau_phi", "$\\tau_\\phi$ (N m)"), ("tau_theta", "$\\tau_\\theta$ (N m)"),
           ("tau_psi", "$\\tau_\\psi$ (N m)"))
-SUBS = (("z", "z"), ("phi", "\\phi"), ("theta", "\\theta"), ("psi", "\\psi"))
-ZOOM = 0.040            # s of full-rate data in the right-hand panels
-START_S = 1.0           # s: the first steps from the start's offset set no scale (said when off it)
-ATT_MIN_SPAN = 0.02     # rad: the smallest span of an attitude axis
+ATT_MIN_SPAN = 1e-5     # rad: the smallest span of an attitude axis (float32 noise, ~1e-8 rad, stays a flat line;
+SMALL_SPAN = 0.01       # a yaw that chatters by 1e-4 rad is drawn moving); below SMALL_SPAN rad the panel says its span
 
 
-def min_span(ax, span):
-    """Widen ax's y-limits about their middle to at least span (constant data stays a line)."""
+SHOWS = {"disturbances": "the gust and its force on the vehicle, from the truth log",
+         "translation_errors": "the position errors e_x, e_y, e_z",
+         "attitude": "roll, pitch and yaw with the outer loop's command, and a close-up",
+         "paths_3d": "the paths in 3D beside the reference",
+         "control_inputs": "thrust and torques as applied, at 1 kHz",
+         "motor_commands": "each motor's command as applied, at 1 kHz",
+         "rotor_speeds": "each rotor's speed, at 1 kHz",
+         "sliding_variables": "each law's sliding variables at 1 kHz with the band it settles in"}
+
+
+def what_it_shows(name: str, labels: dict) -> str:
+    """A figure file's content, and the paper's figure it stands for (labels: the config's
+    `figures:`), for the report's list of figures."""
+    key = name[:-4]
+    for k in labels:
+        if key.endswith("_" + k):
+            key = k
+    if key.endswith("_gains"):
+        return f"{key[:-6].upper()}'s adaptive gains (eq. 66)"
+    what = SHOWS.get(key, key.replace("_", " "))
+    return what + (f" (the paper's {labels[key]})" if key in labels else " (no counterpart in the paper's "
+                   "figures for this experiment)" if labels else "")
+
+
+def stacked_widths(n: int) -> list:
+    """Line widths for n series drawn in turn, the first widest: where two runs coincide, the one
+    drawn first shows around the one drawn over it."""
+    return [0.8 + 1.6 * (n - 1 - k) / max(n - 1, 1) for k in range(n)]
+
+
+def robust_limits(ax, spans: dict, failed: set) -> dict:
+    """y-limits from the runs that did not fail (spans: run -> (min, max) drawn), so that a failed
+    run's excursions do not flatten the others; returns the failed runs off that scale."""
+    good = [v for c, v in spans.items() if c not in failed]
+    if not good or len(good) == len(spans):
+        return {}
+    lo, hi = min(v[0] for v in good), max(v[1] for v in good)
+    pad = 0.08 * max(hi - lo, 1e-9)
+    ax.set_ylim(lo - pad, hi + pad)
     y0, y1 = ax.get_ylim()
-    if y1 - y0 < span:
-        mid = 0.5 * (y0 + y1)
-        ax.set_ylim(mid - span / 2, mid + span / 2)
+    return {c: v for c, v in spans.items() if c in failed and (v[0] < y0 or v[1] > y1)}
+
+
+def proportional_gust(d, wind: dict):
+    """c if the force is c times the gust on every axis (the same c, no air-relative term): then
+    the two panels of Fig. 3 would be one curve drawn twice. None otherwise."""
+    cs = wind.get("drag_coeff") or []
+    if not cs or len(set(float(x) for x in cs)) != 1 or float(wind.get("relative", 0.0)) != 0.0:
+        return None
+    c = float(cs[0])
+    if c <= 0:
+        return None
+    for f, g in (("delta_x", "gust_u"), ("delta_y", "gust_v"), ("delta_z", "gust_w")):
+        if not np.allclose(d[f], c * d[g], rtol=1e-9, atol=1e-12):
+            return None
+    return c
+
+
+def clipped_texts(fig) -> list:
+    """The texts of fig (titles, labels, legends, notes) that reach outside the figure: cut off in
+    the PNG. A list of the texts; empty when everything shows."""
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    W, H = fig.bbox.width, fig.bbox.height
+    texts = list(fig.texts) + ([fig._suptitle] if fig._suptitle is not None else [])
+    for a in fig.axes:
+        texts += [a.title, a._left_title, a._right_title, a.xaxis.label, a.yaxis.label] + list(a.texts)
+        if a.get_legend() is not None:
+            texts += list(a.get_legend().get_texts())
+    out = []
+    for t in texts:
+        if not t.get_visible() or not t.get_text().strip():
+            continue
+        b = t.get_window_extent(r)
+        if b.x0 < -1 or b.y0 < -1 or b.x1 > W + 1 or b.y1 > H + 1:
+            out.append(t.get_text())
+    return out
 
 
 def axes_record(fig) -> list:
@@ -56,37 +124,11 @@ def axes_record(fig) -> list:
     return out
 
 
-def _laws(c):
-    return laws.laws_of(laws.IDS[c]) if c in laws.IDS else []
-
-
 def _plt():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
-
-
-def _shade(ax, win):
-    if win:
-        ax.axvspan(win[0], win[1], color="0.9", zorder=0)
-
-
-def envelope(t, y, bins: int = 1200) -> dict:
-    """The mean of y over each of about `bins` equal intervals, with its min and max."""
-    t, y = np.asarray(t, float), np.asarray(y, float)
-    k = max(1, len(t) // bins)
-    n = len(t) // k * k
-    T, Y = t[:n].reshape(-1, k), y[:n].reshape(-1, k)
-    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
-    return {"t": T.mean(1), "mean": Y.mean(1), "min": Y.min(1), "max": Y.max(1), "every_s": k * dt}
-
-
-def zoom_start(T: float, win) -> float:
-    """Where the full-rate window sits: 1 s into the gusts if they act, else mid-mission."""
-    if win and win[0] + 1.0 + ZOOM <= T:
-        return win[0] + 1.0
-    return max(0.0, T / 2.0)
 
 
 @dataclass
@@ -127,6 +169,7 @@ def make_all(exp, summary, out_dir, data: FigureData, plotted: dict | None = Non
                                "wspace": 0.22, **margins})
         if plotted is not None:
             P.setdefault("axes", {})[name] = axes_record(fig)
+            P.setdefault("clipped", {})[name] = clipped_texts(fig)
         fig.savefig(p, dpi=110, pil_kwargs={"compress_level": 1})
         plt.close(fig)
         written.append(p)
@@ -138,22 +181,41 @@ def make_all(exp, summary, out_dir, data: FigureData, plotted: dict | None = Non
     d = next((v for v in truths.values() if v is not None), None)
     if d is not None:
         d = d[::20]
-        fig, ax = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
-        for k, lab in (("delta_x", "$\\Delta_x$"), ("delta_y", "$\\Delta_y$"), ("delta_z", "$\\Delta_z$")):
-            ax[0].plot(d["t_flight"], d[k], label=lab, lw=0.9)
-        for k, lab in (("gust_u", "u"), ("gust_v", "v"), ("gust_w", "w")):
-            ax[1].plot(d["t_flight"], d[k], label=lab, lw=0.9)
-        ax[0].set_ylabel("force (N)")
-        ax[1].set_ylabel("gust (m/s)")
-        ax[1].set_xlabel("t (s)")
         note = (summary.gusts or {}).get("note")
-        ax[0].set_title(title("disturbances", "Disturbances applied to the vehicle")
-                        + ("\n(" + note.split(":")[0] + ")" if note else ""), fontsize=10)
-        for a in ax:
+        ttl = (title("disturbances", "Disturbances applied to the vehicle")
+               + ("\n(" + note.split(":")[0] + ")" if note else ""))
+        c = proportional_gust(d, summary.wind)
+        if c is not None:       # Delta = c gust on every axis: one panel, the gust on its own scale
+            fig, a = plt.subplots(1, 1, figsize=(9, 4))
+            for k, lab in (("delta_x", "$\\Delta_x$ (u)"), ("delta_y", "$\\Delta_y$ (v)"), ("delta_z", "$\\Delta_z$ (w)")):
+                a.plot(d["t_flight"], d[k], label=lab, lw=0.9)
+            a.set_ylabel("force (N)")
+            a.set_xlabel("t (s)")
+            g = a.secondary_yaxis("right", functions=(lambda f, c=c: f / c, lambda v, c=c: v * c))
+            g.set_ylabel("gust (m/s)")
+            a.set_title(ttl + f"\nDelta = {c:g} N/(m/s) x gust on every axis: one curve per axis, both scales",
+                        fontsize=10)
             a.legend(loc="upper left", fontsize=8)
             a.grid(alpha=0.3)
             a.set_xlim(0, T)
-        save(fig, "disturbances.png", top=0.88, bottom=0.1)
+            P["disturbances_panels"] = 1
+            save(fig, "disturbances.png", top=0.84, bottom=0.13, right=0.92)
+        else:
+            fig, ax = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+            for k, lab in (("delta_x", "$\\Delta_x$"), ("delta_y", "$\\Delta_y$"), ("delta_z", "$\\Delta_z$")):
+                ax[0].plot(d["t_flight"], d[k], label=lab, lw=0.9)
+            for k, lab in (("gust_u", "u"), ("gust_v", "v"), ("gust_w", "w")):
+                ax[1].plot(d["t_flight"], d[k], label=lab, lw=0.9)
+            ax[0].set_ylabel("force (N)")
+            ax[1].set_ylabel("gust (m/s)")
+            ax[1].set_xlabel("t (s)")
+            ax[0].set_title(ttl, fontsize=10)
+            for a in ax:
+                a.legend(loc="upper left", fontsize=8)
+                a.grid(alpha=0.3)
+                a.set_xlim(0, T)
+            P["disturbances_panels"] = 2
+            save(fig, "disturbances.png", top=0.88, bottom=0.1)
 
     # Fig. 4: translation errors (on sensors: the true position's, which the indices score; the
     # telemetry's position is the FC's estimate)
@@ -179,24 +241,45 @@ def make_all(exp, summary, out_dir, data: FigureData, plotted: dict | None = Non
     ax[2].set_xlim(0, T)
     save(fig, "translation_errors.png")
 
-    # Fig. 5: attitude with references, full run and a close-up (one colour per controller)
+    # Fig. 5: attitude with references, full run and a close-up (one colour per controller; the
+    # first drawn widest, so that coinciding runs each stay visible; the scale of the runs that
+    # flew, a failed run's excursions beyond it said in the panel)
     fig, ax = plt.subplots(3, 2, figsize=(11, 7), sharex="col", gridspec_kw={"width_ratios": [2, 1]})
     a0, a1 = (win[0], min(win[0] + 10, win[1])) if win else (0, min(10, T))
-    for c, L in logs.items():
-        if "att_t" not in L:
-            continue
+    drawn = [c for c, L in logs.items() if "att_t" in L]
+    widths = stacked_widths(len(drawn))
+    failed = {c for c in drawn if c in summary.controllers and summary.controllers[c].failed}
+    span = {}
+    for k, c in enumerate(drawn):
+        L = logs[c]
         ta = L["att_t"]
         m, mz = mission(ta), (ta >= a0) & (ta <= a1)
         col = sty(c)["color"]
         for i in range(3):
             for j, sel in ((0, m), (1, mz)):
-                ax[i, j].plot(ta[sel], L["att"][sel, i], color=col, ls="-", lw=0.9, label=c if (i, j) == (0, 0) else None)
+                ax[i, j].plot(ta[sel], L["att"][sel, i], color=col, ls="-", lw=widths[k], alpha=0.9,
+                              label=c if (i, j) == (0, 0) else None)
                 ax[i, j].plot(ta[sel], L["att_ref"][sel, i], color=col, ls="--", lw=0.7, alpha=0.7)
+                if sel.any():
+                    y = np.concatenate([L["att"][sel, i], L["att_ref"][sel, i]])
+                    span.setdefault((i, j), {})[c] = (float(np.nanmin(y)), float(np.nanmax(y)))
+    P["attitude_widths"] = dict(zip(drawn, widths))
     for i, n in enumerate(("\\phi", "\\theta", "\\psi")):
         for j in range(2):
             ax[i, j].set_ylabel(f"${n}$ (rad)")
             ax[i, j].grid(alpha=0.3)
+            off = robust_limits(ax[i, j], span.get((i, j), {}), failed)
             min_span(ax[i, j], ATT_MIN_SPAN)    # float noise (1e-8 rad) drawn as a flat line
+            y0, y1 = ax[i, j].get_ylim()
+            if y1 - y0 < SMALL_SPAN:
+                ax[i, j].text(0.99, 0.95, f"the panel spans {1e3 * (y1 - y0):.2g} mrad", ha="right", va="top",
+                              transform=ax[i, j].transAxes, fontsize=7)
+            if off:
+                ax[i, j].text(0.01, 0.04, "off scale (failed): " + "; ".join(
+                    f"{c} {lo:.2f} .. {hi:.2f} rad" for c, (lo, hi) in off.items()),
+                    transform=ax[i, j].transAxes, fontsize=7, va="bottom",
+                    bbox={"facecolor": "white", "alpha": 0.75, "lw": 0, "pad": 1})
+            P.setdefault("attitude_off_scale", {})[(i, j)] = off
         _shade(ax[i, 0], win)
     ax[0, 0].legend(fontsize=8)
     ax[0, 0].set_title(title("attitude", ("The FC's attitude estimate" if sensing else "Attitude")
@@ -217,12 +300,12 @@ def make_all(exp, summary, out_dir, data: FigureData, plotted: dict | None = Non
         r = L["ref"][m]
         ax.plot(r[:, 0], r[:, 1], r[:, 2], "k--", lw=0.8, label="reference", zorder=10)
     n = len(logs)
+    widths = stacked_widths(n)
     for k, (c, L) in enumerate(logs.items()):
         m = mission(L["pos_t"])
         p = L["pos"][m]
         # the first drawn widest: where paths coincide (the gust lap), each stays visible
-        ax.plot(p[:, 0], p[:, 1], p[:, 2], **sty(c, lw=0.8 + 1.6 * (n - 1 - k) / max(n - 1, 1),
-                                                 alpha=0.85, label=c))
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], **sty(c, lw=widths[k], alpha=0.85, label=c))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -252,8 +335,8 @@ def make_all(exp, summary, out_dir, data: FigureData, plotted: dict | None = Non
             ax.plot(k["t"][m], k[f"nu_{n}"][m], lw=0.8, label=f"$\\hat\\nu_{{{n}}}$")
         _shade(ax, win)
         ax.set_xlabel("t (s)")
-        ax.set_ylabel(what.split(" (")[0] + " (normalised, 1/s^2 units of v)")
-        ax.set_title(f"{c} {what}")
+        ax.set_ylabel("$\\hat\\nu$ (1/s$^2$ of v)")
+        ax.set_title(f"{c} {what}, in the normalised input v's units")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         ax.set_xlim(0, T)
@@ -261,123 +344,3 @@ def make_all(exp, summary, out_dir, data: FigureData, plotted: dict | None = Non
     return written
 
 
-def _fast_figure(plt, save, name, rows, series, T, win, z0, what, out):
-    """rows: ((key, label), ...); series: {controller: (t, {key: y})} at full rate. Left: the
-    envelope over the mission; right: ZOOM s at full rate. out receives what is drawn."""
-    fig, ax = plt.subplots(len(rows), 2, figsize=(12, 2.1 * len(rows) + 0.8), sharex="col",
-                           gridspec_kw={"width_ratios": [3, 1]})
-    ax = np.atleast_2d(ax)
-    every = None
-    for c, (t, ys) in series.items():
-        st = sty(c)
-        zm = (t >= z0) & (t < z0 + ZOOM)
-        for i, (key, label) in enumerate(rows):
-            y = ys[key]
-            if y is None or not np.isfinite(y).any():
-                continue
-            ev = envelope(t, y)
-            every = ev["every_s"]
-            ax[i, 0].fill_between(ev["t"], ev["min"], ev["max"], color=st["color"], alpha=0.18, lw=0)
-            ax[i, 0].plot(ev["t"], ev["mean"], color=st["color"], ls=st.get("ls", "-"), lw=0.9,
-                          label=c if i == 0 else None)
-            ax[i, 1].step(t[zm], y[zm], where="post", color=st["color"], lw=0.9)
-            out.setdefault(c, {})[key] = {"envelope": ev, "zoom_t": t[zm], "zoom": y[zm]}
-    for i, (key, label) in enumerate(rows):
-        ax[i, 0].set_ylabel(label)
-        ax[i, 1].set_ylabel(label)
-        _shade(ax[i, 0], win)
-        for j in range(2):
-            ax[i, j].grid(alpha=0.3)
-        # the scale of the flight, not of its first steps (the PD's 250 N m at t = 0 would make
-        # the +-3.5 N m of the rest a flat line): limits from t >= START_S, the start's peak said
-        lo, hi, peak = math.inf, -math.inf, None
-        for c, (t, ys) in series.items():
-            y = ys[key]
-            if y is None or not np.isfinite(y).any():
-                continue
-            late = t >= min(START_S, T / 4)
-            if late.any():
-                lo, hi = min(lo, np.nanmin(y[late])), max(hi, np.nanmax(y[late]))
-            early = ~late & np.isfinite(y)
-            if early.any():
-                j = int(np.argmax(np.abs(np.where(early, y, 0.0))))
-                if peak is None or abs(y[j]) > abs(peak[1]):
-                    peak = (t[j], y[j], c)
-        if math.isfinite(lo):
-            pad = 0.08 * max(hi - lo, 1e-9)
-            ax[i, 0].set_ylim(lo - pad, hi + pad)
-            min_span(ax[i, 0], 1e-3)
-            y0, y1 = ax[i, 0].get_ylim()
-            if peak is not None and not y0 <= peak[1] <= y1:
-                ax[i, 0].text(0.01, 0.95, f"off scale before {START_S:g} s: {peak[2]} {peak[1]:.3g} at "
-                              f"t = {peak[0]:.3f} s", transform=ax[i, 0].transAxes, fontsize=7, va="top")
-            out.setdefault("_ylim", {})[key] = ax[i, 0].get_ylim()
-    ax[0, 0].legend(fontsize=8, loc="upper right")
-    ms = f"{every * 1e3:.0f} ms" if every else "each interval"
-    ax[0, 0].set_title(f"{what}: the mean over every {ms} (line) and its min-max (band)", fontsize=10)
-    ax[0, 1].set_title(f"{z0:g} s to {z0 + ZOOM:g} s at full rate", fontsize=10)
-    ax[-1, 0].set_xlabel("t (s)")
-    ax[-1, 1].set_xlabel("t (s)")
-    ax[-1, 0].set_xlim(0, T)
-    save(fig, name, left=0.07, wspace=0.12, top=0.94)
-
-
-def sliding(plt, save, exp, data, T, win, z0, out):
-    """The sliding variables of the laws that have one, one column pair per controller (their
-    units differ), with the band each law settles in."""
-    logs = data.logs
-    ctrls = [c for c in logs if any(L.SIGMA for L in _laws(c)) and "ctrl" in logs[c]]
-    if not ctrls:
-        return
-    width = max(10.0, 6.5 * len(ctrls))
-    fig, ax = plt.subplots(4, 2 * len(ctrls), figsize=(width, 9), sharex="col",
-                           gridspec_kw={"width_ratios": [3, 1] * len(ctrls)})
-    ax = np.atleast_2d(ax)
-    p = exp.full_params()
-    for j, c in enumerate(ctrls):
-        rep = data.sliding.get(c)
-        if rep is not None:
-            t, S = rep
-            src = "1 kHz, in-process replay identical to the flight"
-        else:
-            k = logs[c]["ctrl"]
-            m = (k["t"] >= 0) & (k["t"] <= T + 1e-9)
-            t, S = k["t"][m], np.stack([k[f"sigma_{s}"][m] for s, _ in SUBS], 1)
-            src = "telemetry samples (replay not identical)"
-        out[c] = {"source": src}
-        col = sty(c)["color"]
-        for i, (sub, tex) in enumerate(SUBS):
-            L = laws.law_for(laws.IDS[c], sub)
-            y = S[:, i]
-            a, b = ax[i, 2 * j], ax[i, 2 * j + 1]
-            if L.SIGMA is None or not np.isfinite(y).any():
-                a.text(0.5, 0.5, f"{L.NAME}: no sliding variable", ha="center", transform=a.transAxes)
-                continue
-            ev = envelope(t, y)
-            a.fill_between(ev["t"], ev["min"], ev["max"], color=col, alpha=0.25, lw=0)
-            a.plot(ev["t"], ev["mean"], color=col, lw=0.9)
-            band = L.band(p, sub, input_gain(p, sub), exp.sitl.step) if hasattr(L, "band") else None
-            after = t >= min(2.0, T / 4)
-            lim = np.nanmax(np.abs(y[after])) if after.any() else np.nanmax(np.abs(y))
-            lim = max(lim, band or 0.0) * 1.3 or 1.0
-            a.set_ylim(-lim, lim)       # the band's scale; the reaching phase may leave the plot
-            zm = (t >= z0) & (t < z0 + ZOOM)
-            b.step(t[zm], y[zm], where="post", color=col, lw=0.9)
-            b.set_ylabel(f"${tex}$ ({getattr(L, 'SIGMA_UNIT', {}).get('z' if sub == 'z' else 'angle', '')})", fontsize=9)
-            for x in (a, b):
-                if band:
-                    x.axhspan(-band, band, color="0.85", zorder=0)
-                x.grid(alpha=0.3)
-            unit = getattr(L, "SIGMA_UNIT", {}).get("z" if sub == "z" else "angle", "")
-            a.set_ylabel(f"${tex}$: {L.SIGMA.split(' (')[0].split(' =')[0]} ({unit})", fontsize=9)
-            out[c][sub] = {"envelope": ev, "band": band, "ylim": lim, "zoom": y[zm]}
-        ax[0, 2 * j].set_title(f"{c} ({'1 kHz replay' if rep is not None else 'telemetry samples'})", fontsize=10)
-        ax[0, 2 * j + 1].set_title(f"{c}, {z0:g}-{z0 + ZOOM:g} s", fontsize=10)
-        ax[-1, 2 * j].set_xlabel("t (s)")
-        ax[-1, 2 * j + 1].set_xlabel("t (s)")
-        ax[-1, 2 * j].set_xlim(0, T)
-    fig.suptitle("Sliding variables at 1 kHz (an in-process replay identical to the flight, or the "
-                 "telemetry's samples where it is not):\nmean over each interval (line), min-max (band), "
-                 "the band the law settles in (grey); right: 40 ms at full rate", fontsize=10)
-    save(fig, "sliding_variables.png", left=0.9 / width, right=1 - 0.15 / width, top=0.89, bottom=0.07,
-         wspace=0.5)

@@ -9,9 +9,12 @@ from __future__ import annotations
 import dataclasses
 import os
 
+import numpy as np
+
 from fc.signing import SigningError, load_key
 from gcs.analysis.checks import checks, truth_summary
 from gcs.analysis.estimate import on_truth
+from gcs.analysis import flags as run_flags
 from gcs.analysis.indices import hover_energy_floor
 from gcs.analysis.promise import promise_of
 from gcs.analysis.results import ExperimentResult
@@ -51,6 +54,40 @@ def log_of(exp, out_dir: str, r):
     return load_tlog(os.path.join(out_dir, r.flight["tlog"]))
 
 
+def _held_at(t_src, v, t):
+    """v (sampled at t_src) held at the times t: the last sample at or before each (the first
+    before it)."""
+    i = np.clip(np.searchsorted(t_src, t + 5e-7, side="right") - 1, 0, len(t_src) - 1)
+    return v[i]
+
+
+def health_of(exp, c: str, r, d, log, rep):
+    """A run's health (gcs.analysis.flags.health) from its truth rows over the mission d: the
+    attitude command and the sliding variables at 1 kHz from its replay when it reproduced the
+    flight (rep: (t, reference rows)), else the telemetry's held at each row; None without a
+    truth log or attitude telemetry."""
+    if d is None or not len(d) or "att_t" not in log:
+        return None
+    if rep is not None and len(rep[1]) == len(d):
+        cmd, sigma = rep[1][:, 3:6], rep[1][:, 6:10]
+    else:
+        cmd = _held_at(log["att_t"], log["att_ref"], d["t_flight"])
+        k = log.get("ctrl")
+        sigma = (np.stack([_held_at(k["t"], k[f"sigma_{s}"], d["t_flight"]) for s in run_flags.SUBS], 1)
+                 if k is not None and len(k["t"]) else None)
+    veh = exp.sitl.vehicle
+    motors = (r.truth_log or {}).get("motors")
+    sat = motors["saturated_fraction"] if motors else None
+    lim = None if exp.sitl.rotor_level else (veh.thrust_min, veh.thrust_max, veh.torque_max)
+    est = r.scores.get("estimator")
+    e = None
+    if est:
+        g = lambda k: (est.get(k) or {}).get("rms")      # noqa: E731
+        e = {"horizontal_rms_m": g("horizontal_m"), "vertical_rms_m": g("vertical_m"),
+             "roll_pitch_rms_rad": g("roll_pitch_rad"), "yaw_rms_rad": g("yaw_rad")}
+    return run_flags.health(d, cmd, sigma, lim, sat, e)
+
+
 def results_of(exp, runs: dict, certs: dict, duration: float, seed: int, out_dir: str, replays: Replays):
     """The experiment's results (gcs.analysis.results), and the figures' data: every run's log
     read once, checked; its truth log summarised; its promise checked on its replay."""
@@ -58,9 +95,9 @@ def results_of(exp, runs: dict, certs: dict, duration: float, seed: int, out_dir
     logs, truths, sliding = {}, {}, {}
     for c, r in runs.items():
         log = logs[c] = log_of(exp, out_dir, r)
-        r.checks = checks(log, exp, c, duration)
         tp = os.path.join(out_dir, r.flight["truth"])
         d = truths[c] = mission_rows(tp, duration)
+        r.checks = checks(log, exp, c, duration, d)
         if d is not None and exp.sitl.sensors is not None:     # the telemetry is the FC's estimate:
             sc, err = on_truth(log, d, duration)                 # score the truth, and the estimate
             r.scores["telemetry_indices"] = {g: r.scores[g] for g in sc if g in r.scores}
@@ -76,9 +113,14 @@ def results_of(exp, runs: dict, certs: dict, duration: float, seed: int, out_dir
             except Exception as e:   # an extra: the report says what failed
                 r.promise = {"why_not": f"the check failed: {e}"}
             sliding[c] = replays.sliding(c, d)
+        r.health = health_of(exp, c, r, d, log, replays.of(c, d) if d is not None and c != PX4 else None)
+        if r.health is not None:
+            bands = run_flags.sliding_bands(exp.full_params(c), c, exp.sitl.step)
+            r.flags = run_flags.flags(r.health, bands, exp.sitl.wind.enabled)
         # as results.json will say them (non-finite numbers as null): the report reads these
         r.scores, r.checks = json_safe(r.scores), json_safe(r.checks)
         r.truth_log, r.promise = json_safe(r.truth_log), json_safe(r.promise)
+        r.health, r.flags = json_safe(r.health), json_safe(r.flags)
     gust_s, gust_note = exp.gust_coverage(duration)
     summary = ExperimentResult(
         experiment=exp.name, title=exp.title, config=exp.path, duration=duration, seed=seed,
