@@ -9,6 +9,8 @@ import numpy as np
 
 from fc.common.files import write_atomic
 from gcs.analysis.indices import GROUPS, ROTOR_METRICS, SUMMARY, metric_unit
+from gcs.analysis import stats
+from gcs.report import flagwords
 from gcs.report import markdown as md
 from gcs.report.style import sty
 
@@ -48,29 +50,72 @@ def verdicts_across_points(an) -> list:
     return lines + [""]
 
 
+def summary_lines(s, res, an, gust_note, claims_note) -> list:
+    """What flew, what failed (the runs' flags, counted), the verdicts, and what the seeds can
+    detect: built from the campaign's numbers."""
+    n = len(s.seeds)
+    lines = ["## Summary", "",
+             f"**What flew**: `{s.experiment}`: {', '.join(s.controllers)} x {n} gust seeds x {len(s.points)} grid "
+             f"point(s) = {res['runs']} runs of {s.duration:g} s"
+             + (f"; **{gust_note}**" if gust_note else "") + ".", "",
+             "**What failed** (each run's flags from its truth, streamed as it flew; bounds below):", ""]
+    bad = []
+    for pt, ctrls in (an.get("flags") or {}).items():
+        for c, fc in ctrls.items():
+            each = {k: v for k, v in fc["flags"].items() if k != "no_gusts"}
+            if not each:
+                continue
+            where = f" [{pt}]" if len(an["flags"]) > 1 else ""
+            head = (f"**{c}{where}: failed on {fc['failed']} of {fc['runs']} seeds**" if fc["failed"]
+                    else f"{c}{where}: flew every seed, with warnings")
+            bad.append(f"- {head}: {flagwords.count_words(fc['runs'], each)}.")
+    lines += bad or ["- No run raised a flag."]
+    fam = an.get("family") or {}
+    lines += ["", "**Verdicts** (the paper's claims; the test and its family below):", ""]
+    if claims_note:
+        lines += [f"- Not tested: {claims_note}."]
+    elif not an["claims"]:
+        lines += ["- This experiment has no claims of the paper (or not all their controllers were flown)."]
+    else:
+        for cl in an["claims"]:
+            t = cl["test"]
+            pt = f" [{cl['point']}]" if len(an["points"]) > 1 else ""
+            fails = "; ".join(f"{k} failed on {v} of {t['n']} seeds" for k, v in cl["failed_runs"].items())
+            lines.append(f"- {cl['text']} ({cl['metric']}){pt}: **{cl['verdict']}** (it holds on {t['seeds_holding']} of "
+                         f"{t['n']} seeds; {cl['best']} at {t['ratio']:.4g} [{t['ratio_ci95'][0]:.4g}, "
+                         f"{t['ratio_ci95'][1]:.4g}] times the best other)" + (f"; {fails}" if fails else "") + ".")
+        need = fam.get("seeds_needed")
+        lines += ["", f"The family: the {fam['claims']} claims this campaign tests, Holm-corrected at "
+                  f"{fam['alpha']:g}; each claim's test: {fam['test']}. With every seed agreeing the smallest p "
+                  f"of {n} seeds is 2 / 2^{n} = {stats.smallest_p(n):.2g}; Holm's first threshold is "
+                  f"{fam['alpha']:g} / {fam['claims']} = {fam['alpha'] / fam['claims']:.2g}, so a verdict in this "
+                  f"family needs at least {need} seeds"
+                  + (f": **these {n} cannot give one**; a claim on which every seed agrees says so." if n < need
+                     else f"; these {n} can.")]
+    lines += ["", f"Flags: {flagwords.BOUNDS}.", ""]
+    return lines
+
+
 def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -> list:
     """campaign.md and campaign_boxplots.png into out_dir; s: the campaign (gcs.config.campaign.Campaign)."""
-    lines = [f"# Campaign: {s.name}", "",
-             f"Experiment `{s.experiment}`: {', '.join(s.controllers)} x {len(s.seeds)} gust seeds "
-             f"({s.seeds[0]}..{s.seeds[-1]}) x {len(s.points)} grid point(s) = {res['runs']} runs of "
-             f"{s.duration:g} s, on {res['backend']}; {res['wall_seconds']:.1f} s wall start to finish, "
-             f"{res['simulated_seconds_per_wall_second']:.0f} simulated s per wall s"
-             + (f" ({res['reused']} runs reused from an earlier run of this campaign)" if res.get("reused") else "") + ".",
-             "", "Each run: the in-process loop of the sitl and fc kernels ("
-             + (f"at each grid point the vehicle it names ({', '.join(res['vehicles'])}; a rotor-level one "
-                "flown through the FC's control allocation, motor outputs on the HIL link), bit for bit the "
-                "three-process flight" if res.get("vehicles") else
-                f"the rotor-level vehicle {res['vehicle']['name']} ({res['vehicle']['rotors']} rotors with "
-                "their motors' lag, from " + res['vehicle']['source'] + ") flown through the FC's control "
-                "allocation; bit for bit the three-process flight, motor outputs on the HIL link"
-                if res.get("vehicle") else "bit for bit the three-process flight")
-             + "), its error indices (eq. 70) streamed at 1 kHz against the reference the FC flies, "
-             "the energy of eq. (71). Statistics over the seeds: mean with its 95 % confidence interval "
-             "(Student t), median, standard deviation. Comparisons paired by seed: Wilcoxon signed-rank "
-             "test, effect size r (matched-pairs rank-biserial, negative: the first has less), p values "
-             f"Holm-corrected over all {len(an['comparisons'])} comparisons.", ""]
-    if gust_note:
-        lines += [f"**Note: {gust_note}.**", ""]
+    lines = [f"# Campaign: {s.name}", ""] + summary_lines(s, res, an, gust_note, claims_note)
+    lines += ["## How it flew", "",
+              f"Experiment `{s.experiment}`: {', '.join(s.controllers)} x {len(s.seeds)} gust seeds "
+              f"({s.seeds[0]}..{s.seeds[-1]}) x {len(s.points)} grid point(s) = {res['runs']} runs of "
+              f"{s.duration:g} s, on {res['backend']}; {res['wall_seconds']:.1f} s wall start to finish, "
+              f"{res['simulated_seconds_per_wall_second']:.0f} simulated s per wall s"
+              + (f" ({res['reused']} runs reused from an earlier run of this campaign)" if res.get("reused") else "") + ".",
+              "", "Each run: the in-process loop of the sitl and fc kernels ("
+              + (f"at each grid point the vehicle it names ({', '.join(res['vehicles'])}; a rotor-level one "
+                 "flown through the FC's control allocation, motor outputs on the HIL link), bit for bit the "
+                 "three-process flight" if res.get("vehicles") else
+                 f"the rotor-level vehicle {res['vehicle']['name']} ({res['vehicle']['rotors']} rotors with "
+                 "their motors' lag, from " + res['vehicle']['source'] + ") flown through the FC's control "
+                 "allocation; bit for bit the three-process flight, motor outputs on the HIL link"
+                 if res.get("vehicle") else "bit for bit the three-process flight")
+              + "), its error indices (eq. 70) streamed at 1 kHz against the reference the FC flies, "
+              "the energy of eq. (71), its health (the flags). Statistics over the seeds: mean with its 95 % "
+              "confidence interval (Student t), median, standard deviation.", ""]
     for pt, ctrls in an["points"].items():
         if len(an["points"]) > 1:
             lines += [f"## Grid point {pt}", ""]
@@ -87,9 +132,16 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
     elif not an["claims"]:
         lines += ["This experiment has no claims of the paper (or not all their controllers were flown).", ""]
     else:
-        lines += ["| Claim | source | paper | ours: mean [95 % CI] over the seeds | comparisons (median difference, r, Holm p) | verdict |",
-                  "|---|---|---|---|---|---|"]
+        lines += ["Margin: the seed-paired ln(best other / claimed best); the ratio e^-margin is the claimed best's "
+                  "metric over the best other's (below 1: the claim holds on average). p: the claim's test, Holm over "
+                  f"the {an['family']['claims']} claims. The pairs: every other controller against the claimed best "
+                  f"(median difference, rank-biserial r, Holm p over all {len(an['comparisons'])} pairwise "
+                  "comparisons of the campaign: a description, not the claim's test).", "",
+                  "| Claim | source | paper | ours: mean [95 % CI] over the seeds | margin [95 % CI] | ratio [95 % CI] | "
+                  "seeds holding | p (Holm, claims) | pairs | verdict |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for cl in an["claims"]:
+            t = cl["test"]
             paper = ", ".join(f"{c} {_f(v)}" for c, v in cl["paper"].items()) or "stated, no value"
             ours = "; ".join(f"{c} {_f(v['mean'])} [{_f(v['ci95'][0])}, {_f(v['ci95'][1])}]"
                              for c, v in cl["ours"].items())
@@ -97,7 +149,9 @@ def write_report(out_dir, s, res, an, runs, gust_note, claims_note, checks=()) -
                            f"p {_f(c['p_holm'])}" for c in cl["vs"])
             pt = f" [{cl['point']}]" if len(an["points"]) > 1 else ""
             lines.append(md.row(f"{cl['text']} ({cl['metric']}, {metric_unit(cl['metric'])}){pt}", cl["source"],
-                                paper, ours, vs, f"**{cl['verdict']}**"))
+                                paper, ours, f"{t['margin']:+.3f} [{t['ci95'][0]:+.3f}, {t['ci95'][1]:+.3f}]",
+                                f"{t['ratio']:.3g} [{t['ratio_ci95'][0]:.3g}, {t['ratio_ci95'][1]:.3g}]",
+                                f"{t['seeds_holding']} of {t['n']}", _f(t["p_holm"]), vs, f"**{cl['verdict']}**"))
         lines.append("")
     lines += verdicts_across_points(an)
     if checks:

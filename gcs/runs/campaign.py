@@ -33,6 +33,8 @@ import time
 import numpy as np
 
 from fc.laws import IDS
+from fc.param_table import defaults
+from gcs.analysis import flags
 from gcs.analysis.campaign import analyse
 from gcs.analysis.indices import GROUPS, INDEX_NAMES, METRICS  # noqa: F401 (METRICS re-exported)
 from gcs.config.campaign import (Campaign, load, parse_seeds, sensors_name, vehicle_name,  # noqa: F401 (re-exported)
@@ -146,6 +148,7 @@ def fly(shared: dict, job: dict) -> dict:
     if "rotors" in r:        # a rotor-level vehicle: how hard its motors were driven
         row["rotor_saturated_fraction"] = r["rotors"]["saturated_fraction"]
         row["motor_command_variation_per_s"] = r["rotors"]["command_variation_per_s"]
+    row.update(health_columns(r["health"], p, job["controller"], cfg.step, cfg.wind.enabled))
     row["simulated_seconds"] = r["simulated_seconds"]
     row["run_seconds"] = r["wall_seconds"]
     row["wall_seconds"] = time.perf_counter() - t0
@@ -157,6 +160,21 @@ def fly(shared: dict, job: dict) -> dict:
         os.replace(path + ".tmp.npy", path)
         row["truth"] = os.path.relpath(path, os.path.dirname(shared["truth_dir"]))
     return row
+
+
+def health_columns(h: dict, params: dict, controller: str, step: float, wind_enabled: bool) -> dict:
+    """A run's health and flags as plain columns of its row (gcs.analysis.flags): the flags' ids
+    and the failures' (comma-separated), and the numbers behind them."""
+    full = defaults(**params)
+    bands = flags.sliding_bands(full, controller, step)
+    fl = flags.flags(h, bands, wind_enabled)
+    sl = [s["max_after_climb"] / bands[k] for k, s in h["sliding"].items() if bands.get(k)]
+    return {"flags": ",".join(f["id"] for f in fl),
+            "failures": ",".join(f["id"] for f in fl if f["severity"] == flags.FAILURE),
+            "lost_at_s": h["lost_at_s"],
+            "roll_pitch_error_max_rad": h["roll_pitch_error_max_rad"], "yaw_error_max_rad": h["yaw_error_max_rad"],
+            "saturated_share": h["saturated_share"], "gust_seconds": h["gust_seconds"],
+            "sliding_bands_max": max(sl) if sl else None}
 
 
 # ------------------------------------------------------------------ where rows go
@@ -176,8 +194,8 @@ class Store:
                         r = json.loads(line)
                     except ValueError:
                         continue            # a line cut short by a kill: that run flies again
-                    if isinstance(r, dict) and "id" in r:
-                        self.rows[r["id"]] = r
+                    if isinstance(r, dict) and "id" in r and "flags" in r:     # a row of before the
+                        self.rows[r["id"]] = r                                     # flags flies again
         self.f = open(self.jsonl, "a")
         if self.f.tell() > 0:
             with open(self.jsonl, "rb") as g:
@@ -361,9 +379,11 @@ def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, d
            "points": [{"name": n, "overrides": o} for n, o in s.points],
            "gusts": {"seconds_in_mission": gust_s, "window": list(exp.sitl.wind.window or []),
                      "note": gust_note},
-           "claims_note": claims_note, "statistics": "mean, 95 % CI by Student t, median, std; paired "
-           "Wilcoxon signed-rank, rank-biserial r, Holm-corrected", **res,
-           "summary": an["points"], "comparisons": an["comparisons"], "claims": an["claims"],
+           "claims_note": claims_note, "statistics": "mean, 95 % CI by Student t, median, std; every pair: paired "
+           "Wilcoxon signed-rank, rank-biserial r, Holm over every comparison (descriptive); the paper's claims: "
+           "the Wilcoxon signed-rank test of each claim's seed-paired margin, Holm over the claims", **res,
+           "summary": an["points"], "flags": an.get("flags"), "family": an.get("family"),
+           "comparisons": an["comparisons"], "claims": an["claims"],
            "mavlink_check": checks, "runs": runs}
     path = os.path.join(out_dir, "campaign.json")
     write_json(path, out, indent=1)
