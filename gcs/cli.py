@@ -7,8 +7,8 @@
     gcs analyze LOG.tlog [--json] [--duration S]
     gcs params save|load FILE.params / upload GAINS.yaml [--alpha A --eps E] [--force]
     gcs campaign CONFIG.yaml --out DIR [--seeds 1-32] [--controllers ...] [--duration S] [--workers N | --scheduler ADDR | --serial]
-    gcs sensitivity SPACE.yaml --out DIR [--seeds 1-8] [--morris-only] [--workers N | --scheduler ADDR | --serial]
-    gcs calibrate SPACE.yaml --out DIR [--evaluations N] [--factors a,b]   the reading closest to the paper
+    gcs sensitivity SPACE.yaml --out DIR [--seeds 1-8] [--duration S] [--wind-window T_ON T_OFF] [--morris-only] [--workers N | --scheduler ADDR | --serial]
+    gcs calibrate SPACE.yaml --out DIR [--evaluations N] [--factors a,b] [--wind-window T_ON T_OFF]   the reading closest to the paper
     gcs launch [--speed X | --fast] [--gcs udpout:HOST:PORT]
     gcs bench
 """
@@ -104,6 +104,9 @@ def main(argv=None) -> int:
                         "there in DIR/<experiment>/runs.jsonl are not flown again)")
         sp.add_argument("--seeds", default=None, help="gust seeds (default: the space's; at least 8 settle a point)")
         sp.add_argument("--duration", type=float, default=None, help="mission length, s (default: the space's)")
+        sp.add_argument("--wind-window", type=float, nargs=2, metavar=("T_ON", "T_OFF"), default=None,
+                        help="move the gust window (s of flight time) in every experiment, e.g. 20 40 for 60 s "
+                             "runs; a gust-start factor's range moves with it")
         sp.add_argument("--workers", type=int, default=None, help="local Dask worker processes (default: cores)")
         sp.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="a running Dask scheduler (tcp://HOST:8786) instead of a local cluster")

@@ -82,7 +82,6 @@ def flag_counts(rows) -> dict:
     rows = list(rows)
     each = {}
     for r in rows:
-        for i in (r.get("flags") or "").split(","):
-            if i:
-                each[i] = each.get(i, 0) + 1
+        for i in set((r.get("flags") or "").split(",")) - {""}:
+            each[i] = each.get(i, 0) + 1
     return {"runs": len(rows), "failed": sum(1 for r in rows if r.get("failures")), "flags": each}

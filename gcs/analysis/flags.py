@@ -31,6 +31,9 @@ import math
 
 import numpy as np
 
+from fc import laws
+from fc.param_decl import input_gain
+
 # kernel-constants: gcs/runs/scoring.py's health_step reads TUMBLE, AIRBORNE and the runaway bounds
 TUMBLE = 1.4                # rad of roll or pitch (80 deg, TILT_MAX): a multirotor flying a mission does not
 AIRBORNE = 10.0             # s of mission: the climb is over; on the ground after it, the vehicle is lost
@@ -158,8 +161,6 @@ def failed(fl: list) -> bool:
 def sliding_bands(params: dict, controller: str, h: float) -> dict:
     """The band of each subsystem's sliding variable for the laws of `controller` that declare
     one (fc/laws: `band`), from the full parameter set."""
-    from fc import laws
-    from fc.param_decl import input_gain
     if controller not in laws.IDS:
         return {}
     out = {}

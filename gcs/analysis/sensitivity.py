@@ -47,12 +47,19 @@ def claims_of(exp, claims_as=None) -> list:
 
 def point_outputs(exp, rows: dict, seeds, claims=None) -> dict:
     """rows[(controller, seed)] -> the run's row. Returns {"claims": {id: {...}}, "indices": {...}}."""
-    out = {"claims": {}, "indices": {}, "capped": 0}
+    out = {"claims": {}, "indices": {}, "capped": 0, "failed": {}}
     for c in exp.controllers:
+        k = sum(1 for s in seeds if rows[(c, s)].get("failures"))
+        if k:
+            out["failed"][c] = k
         for m in TABLE_METRICS:
             vals = [rows[(c, s)][m] for s in seeds]
             out["capped"] += sum(1 for v in vals if not math.isfinite(v) or v > CAP)
             out["indices"][f"{c}:{m}"] = float(np.mean([_ln(v) for v in vals]))
+    # every seed the same run (nothing random acted: no gust inside the runs, no sensor noise):
+    # the seeds' interval is then of one run, not of a spread (said by the reports)
+    out["seeds_identical"] = len(seeds) > 1 and all(
+        rows[(c, s)][m] == rows[(c, seeds[0])][m] for c in exp.controllers for s in seeds for m in TABLE_METRICS)
     for cl in claims_of(exp) if claims is None else claims:
         others = [o for o in cl["among"] if o != cl["best"]]
         d = [min(_ln(rows[(o, s)][cl["metric"]]) for o in others) - _ln(rows[(cl["best"], s)][cl["metric"]])

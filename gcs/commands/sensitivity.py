@@ -11,7 +11,7 @@ from gcs.runs.sensitivity import run_sensitivity
 def _space(a):
     if a.workers is not None and a.workers < 1:
         raise ConfigError("--workers must be >= 1")
-    return load(a.space, seeds=a.seeds, duration=a.duration)
+    return load(a.space, seeds=a.seeds, duration=a.duration, wind_window=a.wind_window)
 
 
 def sensitivity(a) -> int:

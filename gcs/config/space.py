@@ -95,10 +95,54 @@ class Space:
     sobol: dict
     calibrate: dict
 
+    wind_window: tuple | None = None    # --wind-window: the gusts moved in every experiment
+
     def factors_for(self, exp) -> tuple:
-        """The factors acting on at least one of exp's controllers (the others change nothing)."""
-        return tuple(f for f in self.factors if any(f.acts_on(c) for c in exp.controllers)
-                     and (not f.experiments or exp.name in f.experiments))
+        """The factors that can change a run of exp (`unseen` says why the others cannot)."""
+        out = self.unseen(exp)
+        return tuple(f for f in self.factors if f.name not in out)
+
+    def unseen(self, exp) -> dict:
+        """The factors that cannot change any run of exp, each with the reason: it acts on no law
+        the experiment flies, belongs to another experiment, or is a gust factor while no gust can
+        act inside these runs (the window beyond the mission at every reading, or the wind off).
+        An analysis leaves them out of its designs and says so (their Morris effect would be 0 by
+        construction, not by the physics)."""
+        out = {}
+        w = exp.sitl.wind
+        starts = [f for f in self.factors if f.target == "wind.window_start" and f.name not in self._other(exp)]
+        earliest = (min([f.lo for f in starts] + [w.window[0]]) if starts else w.window[0]) if w.window else None
+        for f in self.factors:
+            why = self._other(exp).get(f.name)
+            if why is None and f.target.startswith("wind."):
+                if not w.enabled:
+                    why = "the wind is disabled in the experiment's simulator config"
+                elif earliest is not None and earliest >= self.duration:
+                    why = (f"no gust can act in these {self.duration:g} s runs: the gust window starts at "
+                           f"{earliest:g} s at the earliest; move it with --wind-window")
+            if why:
+                out[f.name] = why
+        return out
+
+    def _other(self, exp) -> dict:
+        out = {}
+        for f in self.factors:
+            if f.experiments and exp.name not in f.experiments:
+                out[f.name] = f"a factor of {', '.join(f.experiments)} only"
+            elif not any(f.acts_on(c) for c in exp.controllers):
+                out[f.name] = f"acts on {', '.join(f.controllers)} only, which {exp.name} does not fly"
+        return out
+
+    def gust_note(self, exp) -> str | None:
+        """A sentence when the gusts act over only part of their window in these runs."""
+        w = exp.sitl.wind
+        if not w.enabled or not w.window:
+            return None
+        on, off = w.window
+        if off > self.duration > on:
+            return (f"only {self.duration - on:g} s of the gust window {on:g}-{off:g} s fall inside these "
+                    f"{self.duration:g} s runs")
+        return None
 
 
 def value(f: Factor, u: float) -> float:
@@ -284,7 +328,32 @@ def _section(d, key, want: dict, where):
     return out
 
 
-def load(path: str, seeds=None, duration=None) -> Space:
+def moved(factors, window) -> tuple:
+    """The factors after --wind-window T_ON T_OFF: a gust-start factor's range and default move
+    with the window (its range is read about the paper's start), a gust-length factor's default
+    is the new length (refused outside its range)."""
+    if window is None:
+        return tuple(factors)
+    on, off = window
+    out = []
+    for f in factors:
+        if f.target == "wind.window_start":
+            d = on - f.default
+            f = dataclasses.replace(f, lo=f.lo + d, hi=f.hi + d, default=on,
+                                    source=f"{f.source} (moved with --wind-window by {d:+g} s)")
+            if f.lo < 0:
+                raise ConfigError(f"--wind-window {on:g} {off:g}: factor {f.name} would start the gusts before "
+                                  f"0 s ({f.lo:g}); move the window later")
+        elif f.target == "wind.window_length":
+            if not f.lo <= off - on <= f.hi:
+                raise ConfigError(f"--wind-window {on:g} {off:g}: its length {off - on:g} s lies outside factor "
+                                  f"{f.name}'s range {f.lo:g} .. {f.hi:g}")
+            f = dataclasses.replace(f, default=off - on)
+        out.append(f)
+    return tuple(out)
+
+
+def load(path: str, seeds=None, duration=None, wind_window=None) -> Space:
     path = os.path.abspath(path)
     d = load_yaml(path)
     where = os.path.basename(path)
@@ -302,7 +371,7 @@ def load(path: str, seeds=None, duration=None) -> Space:
         exps.append(load_experiment(os.path.join(os.path.dirname(path), c)))
         if isinstance(e, dict) and e.get("claims"):     # checked by gcs.runs.sensitivity.Flights
             claims_as[exps[-1].name] = str(e["claims"])
-    exps = tuple(exps)
+    exps = tuple(e.with_wind_window(wind_window) for e in exps) if wind_window is not None else tuple(exps)
     try:
         sd = parse_seeds(str(seeds if seeds is not None else d.get("seeds", "1-8")))
     except ValueError as e:
@@ -314,7 +383,7 @@ def load(path: str, seeds=None, duration=None) -> Space:
     fs = d.get("factors")
     if not isinstance(fs, dict) or not fs:
         raise ConfigError(f"{where}.factors: a mapping of factor names to their declarations")
-    factors = tuple(_factor(str(n), v, f"{where}.factors.{n}") for n, v in fs.items())
+    factors = moved(tuple(_factor(str(n), v, f"{where}.factors.{n}") for n, v in fs.items()), wind_window)
     for f in factors:
         bad = set(f.experiments) - {e.name for e in exps}
         if bad:
@@ -337,4 +406,5 @@ def load(path: str, seeds=None, duration=None) -> Space:
     return Space(str(d.get("name") or os.path.splitext(where)[0]), path, exps, tuple(sd), dur, factors, claims_as,
                  _section(d, "morris", {"trajectories": 4, "levels": 4, "seed": 1}, where),
                  _section(d, "sobol", {"n": 8, "factors": 3, "seed": 1}, where),
-                 _section(d, "calibrate", {"evaluations": 24, "factors": 2}, where))
+                 _section(d, "calibrate", {"evaluations": 24, "factors": 2}, where),
+                 tuple(float(x) for x in wind_window) if wind_window is not None else None)

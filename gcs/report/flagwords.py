@@ -83,9 +83,8 @@ def counts(rows: list, key: str = "flags") -> dict:
     """Over many runs' rows (each with a comma list of flag ids in `key`): flag id -> count."""
     out = {}
     for r in rows:
-        for i in (r.get(key) or "").split(","):
-            if i:
-                out[i] = out.get(i, 0) + 1
+        for i in set((r.get(key) or "").split(",")) - {""}:
+            out[i] = out.get(i, 0) + 1
     return out
 
 

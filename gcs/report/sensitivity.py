@@ -11,6 +11,7 @@ import numpy as np
 
 from fc.common.files import write_atomic
 from gcs.link.jsonio import write_json
+from gcs.report import flagwords
 from gcs.report import markdown as md
 
 
@@ -42,6 +43,56 @@ def space_lines(res) -> list:
         out.append(md.row(f["name"], sets, f["range"], f"{f['default']:g}", ", ".join(f["controllers"]) or "all",
                           f["source"]))
     return out + [""]
+
+
+def _points(e) -> list:
+    return ([e["default"]] + list(e["morris"]["points"]) + (list(e["sobol"]["points"]) if "sobol" in e else []))
+
+
+def summary_lines(res) -> list:
+    """What flew, what the analysis cannot see, what failed, the verdicts: from its numbers."""
+    lines = ["## Summary", ""]
+    n = len(res["seeds"])
+    for name, e in res["experiments"].items():
+        pts = _points(e)
+        lines.append(f"**{name}** ({', '.join(e['controllers'])}): {len(pts)} points (ours, "
+                     f"{len(e['morris']['points'])} Morris" + (f", {len(e['sobol']['points'])} Sobol" if "sobol" in e else "")
+                     + f"), {e['runs']} distinct runs of {e['duration']:g} s on seeds {res['seeds'][0]}-{res['seeds'][-1]} "
+                     f"({n}; a run is shared by the points that differ only in factors its law ignores); {len(e['factors'])} factors varied.")
+        lines.append("")
+        by = {}
+        for f, why in (e.get("unseen") or {}).items():
+            by.setdefault(why, []).append(f)
+        gust = [why for why in by if "gust" in why or "wind" in why]
+        for why, fs in by.items():
+            lines.append(f"- {'**Cannot see**' if why in gust else 'Not varied'}: {', '.join(fs)}: {why}.")
+        if e.get("gust_note"):
+            lines.append(f"- **Note**: {e['gust_note']}: the gust factors act over that part only.")
+        same = sum(1 for po in pts if po.get("seeds_identical"))
+        if same:
+            lines.append(f"- **Every seed flew the same run** at {same} of {len(pts)} points (nothing random acted "
+                         "inside these runs: no gust, no sensor noise): there a margin's interval is of one run, "
+                         "and its verdict the sign of one difference, not a test.")
+        for c, fc in (e.get("flags") or {}).items():
+            each = {k: v for k, v in fc["flags"].items() if k != "no_gusts"}
+            if not each:
+                continue
+            at = sum(1 for po in pts if po.get("failed", {}).get(c))
+            lines.append(f"- {'**' + c + ' failed**' if fc['failed'] else c} in {fc['failed']} of {fc['runs']} runs"
+                         + (f" (at {at} of {len(pts)} points)" if fc["failed"] else "")
+                         + f": {flagwords.count_words(fc['runs'], each)}.")
+        if not any(fc["flags"] for fc in (e.get("flags") or {}).values()):
+            lines.append("- No run raised a flag.")
+        for cid, cl in e["claims"].items():
+            dv = e["default"]["claims"][cid]
+            sh = e["morris"]["shares"][cid]
+            lines.append(f"- {cid}, {cl['text']}: ours **{dv['verdict']}** (margin {_ci(dv)}); holds at "
+                         f"{_share(sh)} Morris points.")
+        lines.append("")
+    lines += ["A point's verdict is its margin's 95 % t interval over the seeds, one claim at one point, with no "
+              f"correction for the many points: it describes the point; `gcs campaign` tests a reading. Flags: "
+              f"{flagwords.BOUNDS}.", ""]
+    return lines
 
 
 def claim_lines(name, e, factors) -> list:
@@ -151,6 +202,7 @@ def write_report(out_dir, space, res) -> list:
     lines = [f"# Sensitivity of the paper's claims: {space.name}", "",
              f"`gcs sensitivity {os.path.relpath(space.path)}`: which open constant decides which claim of "
              "Sections 4.1 and 4.2, and whether any plausible reading reverses our verdict.", ""]
+    lines += summary_lines(res)
     lines += space_lines(res)
     for name, e in res["experiments"].items():
         lines += claim_lines(name, e, res["factors"])
@@ -166,9 +218,40 @@ def write_report(out_dir, space, res) -> list:
     return [js, mdp] + [f for f in figs if f]
 
 
+def calibration_summary(res) -> list:
+    """The calibration's caveats and outcome, from its numbers: runs of another length than the
+    paper's, factors that cannot act, runs that failed, each claim at the closest reading."""
+    lines = ["## Summary", ""]
+    if res.get("duration_note"):
+        lines.append(f"- **Warning**: {res['duration_note']}.")
+    for name, e in (res.get("experiments") or {}).items():
+        by = {}
+        for f, why in (e.get("unseen") or {}).items():
+            by.setdefault(why, []).append(f)
+        for why, fs in by.items():
+            lines.append(f"- {name}: {'**cannot see**' if 'gust' in why or 'wind' in why else 'not varied'}: "
+                         f"{', '.join(fs)}: {why}.")
+        if e.get("gust_note"):
+            lines.append(f"- {name}: **note**: {e['gust_note']}.")
+        for c, fc in (e.get("flags") or {}).items():
+            each = {k: v for k, v in fc["flags"].items() if k != "no_gusts"}
+            if each:
+                lines.append(f"- {name}: {'**' + c + ' failed**' if fc['failed'] else c} in {fc['failed']} of "
+                             f"{fc['runs']} runs: {flagwords.count_words(fc['runs'], each)}.")
+    d = res["distance"]
+    lines.append(f"- Distance: ours {d['ours']:.3f}, closest {d['calibrated']:.3f}"
+                 + (" (no reading tried came closer than ours)" if d["calibrated"] >= d["ours"] else "") + ".")
+    for c in res["claims"].values():
+        lines.append(f"- {c['experiment']} {c['claim']}, {c['text']}: ours {c['ours']['verdict']}, at the closest "
+                     f"reading {c['calibrated']['verdict']}; "
+                     + ("holds at some reading flown" if c["holds_somewhere"] else "holds at none of the readings flown")
+                     + ".")
+    return lines + [""]
+
+
 def calibration_report(out_dir, res) -> str:
     fac = [{"name": f["name"], "default": f["default"]} for f in res["factor_table"]]
-    lines = [f"# The reading closest to the paper: {res['space']}", "",
+    lines = [f"# The reading closest to the paper: {res['space']}", ""] + calibration_summary(res) + [
              f"`gcs calibrate {os.path.relpath(res['config'])}`. Distance: the root mean square of ln(ours) - "
              f"ln(paper) over the {len(res['entries'])} entries of the paper's tables and energies that the "
              f"experiments fly; ours the mean of ln over seeds {res['seeds'][0]}-{res['seeds'][-1]}, "

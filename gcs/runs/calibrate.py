@@ -31,7 +31,7 @@ from gcs.errors import ConfigError
 from gcs.link.jsonio import write_json
 from gcs.report.sensitivity import calibration_report
 from gcs.runs.campaign import close_cluster, open_cluster
-from gcs.runs.sensitivity import Flights, _best
+from gcs.runs.sensitivity import Flights, _best, run_flags
 
 
 def _choose(space, out_dir, names):
@@ -71,6 +71,9 @@ def run_calibrate(space, out_dir: str, workers=None, scheduler=None, serial=Fals
     fls = [Flights(space, e, out_dir, workers, scheduler, serial, log, label="gcs calibrate", session=session)
            for e in space.experiments]
     base = defaults(space.factors)
+    note = duration_note(space.duration)
+    if note:
+        log(f"gcs calibrate: warning: {note}")
     log(f"gcs calibrate: {space.name}: distance over {len(targets)} of the paper's entries; factors "
         f"{', '.join(f.name for f in chosen) or 'none'} ({why}); at most {budget} readings of "
         f"{sum(len(f.exp.controllers) for f in fls) * len(space.seeds)} runs each")
@@ -128,7 +131,23 @@ def run_calibrate(space, out_dir: str, workers=None, scheduler=None, serial=Fals
             fl.close()
         if session is not None:
             close_cluster(session)
-    return _write(space, out_dir, chosen, why, targets, tried, best, time.monotonic() - t0, log)
+    seen = {fl.exp.name: {"unseen": dict(fl.unseen), "gust_note": fl.gust_note,
+                          "flags": run_flags(fl.store.rows[i] for i in fl.used)} for fl in fls}
+    return _write(space, out_dir, chosen, why, targets, tried, best, time.monotonic() - t0, log, seen, note)
+
+
+PAPER_DURATION = 500.0      # s: the missions of the paper's Tables 3-5 and energies
+
+
+def duration_note(duration: float) -> str | None:
+    """Why a calibration of runs of another length than the paper's compares unlike numbers."""
+    if abs(duration - PAPER_DURATION) < 1e-9:
+        return None
+    r = duration / PAPER_DURATION
+    return (f"these runs are {duration:g} s, the paper's tables of {PAPER_DURATION:g} s missions: an index "
+            f"integrates over the mission (IAE and ISE over {r:.2g} of its span, ITAE and ITSE weigh by t, about "
+            f"{r * r:.2g} of it) and the energies grow with it, so the distance compares unlike numbers and the "
+            "closest reading here says nothing of the paper's; calibrate 500 s runs")
 
 
 def _simplex(x0):
@@ -141,7 +160,7 @@ def _simplex(x0):
     return np.array(pts)
 
 
-def _write(space, out_dir, chosen, why, targets, tried, best, wall, log) -> dict:
+def _write(space, out_dir, chosen, why, targets, tried, best, wall, log, seen=None, note=None) -> dict:
     claims = {}
     sens = os.path.join(out_dir, "sensitivity.json")
     s = json.load(open(sens)) if os.path.exists(sens) else {"experiments": {}}
@@ -168,7 +187,9 @@ def _write(space, out_dir, chosen, why, targets, tried, best, wall, log) -> dict
            "calibrated": best["distance"]}, "reading": best["reading"], "entries": per, "claims": claims,
            "evaluations": [{"reading": t["reading"], "distance": t["distance"]} for t in tried],
            "wall_seconds": wall, "factor_table": [dict(name=f.name, range=f.describe(), default=f.default,
-                                                       source=f.source) for f in space.factors]}
+                                                       source=f.source) for f in space.factors],
+           "duration_note": note, "experiments": seen or {},
+           "wind_window": list(space.wind_window) if space.wind_window else None}
     js = os.path.join(out_dir, "calibration.json")
     write_json(js, res, indent=1)
     mdp = calibration_report(out_dir, res)

@@ -169,8 +169,8 @@ def health_columns(h: dict, params: dict, controller: str, step: float, wind_ena
     bands = flags.sliding_bands(full, controller, step)
     fl = flags.flags(h, bands, wind_enabled)
     sl = [s["max_after_climb"] / bands[k] for k, s in h["sliding"].items() if bands.get(k)]
-    return {"flags": ",".join(f["id"] for f in fl),
-            "failures": ",".join(f["id"] for f in fl if f["severity"] == flags.FAILURE),
+    return {"flags": ",".join(dict.fromkeys(f["id"] for f in fl)),
+            "failures": ",".join(dict.fromkeys(f["id"] for f in fl if f["severity"] == flags.FAILURE)),
             "lost_at_s": h["lost_at_s"],
             "roll_pitch_error_max_rad": h["roll_pitch_error_max_rad"], "yaw_error_max_rad": h["yaw_error_max_rad"],
             "saturated_share": h["saturated_share"], "gust_seconds": h["gust_seconds"],

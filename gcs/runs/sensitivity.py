@@ -26,6 +26,7 @@ import numpy as np
 
 from fc.laws import IDS
 from gcs.analysis import sensitivity as sa
+from gcs.analysis.campaign import flag_counts
 from gcs.errors import ConfigError
 from gcs.config.space import configure, defaults, effective, items_for, value
 from gcs.report.sensitivity import write_report
@@ -47,6 +48,21 @@ class Flights:
         self.space, self.exp, self.log, self.label = space, exp, log, label
         self.session = session          # gcs.runs.campaign.open_cluster, kept open by the caller
         self.factors = space.factors_for(exp)
+        self.unseen = space.unseen(exp)
+        self.gust_note = space.gust_note(exp)
+        self.used = set()           # the ids of the runs this analysis reads (its flags are counted)
+        by = {}
+        for n, why in self.unseen.items():
+            by.setdefault(why, []).append(n)
+        for why, names in by.items():
+            if "gust" in why or "wind" in why:
+                log(f"{label}: warning: {exp.name}: cannot see {', '.join(names)}: {why}; they are left out")
+            else:
+                log(f"{label}: {exp.name}: not varied, they cannot change its runs: {', '.join(names)} ({why})")
+        if self.gust_note:
+            log(f"{label}: {exp.name}: note: {self.gust_note}")
+        if not self.factors:
+            raise ConfigError(f"{space.name}: no factor of the space can change a run of {exp.name} here")
         self.claims = sa.claims_of(exp, space.claims_as.get(exp.name))
         if exp.name in space.claims_as and not self.claims:
             raise ConfigError(f"{space.name}: {exp.name} tests the claims of {space.claims_as[exp.name]!r}: the "
@@ -115,6 +131,7 @@ class Flights:
             self.flown_wall += time.monotonic() - t0
         outs = []
         for mine in ids:
+            self.used.update(mine.values())
             rows = {k: self.store.rows[rid] for k, rid in mine.items()}
             po = sa.point_outputs(self.exp, rows, self.seeds, self.claims)
             po["distance"] = sa.distance({self.exp.name: po}, sa.paper_targets([self.exp]))
@@ -165,8 +182,19 @@ def analyse_experiment(fl: Flights, out_dir: str, methods=("morris", "sobol")) -
     bd = min(pts, key=lambda p: p[1]["distance"])
     res["closest_sampled"] = {"reading": bd[0], "distance": bd[1]["distance"],
                               "claims": {c: bd[1]["claims"][c]["verdict"] for c in res["claims"]}}
-    res["runs"] = len(fl.store.rows)          # distinct runs behind every point (shared ones once)
+    res["runs"] = len(fl.used)                # distinct runs behind every point (shared ones once)
+    res["unseen"] = dict(fl.unseen)
+    res["gust_note"] = fl.gust_note
+    res["flags"] = run_flags(fl.store.rows[i] for i in fl.used)
     return res
+
+
+def run_flags(rows) -> dict:
+    """Per controller over distinct runs: how many, how many failed, each flag's count."""
+    by = {}
+    for r in rows:
+        by.setdefault(r["controller"], []).append(r)
+    return {c: flag_counts(rs) for c, rs in by.items()}
 
 
 def _best(pts, cid) -> dict:
@@ -183,6 +211,7 @@ def run_sensitivity(space, out_dir: str, workers=None, scheduler=None, serial=Fa
     log(f"gcs sensitivity: {space.name}: {len(space.factors)} factors, {len(space.experiments)} experiments, "
         f"{len(space.seeds)} seeds a point; runs stream to {out_dir}/<experiment>/runs.jsonl")
     res = {"space": space.name, "config": space.path, "seeds": list(space.seeds), "duration": space.duration,
+           "wind_window": list(space.wind_window) if space.wind_window else None,
            "factors": [dict(name=f.name, target=f.target, range=f.describe(), default=f.default,
                             controllers=list(f.controllers), params=list(f.params), source=f.source)
                        for f in space.factors], "experiments": {}}
