@@ -35,8 +35,9 @@ def main(argv=None) -> int:
                    help="what the synthesis optimises (default min-gain; see gcs/lmi.py)")
     s.add_argument("--gain-cap", type=float, default=100.0,
                    help="||K|| cap of min-bound and max-margin (default 100)")
-    s.add_argument("--delta", type=float, default=1.0,
-                   help="disturbance bound ||zeta||^2 <= delta for the bound (35) and time (36) (default 1)")
+    s.add_argument("--delta", type=float, default=None,
+                   help="disturbance bound ||zeta||^2 <= delta for the bound (35) and time (36) (default 1: a "
+                        "unit bound, the figures then per unit of delta)")
     s.add_argument("--delta-from", default=None, metavar="RUN",
                    help="delta measured from a run: the gust force of its truth logs (a folder or .truth.npy)")
     s.add_argument("--mass", type=float, default=1.6, help="M for --delta-from (default Table 1's 1.6 kg)")
@@ -170,8 +171,13 @@ def main(argv=None) -> int:
     if extra:       # said by the subcommand, with its own usage (a typo in its flag: --durtion)
         sub.choices[a.cmd].error(f"unrecognized arguments: {' '.join(extra)}")
     if a.cmd == "synth":
+        if a.delta is not None and a.delta_from:
+            print("gcs synth: --delta and --delta-from: give one", file=sys.stderr)
+            return 2
         for name in ("delta", "gain_cap", "x0", "mass"):
             v = getattr(a, name)
+            if v is None:
+                continue
             if not math.isfinite(v) or v <= 0:
                 print(f"gcs synth: --{name.replace('_', '-')} must be a finite number > 0, got {v}", file=sys.stderr)
                 return 2

@@ -34,7 +34,10 @@ def main(a) -> int:
     alphas, epss = parse_axis(a.alpha, "alpha", False), parse_axis(a.eps, "eps", True)
     if alphas is None or epss is None:
         return 2
-    delta, delta_source = a.delta, "given (--delta)"
+    if a.delta is not None:
+        delta, delta_source = a.delta, "given (--delta)"
+    else:
+        delta, delta_source = 1.0, "no --delta given: a unit bound, so (35) and (36) read per unit of delta"
     if a.delta_from:
         try:
             delta, files = delta_from_runs(a.delta_from, a.mass)
@@ -108,6 +111,12 @@ def main(a) -> int:
         print(f"  delta = {delta:g} ({delta_source}); ||x||^2 <= eps delta / (lambda_min(P) alpha) (35); "
               f"T: {REACH_RULE}, ||x(0)|| = {a.x0:g}")
         print(f"  certified means: {CERTIFIED_RULE}")
+        if not a.physical:
+            print(f"  at alpha = {alpha:g} (34) is feasible for a gain k exactly when both closed-loop poles decay faster "
+                  f"than alpha / 2, whatever eps: k2 > {alpha:g} and k1 > {alpha / 2:g} (k2 - {alpha / 2:g}); "
+                  + ("these gains are one point of that set" if a.verify else
+                     f"the objective picks one point of it ({a.objective}; Table 2's (11.0762, 7.9104) is another: "
+                     "docs/RESULTS.md)"))
     if not ok:
         msg = ("the gains are not certified by (34) at these alpha and eps" if a.verify else
                "the solver found no certified gain at these alpha and eps (some gain satisfies (34) "
