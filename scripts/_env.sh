@@ -21,6 +21,6 @@ if [ ! -f "$STAMP" ]; then
   touch "$STAMP" "$VENV/.installed-$SUM"
 fi
 export PATH="$VENV/bin:$PATH"
-cd "$ROOT"
+# (the caller's working directory is kept: a relative path given to a script means what the shell means)
 # the compiled kernels: built once after an install or a change (~15 s), then loaded from the cache
 python -m gcs.runs.inprocess

@@ -28,6 +28,7 @@ from fc.laws import IDS as CTRL_IDS
 from fc.param_table import ParamError, ParamStore, defaults, gains_to_params
 from gcs.config.trajectories import check_duration, check_seed, from_dict, mission_items
 from gcs.errors import ConfigError
+from gcs.link.outdir import claim
 from sitl.config import ConfigError as SitlConfigError
 from sitl.config import load as load_sitl
 from sitl.config import load_yaml_mapping
@@ -218,11 +219,15 @@ def load(path: str) -> Experiment:
         trajectory_path=tr_path)
 
 
-def make_out_dir(path: str):
-    """--out: created if need be; a clear error if it cannot be a directory."""
+def make_out_dir(path: str, what: str | None = None):
+    """--out: created if need be; a clear error if it cannot be a directory. With `what` (the
+    command), held for it until its function returns (gcs.link.outdir: a second command on the
+    same folder is refused with the first's process id)."""
     try:
         os.makedirs(path, exist_ok=True)
     except FileExistsError:
         raise ConfigError(f"--out {path}: exists and is not a directory") from None
     except OSError as e:
         raise ConfigError(f"--out {path}: {e.strerror}") from None
+    if what:
+        claim(path, what)

@@ -26,9 +26,11 @@ import numpy as np
 from scipy.optimize import minimize
 
 from gcs.analysis import sensitivity as sa
+from gcs.config.experiment import make_out_dir
 from gcs.config.space import defaults, unit, value
 from gcs.errors import ConfigError
 from gcs.link.jsonio import write_json
+from gcs.link.outdir import holding
 from gcs.report.sensitivity import calibration_report
 from gcs.runs.campaign import close_cluster, open_cluster
 from gcs.runs.sensitivity import Flights, _best, run_flags
@@ -56,10 +58,11 @@ def _choose(space, out_dir, names):
     return [f for f in cont if f.name in pick], "ranked first by Morris for the distance (sensitivity.json)"
 
 
+@holding
 def run_calibrate(space, out_dir: str, workers=None, scheduler=None, serial=False, log=print, evaluations=None,
                   factors=None) -> dict:
     t0 = time.monotonic()
-    os.makedirs(out_dir, exist_ok=True)
+    make_out_dir(out_dir, "gcs calibrate")
     budget = int(evaluations or space.calibrate["evaluations"])
     if budget < 1:
         raise ConfigError("--evaluations: at least 1")

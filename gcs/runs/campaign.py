@@ -43,6 +43,7 @@ from gcs.config.experiment import make_out_dir
 from gcs.design.lmi import LmiError, synthesize
 from gcs.errors import ConfigError
 from gcs.link.jsonio import write_json
+from gcs.link.outdir import holding
 from gcs.report.campaign import write_report
 from gcs.runs.experiment import certificates
 from gcs.runs.inprocess import simulate
@@ -309,6 +310,7 @@ def execute(todo, shared, store: Store, progress: Progress, workers=None, schedu
 
 # ------------------------------------------------------------------ the command
 
+@holding
 def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, duration=None,
                  workers=None, log=print, wind_window=None, scheduler=None, serial=False,
                  mavlink=None, keep_truth=None) -> dict:
@@ -321,7 +323,7 @@ def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, d
     exp, _, _ = certificates(exp, False, lambda m: None)
     items = exp.items(s.duration)
     jobs = jobs_of(exp, s)
-    make_out_dir(out_dir)
+    make_out_dir(out_dir, "gcs campaign")
     store = Store(out_dir)
     todo = [j for j in jobs if j["id"] not in store.rows]
     reused = len(jobs) - len(todo)

@@ -12,9 +12,9 @@ import os
 import numpy as np
 
 from fc.signing import SigningError, load_key
+from gcs.analysis import flags as run_flags
 from gcs.analysis.checks import checks, truth_summary
 from gcs.analysis.estimate import on_truth
-from gcs.analysis import flags as run_flags
 from gcs.analysis.indices import hover_energy_floor
 from gcs.analysis.promise import promise_of
 from gcs.analysis.results import ExperimentResult
@@ -26,11 +26,12 @@ from gcs.design.certify import before_flight
 from gcs.errors import ConfigError, ExperimentError
 from gcs.link.client import GcsError
 from gcs.link.jsonio import json_safe, write_json
+from gcs.link.outdir import holding
 from gcs.report import experiment as report
 from gcs.report.figures import FigureData
+from gcs.runs.external import ARM_FOR, check_external, jmavsim_params, start_in_jmavsim
 from gcs.runs.flight import Phases, fly_one, start_run
 from gcs.runs.inprocess import warm
-from gcs.runs.external import ARM_FOR, check_external, jmavsim_params, start_in_jmavsim
 from gcs.runs.px4 import NAME as PX4, fly_px4, load_log as px4_log
 from gcs.runs.replay import Replays
 from sitl.truthlog import load as load_truth
@@ -160,6 +161,7 @@ def certificates(exp, force: bool, log):
     return exp.with_params(**c.params), c.record, c.lines
 
 
+@holding
 def run_experiment(config_path: str, out_dir: str, duration=None, controllers=None, seed=None,
                    log=lambda s: print(s, flush=True), wind_window=None, t0=None, signing_key=None,
                    force=False, px4=None, px4_speed=4.0, jmavsim=None, jmavsim_speed=4.0) -> dict:
@@ -180,7 +182,7 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
     exp = dataclasses.replace(exp.with_controllers(controllers or exp.controllers), seed=seed)
     ctrls = exp.controllers
     check_external(exp, px4, jmavsim)
-    make_out_dir(out_dir)
+    make_out_dir(out_dir, "gcs experiment")
     log(f"gcs: experiment {exp.name}: {', '.join(ctrls)}; {duration:g} s each, seed {seed}; "
         f"output in {out_dir}")
     _, note = exp.gust_coverage(duration)

@@ -27,8 +27,10 @@ import numpy as np
 from fc.laws import IDS
 from gcs.analysis import sensitivity as sa
 from gcs.analysis.campaign import flag_counts
-from gcs.errors import ConfigError
+from gcs.config.experiment import make_out_dir
 from gcs.config.space import configure, defaults, effective, items_for, value
+from gcs.errors import ConfigError
+from gcs.link.outdir import holding
 from gcs.report.sensitivity import write_report
 from gcs.runs.campaign import Progress, Store, close_cluster, execute, fly, open_cluster
 
@@ -204,10 +206,11 @@ def _best(pts, cid) -> dict:
             "of_points": len(pts)}
 
 
+@holding
 def run_sensitivity(space, out_dir: str, workers=None, scheduler=None, serial=False, log=print,
                     methods=("morris", "sobol")) -> dict:
     t0 = time.monotonic()
-    os.makedirs(out_dir, exist_ok=True)
+    make_out_dir(out_dir, "gcs sensitivity")
     log(f"gcs sensitivity: {space.name}: {len(space.factors)} factors, {len(space.experiments)} experiments, "
         f"{len(space.seeds)} seeds a point; runs stream to {out_dir}/<experiment>/runs.jsonl")
     res = {"space": space.name, "config": space.path, "seeds": list(space.seeds), "duration": space.duration,
