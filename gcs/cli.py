@@ -64,6 +64,9 @@ def main(argv=None) -> int:
                    help="fly gains that Proposition 2 does not certify (the FC's LMI_ARM_CHK set to 0)")
     e.add_argument("--wind-window", type=float, nargs=2, metavar=("T_ON", "T_OFF"), default=None,
                    help="move the gust window (s of flight time), e.g. 20 40 for a 60 s mission")
+    e.add_argument("--drop-truth", action="store_true",
+                   help="remove the 1 kHz truth logs (*.truth.npy, about 0.2 MB per simulated second each) once "
+                        "the report and figures are made; the report, results.json, figures and .tlog stay")
     e.add_argument("--px4", default=None, metavar="CMD",
                    help="also fly PX4's own controller: CMD starts PX4 SITL (airframe 10016, a working folder "
                         "as its argument); it flies the reference in offboard mode in sitl --px4 (sensor configs)")

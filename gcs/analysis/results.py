@@ -78,6 +78,7 @@ class ExperimentResult:
     wall_time: dict | None = None
     notes: list = field(default_factory=list)
     vehicle: dict | None = None          # a rotor-level vehicle's description (None: the paper's)
+    truth_logs: dict | None = None       # {"bytes": {controller: size}, "kept": whether they stay}
 
     def to_dict(self) -> dict:
         d = {"gusts": self.gusts, "experiment": self.experiment, "title": self.title, "config": self.config,
@@ -90,6 +91,8 @@ class ExperimentResult:
             d["notes"] = list(self.notes)
         if self.vehicle:
             d["vehicle"] = self.vehicle
+        if self.truth_logs is not None:
+            d["truth_logs"] = self.truth_logs
         d = json_safe(d)
         if self.wall_time is not None:
             d["wall_time"] = self.wall_time
@@ -104,4 +107,5 @@ class ExperimentResult:
                    gain_certificates=d.get("gain_certificates") or {}, parameters=d.get("parameters") or {},
                    wind=d["wind"], hover_energy_floor=d["hover_energy_floor"], paper=d.get("paper") or {},
                    open_constants=d.get("open_constants") or [], gusts=d.get("gusts") or {},
-                   wall_time=d.get("wall_time"), notes=list(d.get("notes") or []), vehicle=d.get("vehicle"))
+                   wall_time=d.get("wall_time"), notes=list(d.get("notes") or []), vehicle=d.get("vehicle"),
+                   truth_logs=d.get("truth_logs"))

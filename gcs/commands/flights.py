@@ -31,7 +31,8 @@ def experiment(a) -> int:
     return guarded("experiment", lambda: run_experiment(
         a.config, a.out, duration=a.duration, controllers=_controllers(a), seed=a.seed,
         wind_window=a.wind_window, t0=a.t0, signing_key=a.signing_key, force=a.force,
-        px4=a.px4, px4_speed=a.px4_speed, jmavsim=a.jmavsim, jmavsim_speed=a.jmavsim_speed),
+        px4=a.px4, px4_speed=a.px4_speed, jmavsim=a.jmavsim, jmavsim_speed=a.jmavsim_speed,
+        drop_truth=a.drop_truth),
         "interrupted; processes stopped")
 
 

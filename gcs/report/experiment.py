@@ -185,11 +185,34 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
         lines.append("")
         for f in figs:
             lines.append(f"![{f}]({f})")
+    lines += files_lines(summary, C)
     if summary.notes:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in summary.notes]
     path = os.path.join(out_dir, "report.md")
     write_atomic(path, ("\n".join(lines) + "\n").encode(), fsync=False)
     return written + [path]
+
+
+def files_lines(summary, C) -> list:
+    """What each run left in the folder, with the truth logs' size and whether they stay."""
+    tl = summary.truth_logs or {}
+    b = tl.get("bytes") or {}
+    out = ["", "## Files", "", "- `results.json`: every number of this report (per controller: indices, energy, "
+           "checks, flags, the truth log's summary, the promise)"]
+    tlogs = [r.flight["tlog"] for r in C.values() if r.flight.get("tlog")]
+    if tlogs:
+        out.append(f"- {', '.join(f'`{t}`' for t in tlogs)}: the telemetry logs (pymavlink's `mavlogdump.py`, "
+                   "`gcs analyze`); `*.params`: the parameters flown (QGroundControl's format); `*.fc.log`, `*.sitl.log`: "
+                   "what the two processes printed")
+    if b:
+        mb = sum(b.values()) / 1e6
+        names = ", ".join(f"`{C[c].flight['truth']}`" for c in b if c in C)
+        out.append(f"- {names}: the truth logs, every state, input and "
+                   f"gust at 1 kHz, {mb:.0f} MB in all ({max(b.values()) / 1e6:.0f} MB the largest): "
+                   + ("this report's figures and checks were made from them; delete them when done, or fly with "
+                      "`--drop-truth`" if tl.get("kept", True) else "**removed** after this report was written "
+                      "(`--drop-truth`): its numbers and figures stay; they cannot be redrawn from this folder"))
+    return out
 
 
 def lost_lines(C) -> list:

@@ -164,7 +164,7 @@ def certificates(exp, force: bool, log):
 @holding
 def run_experiment(config_path: str, out_dir: str, duration=None, controllers=None, seed=None,
                    log=lambda s: print(s, flush=True), wind_window=None, t0=None, signing_key=None,
-                   force=False, px4=None, px4_speed=4.0, jmavsim=None, jmavsim_speed=4.0) -> dict:
+                   force=False, px4=None, px4_speed=4.0, jmavsim=None, jmavsim_speed=4.0, drop_truth=False) -> dict:
     phases = Phases(t0)
     exp = load(config_path)
     if signing_key:                 # the runs' GCS links signed with this key (fc/signing.py)
@@ -213,6 +213,9 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
         runs[PX4] = fly_px4(exp, out_dir, duration, seed, px4, px4_speed, log, phases)
     replays = Replays(exp, seed, duration, items)
     summary, data = results_of(exp, runs, certs, duration, seed, out_dir, replays)
+    truths = {c: os.path.join(out_dir, r.flight["truth"]) for c, r in runs.items() if r.flight.get("truth")}
+    truths = {c: p for c, p in truths.items() if os.path.exists(p)}
+    summary.truth_logs = {"bytes": {c: os.path.getsize(p) for c, p in truths.items()}, "kept": not drop_truth}
     phases.done("results")
     written = report.write_report(exp, summary, out_dir, data, log)
     del replays, data
@@ -225,6 +228,15 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
     write_json(path, out, indent=2, safe=False)
     for p in [path] + written:
         log(f"gcs: wrote {p}")
+    size = sum(summary.truth_logs["bytes"].values()) / 1e6
+    if drop_truth:
+        for p in truths.values():
+            os.remove(p)
+        log(f"gcs: --drop-truth: removed the {len(truths)} truth logs ({size:.0f} MB); the report, results.json, "
+            "the figures and the .tlog files stay")
+    elif truths:
+        log(f"gcs: the {len(truths)} truth logs (*.truth.npy, every state, input and gust at 1 kHz) take {size:.0f} MB "
+            f"of {out_dir}; the report and figures are made: delete them when done, or fly with --drop-truth")
     log(f"gcs: {total:.1f} s in all for {duration * len(runs):g} s of flight "
         f"({duration * len(runs) / total:.1f}x real time): {phases.line()}")
     return out
