@@ -102,10 +102,6 @@ def test_statistics():
     assert d["rank_biserial"] == -1.0 and d["median_difference"] < 0 and d["p"] < 0.01
     assert stats.paired(a, a)["p"] == 1.0
     assert stats.holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
-    ok = {"p_holm": 0.001, "median_difference": -1.0}
-    assert stats.verdict("A", [ok, ok]) == "holds"
-    assert stats.verdict("A", [ok, {"p_holm": 0.2, "median_difference": -1.0}]) == "not significant"
-    assert stats.verdict("A", [ok, {"p_holm": 0.001, "median_difference": 2.0}]) == "reversed"
     with pytest.raises(ValueError):
         stats.paired([1, 2], [1])
 

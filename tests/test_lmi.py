@@ -228,3 +228,23 @@ def test_cli_objectives_and_measured_delta(tmp_path):
     assert d["objective_name"] == "min-bound" and set(d["subsystems"]) == {"z", "theta", "phi", "psi", "x", "y"}
     z = d["subsystems"]["z"]
     assert z["reach_time"] > 0 and z["ultimate_bound_sq"] == pytest.approx(z["ultimate_bound_sq_per_delta"])
+
+
+def test_synth_says_what_it_was_given_and_the_set_its_gains_belong_to():
+    """The defect: `gcs synth --verify 12 7.9104` printed "delta = 1 (given (--delta))" with no
+    --delta given, and nothing on how Table 2's gains relate to what the synthesis returns."""
+    from cli_inprocess import call
+    p = call("gcs", "synth", "--verify", "12", "7.9104", "--alpha", "0.89", "--eps", "0.05")
+    assert p.returncode == 0, p.stderr
+    assert "given (--delta)" not in p.stdout and "delta = 1 (no --delta given: a unit bound" in p.stdout
+    assert "k2 > 0.89 and k1 > 0.445 (k2 - 0.445); these gains are one point of that set" in p.stdout
+    p = call("gcs", "synth", "--verify", "12", "7.9104", "--alpha", "0.89", "--eps", "0.05", "--delta", "2")
+    assert "delta = 2 (given (--delta))" in p.stdout
+    p = call("gcs", "synth", "--alpha", "0.89", "--eps", "0.05")
+    assert p.returncode == 0 and "Table 2's (11.0762, 7.9104) is another" in p.stdout
+    p = call("gcs", "synth", "--alpha", "0.89", "--eps", "0.05", "--delta", "2", "--delta-from", "x")
+    assert p.returncode == 2 and "give one" in p.stderr
+    # the set stated is exact: a gain just inside it is certified, one just outside is not
+    assert verify(2.0, 1.2, 0.89, 0.05)["certified"]
+    assert not verify(0.445 * (0.95 - 0.445) * 0.99, 0.95, 0.89, 0.05)["certified"]
+    assert not verify(5.0, 0.88, 0.89, 0.05)["certified"]

@@ -185,12 +185,50 @@ def test_morris_and_sobol_find_the_factor_that_matters():
     assert abs(so["y"]["a"]["ST"]) < 0.05 and so["flat"]["a"]["ST"] == 0.0
 
 
-def _analysis(tmp_path, out, **kw):
+WINDOW = (2.0, 4.0)      # the tiny space's 6 s runs meet the gusts only if their window is moved
+
+
+def _analysis(tmp_path, out, wind_window=WINDOW, **kw):
     from gcs.runs.sensitivity import run_sensitivity
     lines = []
-    s = sp.load(_space_file(tmp_path))
+    s = sp.load(_space_file(tmp_path), wind_window=wind_window)
     r = run_sensitivity(s, str(out), log=lines.append, **kw)
     return r, lines
+
+
+def test_an_analysis_that_cannot_see_a_factor_says_so_and_leaves_it_out(tmp_path):
+    """The defect: `gcs sensitivity ... --duration 60` flew no gusts (the window is 160-200 s) and
+    reported Morris mu* = 0.00 for every wind factor, with no warning."""
+    s = sp.load(PAPER, duration=60)
+    circle, rose = s.experiments
+    gust = {"drag", "relative", "airspeed", "intensity", "gust_start"}
+    assert gust <= set(s.unseen(circle)) and gust <= set(s.unseen(rose))
+    assert not gust & {f.name for f in s.factors_for(circle)}
+    assert "no gust can act in these 60 s runs" in s.unseen(circle)["drag"]
+    assert "acts on DSMC only" in s.unseen(rose)["rho"] and "paper_rose only" in s.unseen(circle)["rose_size"]
+    moved = sp.load(PAPER, duration=60, wind_window=(20, 40))
+    assert gust <= {f.name for f in moved.factors_for(moved.experiments[0])}
+    g = next(f for f in moved.factors if f.name == "gust_start")
+    assert (g.lo, g.default, g.hi) == (15.0, 20.0, 25.0) and "moved with --wind-window by -140 s" in g.source
+    assert moved.experiments[0].sitl.wind.window == (20.0, 40.0)
+    cfg, _ = sp.configure(moved.experiments[0], moved.factors_for(moved.experiments[0]), sp.defaults(moved.factors))
+    assert cfg.wind.window == (20.0, 40.0)              # our reading is the moved window, not 160 s
+    part = sp.load(PAPER, duration=180)
+    assert part.unseen(part.experiments[0]).keys().isdisjoint(gust)
+    assert part.gust_note(part.experiments[0]) == "only 20 s of the gust window 160-200 s fall inside these 180 s runs"
+    with pytest.raises(ConfigError, match="before 0 s"):
+        sp.load(PAPER, wind_window=(2, 40))
+    # flown: the tiny space without the moved window cannot see its gust factor, and says so
+    out = tmp_path / "blind"
+    r, lines = _analysis(tmp_path, out, wind_window=None, serial=True, methods=("morris",))
+    e = r["experiments"]["paper_circle"]
+    assert "drag" not in e["factors"] and "drag" in e["unseen"]
+    assert any(x.startswith("gcs sensitivity: warning: paper_circle: cannot see drag") for x in lines), lines
+    text = (out / "sensitivity.md").read_text()
+    summary = text.split("## Summary")[1].split("## The space")[0]
+    assert "**Cannot see**: drag: no gust can act in these 6 s runs" in summary
+    assert "**Every seed flew the same run**" in summary         # nothing random acted: n = 1 in effect
+    assert not table_problems(text)
 
 
 def test_a_short_analysis_and_its_calibration_fly_end_to_end_and_resume(tmp_path):
@@ -207,7 +245,7 @@ def test_a_short_analysis_and_its_calibration_fly_end_to_end_and_resume(tmp_path
     text = (out / "sensitivity.md").read_text()
     assert not table_problems(text) and "table3-IAE" in text and "Where the range comes from" in text
     # the default point is our experiment: its margin from runs flown here directly
-    s = sp.load(_space_file(tmp_path))
+    s = sp.load(_space_file(tmp_path), wind_window=WINDOW)
     exp = s.experiments[0]
     direct = {}
     for c in exp.controllers:
@@ -233,7 +271,12 @@ def test_a_short_analysis_and_its_calibration_fly_end_to_end_and_resume(tmp_path
     assert c["distance"]["ours"] == pytest.approx(e["default"]["distance"])
     assert c["distance"]["calibrated"] <= c["distance"]["ours"] and len(c["evaluations"]) >= 2
     assert set(c["claims"]) == {f"paper_circle:{k}" for k in e["claims"]}
-    assert not table_problems((out / "calibration.md").read_text())
+    cal = (out / "calibration.md").read_text()
+    assert not table_problems(cal)
+    # calibrated against the paper's 500 s tables with 6 s runs: said first, not silently fitted
+    assert cal.split("## Summary")[1].lstrip().startswith("- **Warning**: these runs are 6 s, the paper's tables of 500 s")
+    from gcs.runs.calibrate import duration_note
+    assert duration_note(500.0) is None
     assert json.loads((out / "calibration.json").read_text())["reading"] == c["reading"]
 
 

@@ -135,14 +135,3 @@ def claim_verdict(t: dict, m: int, alpha: float = ALPHA) -> str:
         if t["seeds_reversed"] == n:
             return "reversed on every seed, n too small for the family"
     return "not significant"
-
-
-def verdict(best: str, comparisons: list) -> str:
-    """A claim that `best` has the smallest value: holds if it is significantly smaller than every
-    other (Holm-adjusted p < ALPHA, negative median difference), reversed if some other is
-    significantly smaller, else not significant."""
-    if any(c["p_holm"] < ALPHA and c["median_difference"] > 0 for c in comparisons):
-        return "reversed"
-    if comparisons and all(c["p_holm"] < ALPHA and c["median_difference"] < 0 for c in comparisons):
-        return "holds"
-    return "not significant"

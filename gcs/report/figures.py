@@ -24,8 +24,10 @@ from sitl.truthlog import rotor_count
 
 INPUTS = (("u_z", "$u_z$ (N)"), ("tau_phi", "$\\tau_\\phi$ (N m)"), ("tau_theta", "$\\tau_\\theta$ (N m)"),
           ("tau_psi", "$\\tau_\\psi$ (N m)"))
-ATT_MIN_SPAN = 1e-5     # rad: the smallest span of an attitude axis (float32 noise, ~1e-8 rad, stays a flat line;
-SMALL_SPAN = 0.01       # a yaw that chatters by 1e-4 rad is drawn moving); below SMALL_SPAN rad the panel says its span
+ATT_MIN_SPAN = 0.02     # rad: an attitude axis whose data move by less than NOISE (float32 noise) spans this
+NOISE = 1e-6            # rad: so its noise is a flat line; data that move more (a yaw chattering by 1e-4 rad)
+MOVING_MIN_SPAN = 1e-5  # are drawn moving, down to this span; below SMALL_SPAN rad the panel says its span
+SMALL_SPAN = 0.01
 
 
 SHOWS = {"disturbances": "the gust and its force on the vehicle, from the truth log",
@@ -269,7 +271,9 @@ def make_all(exp, summary, out_dir, data: FigureData, plotted: dict | None = Non
             ax[i, j].set_ylabel(f"${n}$ (rad)")
             ax[i, j].grid(alpha=0.3)
             off = robust_limits(ax[i, j], span.get((i, j), {}), failed)
-            min_span(ax[i, j], ATT_MIN_SPAN)    # float noise (1e-8 rad) drawn as a flat line
+            sp = span.get((i, j), {}).values()
+            moves = bool(sp) and max(v[1] for v in sp) - min(v[0] for v in sp) > NOISE
+            min_span(ax[i, j], MOVING_MIN_SPAN if moves else ATT_MIN_SPAN)
             y0, y1 = ax[i, j].get_ylim()
             if y1 - y0 < SMALL_SPAN:
                 ax[i, j].text(0.99, 0.95, f"the panel spans {1e3 * (y1 - y0):.2g} mrad", ha="right", va="top",
