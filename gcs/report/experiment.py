@@ -89,8 +89,10 @@ def write_report(exp, summary, out_dir, figure_data, log=print):
                  if any(r.scores.get("estimator") for r in C.values()) else "")
               +
               f"gust seed {summary.seed}. Each run is three processes (`sitl`, `fc`, `gcs`) over "
-              "MAVLink 2 / UDP; indices are computed from the telemetry logs (`gcs analyze`), "
-              "t counted from the mission start.", ""]
+              "MAVLink 2 / UDP; indices are "
+              + ("the truth log's at the telemetry's samples (the telemetry is the FC's estimate)"
+                 if any(r.scores.get("estimator") for r in C.values()) else
+                 "computed from the telemetry logs (`gcs analyze`)") + ", t counted from the mission start.", ""]
     lines += external_lines(C)
     lines += summary_lines(summary, exp)
     g = summary.gusts or {}

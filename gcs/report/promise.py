@@ -54,8 +54,10 @@ def certificate_section(summary) -> list:
                        f"{_fmt(g.get('delta')) if g else 'n/a'} | "
                        f"{_fmt(g.get('bound_after_T')) if g else 'n/a'} | {gh} |")
     out.append("")
-    out.append("||x|| is the norm of (e, e') in "
-               "m and m/s (z, x, y) or rad and rad/s (angles). A loop whose gains are not certified at "
-               "this alpha has no promise (Table 2's outer y gains (2, 5) decay at 0.438 /s < alpha / 2).")
+    none = sorted({f"{loop}, k = ({v['k1']:.4g}, {v['k2']:.4g})" for _, p in rows for loop, v in (p.get("loops") or {}).items()
+                   if "held" not in v})
+    out.append("||x|| is the norm of (e, e') in m and m/s (z, x, y) or rad and rad/s (angles)."
+               + (f" A loop whose gains are not certified at this alpha has no promise: here {'; '.join(none)}."
+                  if none else ""))
     out.append("")
     return out

@@ -11,6 +11,7 @@ import os
 
 import numpy as np
 
+from fc.laws import IDS as CTRL_IDS
 from fc.signing import SigningError, load_key
 from gcs.analysis import flags as run_flags
 from gcs.analysis.checks import checks, truth_summary
@@ -116,7 +117,7 @@ def results_of(exp, runs: dict, certs: dict, duration: float, seed: int, out_dir
             sliding[c] = replays.sliding(c, d)
         r.health = health_of(exp, c, r, d, log, replays.of(c, d) if d is not None and c != PX4 else None)
         if r.health is not None:
-            bands = run_flags.sliding_bands(exp.full_params(c), c, exp.sitl.step)
+            bands = run_flags.sliding_bands(exp.full_params(c), c, exp.sitl.step) if c in CTRL_IDS else {}
             r.flags = run_flags.flags(r.health, bands, exp.sitl.wind.enabled)
         # as results.json will say them (non-finite numbers as null): the report reads these
         r.scores, r.checks = json_safe(r.scores), json_safe(r.checks)

@@ -28,7 +28,8 @@ from fc.laws import IDS
 from gcs.analysis import sensitivity as sa
 from gcs.analysis.campaign import flag_counts
 from gcs.config.experiment import make_out_dir
-from gcs.config.space import configure, defaults, effective, items_for, value
+from gcs.config.reading import configure, items_for
+from gcs.config.space import defaults, effective, value
 from gcs.errors import ConfigError
 from gcs.link.outdir import holding
 from gcs.report.sensitivity import write_report
