@@ -157,10 +157,12 @@ def figure(res, path) -> str:
             if np.isfinite(v):
                 ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6,
                         color="black" if v > 0.6 else "white")
-    ax.set_xticks(range(len(names)), names, rotation=45, ha="right")
+    blind = [all(n in (e.get("unseen") or {}) for e in exps) for n in names]
+    ax.set_xticks(range(len(names)), [f"{n} (cannot act)" if b else n for n, b in zip(names, blind)],
+                  rotation=45, ha="right")
     ax.set_yticks(range(len(labels)), labels, fontsize=8)
     ax.set_title("Which open constant moves which claim (Morris mu*, each row over its largest;\n"
-                 "blank: the factor does not act on that experiment's laws)", fontsize=9)
+                 "blank: the factor cannot change that experiment's runs, sensitivity.md says why)", fontsize=9)
     fig.colorbar(im, ax=ax, fraction=0.03, pad=0.02, label="mu* / row's largest")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -104,6 +104,9 @@ def summary_lines(summary, exp) -> list:
             txt += f" ({', '.join(failed)} failed: not ranked)"
         txt += (f"; paper {' < '.join(paper)}: " + ("**the same**" if both == paper else "**differs**")
                 if len(both) >= 2 else "; no comparison")
+        none = [c for c in C if c not in en]
+        if none:
+            txt += f" ({', '.join(none)}: no FC-side energy; its applied energy is in the energy table)"
         lines.append(txt + ".")
         n += 1
     if not n:
