@@ -191,7 +191,7 @@ def comparison_notes(summary, exp) -> list:
             if sat and applied is not None:
                 rel = abs(applied - r.energy) / r.energy
                 s += (f" Its inputs sat at a limit on {sat['share']:.0%} of the steps" + (
-                    f", yet the energy applied (truth log, {applied:.4g}) is within {rel:.1%} of the law's: the limit "
+                    f", yet the energy applied (truth log, {applied:.4g}) is within {max(rel, 1e-4):.2%} of the law's: the limit "
                     "cut little of it" if rel < 0.01 else f", so the energy applied (truth log) was {applied:.4g}, "
                     f"{rel:.0%} off the law's") + ".")
             if not summary.vehicle and getattr(exp.sitl, "sensors", None) is None and not exp.trajectory.get("yaw"):
