@@ -207,6 +207,7 @@ def test_an_analysis_that_cannot_see_a_factor_says_so_and_leaves_it_out(tmp_path
     assert not gust & {f.name for f in s.factors_for(circle)}
     assert "no gust can act in these 60 s runs" in s.unseen(circle)["drag"]
     assert "acts on DSMC only" in s.unseen(rose)["rho"] and "paper_rose only" in s.unseen(circle)["rose_size"]
+    assert set(s.cannot_see(circle)) == gust and set(s.cannot_see(rose)) == gust      # blind, not merely not flown
     moved = sp.load(PAPER, duration=60, wind_window=(20, 40))
     assert gust <= {f.name for f in moved.factors_for(moved.experiments[0])}
     g = next(f for f in moved.factors if f.name == "gust_start")

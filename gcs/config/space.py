@@ -98,6 +98,11 @@ class Space:
         out = self.unseen(exp)
         return tuple(f for f in self.factors if f.name not in out)
 
+    def cannot_see(self, exp) -> list:
+        """The gust factors of exp that no gust inside these runs lets act (a subset of unseen's):
+        what an analysis is blind to here, as opposed to factors of laws or experiments not flown."""
+        return [n for n, why in self.unseen(exp).items() if n not in self._other(exp)]
+
     def unseen(self, exp) -> dict:
         """The factors that cannot change any run of exp, each with the reason: it acts on no law
         the experiment flies, belongs to another experiment, or is a gust factor while no gust can

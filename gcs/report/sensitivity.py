@@ -63,9 +63,9 @@ def summary_lines(res) -> list:
         by = {}
         for f, why in (e.get("unseen") or {}).items():
             by.setdefault(why, []).append(f)
-        gust = [why for why in by if "gust" in why or "wind" in why]
+        blind = set(e.get("cannot_see") or [])
         for why, fs in by.items():
-            lines.append(f"- {'**Cannot see**' if why in gust else 'Not varied'}: {', '.join(fs)}: {why}.")
+            lines.append(f"- {'**Cannot see**' if set(fs) <= blind else 'Not varied'}: {', '.join(fs)}: {why}.")
         if e.get("gust_note"):
             lines.append(f"- **Note**: {e['gust_note']}: the gust factors act over that part only.")
         same = sum(1 for po in pts if po.get("seeds_identical"))
@@ -157,7 +157,7 @@ def figure(res, path) -> str:
             if np.isfinite(v):
                 ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6,
                         color="black" if v > 0.6 else "white")
-    blind = [all(n in (e.get("unseen") or {}) for e in exps) for n in names]
+    blind = [all(n in (e.get("cannot_see") or []) for e in exps) for n in names]
     ax.set_xticks(range(len(names)), [f"{n} (cannot act)" if b else n for n, b in zip(names, blind)],
                   rotation=45, ha="right")
     ax.set_yticks(range(len(labels)), labels, fontsize=8)
@@ -230,8 +230,9 @@ def calibration_summary(res) -> list:
         by = {}
         for f, why in (e.get("unseen") or {}).items():
             by.setdefault(why, []).append(f)
+        blind = set(e.get("cannot_see") or [])
         for why, fs in by.items():
-            lines.append(f"- {name}: {'**cannot see**' if 'gust' in why or 'wind' in why else 'not varied'}: "
+            lines.append(f"- {name}: {'**cannot see**' if set(fs) <= blind else 'not varied'}: "
                          f"{', '.join(fs)}: {why}.")
         if e.get("gust_note"):
             lines.append(f"- {name}: **note**: {e['gust_note']}.")

@@ -134,7 +134,7 @@ def run_calibrate(space, out_dir: str, workers=None, scheduler=None, serial=Fals
             fl.close()
         if session is not None:
             close_cluster(session)
-    seen = {fl.exp.name: {"unseen": dict(fl.unseen), "gust_note": fl.gust_note,
+    seen = {fl.exp.name: {"unseen": dict(fl.unseen), "cannot_see": list(fl.cannot_see), "gust_note": fl.gust_note,
                           "flags": run_flags(fl.store.rows[i] for i in fl.used)} for fl in fls}
     return _write(space, out_dir, chosen, why, targets, tried, best, time.monotonic() - t0, log, seen, note)
 

@@ -52,13 +52,14 @@ class Flights:
         self.session = session          # gcs.runs.campaign.open_cluster, kept open by the caller
         self.factors = space.factors_for(exp)
         self.unseen = space.unseen(exp)
+        self.cannot_see = space.cannot_see(exp)
         self.gust_note = space.gust_note(exp)
         self.used = set()           # the ids of the runs this analysis reads (its flags are counted)
         by = {}
         for n, why in self.unseen.items():
             by.setdefault(why, []).append(n)
         for why, names in by.items():
-            if "gust" in why or "wind" in why:
+            if set(names) <= set(self.cannot_see):
                 log(f"{label}: warning: {exp.name}: cannot see {', '.join(names)}: {why}; they are left out")
             else:
                 log(f"{label}: {exp.name}: not varied, they cannot change its runs: {', '.join(names)} ({why})")
@@ -187,6 +188,7 @@ def analyse_experiment(fl: Flights, out_dir: str, methods=("morris", "sobol")) -
                               "claims": {c: bd[1]["claims"][c]["verdict"] for c in res["claims"]}}
     res["runs"] = len(fl.used)                # distinct runs behind every point (shared ones once)
     res["unseen"] = dict(fl.unseen)
+    res["cannot_see"] = list(fl.cannot_see)
     res["gust_note"] = fl.gust_note
     res["flags"] = run_flags(fl.store.rows[i] for i in fl.used)
     return res
