@@ -12,7 +12,7 @@ from e2e_helpers import ROOT
 from markdown_check import table_problems
 
 from gcs.analysis import sensitivity as sa
-from gcs.config import reading as rd
+from gcs.config import reading as sr
 from gcs.config import space as sp
 from gcs.errors import ConfigError
 
@@ -47,7 +47,7 @@ def test_the_paper_space_at_our_reading_is_the_experiment_itself():
     assert "rho" not in fr and {"asmc_kappa", "asmc_eps", "hinf_gain", "ismc_r"} <= set(fr)
     assert "rose_size" in fr and "rose_size" not in fc_         # the circle is the paper's eq. (69)
     for e in (circle, rose):
-        cfg, params = rd.configure(e, s.factors_for(e), sp.defaults(s.factors))
+        cfg, params = sr.configure(e, s.factors_for(e), sp.defaults(s.factors))
         assert cfg.as_dict() == e.sitl.as_dict() and params == dict(e.params)
     for f in s.factors:
         assert f.source and f.lo <= f.default <= f.hi
@@ -56,13 +56,13 @@ def test_the_paper_space_at_our_reading_is_the_experiment_itself():
 def test_a_reading_sets_what_its_factors_say():
     s = sp.load(PAPER)
     e = s.experiments[0]
-    cfg, p = rd.configure(e, s.factors_for(e), {"drag": 2.0, "relative": 0.5, "airspeed": 3.0, "intensity": 2.0,
+    cfg, p = sr.configure(e, s.factors_for(e), {"drag": 2.0, "relative": 0.5, "airspeed": 3.0, "intensity": 2.0,
                                          "gust_start": 155.0, "offset": 0.5, "ref_bw": 10.0, "rho": 2.0})
     w0 = e.sitl.wind
     assert cfg.wind.drag_coeff == (2.0, 2.0, 2.0) and cfg.wind.relative == 0.5 and cfg.wind.airspeed == 3.0
     assert cfg.wind.sigma_u == 2 * w0.sigma_u and cfg.wind.sigma_w == 2 * w0.sigma_w
     assert cfg.wind.window == (155.0, 155.0 + w0.window[1] - w0.window[0])
-    r0 = rd.start_of(e)
+    r0 = sr.start_of(e)
     for i in range(2):      # half as far from the path's start
         assert cfg.initial_state[i] == pytest.approx(r0[i] + 0.5 * (e.sitl.initial_state[i] - r0[i]))
     assert p["REF_BW"] == 10.0 and p["Z_RHO"] == 2 * e.params["Z_RHO"] and p["PHI_RHO"] == 2 * e.params["PHI_RHO"]
@@ -76,14 +76,14 @@ def test_a_trajectory_factor_gives_the_runs_their_own_reference():
     s = sp.load(PAPER)
     rose = s.experiments[1]
     f = s.factors_for(rose)
-    assert rd.items_for(rose, f, sp.defaults(f), 50.0) is None        # ours: the experiment's items
-    items = rd.items_for(rose, f, {"rose_size": 10.0, "rose_rate": 0.15}, 50.0)
+    assert sr.items_for(rose, f, sp.defaults(f), 50.0) is None        # ours: the experiment's items
+    items = sr.items_for(rose, f, {"rose_size": 10.0, "rose_rate": 0.15}, 50.0)
     from gcs.config.trajectories import mission_items
     import dataclasses
     want = mission_items(dataclasses.replace(rose.trajectory_obj, a=10.0, omega=0.15), 50.0, rose.sample_dt,
                          rose.knots_xy, rose.knots_z)
     assert items == want and rose.trajectory_obj.a == 5.0
-    assert rd.start_of(rose, rd.trajectory(rose, f, {"rose_size": 10.0}))[0] == pytest.approx(10.0)
+    assert sr.start_of(rose, sr.trajectory(rose, f, {"rose_size": 10.0}))[0] == pytest.approx(10.0)
 
 
 def test_values_and_units_round_trip():
@@ -213,7 +213,7 @@ def test_an_analysis_that_cannot_see_a_factor_says_so_and_leaves_it_out(tmp_path
     g = next(f for f in moved.factors if f.name == "gust_start")
     assert (g.lo, g.default, g.hi) == (15.0, 20.0, 25.0) and "moved with --wind-window by -140 s" in g.source
     assert moved.experiments[0].sitl.wind.window == (20.0, 40.0)
-    cfg, _ = rd.configure(moved.experiments[0], moved.factors_for(moved.experiments[0]), sp.defaults(moved.factors))
+    cfg, _ = sr.configure(moved.experiments[0], moved.factors_for(moved.experiments[0]), sp.defaults(moved.factors))
     assert cfg.wind.window == (20.0, 40.0)              # our reading is the moved window, not 160 s
     part = sp.load(PAPER, duration=180)
     assert part.unseen(part.experiments[0]).keys().isdisjoint(gust)
@@ -295,9 +295,9 @@ def test_the_realistic_vehicles_space_tests_section_4_1s_claims_on_its_motors_an
     s = sp.load(f"{ROOT}/configs/sensitivity/iris_sensors.yaml")
     e = s.experiments[0]
     assert s.claims_as == {e.name: "paper_circle"} and len(s.seeds) >= 8
-    cfg, _ = rd.configure(e, s.factors, {"motor_tau": 2.0, "sensor_noise": 3.0})
+    cfg, _ = sr.configure(e, s.factors, {"motor_tau": 2.0, "sensor_noise": 3.0})
     assert cfg.vehicle.tau_up == 2 * e.sitl.vehicle.tau_up and cfg.vehicle.tau_down == 2 * e.sitl.vehicle.tau_down
-    for k in rd.NOISE_FIELDS:
+    for k in sr.NOISE_FIELDS:
         assert getattr(cfg.sensors, k) == pytest.approx(3 * getattr(e.sitl.sensors, k)), k
     assert cfg.sensors.gps_xy_bias_sigma == e.sitl.sensors.gps_xy_bias_sigma       # noise only, not biases
     from gcs.runs.sensitivity import Flights
