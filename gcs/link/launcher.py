@@ -9,18 +9,20 @@ import os
 import random
 import signal
 import socket
+import stat
 import subprocess
 import sys
 import tempfile
 import time
 
 from fc.common.files import open_output
+from gcs.errors import ExperimentError
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-class LaunchError(RuntimeError):
-    pass
+class LaunchError(ExperimentError):
+    """A process could not be started or stopped as asked (exit status 1, said in one line)."""
 
 
 def env() -> dict:
@@ -33,6 +35,7 @@ COMMAND = {"fc": "fcu", "sitl": "sitl"}     # the processes by the names of thei
 _GIVEN = set()      # ports this process has handed out: never twice (two pairs started together)
 PORT_DIR = os.path.join(tempfile.gettempdir(), f"quad-smc-sitl-ports-{getattr(os, 'getuid', lambda: 0)()}")
 PORT_HOLD = 60.0    # s a claimed port stays another process's
+PORT_TRIES = 4000   # ports probed before a search gives up (every one bound or claimed)
 
 
 def free_udp_port() -> int:
@@ -40,19 +43,54 @@ def free_udp_port() -> int:
     one another process on this machine took through this function in the last PORT_HOLD
     seconds (the kernel may offer a closed probe's port again, to this process or another,
     before the process it was meant for has bound it: two pairs started together, or the test
-    suite's parallel workers, would collide). The claims are files in PORT_DIR. Where the
-    kernel's automatic (ephemeral) range is known, the port is drawn below it, so that no
-    client's automatic port (pymavlink's, MAVSDK's, MAVProxy's udpout) can take it between the
-    probe and the bind; elsewhere it is the kernel's pick."""
+    suite's parallel workers, would collide). The claims are files in PORT_DIR, this user's
+    private folder (claim_dir). Where the kernel's automatic (ephemeral) range is known, the
+    port is drawn below it, so that no client's automatic port (pymavlink's, MAVSDK's,
+    MAVProxy's udpout) can take it between the probe and the bind; elsewhere it is the kernel's
+    pick. After PORT_TRIES ports that were bound or claimed it gives up (LaunchError)."""
     if not _GIVEN:
         _prune_claims()
-    while True:
+    for _ in range(PORT_TRIES):
         port = _probe_port()
         if port is None or port in _GIVEN:
             continue
         _GIVEN.add(port)
         if _claim(port):
             return port
+    raise LaunchError(f"no free UDP port on loopback after {PORT_TRIES} tries: each was bound or claimed by "
+                      f"another process in {PORT_DIR} (claims older than {PORT_HOLD:g} s are void)")
+
+
+_DIR = {}           # PORT_DIR -> the open descriptor of that folder, checked once
+
+
+def claim_dir():
+    """The descriptor of PORT_DIR, made as this user's, mode 0700, if it is not there; refused
+    (LaunchError) if it is a symbolic link, not a folder, or not this user's private folder, so
+    that another user can neither redirect the claims (and their pruning) into a folder of
+    theirs nor read them. None where no folder can be made (a read-only temp): the probe alone."""
+    path = PORT_DIR
+    if path in _DIR:
+        return _DIR[path]
+    try:
+        os.mkdir(path, 0o700)
+    except FileExistsError:
+        pass
+    except OSError:
+        return None
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+    except OSError as e:
+        raise LaunchError(f"the port-claim folder {path} is a symbolic link or not a folder ({e.strerror}): "
+                          "refused; remove it, or set TMPDIR to a folder of your own") from None
+    st = os.fstat(fd)
+    if st.st_uid != os.getuid() or st.st_mode & 0o077:
+        os.close(fd)
+        raise LaunchError(f"the port-claim folder {path} is not private to this user (owner uid {st.st_uid}, "
+                          f"mode {oct(st.st_mode & 0o777)}; this user is uid {os.getuid()}, mode 0o700 wanted): "
+                          "refused; remove it, or set TMPDIR to a folder of your own")
+    _DIR[path] = fd
+    return fd
 
 
 def _ephemeral_floor():
@@ -83,36 +121,46 @@ def _probe_port():
 
 
 def _prune_claims():
-    """Claims older than PORT_HOLD removed (once per process), so that PORT_DIR stays small."""
+    """Claims older than PORT_HOLD removed (once per process), so that PORT_DIR stays small: only
+    the regular files named by a port number, inside the checked folder."""
+    d = claim_dir()
+    if d is None:
+        return
+    now = time.time()
     try:
-        os.makedirs(PORT_DIR, exist_ok=True)
-        now = time.time()
-        for name in os.listdir(PORT_DIR):
-            path = os.path.join(PORT_DIR, name)
-            try:
-                if now - os.lstat(path).st_mtime > PORT_HOLD:
-                    os.unlink(path)
-            except OSError:
-                pass
+        names = os.listdir(d)
     except OSError:
-        pass
+        return
+    for name in names:
+        if not name.isdigit():
+            continue
+        try:
+            st = os.stat(name, dir_fd=d, follow_symlinks=False)
+            if stat.S_ISREG(st.st_mode) and now - st.st_mtime > PORT_HOLD:
+                os.unlink(name, dir_fd=d)
+        except OSError:
+            pass
 
 
 def _claim(port: int) -> bool:
-    path = os.path.join(PORT_DIR, str(port))
+    d = claim_dir()
+    if d is None:
+        return True                     # no claims possible here (read-only tmp): the probe alone
+    name = str(int(port))
     for _ in range(2):
         try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY | os.O_NOFOLLOW, 0o600)
+            fd = os.open(name, os.O_CREAT | os.O_EXCL | os.O_WRONLY | os.O_NOFOLLOW, 0o600, dir_fd=d)
         except FileExistsError:
             try:
-                if time.time() - os.lstat(path).st_mtime < PORT_HOLD:
+                st = os.stat(name, dir_fd=d, follow_symlinks=False)
+                if not stat.S_ISREG(st.st_mode) or time.time() - st.st_mtime < PORT_HOLD:
                     return False
-                os.unlink(path)         # an old claim: its port was bound long ago, or never
+                os.unlink(name, dir_fd=d)        # an old claim: its port was bound long ago, or never
             except OSError:
                 return False
             continue
         except OSError:
-            return True                 # no claims possible here (read-only tmp): the probe alone
+            return True                 # no claims possible here (a full or read-only folder): the probe alone
         os.write(fd, str(os.getpid()).encode())
         os.close(fd)
         return True
