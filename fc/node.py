@@ -23,7 +23,10 @@ the answer to it, and would wait for ever). A
 new session (another simulator after SIM_SILENCE s of silence, or the same one with its clock
 restarted) begins only while the vehicle is disarmed; armed, the session is kept whatever
 arrives, and a silent simulator is announced and, after COM_HIL_LOSS_T, met with the failsafe
-(fc/services/failsafe.py).
+(fc/services/failsafe.py). Armed, a state from the simulator's address that does not follow is
+a sign of another sender there (the simulator died, another process took its port): it is said
+once, and until the vehicle disarms only the session's own next step (the last time plus its
+step) is taken, so a sender sweeping times cannot land one in the window.
 """
 from __future__ import annotations
 
@@ -200,6 +203,9 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
     sensed_v = np.zeros(sensorcodec.SENSOR_OUT)
     gcs_busy = 0    # steps left of reading the GCS socket on every step
     last_tu, last_answer, answered_armed = None, b"", False
+    # armed, a state that does not follow is a sign of another sender at the simulator's address
+    # (it died and someone took its port): from then on only the session's own next step is taken
+    step_us, suspect = None, False
     try:
         next_tick = router.tick(time.monotonic())
         while not stop["flag"]:
@@ -233,7 +239,9 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                         cmdr.new_session()
                         node.out.text(f"New simulator on the HIL link ({hil_link.peer[0]}:{hil_link.peer[1]}): "
                                       "a new session", R.MAV_SEVERITY_WARNING)
-                fast = cmdr.fast_step()
+                if suspect and not cmdr.armed:
+                    suspect = False
+                fast = None if suspect else cmdr.fast_step()
                 if fast is not None:    # a plain step of a timed mission: one kernel call
                     ltu = -1 if last_tu is None else last_tu
                     if est.sensing:
@@ -247,6 +255,8 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                             codec._out, codec._cp, codec._cf, codec.seq, codec.sysid, codec.compid,
                             *flight.mixer.arrays)
                     if kind == 1 or kind == 7:
+                        if last_tu is not None and tu > last_tu:
+                            step_us = tu - last_tu
                         codec.seq = (codec.seq + 1) & 0xFF
                         last_tu, last_answer, answered_armed = tu, codec._out[:n].tobytes(), True
                         hil_link.send_bytes(last_answer)
@@ -288,6 +298,12 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                         node.out.text(f"Simulator clock leapt {(tu - last_tu) / 1e6:.3f} s forward (disarmed: "
                                       "taken)", R.MAV_SEVERITY_INFO)
                     elif cmdr.armed or flight.sim_alive():
+                        if cmdr.armed and not suspect and step_us is not None:
+                            suspect = True
+                            node.out.text(f"HIL: a state at {tu / 1e6:.6f} s does not follow {last_tu / 1e6:.6f} s "
+                                          "while armed (another sender at the simulator's address?): only the "
+                                          f"session's next step (+{step_us} us) is taken until disarmed",
+                                          R.MAV_SEVERITY_CRITICAL)
                         reject(f"time {tu / 1e6:.6f} s does not follow {last_tu / 1e6:.6f} s")
                         continue
                     else:
@@ -295,6 +311,9 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                         cmdr.new_session()
                         node.out.text(f"Simulator clock restarted at {tu / 1e6:.3f} s: a new session",
                                       R.MAV_SEVERITY_WARNING)
+                elif suspect and cmdr.armed and last_tu is not None and tu != last_tu + step_us:
+                    reject(f"time {tu / 1e6:.6f} s is not the session's next step {(last_tu + step_us) / 1e6:.6f} s")
+                    continue
                 try:
                     if sensed is not None:      # the estimator takes the sample: the laws fly its estimate
                         s = est.sense(sensed[1], sensed[2], not cmdr.armed)
@@ -305,6 +324,8 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                 mixer = flight.mixer
                 if mixer.n:     # between the control clock's ticks the motor outputs are held
                     motors = mixer.cmd[:mixer.n] if flight.held else mixer.motors(s, u, armed)
+                if last_tu is not None and tu > last_tu:
+                    step_us = tu - last_tu
                 last_tu, last_answer = tu, (codec.motors(tu, motors, armed) if mixer.n else codec.controls(tu, u, armed))
                 answered_armed = armed
                 hil_link.send_bytes(last_answer)

@@ -39,11 +39,18 @@ def test_a_port_claim_folder_that_is_not_this_users_own_is_refused_and_nothing_o
     assert "symbolic link" in p.stderr and "Traceback" not in p.stderr, p.stderr
     assert precious.read_text() == "keep me"
     claims.unlink()
-    claims.mkdir(mode=0o755)
-    os.chmod(claims, 0o755)                                         # not private
-    p = _gcs("experiment", CIRCLE, "--duration", "2", "--controllers", "PD", "--out", str(tmp_path / "b"),
+    claims.mkdir()
+    os.chown(claims, 54321, -1) if os.getuid() == 0 else None      # another user's (as root we can make one)
+    if os.getuid() == 0:
+        p = _gcs("experiment", CIRCLE, "--duration", "2", "--controllers", "PD", "--out", str(tmp_path / "b"),
+                 extra_env={"TMPDIR": str(tmp)})
+        assert p.returncode == 1 and "belongs to another user (uid 54321" in p.stderr, p.stderr
+        os.chown(claims, os.getuid(), -1)
+    os.chmod(claims, 0o755)                 # ours but open to others (an earlier version's): made private
+    p = _gcs("experiment", CIRCLE, "--duration", "2", "--controllers", "PD", "--out", str(tmp_path / "c"),
              extra_env={"TMPDIR": str(tmp)})
-    assert p.returncode == 1 and "not private to this user" in p.stderr and "mode 0o755" in p.stderr, p.stderr
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert os.stat(claims).st_mode & 0o777 == 0o700
 
 
 @pytest.mark.process
@@ -63,3 +70,66 @@ def test_a_port_search_among_claimed_ports_ends_with_its_reason(tmp_path):
              extra_env={"TMPDIR": str(tmp)}, timeout=300)
     assert p.returncode == 1 and "no free UDP port on loopback after" in p.stderr, p.stderr[-2000:]
     assert "Traceback" not in p.stderr and time.monotonic() - t0 < 120
+
+
+@pytest.mark.process
+@pytest.mark.realtime
+def test_an_armed_session_is_not_taken_by_a_sender_at_the_dead_simulators_address():
+    """The defect: after the simulator died, a process bound at its port (--hil-peer) that swept
+    ODOMETRY times 50 ms apart became the simulator while armed."""
+    from gcs.link.client import Client
+    from gcs.link.launcher import free_udp_port
+    from test_hardening_processes import Sim, _fcu, _stop, _texts
+    real = free_udp_port()
+    g, h, fc = _fcu("--hil-peer", f"127.0.0.1:{real}")
+    c = Client(f"udpin:127.0.0.1:{g}")
+    sim = Sim(h, real)
+    try:
+        c.wait_heartbeat(timeout=30)
+        tu = 0
+        while sim.step(tu) is None:
+            pass
+        for _ in range(50):
+            tu += 1000
+            assert sim.step(tu) == tu
+        c.arm(True)
+        for _ in range(20):
+            tu += 1000
+            assert sim.step(tu) == tu
+        sim.s.close()                                   # the simulator dies; another takes its port
+        thief = Sim(h, real)
+        thief.s.settimeout(0.02)
+        taken = [t for t in range(0, tu + 5_000_000, 50_000) if thief.step(t) is not None]
+        assert taken == [], taken[:5]
+        thief.s.settimeout(0.3)
+        assert thief.step(tu + 1000) == tu + 1000       # only the session's own next step would be
+        texts = _texts(c, 1.0)
+        said = [t for t in texts if t.startswith("HIL: a state at")]
+        assert len(said) == 1 and "another sender at the simulator's address" in said[0], texts
+    finally:
+        c.close()
+        _stop(fc)
+
+
+def test_an_armed_tcp_session_does_not_reconnect_to_whoever_listens_next():
+    """--hil tcp: the FC is the simulator's client; armed, a lost connection is not re-made to
+    whatever listens at the port next (the session is its simulator); disarmed, it is."""
+    from fc.common.tcp_link import TcpSimLink
+    from test_tcp_link import Server, _drain
+    srv = Server()
+    logs = []
+    armed = {"v": False}
+    try:
+        lk = TcpSimLink(f"tcp:127.0.0.1:{srv.port}", 1, 1, log=logs.append)
+        lk.armed = lambda: armed["v"]
+        srv.accept()
+        armed["v"] = True
+        srv.conn.close()
+        _drain(lk, 1, timeout=2.0)              # it would retry every RETRY s
+        assert sum("connected to" in s for s in logs) == 1, logs
+        assert sum("no other is taken until the vehicle is disarmed" in s for s in logs) == 1, logs
+        armed["v"] = False
+        _drain(lk, 1, timeout=2.0)
+        assert sum("connected to" in s for s in logs) == 2, logs
+    finally:
+        srv.close()

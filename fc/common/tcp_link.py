@@ -236,6 +236,7 @@ class TcpSimLink(StreamLink):
         self._pending = []          # HIL_GPS / HIL_STATE_QUATERNION frames waiting for their HIL_SENSOR
         self._t0 = None             # the simulator's time of its first sample (us)
         self._said_down = False
+        self._had_session = self._said_armed = False
         self._connect()
 
     # ---------------------------------------------------------------- connection
@@ -250,6 +251,13 @@ class TcpSimLink(StreamLink):
         now = self.clock()
         if now < self._next_try:
             return
+        if self._had_session and self.armed():     # the session is its simulator: armed, no other
+            if not self._said_armed:
+                self._said_armed = True
+                self.log(f"fcu: armed: the simulator's connection at {self.url} is gone and no other is taken "
+                         "until the vehicle is disarmed (COM_HIL_LOSS_T)")
+            return
+        self._said_armed = False
         self._next_try = now + RETRY
         s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         s.settimeout(0.2)
@@ -263,7 +271,7 @@ class TcpSimLink(StreamLink):
             return
         s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         s.setblocking(False)
-        self.sock, self._connected, self._said_down = s, True, False
+        self.sock, self._connected, self._said_down, self._had_session = s, True, False, True
         self._buf.clear()
         self._pending.clear()
         self._t0 = None

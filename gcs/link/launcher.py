@@ -65,10 +65,11 @@ _DIR = {}           # PORT_DIR -> the open descriptor of that folder, checked on
 
 
 def claim_dir():
-    """The descriptor of PORT_DIR, made as this user's, mode 0700, if it is not there; refused
-    (LaunchError) if it is a symbolic link, not a folder, or not this user's private folder, so
-    that another user can neither redirect the claims (and their pruning) into a folder of
-    theirs nor read them. None where no folder can be made (a read-only temp): the probe alone."""
+    """The descriptor of PORT_DIR, made as this user's, mode 0700, if it is not there (one of
+    this user's that others may read is made 0700); refused (LaunchError) if it is a symbolic
+    link, not a folder, or another user's, so that no one else can redirect the claims (and
+    their pruning) into a folder of theirs. None where no folder can be made (a read-only temp):
+    the probe alone."""
     path = PORT_DIR
     if path in _DIR:
         return _DIR[path]
@@ -84,11 +85,12 @@ def claim_dir():
         raise LaunchError(f"the port-claim folder {path} is a symbolic link or not a folder ({e.strerror}): "
                           "refused; remove it, or set TMPDIR to a folder of your own") from None
     st = os.fstat(fd)
-    if st.st_uid != os.getuid() or st.st_mode & 0o077:
+    if st.st_uid != os.getuid():
         os.close(fd)
-        raise LaunchError(f"the port-claim folder {path} is not private to this user (owner uid {st.st_uid}, "
-                          f"mode {oct(st.st_mode & 0o777)}; this user is uid {os.getuid()}, mode 0o700 wanted): "
-                          "refused; remove it, or set TMPDIR to a folder of your own")
+        raise LaunchError(f"the port-claim folder {path} belongs to another user (uid {st.st_uid}; this user is "
+                          f"uid {os.getuid()}): refused; remove it, or set TMPDIR to a folder of your own")
+    if st.st_mode & 0o077:          # ours, but open to others (made so by an earlier version): made private
+        os.fchmod(fd, 0o700)
     _DIR[path] = fd
     return fd
 
