@@ -132,7 +132,9 @@ def _main(argv=None) -> int:
             print(f"fcu: {e}", file=sys.stderr)
             return 2
         if state is not None and state.error:
-            print(f"fcu: WARNING: signing state {state.error}: starting from the clock", file=sys.stderr)
+            print(f"fcu: {'' if state.missing else 'WARNING: '}signing state {state.error}: starting from the clock "
+                  "(nothing stamped before this start is taken)", file=sys.stdout if state.missing else sys.stderr,
+                  flush=True)
         print("fcu: MAVLink 2 signing on the GCS link: changes need a signed message"
               + (f"; timestamps kept in {state.path}" if state else
                  " (no storage: a new stream must be stamped after this start)"), flush=True)

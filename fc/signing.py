@@ -15,15 +15,19 @@ pymavlink's check_signature records a stream's timestamp before it checks the si
 forged frame with a far-future timestamp would make every genuine message after it "old":
 `safe_check_signature` checks the signature first. It also refuses a timestamp more than
 FUTURE_MAX (60 s) ahead of the FC's clock, so that one frame of a key holder with a wrong clock
-cannot lock every new stream out; and, for a stream it has not seen since it started, one older
-than `floor`: the start time, or the last timestamps of before a restart.
+cannot lock every new stream out; and, for a stream it has not seen since it started, one
+stamped before `floor`, the time it started: never below the clock, whatever the state file says
+or fails to say.
 
 The state survives restarts, as the spec asks: with a state file (`fcu --storage FILE` keeps it
-in FILE.signing), every stream's last timestamp is written before the message that advanced it
-is served, and the FC's own is written with it; at the next start a frame captured before is
-as old as it was (refused), and the FC's timestamps go on from where they were. Without one,
-a new stream must be stamped after the FC started (clients that stamp from their clock: gcs,
-MAVProxy).
+in FILE.signing, a regular file like every other), every stream's last timestamp is written
+before the message that advanced it is served, and the FC's own is written with it; at the next
+start a frame captured before is as old as it was (refused), and the FC's timestamps go on from
+where they were. Every timestamp is bounded to the spec's 48 bits; a state file that is missing,
+unreadable, not a state or out of bounds is no state, and one that cannot be written is said
+(log and STATUSTEXT, once): the floor is the start's clock either way, so a frame captured
+before a restart is refused even when the state is lost. A new stream must be stamped after the
+FC started (clients that stamp from their clock: gcs, MAVProxy).
 """
 from __future__ import annotations
 
@@ -42,6 +46,7 @@ READ_ONLY = frozenset((R.MAVLINK_MSG_ID_HEARTBEAT, R.MAVLINK_MSG_ID_PARAM_REQUES
                        R.MAVLINK_MSG_ID_SYSTEM_TIME, R.MAVLINK_MSG_ID_RADIO_STATUS))
 EPOCH_2015 = 1420070400
 FUTURE_MAX = 6_000_000          # 60 s in the signing clock's 10 us units
+STAMP_MAX = 1 << 48             # the spec's timestamp: 48 bits
 NEW_STREAM_AGE = 6_000_000      # a new stream may be at most 60 s behind the FC's clock (spec)
 
 
@@ -64,11 +69,17 @@ def load_key(path: str) -> bytes:
         raise SigningError(f"signing key {path}: not text (64 hex digits or a passphrase)") from None
     if not text:
         raise SigningError(f"signing key {path}: empty")
+    if any(ord(ch) < 32 or ord(ch) == 127 for ch in text):
+        raise SigningError(f"signing key {path}: control characters in it (64 hex digits or a passphrase)")
     if len(text) == 64:
         try:
-            return bytes.fromhex(text)
+            key = bytes.fromhex(text)
         except ValueError:
-            pass
+            key = None
+        if key is not None:
+            if not any(key):
+                raise SigningError(f"signing key {path}: all zeros, which MAVLink reads as signing off")
+            return key
     return passphrase_key(text)
 
 
@@ -91,7 +102,7 @@ def safe_check_signature(self, msgbuf, srcSystem, srcComponent) -> bool:
     tlow, thigh = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
     timestamp = tlow + (thigh << 32)
     s = self.signing
-    if timestamp > now_timestamp() + FUTURE_MAX:
+    if timestamp > now_timestamp() + FUTURE_MAX or timestamp >= STAMP_MAX:
         return False                                   # from a clock far ahead: never recorded
     key = (msgbuf[-13], srcSystem, srcComponent)
     last = s.stream_timestamps.get(key)
@@ -110,13 +121,16 @@ def safe_check_signature(self, msgbuf, srcSystem, srcComponent) -> bool:
 class SigningState:
     """The signing state kept across restarts in a JSON file: the FC's own timestamp and each
     stream's last, {"timestamp": T, "streams": [[link_id, system, component, T], ...]}, written
-    atomically (fc.common.files.write_atomic). A file that cannot be read is no state (and said)."""
+    atomically (fc.common.files.write_atomic). A file that cannot be read is no state, one that
+    cannot be written is an error: both kept in `error` for the FC to say (fc/services/signing_setup.py)."""
 
     MAX_STREAMS = 4096
 
     def __init__(self, path: str):
         self.path = path
         self.error = None
+        self.loaded = False         # a state was read (else the FC starts from the clock alone)
+        self.missing = False        # no file at all (a first start, or removed)
 
     def load(self):
         """(own timestamp, {stream: timestamp}) saved, or (0, {}) if none or unreadable."""
@@ -124,17 +138,28 @@ class SigningState:
         try:
             raw = read_regular(self.path, 1 << 20, "signing state")
         except FileNotFoundError:
+            self.missing = True
+            self.error = f"{self.path}: no signing state there (a first start, or it was removed)"
             return 0, {}
         except (OSError, FileError) as e:
             self.error = str(e)
             return 0, {}
         try:
             d = json.loads(raw.decode("utf-8"))
-            streams = {(int(a), int(b), int(c)): int(t) for a, b, c, t in d["streams"][:self.MAX_STREAMS]}
-            return int(d["timestamp"]), streams
-        except (ValueError, TypeError, KeyError, UnicodeDecodeError, RecursionError) as e:
-            self.error = f"{self.path}: not a signing state ({type(e).__name__})"
+            streams = {}
+            for a, b, c, t in d["streams"][:self.MAX_STREAMS]:
+                key = (int(a), int(b), int(c))
+                if not (0 <= key[0] < 256 and 0 <= key[1] < 256 and 0 <= key[2] < 256 and 0 <= int(t) < STAMP_MAX):
+                    raise ValueError("a stream out of the spec's bounds")
+                streams[key] = int(t)
+            own = int(d["timestamp"])
+            if not 0 <= own < STAMP_MAX:
+                raise ValueError("a timestamp beyond 48 bits")
+        except (ValueError, TypeError, KeyError, UnicodeDecodeError, RecursionError, OverflowError) as e:
+            self.error = f"{self.path}: not a signing state ({type(e).__name__}: {str(e)[:60]})"
             return 0, {}
+        self.loaded = True
+        return own, streams
 
     def save(self, s):
         from .common.files import write_atomic
@@ -142,9 +167,9 @@ class SigningState:
         body = json.dumps({"timestamp": s.timestamp, "streams": [[*k, t] for k, t in streams]})
         try:
             write_atomic(self.path, body.encode(), fsync=False)
-            self.error = None
+            self.error, self.missing = None, False
         except OSError as e:
-            self.error = f"{self.path}: {e.strerror}"
+            self.error = f"{self.path}: cannot be written ({e.strerror})"
 
 
 def enable(mav, key: bytes, read_only=READ_ONLY, state: SigningState | None = None):
@@ -158,9 +183,9 @@ def enable(mav, key: bytes, read_only=READ_ONLY, state: SigningState | None = No
     s.link_id = 0
     now = now_timestamp()
     own, streams = state.load() if state is not None else (0, {})
-    s.timestamp = max(now, own + 1)
+    s.timestamp = min(max(now, own + 1), STAMP_MAX - 1)
     s.stream_timestamps = dict(streams)
-    s.floor = now if state is None else 0        # no state: nothing stamped before the start
+    s.floor = now               # nothing stamped before the start, state or not: never below the clock
     s.state = state
     s.allow_unsigned_callback = (lambda m, msgid: msgid in read_only) if read_only else None
     mav.check_signature = types.MethodType(safe_check_signature, mav)

@@ -133,3 +133,95 @@ def test_an_armed_tcp_session_does_not_reconnect_to_whoever_listens_next():
         assert sum("connected to" in s for s in logs) == 2, logs
     finally:
         srv.close()
+
+
+def _restart_with_state(tmp_path, key, store, mutate, name):
+    """Fly an fcu with a signing key and storage, capture a signed PARAM_SET, stop it, do
+    mutate(state path) and start it again: (was the captured frame served, the texts said, the
+    new FC's output)."""
+    from gcs.link.client import Client
+    from test_hardening_processes import _fcu, _stop, _texts
+    from test_signing import captured_set
+    g, h, fc = _fcu("--signing-key", str(key), storage=store)
+    c = Client(f"udpin:127.0.0.1:{g}", signing_key=str(key))
+    try:
+        c.wait_heartbeat(timeout=30)
+        c.fetch_params(timeout=15)
+        sent = captured_set(c, "Z_K1", 12.0)
+    finally:
+        c.close()
+        _stop(fc)
+    mutate(f"{store}.signing")
+    g, h, fc = _fcu("--signing-key", str(key), storage=store)
+    c = Client(f"udpin:127.0.0.1:{g}", signing_key=str(key))
+    try:
+        c.wait_heartbeat(timeout=30)
+        c.fetch_params(timeout=15)
+        assert c.set_param("Z_K1", 14.0) == 14.0, name          # the key holder is served
+        c.conn.write(sent[0])                                   # captured seconds before the restart
+        served = c.recv(["PARAM_VALUE"], timeout=1.5) is not None
+        texts = _texts(c, 1.5)
+        assert c.fetch_params(timeout=15)["Z_K1"] == 14.0, name
+    finally:
+        c.close()
+        out = _stop(fc)
+    return served, texts, out
+
+
+@pytest.mark.process
+def test_a_lost_or_unusable_signing_state_never_lets_a_replay_in(tmp_path):
+    """The defect: FILE.signing deleted, truncated, garbage, a FIFO, /dev/zero or a directory let a
+    signed PARAM_SET captured seconds before the restart in (the floor fell to 0), unannounced when
+    deleted or unwritable; a timestamp >= 2^64 in it crashed the FC at every start."""
+    key = tmp_path / "key"
+    key.write_text("staple42\n")
+
+    def rm(p):
+        os.remove(p)
+
+    def cut(p):
+        data = open(p, "rb").read()
+        open(p, "wb").write(data[:len(data) // 2])
+
+    def garbage(p):
+        open(p, "wb").write(os.urandom(300))
+
+    def fifo(p):
+        os.remove(p)
+        os.mkfifo(p)
+
+    def dev_zero(p):
+        os.remove(p)
+        os.symlink("/dev/zero", p)
+
+    def folder(p):
+        os.remove(p)
+        os.mkdir(p)
+
+    def huge(p):
+        open(p, "w").write('{"timestamp": 18446744073709551616, "streams": [[0, 255, 190, 18446744073709551616]]}')
+    for name, mutate in (("deleted", rm), ("truncated", cut), ("garbage", garbage), ("fifo", fifo),
+                         ("/dev/zero", dev_zero), ("directory", folder), ("2^64", huge)):
+        store = tmp_path / name.replace("/", "_").replace("^", "") / "fc.json"
+        store.parent.mkdir()
+        served, texts, out = _restart_with_state(tmp_path, key, store, mutate, name)
+        assert not served, name
+        said = [t for t in texts if t.startswith("Signing state")]
+        assert said and "nothing stamped before this start is taken" in said[0], (name, texts)
+        assert "Traceback" not in out, (name, out[-2000:])
+    assert os.path.isdir(tmp_path / "directory" / "fc.json.signing")       # unwritable: said, nothing replaced
+
+
+def test_a_signing_key_of_nul_bytes_or_zeros_is_refused(tmp_path):
+    from fc.signing import SigningError, load_key
+    nul = tmp_path / "nul"
+    nul.write_bytes(b"\x00" * 64)
+    zeros = tmp_path / "zeros"
+    zeros.write_text("0" * 64)
+    with pytest.raises(SigningError, match="control characters"):
+        load_key(str(nul))
+    with pytest.raises(SigningError, match="all zeros"):
+        load_key(str(zeros))
+    ok = tmp_path / "ok"
+    ok.write_text("ab" * 32)
+    assert load_key(str(ok)) == bytes.fromhex("ab" * 32)

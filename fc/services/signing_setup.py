@@ -13,9 +13,18 @@ class Signing(Service):
     NAME = "signing"
     MESSAGES = {"SETUP_SIGNING": "setup"}
 
+    said = None
+
     def tick(self, now):
-        """The FC's own signing timestamp kept up with the clock, once a second."""
+        """The FC's own signing timestamp kept up with the clock, once a second; a signing state
+        that could not be read or written said once (STATUSTEXT and the log)."""
         signing.refresh(self.mav)
+        st = getattr(self.mav.signing, "state", None)
+        err = st.error if st is not None else None
+        if err and err != self.said:
+            self.out.text(f"Signing state {err}: nothing stamped before this start is taken",
+                          R.MAV_SEVERITY_INFO if st.missing else R.MAV_SEVERITY_WARNING)
+        self.said = err
         return now + 1.0
 
     def setup(self, m, now):
