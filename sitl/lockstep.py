@@ -75,7 +75,16 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
         t_sent = time.monotonic()
         t_first = t_sent if sent else None
         t_wait0 = t_sent
+        session = getattr(link, "session", 0)     # a TCP server's autopilots: a new one gets the sample
         while not stop["flag"]:
+            if getattr(link, "session", 0) != session:
+                session = link.session
+                answered_once = False       # it runs free again until this autopilot's first answer
+                sent = link.send_bytes(buf)
+                t_sent = t_wait0 = time.monotonic()
+                t_first = t_sent if sent else None
+                if session > 1:
+                    log(f"sitl: a new autopilot on the link; the simulation goes on from t = {sim.time_usec / 1e6:.3f} s")
             # the FC answers within ~100 us: poll the socket for a short while before sleeping
             # in select, which saves the wake-up latency of a blocking wait on every step
             data = link.poll(spin)

@@ -43,6 +43,23 @@ def wait_armable(sim, timeout=120.0):
         m.close()
 
 
+def arm(m, sysid, within=90.0):
+    """MAV_CMD_COMPONENT_ARM_DISARM to PX4 over the pymavlink connection m, retried while PX4
+    says "temporarily rejected" or does not answer (its pre-arm health can flap for a while after
+    first passing, on our simulated receiver's noise), within a bound; the last ACK's result."""
+    from pymavlink import mavutil
+    end = time.monotonic() + within
+    while True:
+        m.mav.command_long_send(sysid, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=5, condition="COMMAND_ACK.command == 400")
+        if ack is not None and ack.result == 0:
+            return 0
+        if time.monotonic() > end:
+            return None if ack is None else ack.result
+        m.mav.heartbeat_send(6, 8, 0, 0, 0)
+        time.sleep(1.0)
+
+
 @contextlib.contextmanager
 def px4_in_our_sim(tmp_path, speed=2.0, sitl="sitl_iris_sensors.yaml", wind=False):
     """PX4 flying the Iris with its sensors in `sitl --px4`, paced at `speed` (None: as fast as

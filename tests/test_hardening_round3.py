@@ -225,3 +225,93 @@ def test_a_signing_key_of_nul_bytes_or_zeros_is_refused(tmp_path):
     ok = tmp_path / "ok"
     ok.write_text("ab" * 32)
     assert load_key(str(ok)) == bytes.fromhex("ab" * 32)
+
+
+class _Reader:
+    """A process's output lines, read in a thread, waited for with a bound."""
+
+    def __init__(self, p):
+        import threading
+        self.p, self.lines = p, []
+        threading.Thread(target=self._run, daemon=True).start()
+
+    def _run(self):
+        for line in self.p.stdout:
+            self.lines.append(line)
+
+    def wait(self, text, timeout):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if any(text in x for x in self.lines):
+                return True
+            time.sleep(0.05)
+        return False
+
+
+@pytest.mark.process
+@pytest.mark.realtime
+def test_sitl_px4_survives_bad_fields_drops_a_silent_client_and_serves_autopilot_after_autopilot(tmp_path):
+    """The defect: `sitl --px4` died on one SET_MESSAGE_INTERVAL with a NaN parameter sent before
+    any HEARTBEAT, a silent first client held it for ever, and it never served a second autopilot
+    after the first left mid-lockstep."""
+    import signal
+    import socket
+    from fc.common.hil import make_mav
+    from gcs.link.client import Client
+    from gcs.link.launcher import free_udp_port
+    from fc.common.tcp_server import SILENT_S
+    port = free_udp_port()
+    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--px4", str(port), "--config",
+                             os.path.join(ROOT, "configs", "sitl.yaml"), "--link-timeout", "60"],
+                            env=env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out = _Reader(sitl)
+    fcs = []
+    try:
+        assert out.wait("waiting for the autopilot", 30), out.lines
+        mav, sink = make_mav(1, 1)
+        bad = socket.create_connection(("127.0.0.1", port), timeout=5)
+        for p1, p2 in ((float("nan"), 5000.0), (115.0, float("inf")), (1e30, 1.0), (-5.0, 0.0)):
+            mav.send(mav.command_long_encode(0, 0, 511, 0, p1, p2, 0, 0, 0, 0, 0))
+            bad.sendall(bytes(sink.buf))
+        bad.sendall(os.urandom(2000))
+        time.sleep(0.5)
+        assert sitl.poll() is None, "".join(out.lines)
+        bad.close()
+        silent = socket.create_connection(("127.0.0.1", port), timeout=5)      # says nothing, holds on
+
+        def fcu():
+            g = free_udp_port()
+            p = subprocess.Popen([sys.executable, "-m", "fc", "--hil", f"tcp:127.0.0.1:{port}", "--gcs",
+                                  f"udpout:127.0.0.1:{g}", "--no-storage"], env=env(),
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            fcs.append(p)
+            return g, p
+        g1, fc1 = fcu()
+        assert out.wait("said nothing (no HEARTBEAT)", SILENT_S + 20), "".join(out.lines)
+        assert out.wait("autopilot 1 heard; the simulation starts", 30), "".join(out.lines)
+        c = Client(f"udpin:127.0.0.1:{g1}")
+        c.wait_heartbeat(timeout=30)
+        first = c.recv(["LOCAL_POSITION_NED"], timeout=20)
+        assert first is not None
+        c.close()
+        fc1.send_signal(signal.SIGKILL)                         # the autopilot leaves mid-lockstep
+        fc1.wait(timeout=10)
+        g2, fc2 = fcu()
+        assert out.wait("a new autopilot on the link; the simulation goes on", 40), "".join(out.lines)
+        c = Client(f"udpin:127.0.0.1:{g2}")
+        c.wait_heartbeat(timeout=30)
+        a = c.recv(["LOCAL_POSITION_NED"], timeout=20)
+        time.sleep(1.0)
+        b = c.recv(["LOCAL_POSITION_NED"], timeout=20)
+        assert a is not None and b is not None and b.time_boot_ms > a.time_boot_ms       # stepping again
+        c.close()
+        silent.close()
+        assert sitl.poll() is None and "Traceback" not in "".join(out.lines)
+    finally:
+        for p in fcs + [sitl]:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    p.kill()

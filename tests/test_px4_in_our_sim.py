@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from e2e_helpers import ROOT, env
-from px4_helpers import PX4, needs_px4, px4_in_our_sim
+from px4_helpers import PX4, arm, needs_px4, px4_in_our_sim
 
 pytestmark = [pytest.mark.process, needs_px4]
 
@@ -29,10 +29,7 @@ def test_px4_takes_off_in_our_simulator(tmp_path):
                 m.mav.heartbeat_send(6, 8, 0, 0, 0)
                 hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
             assert hb is not None and hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4, "no PX4 heartbeat"
-            m.mav.command_long_send(sim.sysid, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-            ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=5,
-                               condition="COMMAND_ACK.command == 400")
-            assert ack is not None and ack.result == 0, ack
+            assert arm(m, sim.sysid) == 0, "PX4 did not arm within 90 s"
             nan = float("nan")
             m.mav.command_long_send(sim.sysid, 1, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, nan, nan, nan, nan)
             t_fly = time.monotonic() + 20

@@ -7,9 +7,12 @@ HIL_STATE_QUATERNION HIL_SENSOR, is three frames on the stream), their times mov
 simulation's t = 0 is 1 s on the interface: PX4 takes a zero timestamp for none), and what comes
 back is cut into frames by their lengths and CRC (fc/common/tcp_link.py) and handed to the
 lockstep one frame at a time, as datagrams; an answer is to the last sample sent (the stream is
-ordered and loses nothing), and is stamped with its time. A second client is refused while one is connected; one that goes away is
-said, and the server waits for the next. MAV_CMD_SET_MESSAGE_INTERVAL from the autopilot is
-recorded (`intervals`: message id -> us) and acknowledged; for HIL_STATE_QUATERNION (PX4 asks it
+ordered and loses nothing), and is stamped with its time. A second client is refused while one is
+connected; one that goes away is said, and the server waits for the next, which is sent the
+present sample (the simulation goes on with it: a restarted PX4 flies on); one that says nothing
+(no HEARTBEAT) for SILENT_S is dropped, so that it cannot hold the port. MAV_CMD_SET_MESSAGE_INTERVAL from the autopilot is
+recorded (`intervals`: message id -> us) and acknowledged (denied if its fields are not a message
+id and an interval); for HIL_STATE_QUATERNION (PX4 asks it
 every 5000 us) it is honoured on the simulation's clock: the ground truth goes with the samples
 that fall due on a grid of that interval (with every sample at 0, the default; never at -1);
 HIL_SENSOR and HIL_GPS keep their own rates (the lockstep's step is the sensor sample).
@@ -25,6 +28,7 @@ from .hil import make_mav
 from .tcp_link import ANSWER, TIMED, StreamLink, _retimed, parse_tcp, split_frames
 
 HEARTBEAT_S = 1.0
+SILENT_S = 10.0             # a client that sends no HEARTBEAT within this is dropped (it would hold the port)
 BASE_US = 1_000_000         # the interface's clock at the simulation's t = 0 (PX4 takes 0 as "no time")
 CHECKED = frozenset((mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS,))    # its kernel checks it (hilcodec)
 HSQ = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
@@ -65,6 +69,8 @@ class TcpServerLink(StreamLink):
         self._next_accept = 0.0
         self._last_sample = None    # the simulation time (us) of the last sample sent
         self._hsq_due = None        # the next HIL_STATE_QUATERNION's time on its interval's grid
+        self._since = 0.0           # when the present client connected
+        self.session = 0            # counts the autopilots heard: a new one is sent the present sample
         self.log(f"sitl: PX4 simulator interface: TCP server on {host}:{port}, waiting for the autopilot")
 
     @property
@@ -91,6 +97,7 @@ class TcpServerLink(StreamLink):
         s.setblocking(False)
         self.sock, self.heard = s, False
         self._buf.clear()
+        self._since = time.monotonic()
         self.log(f"sitl: autopilot connected from {addr[0]}:{addr[1]}")
 
     def _drop(self, why: str):
@@ -145,6 +152,9 @@ class TcpServerLink(StreamLink):
             self._accept()
         if self.sock is None:
             return []
+        if not self.heard and time.monotonic() - self._since > SILENT_S:
+            self._drop(f"said nothing (no HEARTBEAT) for {SILENT_S:g} s: dropped")
+            return []
         if not self._read():
             return []
         out = []
@@ -152,7 +162,9 @@ class TcpServerLink(StreamLink):
             if msgid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
                 if not self.heard:
                     self.heard, self.autopilot = True, frame[5]
-                    self.log(f"sitl: autopilot {frame[5]} heard; the simulation starts")
+                    self.session += 1
+                    self.log(f"sitl: autopilot {frame[5]} heard; the simulation "
+                             + ("starts" if self.session == 1 else "goes on with it"))
             elif msgid == mavlink.MAVLINK_MSG_ID_COMMAND_LONG:
                 self._command(frame)
             elif msgid == ANSWER and self._last_sample is not None:
@@ -171,11 +183,16 @@ class TcpServerLink(StreamLink):
     def _command(self, frame: bytes):
         for m in self.parse(frame):
             if m.get_type() == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-                self.intervals[int(round(m.param1))] = int(round(m.param2))
-                if int(round(m.param1)) == HSQ:
-                    self._hsq_due = None
-                self.send(self.mav.command_ack_encode(m.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0,
-                                                      m.get_srcSystem(), m.get_srcComponent()))
+                msg, iv = m.param1, m.param2
+                ok = (all(x == x and abs(x) < 1e12 for x in (msg, iv)) and msg == int(msg) and 0 <= msg < 1 << 24
+                      and -1 <= iv < 1 << 31)
+                if ok:      # a message id (24 bits) and an interval in us (-1 none, 0 the default)
+                    self.intervals[int(msg)] = int(round(iv))
+                    if int(msg) == HSQ:
+                        self._hsq_due = None
+                self.send(self.mav.command_ack_encode(
+                    m.command, mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED, 0, 0,
+                    m.get_srcSystem(), m.get_srcComponent()))
 
     def close(self):
         for s in (self.sock, self.ls):

@@ -69,7 +69,15 @@ async def main(url, fparam, iparam):
     except Exception as e:      # said, and the flow goes on (arm, disarm)
         out["mission_error"] = f"{type(e).__name__}: {e}"
     act = ActionAsync(drone)
-    await asyncio.wait_for(act.arm(), T)
+    t_end = asyncio.get_running_loop().time() + 90.0
+    while True:         # retried while denied: PX4's pre-arm health can flap after first passing
+        try:
+            await asyncio.wait_for(act.arm(), T)
+            break
+        except Exception as e:          # MAVSDK's ActionError: COMMAND_DENIED while unhealthy
+            if "DENIED" not in str(e).upper() or asyncio.get_running_loop().time() > t_end:
+                raise
+            await asyncio.sleep(2)
     await asyncio.sleep(1.5)
     out["armed_after_arm"] = (await asyncio.wait_for(first(tel.subscribe_armed), T))[0]
     await asyncio.wait_for(act.disarm(), T)
