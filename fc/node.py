@@ -206,6 +206,7 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
     # armed, a state that does not follow is a sign of another sender at the simulator's address
     # (it died and someone took its port): from then on only the session's own next step is taken
     step_us, suspect = None, False
+    leaps = 0
     try:
         next_tick = router.tick(time.monotonic())
         while not stop["flag"]:
@@ -295,8 +296,10 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                     s, sensed = flight.last_state, None     # on the state (the estimate) it gave, once
                 elif last_tu is not None and not (last_tu < tu <= last_tu + MAX_STEP_US):
                     if not cmdr.armed and last_tu < tu <= last_tu + LEAP_US and flight.sim_alive():
-                        node.out.text(f"Simulator clock leapt {(tu - last_tu) / 1e6:.3f} s forward (disarmed: "
-                                      "taken)", R.MAV_SEVERITY_INFO)
+                        leaps += 1
+                        if leaps <= 3 or leaps % 1000 == 0:     # (a simulator running free leaps each sample)
+                            node.out.text(f"Simulator clock leapt {(tu - last_tu) / 1e6:.3f} s forward (disarmed: "
+                                          f"taken; {leaps} so far)", R.MAV_SEVERITY_INFO)
                     elif cmdr.armed or flight.sim_alive():
                         if cmdr.armed and not suspect and step_us is not None:
                             suspect = True

@@ -315,3 +315,96 @@ def test_sitl_px4_survives_bad_fields_drops_a_silent_client_and_serves_autopilot
                     p.wait(timeout=15)
                 except subprocess.TimeoutExpired:
                     p.kill()
+
+
+class _SensorSim:
+    """A stand-in simulator of PX4's interface on UDP: [HIL_STATE_QUATERNION] HIL_SENSOR datagrams."""
+
+    def __init__(self, h):
+        import socket
+        from fc.common.hil import make_mav
+        self.s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.s.bind(("127.0.0.1", 0))
+        self.s.settimeout(0.3)
+        self.h = h
+        self.mav, self.sink = make_mav(1, 200)
+
+    def _frame(self, msg):
+        self.mav.send(msg)
+        return bytes(self.sink.buf)
+
+    def send(self, tu, q=(1.0, 0.0, 0.0, 0.0), acc=(0.0, 0.0, -9.81), rates=(0.0, 0.0, 0.0)):
+        hsq = self._frame(self.mav.hil_state_quaternion_encode(tu, list(q), *rates, 473977420, 85455940, 488000,
+                                                               0, 0, 0, 0, 0, 0, 0, -1000))
+        sen = self._frame(self.mav.hil_sensor_encode(tu, *acc, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4, 955.0, 0.0, 488.0,
+                                                     20.0, 0x1FFF))
+        self.s.sendto(hsq + sen, ("127.0.0.1", self.h))
+
+    def answer(self, tu=None):
+        """The time of the answer to tu (None: the next answer), older answers passed over."""
+        import socket
+        from fc.common.hil import make_mav
+        while True:
+            try:
+                d = self.s.recvfrom(512)[0]
+            except socket.timeout:
+                return None
+            m = make_mav(1, 1)[0].parse_buffer(d)
+            t = m[0].time_usec if m else None
+            if tu is None or t == tu:
+                return t
+
+    def step(self, tu, **kw):
+        self.send(tu, **kw)
+        return self.answer(tu)
+
+
+@pytest.mark.process
+def test_sensor_values_beyond_what_they_can_be_and_clocks_beyond_what_the_link_carries_are_refused():
+    """The defects: with EST_TRUTH 1 a NaN quaternion in HIL_STATE_QUATERNION reached the control
+    step (an internal error; the vehicle answered with thrust 0); HIL_SENSOR's 1e30 was taken;
+    every forward leap while disarmed printed a STATUSTEXT (~990 a second); the clock could be
+    pushed past what time_boot_ms carries (2^32 ms) and past 2^63 us."""
+    from gcs.link.client import Client
+    from fc.common.hilcodec import TIME_MAX_US
+    from test_hardening_processes import Sim, _fcu, _stop, _texts
+    g, h, fc = _fcu("--param", "EST_TRUTH=1")
+    c = Client(f"udpin:127.0.0.1:{g}")
+    sim = _SensorSim(h)
+    try:
+        c.wait_heartbeat(timeout=30)
+        tu = 0
+        while sim.step(tu) is None:
+            pass
+        for _ in range(5):
+            tu += 4000
+            assert sim.step(tu) == tu
+        nan = float("nan")
+        for bad in ({"q": (nan, 0.0, 0.0, 0.0)}, {"q": (0.0, 0.0, 0.0, 0.0)}, {"acc": (1e30, 0.0, 0.0)},
+                    {"rates": (0.0, 0.0, 1e30)}, {"q": (5.0, 0.0, 0.0, 0.0)}):
+            assert sim.step(tu + 4000, **bad) is None, bad          # never answered: the state is refused
+        tu += 4000
+        assert sim.step(tu) == tu                                   # the good one is
+        for _ in range(30):                                         # forward leaps, disarmed: taken
+            tu += 500_000
+            assert sim.step(tu) == tu
+        texts = _texts(c, 1.5)
+        assert not [t for t in texts if "Internal error" in t], texts
+        assert any("out-of-range value" in t for t in texts), texts
+        leaps = [t for t in texts if t.startswith("Simulator clock leapt")]
+        assert 1 <= len(leaps) <= 3, leaps                          # said, not 30 times
+    finally:
+        c.close()
+        _stop(fc)
+    g, h, fc = _fcu()
+    c = Client(f"udpin:127.0.0.1:{g}")
+    odo = Sim(h)
+    try:
+        c.wait_heartbeat(timeout=30)                # the FC is up
+        for t_bad in (TIME_MAX_US + 1, 1 << 63, (1 << 64) - 1):
+            odo.state(t_bad)
+            assert odo.answer() is None, t_bad
+        assert any(odo.step(0) == 0 for _ in range(20))
+    finally:
+        c.close()
+        _stop(fc)

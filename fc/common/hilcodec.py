@@ -46,6 +46,9 @@ ODO_ID, ODO_CRC, ODO_SIZE = 331, _ODO.crc_extra, _ODO_S.size          # 233-byte
 # a state the FC takes: |position| <= 1e6 m, |velocity| <= 1e4 m/s, |angle| <= 4 rad (they come
 # from a quaternion), |rate| <= 1e4 rad/s, each component (paper frame; state order x, v, eta, eta')
 STATE_LIMITS = (1e6, 1e4, 4.0, 1e4)
+# the simulation time a state may carry: what the ground station's time_boot_ms (uint32 ms) can
+# say, 49.7 days; a later one would freeze it (and, further, overflow the FC's own clock)
+TIME_MAX_US = (1 << 32) * 1000 - 1
 ACT_ID, ACT_CRC, ACT_SIZE = 93, _ACT.crc_extra, _ACT_S.size           # 81-byte payload
 
 
@@ -184,7 +187,7 @@ RO = "Array(uint8, 1, 'C', readonly=True)"       # a datagram, as np.frombuffer 
 def unpack_state(buf, pay, f32):
     """ODOMETRY datagram -> (code, time_usec, paper-frame state): code 0 not an ODOMETRY frame,
     1 good, 2 frames other than LOCAL_NED / LOCAL_NED, 3 non-finite or out-of-range values
-    (STATE_LIMITS)."""
+    (STATE_LIMITS, a time beyond TIME_MAX_US)."""
     z = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if not _payload_k(buf, pay, ODO_ID, ODO_SIZE, ODO_CRC):
         return 0, 0, z
@@ -203,7 +206,10 @@ def unpack_state(buf, pay, f32):
     for i in range(12):
         if not np.isfinite(s[i]) or abs(s[i]) > STATE_LIMITS[i // 3]:
             return 3, 0, z
-    return 1, _get_u64(pay, 0), s
+    tu = _get_u64(pay, 0)
+    if tu < 0 or tu > TIME_MAX_US:      # (a uint64 beyond int64 reads negative)
+        return 3, 0, z
+    return 1, tu, s
 
 
 @kernel("Tuple((int64, int64, UniTuple(float64, 4), boolean))(" + RO + ", uint8[:], float32[:])")

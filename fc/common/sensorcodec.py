@@ -23,7 +23,7 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from .hilcodec import _crc, _get_u64, _put_u64, finish_at
+from .hilcodec import TIME_MAX_US, _crc, _get_u64, _put_u64, finish_at
 from .jit import kernel
 
 SEN, GPS, HSQ = (mavlink.MAVLink_hil_sensor_message, mavlink.MAVLink_hil_gps_message,
@@ -39,6 +39,13 @@ HSQ_OUT = 27                  # where unpack_sensors puts the HIL_STATE_QUATERNI
 # HIL_SENSOR.fields_updated bits, as PX4's simulator interface reads them
 ACC_BITS, GYRO_BITS, MAG_BITS = 0b111, 0b111 << 3, 0b111 << 6
 BARO_BITS = (1 << 9) | (1 << 11) | (1 << 12)      # abs_pressure, pressure_alt, temperature
+# what a sensor or a vehicle can read (beyond these a value is an error, not a reading): |acc|
+# m/s^2 (100 g), |rate| rad/s, |mag| gauss, abs / diff pressure hPa, pressure altitude and
+# altitudes m, temperature degC; lat / lon in degrees; a quaternion's norm
+ACC_MAX, RATE_MAX, MAG_MAX = 1000.0, 100.0, 100.0
+PRESS_MIN, PRESS_MAX, DIFF_MAX = 0.0, 2000.0, 2000.0
+ALT_MIN, ALT_MAX, TEMP_MIN, TEMP_MAX = -1e4, 1e5, -100.0, 200.0
+Q_NORM_MIN, Q_NORM_MAX = 0.5, 2.0
 
 
 @kernel
@@ -171,7 +178,8 @@ def unpack_sensors(buf, pay, out):
     out[16:27] the HIL_GPS (time_usec, lat deg, lon deg, alt m, eph m, epv m, vn, ve, vd m/s,
     fix_type, satellites) and out[27:41] the HIL_STATE_QUATERNION (1 if one came, q w x y z,
     rates FRD, lat deg, lon deg, alt m, vx vy vz m/s). Returns (code, gps): code 0 no HIL_SENSOR
-    (not ours), 1 good, 3 non-finite values; gps whether a fix came with it."""
+    (not ours), 1 good, 3 a value non-finite or beyond what it can be (in_range); gps whether a
+    fix came with it."""
     o = 0
     sensor = False
     gps = False
@@ -219,7 +227,49 @@ def unpack_sensors(buf, pay, out):
     for i in range(1, 14):
         if not np.isfinite(out[i]):
             return 3, gps
+    if not in_range(out, gps):
+        return 3, gps
     return 1, gps
+
+
+@kernel(inline=True)
+def _within(v, lo, hi):
+    return lo <= v <= hi        # False for NaN
+
+
+@kernel
+def in_range(out, gps):
+    """Whether unpack_sensors's values lie within what they can be (the module's limits): the
+    time within TIME_MAX_US, HIL_SENSOR's readings, HIL_GPS's position and the ground truth's
+    quaternion, rates and position when they came."""
+    if not _within(out[0], 0.0, float(TIME_MAX_US)):
+        return False
+    for i in range(3):
+        if not (_within(out[1 + i], -ACC_MAX, ACC_MAX) and _within(out[4 + i], -RATE_MAX, RATE_MAX)
+                and _within(out[7 + i], -MAG_MAX, MAG_MAX)):
+            return False
+    if not (_within(out[10], PRESS_MIN, PRESS_MAX) and _within(out[11], -DIFF_MAX, DIFF_MAX)
+            and _within(out[12], ALT_MIN, ALT_MAX) and _within(out[13], TEMP_MIN, TEMP_MAX)):
+        return False
+    if gps and not (_within(out[17], -90.0, 90.0) and _within(out[18], -180.0, 180.0)
+                    and _within(out[19], ALT_MIN, ALT_MAX)):
+        return False
+    if out[HSQ_OUT] != 0.0:
+        q2 = 0.0
+        for i in range(4):
+            q = out[HSQ_OUT + 1 + i]
+            if not _within(q, -Q_NORM_MAX, Q_NORM_MAX):
+                return False
+            q2 += q * q
+        if not _within(q2, Q_NORM_MIN * Q_NORM_MIN, Q_NORM_MAX * Q_NORM_MAX):
+            return False
+        for i in range(3):
+            if not _within(out[HSQ_OUT + 5 + i], -RATE_MAX, RATE_MAX):
+                return False
+        if not (_within(out[HSQ_OUT + 8], -90.0, 90.0) and _within(out[HSQ_OUT + 9], -180.0, 180.0)
+                and _within(out[HSQ_OUT + 10], ALT_MIN, ALT_MAX)):
+            return False
+    return True
 
 
 SENSOR_OUT = 41
@@ -233,7 +283,7 @@ def parse_sensors(buf: bytes):
     if code == 0:
         return None
     if code == 3:
-        raise ValueError("HIL_SENSOR carries non-finite values")
+        raise ValueError("HIL_SENSOR, HIL_GPS or HIL_STATE_QUATERNION carries a non-finite or out-of-range value")
     return int(out[0]), out, gps
 
 
