@@ -408,3 +408,53 @@ def test_sensor_values_beyond_what_they_can_be_and_clocks_beyond_what_the_link_c
     finally:
         c.close()
         _stop(fc)
+
+
+def _pids_with(text):
+    """The processes whose command line holds text."""
+    out = []
+    for pid in os.listdir("/proc"):
+        if pid.isdigit():
+            try:
+                with open(f"/proc/{pid}/cmdline", "rb") as f:
+                    if text.encode() in f.read():
+                        out.append(int(pid))
+            except OSError:
+                pass
+    return out
+
+
+@pytest.mark.process
+def test_a_killed_experiment_takes_px4_and_its_simulator_with_it(tmp_path):
+    """The defect: kill -9 of `gcs experiment --px4` left PX4 running 10 s later (its own session,
+    no parent-death signal). Every process it started is gone within 10 s of its death."""
+    import signal
+    from px4_helpers import PX4
+    if not os.path.exists(PX4):
+        pytest.skip("PX4 SITL is not here (../shared/sims/px4-sitl)")
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-m", "gcs", "experiment",
+                          os.path.join(ROOT, "configs", "experiments", "iris_sensors_circle.yaml"), "--duration", "60",
+                          "--controllers", "PD", "--px4", PX4, "--out", str(out)], env=env(),
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    work = str(out / "PX4.work")
+    try:
+        end = time.monotonic() + 240
+        while time.monotonic() < end and not _pids_with(work):
+            assert p.poll() is None, p.stdout.read()[-3000:]
+            time.sleep(0.5)
+        started = _pids_with(work)
+        assert started, "PX4 never started"
+        time.sleep(3.0)                     # PX4 booting, its simulator running
+        p.send_signal(signal.SIGKILL)
+        p.wait(timeout=10)
+        end = time.monotonic() + 10
+        while time.monotonic() < end and (_pids_with(work) or _pids_with(str(out / "PX4.truth.npy"))):
+            time.sleep(0.2)
+        assert not _pids_with(work) and not _pids_with(str(out / "PX4.truth.npy")), "PX4 or its simulator outlived it"
+    finally:
+        for pid in _pids_with(work) + _pids_with(str(out)):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass

@@ -94,7 +94,10 @@ class Px4InOurSim:
 
     def start(self):
         self.sitl = subprocess.Popen(self.sitl_cmd, env=env(), preexec_fn=die_with_parent, **self._out("sitl"))
+        # its own process group (stop() signals all of it), and SIGTERM from the kernel when this
+        # process dies, however it dies (a kill -9 of gcs experiment must not leave PX4 flying)
         self.px4 = subprocess.Popen([self.command, self.workdir], env=self.px4_env, start_new_session=True,
+                                    preexec_fn=die_with_parent,
                                     cwd=self.workdir if os.path.isdir(self.workdir) else None, **self._out("px4"))
         return self
 
