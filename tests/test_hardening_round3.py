@@ -458,3 +458,38 @@ def test_a_killed_experiment_takes_px4_and_its_simulator_with_it(tmp_path):
                 os.kill(pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
+
+
+@pytest.mark.process
+def test_a_campaigns_store_is_files_only_and_a_bad_line_is_skipped_with_a_warning(tmp_path):
+    """The defects: a planted runs.parquet.tmp symlink had its target overwritten with Parquet, a
+    runs.jsonl symlink was appended through, a FIFO hung, /dev/zero raised MemoryError, and one bad
+    line in runs.jsonl (binary, a list id, missing fields) was a traceback on resume."""
+    camp = os.path.join(ROOT, "configs", "campaigns", "paper_circle.yaml")
+    args = ("campaign", camp, "--seeds", "1-2", "--duration", "2", "--serial", "--controllers", "PD")
+    victim = tmp_path / "victim"
+    victim.write_text("keep me")
+    d = tmp_path / "tmpl"
+    d.mkdir()
+    (d / "runs.parquet.tmp").symlink_to(victim)          # the old fixed temp name, planted
+    p = _gcs(*args, "--out", str(d))
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert victim.read_text() == "keep me" and (d / "runs.parquet").is_file()
+    for name, make in (("link", lambda f: f.symlink_to(victim)), ("fifo", lambda f: os.mkfifo(f)),
+                       ("zero", lambda f: f.symlink_to("/dev/zero")), ("dir", lambda f: f.mkdir())):
+        out = tmp_path / name
+        out.mkdir()
+        make(out / "runs.jsonl")
+        p = _gcs(*args, "--out", str(out), timeout=60)
+        assert p.returncode == 2, (name, p.stdout[-500:], p.stderr[-2000:])
+        assert "runs.jsonl" in p.stderr and "Traceback" not in p.stderr, (name, p.stderr[-2000:])
+        assert victim.read_text() == "keep me", name
+    # one bad line of each kind among good ones: skipped, counted, said; those runs fly again
+    good = (d / "runs.jsonl").read_text().splitlines()
+    bad = [b"\x00\xff\xfe binary", b'{"id": ["a", "list"], "point": "base", "controller": "PD", "seed": 1, "flags": ""}',
+           b'{"id": "x"}', b"[1, 2, 3]", b'{"id": "cut short', b"\xc3"]
+    (d / "runs.jsonl").write_bytes(b"\n".join(bad + [good[0].encode()]) + b"\n")
+    p = _gcs(*args, "--out", str(d))
+    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr[-2000:]
+    assert f"warning: {len(bad)} line(s) of" in p.stdout and "their runs fly again" in p.stdout, p.stdout[-2000:]
+    assert "1 already in" in p.stdout and "1 to fly" in p.stdout, p.stdout[-2000:]

@@ -11,6 +11,8 @@ path can hang a process, exhaust its memory or be turned against another file:
                  the temporary file is removed and the target is as it was
   open_output    a log written as it grows (a .tlog, a truth log, a process's output): a symlink,
                  FIFO, device or directory at the path is refused, a regular file truncated
+  open_append    a record appended to as it grows (a campaign's runs.jsonl), the same refusals
+  replace_with   write_atomic for a writer that takes a path (pandas' to_parquet, numpy's save)
 """
 from __future__ import annotations
 
@@ -61,9 +63,35 @@ def _open_checked(path: str, flags: int, what: str, mode: int = 0o666) -> int:
         raise
 
 
-def open_regular(path: str, what: str = "file"):
-    """A regular file opened to read (binary), or FileError / OSError."""
-    return os.fdopen(_open_checked(path, os.O_RDONLY, what), "rb")
+def open_regular(path: str, what: str = "file", follow: bool = True):
+    """A regular file opened to read (binary), or FileError / OSError; follow=False refuses a
+    symbolic link at the path too (a record the suite also writes: read what it would write)."""
+    return os.fdopen(_open_checked(path, os.O_RDONLY | (0 if follow else os.O_NOFOLLOW), what), "rb")
+
+
+def open_append(path: str, what: str = "record"):
+    """A record file opened to append (text), created if need be: a symbolic link, FIFO, device
+    or directory at the path is refused (FileError), never written through."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    return os.fdopen(_open_checked(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_NOFOLLOW, what, 0o666), "a")
+
+
+def replace_with(path: str, write) -> None:
+    """path replaced in one step by what write(tmp) writes to a temporary path in the same
+    folder (made by mkstemp: O_EXCL, an unpredictable name, so a planted file is never written
+    through); on any failure the temporary file is removed and path is as it was."""
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
 
 
 def read_regular(path: str, max_bytes: int, what: str = "file") -> bytes:

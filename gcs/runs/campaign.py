@@ -27,11 +27,11 @@ import math
 import os
 import resource
 import socket
-import sys
 import time
 
 import numpy as np
 
+from fc.common.files import replace_with
 from fc.laws import IDS
 from fc.param_table import defaults
 from gcs.analysis import flags
@@ -48,8 +48,8 @@ from gcs.report.campaign import write_report
 from gcs.runs.experiment import certificates
 from gcs.runs.inprocess import simulate
 from gcs.runs.reflight import reflown
+from gcs.runs.store import Progress, Store  # noqa: F401 (Progress: gcs.runs.sensitivity's too)
 
-PARQUET_EVERY = 5.0          # s between rewrites of runs.parquet while the campaign runs
 
 
 # ------------------------------------------------------------------ the points and the jobs
@@ -157,8 +157,7 @@ def fly(shared: dict, job: dict) -> dict:
     row["worker_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     if keep:
         path = os.path.join(shared["truth_dir"], f"{job['id']}.truth.npy")
-        np.save(path + ".tmp.npy", r["truth"])
-        os.replace(path + ".tmp.npy", path)
+        replace_with(path, lambda tmp: np.save(open(tmp, "wb"), r["truth"]))
         row["truth"] = os.path.relpath(path, os.path.dirname(shared["truth_dir"]))
     return row
 
@@ -176,85 +175,6 @@ def health_columns(h: dict, params: dict, controller: str, step: float, wind_ena
             "roll_pitch_error_max_rad": h["roll_pitch_error_max_rad"], "yaw_error_max_rad": h["yaw_error_max_rad"],
             "saturated_share": h["saturated_share"], "gust_seconds": h["gust_seconds"],
             "sliding_bands_max": max(sl) if sl else None}
-
-
-# ------------------------------------------------------------------ where rows go
-
-class Store:
-    """DIR/runs.jsonl (appended per run: the record a resume reads) and DIR/runs.parquet."""
-
-    def __init__(self, out_dir: str):
-        self.jsonl = os.path.join(out_dir, "runs.jsonl")
-        self.parquet = os.path.join(out_dir, "runs.parquet")
-        self.rows = {}
-        self.last_parquet = 0.0
-        if os.path.exists(self.jsonl):
-            with open(self.jsonl) as f:
-                for line in f:
-                    try:
-                        r = json.loads(line)
-                    except ValueError:
-                        continue            # a line cut short by a kill: that run flies again
-                    if isinstance(r, dict) and "id" in r and "flags" in r:     # a row of before the
-                        self.rows[r["id"]] = r                                     # flags flies again
-        self.f = open(self.jsonl, "a")
-        if self.f.tell() > 0:
-            with open(self.jsonl, "rb") as g:
-                g.seek(-1, os.SEEK_END)
-                if g.read(1) != b"\n":
-                    self.f.write("\n")         # a line cut short stays alone: the next one is whole
-
-    def add(self, row: dict):
-        self.rows[row["id"]] = row
-        self.f.write(json.dumps(row) + "\n")
-        self.f.flush()
-        if time.monotonic() - self.last_parquet >= PARQUET_EVERY:
-            self.write_parquet()
-
-    def write_parquet(self):
-        import pandas as pd         # (heavy, and only here)
-        if self.rows:
-            tmp = self.parquet + ".tmp"
-            pd.DataFrame(list(self.rows.values())).to_parquet(tmp, index=False)
-            os.replace(tmp, self.parquet)
-        self.last_parquet = time.monotonic()
-
-    def close(self):
-        self.write_parquet()
-        self.f.close()
-
-
-class Progress:
-    """A progress bar on stderr: runs done, rate and ETA (one line per tenth when not a terminal)."""
-
-    def __init__(self, total: int, log=None, stream=sys.stderr, name="gcs campaign"):
-        self.total, self.done, self.t0 = total, 0, time.monotonic()
-        self.name = name
-        self.stream = stream
-        self.tty = hasattr(stream, "isatty") and stream.isatty()
-        self.next = 0
-        self.log = log
-
-    def line(self) -> str:
-        el = time.monotonic() - self.t0
-        rate = self.done / el if el > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else math.inf
-        n = 30
-        fill = int(n * self.done / self.total) if self.total else n
-        return (f"{self.name}: [{'#' * fill}{'.' * (n - fill)}] {self.done}/{self.total} runs, "
-                f"{rate:.2f} runs/s, ETA {eta:.0f} s" if math.isfinite(eta) else
-                f"{self.name}: [{'#' * fill}{'.' * (n - fill)}] {self.done}/{self.total} runs")
-
-    def step(self):
-        self.done += 1
-        if self.tty:
-            self.stream.write("\r" + self.line())
-            if self.done == self.total:
-                self.stream.write("\n")
-            self.stream.flush()
-        elif self.done >= self.next or self.done == self.total:
-            (self.log or (lambda s: print(s, file=self.stream, flush=True)))(self.line())
-            self.next = self.done + max(1, self.total // 10)
 
 
 # ------------------------------------------------------------------ running them
@@ -325,6 +245,9 @@ def run_campaign(config_path: str, out_dir: str, seeds=None, controllers=None, d
     jobs = jobs_of(exp, s)
     make_out_dir(out_dir, "gcs campaign")
     store = Store(out_dir)
+    if store.skipped:
+        log(f"gcs campaign: warning: {store.skipped} line(s) of {store.jsonl} are not a run's record (cut short, "
+            "binary or another shape): skipped; their runs fly again")
     todo = [j for j in jobs if j["id"] not in store.rows]
     reused = len(jobs) - len(todo)
     workers = workers or os.cpu_count() or 1

@@ -33,7 +33,8 @@ from gcs.config.space import defaults, effective, value
 from gcs.errors import ConfigError
 from gcs.link.outdir import holding
 from gcs.report.sensitivity import write_report
-from gcs.runs.campaign import Progress, Store, close_cluster, execute, fly, open_cluster
+from gcs.runs.campaign import close_cluster, execute, fly, open_cluster
+from gcs.runs.store import Progress, Store
 
 
 def run_key(exp, controller: str, seed: int, duration: float, eff: dict) -> str:
@@ -77,6 +78,9 @@ class Flights:
         self.dir = os.path.join(out_dir, exp.name)
         os.makedirs(self.dir, exist_ok=True)
         self.store = Store(self.dir)
+        if self.store.skipped:
+            log(f"{label}: warning: {self.store.skipped} line(s) of {self.store.jsonl} are not a run's record (cut "
+                "short, binary or another shape): skipped; their runs fly again")
         self.workers, self.scheduler, self.serial = workers or os.cpu_count() or 1, scheduler, serial
         self.shared = {"sitl_cfg": exp.sitl, "params": dict(exp.params), "items": self.items,
                        "duration": self.duration, "truth_dir": None}
