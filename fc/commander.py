@@ -309,7 +309,11 @@ class Commander:
             if leg is not None and leg.seq >= 0 and leg.seq != m.cur_seq:
                 m.cur_seq = leg.seq
                 self.emit(("leg", leg.seq))
-        if t < getattr(src, "duration", 0.0):
+        end = getattr(src, "duration", 0.0)
+        if m.running and src is m.traj and type(src) is Trajectory:
+            if t + f.h < end - 1e-9:        # the next step is still the timed mission's
+                return                      # (at its end the mission brakes: MissionMode.done)
+        elif t < end:
             return
         if self.mode in (LAND, RTL) or (m.running and m.land_at_end):
             self.landing_done(s)

@@ -85,11 +85,12 @@ class Flight:
         else:
             self.landed = s[2] <= 1e-3 and abs(s[5]) < 1e-3
 
-    def start(self, s, source, reset_ctrl: bool):
+    def start(self, s, source, reset_ctrl: bool, t0_us=None):
         """Fly source from now on: the controller starts afresh (on the ground) or keeps its
-        memories and restarts its integral surfaces (in the air)."""
+        memories and restarts its integral surfaces (in the air). t0_us: the simulation time of
+        the source's t = 0 (default now; a timed mission's braking keeps the mission's clock)."""
         self.source = source
-        self.src_t0_us = self.t_us or 0
+        self.src_t0_us = (self.t_us or 0) if t0_us is None else int(t0_us)
         self.emit(("reference", self.src_t0_us))   # the streams sample the reference's clock from its t = 0
         if reset_ctrl:
             self.ctrl.reset(s)

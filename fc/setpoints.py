@@ -2,6 +2,9 @@
 
 A ref is (pos, vel, acc, yaw, yaw_rate, yaw_acc) in the paper frame (z up), as Trajectory gives.
   Hold          a fixed point
+  Brake         from a reference in motion to rest without a step (a quintic per axis from its
+                position, velocity and acceleration), then held: how HOLD begins in the air, so
+                that the end of a timed mission does not step the outer loop's attitude command
   MinJerkPath   point-to-point moves with the minimum-jerk profile s = 10 u^3 - 15 u^4 + 6 u^5,
                 at rest at both ends, chained with holds (takeoff, landing, plain waypoint
                 missions flown at a cruise speed)
@@ -27,6 +30,71 @@ class Hold:
 
     def eval(self, t):
         return self.pos, ZERO, ZERO, self.yaw, 0.0, 0.0
+
+
+BRAKE_ACC = 1.5         # m/s^2: the braking's peak deceleration (PX4's MPC_ACC_HOR is 3)
+BRAKE_JERK = 2.0        # m/s^3: and its peak jerk (PX4's MPC_JERK_AUTO is 4): the attitude command's rate
+BRAKE_NEAR = 1.0        # m: a reference this close to the vehicle is braked from; farther, the vehicle's own position
+
+
+class Brake:
+    """Rest reached from (p0, v0, a0) along a quintic per axis (position, velocity and
+    acceleration continuous at both ends), at `end` (default: where a smooth braking ends,
+    p0 + v0 T / 2 + a0 T^2 / 12; given: there, passing it and coming back if need be), in the
+    shortest T (from t_min, by quarter seconds) whose peak acceleration stays within BRAKE_ACC
+    (or the start's, if larger) and peak jerk within BRAKE_JERK; then that point held."""
+
+    def __init__(self, p0, v0, a0, yaw=0.0, end=None, t_min=1.0, t0=0.0):
+        self.p0, self.v0, self.a0 = (tuple(float(x) for x in v) for v in (p0, v0, a0))
+        self.end_yaw = self.yaw = float(yaw)
+        self.t0 = 0.0
+        limit = max(BRAKE_ACC, math.sqrt(sum(x * x for x in self.a0)))
+        T = t_min
+        while True:
+            self._plan(T, end)
+            if T >= 60.0 or (max(math.sqrt(sum(x * x for x in self.eval(T * k / 40)[2])) for k in range(41)) <= limit
+                             and max(self._jerk(T * k / 40) for k in range(41)) <= BRAKE_JERK):
+                break
+            T += 0.25
+        self.t0 = float(t0)                 # its t = 0 on the clock it is evaluated on
+        self.duration = self.t0 + T
+        self.t_end = 0.0                    # a hold (the telemetry's t_end: no mission of its own)
+
+    def _plan(self, T, end):
+        self.T = T
+        self.end = (tuple(float(x) for x in end) if end is not None else
+                    tuple(p + v * T / 2 + a * T * T / 12 for p, v, a in zip(self.p0, self.v0, self.a0)))
+        self.c = []
+        for p, v, a, p1 in zip(self.p0, self.v0, self.a0, self.end):
+            D, V, A = p1 - p - v * T - a * T * T / 2, -v - a * T, -a
+            self.c.append(((10 * D - 4 * V * T + A * T * T / 2) / T ** 3, (-15 * D + 7 * V * T - A * T * T) / T ** 4,
+                           (6 * D - 3 * V * T + A * T * T / 2) / T ** 5))
+
+    def _jerk(self, t):
+        return math.sqrt(sum((6 * c3 + t * (24 * c4 + t * 60 * c5)) ** 2 for c3, c4, c5 in self.c))
+
+    def eval(self, t):
+        t -= self.t0
+        if t >= self.T:
+            return self.end, ZERO, ZERO, self.yaw, 0.0, 0.0
+        t = max(t, 0.0)
+        pos, vel, acc = [], [], []
+        for p, v, a, (c3, c4, c5) in zip(self.p0, self.v0, self.a0, self.c):
+            pos.append(p + t * (v + t * (a / 2 + t * (c3 + t * (c4 + t * c5)))))
+            vel.append(v + t * (a + t * (3 * c3 + t * (4 * c4 + t * 5 * c5))))
+            acc.append(a + t * (6 * c3 + t * (12 * c4 + t * 20 * c5)))
+        return tuple(pos), tuple(vel), tuple(acc), self.yaw, 0.0, 0.0
+
+
+def hold_from(ref, s, end=None, t0=0.0):
+    """Where HOLD begins in the air: from the reference flown until now (the controller's flat
+    ref, or None), braked to rest (Brake; at `end` if given; its t = 0 at t0 of the clock it is
+    evaluated on) if it is near the vehicle, else held at the vehicle."""
+    if ref is not None and math.dist(ref[0:3], s[0:3]) <= BRAKE_NEAR and all(math.isfinite(x) for x in ref):
+        if any(abs(x) > 1e-6 for x in ref[3:9]):
+            return Brake(ref[0:3], ref[3:6], ref[6:9], ref[9], end=end, t0=t0)
+        return Hold(ref[0:3] if end is None else end, ref[9])
+    return Hold((s[0], s[1], s[2]), s[8])
 
 
 @dataclass

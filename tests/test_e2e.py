@@ -293,3 +293,20 @@ def test_experiment_refuses_uncertified_gains_unless_forced(tmp_path):
     params = (tmp_path / "forced" / "PD.params").read_text()
     assert any(line.split("\t")[2:4] == ["LMI_ARM_CHK", "0"] for line in params.splitlines()), params
     assert "--force: flying gains that are not certified" in (tmp_path / "forced" / "report.md").read_text()
+
+
+def test_the_end_of_a_timed_mission_does_not_kick_the_attitude(circle_run):
+    """The defect: when a timed mission ended, the reference stepped to its last point at rest and
+    the PD's roll torque jumped to about 176 N m in one step (the attitude command stepped; its
+    filter's r'' fed forward). The FC now brakes from the trajectory's own motion to that point:
+    after the end the torques stay of the flight's order."""
+    from sitl.truthlog import load as load_truth
+    out, res, _, _ = circle_run
+    for c in res["controllers"]:
+        d = load_truth(str(out / f"{c}.truth.npy"))
+        tf = d["t_flight"]
+        late, after = (tf > 5.0) & (tf <= DURATION), tf > DURATION
+        if not after.any():
+            continue
+        tq = np.abs(np.stack([d["tau_phi"], d["tau_theta"]], 1))
+        assert tq[after].max() < max(10.0, 3 * tq[late].max()), (c, tq[after].max(), tq[late].max())

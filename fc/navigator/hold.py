@@ -1,6 +1,7 @@
-"""HOLD (PX4's Hold): on the ground the motors idle; in the air the vehicle holds where HOLD
-began, or flies to the point of a MAV_CMD_DO_REPOSITION (arg ("goto", (target, yaw, speed)))
-and holds there."""
+"""HOLD (PX4's Hold): on the ground the motors idle; in the air the vehicle brakes from the
+reference it was flying to rest and holds there (fc.setpoints.hold_from: the end of a timed
+mission does not step the attitude command), or flies to the point of a MAV_CMD_DO_REPOSITION
+(arg ("goto", (target, yaw, speed))) and holds there."""
 from __future__ import annotations
 
 import math
@@ -9,7 +10,7 @@ from ..limits import why_not_position, wrap_pi
 from ..mavconst import ACCEPTED, DENIED, INFO, WARNING
 from ..modes import HOLD
 from ..setpoints import Hold as HoldPoint
-from ..setpoints import MinJerkPath
+from ..setpoints import MinJerkPath, hold_from
 from .base import FlightMode
 
 
@@ -24,8 +25,8 @@ class Hold(FlightMode):
             f.start(s, path, reset_ctrl=False)
         elif f.landed:
             f.source = None                      # idle on the ground
-        else:
-            f.start(s, HoldPoint((s[0], s[1], s[2]), s[8]), reset_ctrl=False)
+        else:       # braked from the reference flown until now: no step in the attitude command
+            f.start(s, hold_from(f.ref_flat if f.source is not None else None, s), reset_ctrl=False)
 
     def done(self, c, s, src):
         if isinstance(src, MinJerkPath):         # the reposition flown: hold its end

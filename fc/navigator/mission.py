@@ -8,7 +8,7 @@ from ..control import NAMES
 from ..mavconst import INFO
 from ..mission_encoding import plan_plain
 from ..modes import AUTO
-from ..setpoints import MinJerkPath
+from ..setpoints import MinJerkPath, hold_from
 from .base import FlightMode
 
 
@@ -46,3 +46,14 @@ class MissionMode(FlightMode):
         if m.running and isinstance(src, MinJerkPath) and not m.finished:
             m.finished = True
             c.emit(("path_done",))
+        elif m.running and src is m.traj and m.traj is not None:
+            # a timed mission at its end (the commander calls this on the last step before it):
+            # its last point held, reached by braking from the trajectory's own motion there
+            # (past its end the trajectory is that point, velocity and acceleration 0: the outer
+            # loop's attitude command would step, and with it the filter's r'' and the PD's torque)
+            f, T = c.flight, m.traj.duration
+            end = m.traj.eval_flat(T - 1e-9)
+            m.finished = True
+            c.emit(("timed", T))
+            # on the mission's clock (the ground station's mission time goes on), from its end
+            f.start(s, hold_from(end, s, tuple(end[0:3]), t0=T), reset_ctrl=False, t0_us=m.t0_us)

@@ -103,6 +103,6 @@ class Telemetry(Service):
         rp = c.ref[0]
         data = [c.ref_time(), u[0], u[1], u[2], u[3], *out.sigma, *out.ref_att, *out.err, s[6], s[7], s[8],
                 c.energy, float(self.ctx.params.get("CTRL_TYPE")), out.u_zz, *out.cmd_att,
-                rp[0], rp[1], rp[2], s[0], s[1], s[2], *out.aux, float(c.source.duration)]
+                rp[0], rp[1], rp[2], s[0], s[1], s[2], *out.aux, float(getattr(c.source, "t_end", c.source.duration))]
         data += [0.0] * (58 - len(data))
         self.out.frame("DEBUG_FLOAT_ARRAY", c.t_us, b"CTRL", CTRL_ARRAY_ID, data)
