@@ -49,6 +49,15 @@ from .setpoints import MinJerkPath
 from .trajectory import Trajectory
 
 
+def _flown(m, src, t: float, h: float) -> bool:
+    """Whether src is flown to its end at its time t: a timed mission one step early (its next
+    step would be past it: MissionMode.done brakes from its motion there), anything else at it."""
+    end = getattr(src, "duration", 0.0)
+    if m.running and src is m.traj and type(src) is Trajectory:
+        return t + h >= end - 1e-9
+    return t >= end
+
+
 class Commander:
     def __init__(self, params, emit=lambda ev: None, clock=time.monotonic):
         self.params = params
@@ -309,11 +318,7 @@ class Commander:
             if leg is not None and leg.seq >= 0 and leg.seq != m.cur_seq:
                 m.cur_seq = leg.seq
                 self.emit(("leg", leg.seq))
-        end = getattr(src, "duration", 0.0)
-        if m.running and src is m.traj and type(src) is Trajectory:
-            if t + f.h < end - 1e-9:        # the next step is still the timed mission's
-                return                      # (at its end the mission brakes: MissionMode.done)
-        elif t < end:
+        if not _flown(m, src, t, f.h):
             return
         if self.mode in (LAND, RTL) or (m.running and m.land_at_end):
             self.landing_done(s)
