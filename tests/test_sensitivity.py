@@ -2,6 +2,7 @@
 with known answers, and short analyses flown end to end (resumed, the same on Dask as serially)."""
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -120,12 +121,30 @@ def test_values_and_units_round_trip():
     ({"factors": {"x": {"target": "wind.relative", "range": [0, 1], "default": 0, "source": "s",
                         "experiments": ["paper_rose"]}}}, "not among the space's"),
     ({"morris": {"trajectories": 0}}, "whole number"),
+    # round 3: every value bounded by what its use can carry, refused at load (exit 2)
+    ({"morris": {"trajectories": 10 ** 9}}, "from 1 to 1000"),
+    ({"morris": {"levels": 10 ** 9}}, "from 1 to 64"),
+    ({"sobol": {"n": 2 ** 40}}, "from 1 to 16384"),
+    ({"sobol": {"n": 12}}, "a power of two"),
+    ({"morris": {"trajectories": 1000}, "seeds": "1-1000"}, "more than 1,000,000"),
+    ({"factors": {"x": {"target": "wind.airspeed", "range": [-1, 2], "default": 1, "source": "s"}}}, "(0, 100]"),
+    ({"factors": {"x": {"target": "wind.drag_coeff", "range": [1, 1e308], "default": 1, "source": "s"}}}, "[0, 100]"),
+    ({"factors": {"x": {"target": "wind.drag_coeff", "levels": [1, float("inf")], "default": 1, "source": "s"}}},
+     "finite numbers"),
+    ({"factors": {"x": {"target": "wind.drag_coeff", "levels": ["a", 1], "default": 1, "source": "s"}}},
+     "finite numbers"),
+    ({"factors": {"x": {"target": "initial.offset_scale", "range": [1, 1e30], "default": 1, "source": "s"}}},
+     "initial.offset_scale takes values in [0, 10]"),
+    ({"factors": {"x": {"target": "params.scale", "params": ["REF_BW"], "range": [0.5, 1e3], "default": 1,
+                        "source": "s"}}}, "REF_BW"),
+    ({"factors": {"x": {"target": "trajectory.radius", "range": [1, 1e5], "default": 5, "source": "s"}}},
+     "leaves the mission area"),
     ({"seeds": "5-2"}, "empty seed range"),
     ({"experiments": []}, "experiments"),
 ])
 def test_a_bad_space_is_refused_with_its_reason(tmp_path, edit, text):
     p = _space_file(tmp_path, **edit)
-    with pytest.raises(ConfigError, match=text):
+    with pytest.raises(ConfigError, match=re.escape(text)):
         sp.load(p)
     r = call("gcs", "sensitivity", p, "--out", str(tmp_path / "o"))       # tests/cli_inprocess.py
     assert r.returncode == 2 and text in r.stderr and "Traceback" not in r.stderr, r.stderr

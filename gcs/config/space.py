@@ -31,9 +31,10 @@ import math
 import os
 from dataclasses import dataclass
 
-from fc.param_table import BY_NAME, ParamError, ParamStore
+from fc.param_table import BY_NAME, PARAMS, ParamError, ParamStore
 from gcs.config.campaign import parse_seeds
 from gcs.config.experiment import load as load_experiment, load_yaml
+from gcs.config.space_bounds import BOUNDS, DESIGN_MAX, POSITIVE, RUNS_MAX, design_runs, trajectory_problem
 from gcs.config.trajectories import check_duration
 from gcs.errors import ConfigError
 
@@ -209,8 +210,10 @@ def _factor(name, d, where) -> Factor:
     default = _num(d, "default", where)
     if "levels" in d:
         lv = d["levels"]
-        if not isinstance(lv, list) or len(lv) < 2:
-            raise ConfigError(f"{where}.levels: a list of at least two values")
+        if not isinstance(lv, list) or not 2 <= len(lv) <= 64:
+            raise ConfigError(f"{where}.levels: a list of 2 to 64 values")
+        if any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in lv):
+            raise ConfigError(f"{where}.levels: finite numbers, got {lv!r}")
         levels = tuple(float(x) for x in lv)
         lo, hi = min(levels), max(levels)
         if default not in levels:
@@ -227,6 +230,13 @@ def _factor(name, d, where) -> Factor:
         if d.get("log") and lo <= 0:
             raise ConfigError(f"{where}: a log range needs low > 0")
         levels = ()
+    if not math.isfinite(default):
+        raise ConfigError(f"{where}.default: a finite number, got {default!r}")
+    if t in BOUNDS:
+        a, b = BOUNDS[t]
+        if not (a <= lo and hi <= b) or (t in POSITIVE and lo <= 0):
+            raise ConfigError(f"{where}: {t} takes values in {'(' if t in POSITIVE else '['}{a:g}, {b:g}], got "
+                              f"{lo:g} .. {hi:g} ({TARGETS[t]})")
     f = Factor(name, t, lo, hi, default, bool(d.get("log", False)), levels, params,
                tuple(d.get("controllers") or ()), str(d["source"]).strip(), tuple(d.get("experiments") or ()))
     if t.startswith("params.") and t != "params.scale":     # every value must be one the FC takes
@@ -244,9 +254,15 @@ def _section(d, key, want: dict, where):
         raise ConfigError(f"{where}.{key}: a mapping of {', '.join(want)}")
     out = dict(want)
     for k, v in s.items():
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ConfigError(f"{where}.{key}.{k}: a whole number >= 1, got {v!r}")
+        top = DESIGN_MAX.get(key, {}).get(k)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1 or (top is not None and v > top):
+            raise ConfigError(f"{where}.{key}.{k}: a whole number from 1 to {top if top is not None else 'any'}, "
+                              f"got {v!r}")
         out[k] = v
+    if key == "morris" and out["levels"] < 2:
+        raise ConfigError(f"{where}.morris.levels: at least 2")
+    if key == "sobol" and out["n"] & (out["n"] - 1):
+        raise ConfigError(f"{where}.sobol.n: a power of two (Saltelli's sample), got {out['n']}")
     return out
 
 
@@ -325,8 +341,25 @@ def load(path: str, seeds=None, duration=None, wind_window=None) -> Space:
                 if k not in getattr(e.trajectory_obj, "__dataclass_fields__", {}):
                     raise ConfigError(f"{where}.factors.{f.name}: {e.name}'s trajectory has no {k!r} (it has "
                                       f"{', '.join(e.trajectory_obj.__dataclass_fields__)})")
-    return Space(str(d.get("name") or os.path.splitext(where)[0]), path, exps, tuple(sd), dur, factors, claims_as,
-                 _section(d, "morris", {"trajectories": 4, "levels": 4, "seed": 1}, where),
-                 _section(d, "sobol", {"n": 8, "factors": 3, "seed": 1}, where),
-                 _section(d, "calibrate", {"evaluations": 24, "factors": 2}, where),
-                 tuple(float(x) for x in wind_window) if wind_window is not None else None)
+                why = trajectory_problem(e, f, dur)
+                if why:
+                    raise ConfigError(f"{where}.factors.{f.name}: {why}")
+            if f.target == "params.scale":
+                for p in f.params:
+                    base = float(e.params.get(p, PARAMS[BY_NAME[p]].default))
+                    for v in (f.levels or (f.lo, f.hi)):
+                        try:
+                            ParamStore().set(p, base * v)
+                        except (ParamError, TypeError, ValueError) as err:
+                            raise ConfigError(f"{where}.factors.{f.name}: x{v:g} of {e.name}'s {p} = {base:g}: "
+                                              f"{err}") from None
+    space = Space(str(d.get("name") or os.path.splitext(where)[0]), path, exps, tuple(sd), dur, factors, claims_as,
+                  _section(d, "morris", {"trajectories": 4, "levels": 4, "seed": 1}, where),
+                  _section(d, "sobol", {"n": 8, "factors": 3, "seed": 1}, where),
+                  _section(d, "calibrate", {"evaluations": 24, "factors": 2}, where),
+                  tuple(float(x) for x in wind_window) if wind_window is not None else None)
+    n = design_runs(space)
+    if n > RUNS_MAX:
+        raise ConfigError(f"{where}: its designs ask up to {n:,} runs of {dur:g} s, more than {RUNS_MAX:,} (weeks of "
+                          "a 2-core machine): fewer Morris trajectories, a smaller Sobol base, fewer seeds")
+    return space
