@@ -102,6 +102,9 @@ def _main(argv=None) -> int:
         return 2
     try:
         peer = None
+        if a.hil_peer is not None and str(a.hil).startswith("tcp:"):
+            raise ValueError("--hil-peer names a UDP simulator's address; over --hil tcp: the FC connects to "
+                             "the one simulator it is given, so it does not apply")
         if a.hil_peer is not None:
             host, sep, port = a.hil_peer.rpartition(":")
             if not sep or not port.isdigit() or not 0 < int(port) < 65536:

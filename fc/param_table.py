@@ -181,16 +181,26 @@ class ParamStore:
             raise ParamError(f"{path}: not a parameter file (a JSON object of name: value expected)")
         return d
 
-    def load_file(self, path: str) -> list:
+    def load_file(self, path: str, strict: bool = False) -> list:
         """Load saved values; returns warnings (unknown names, refused values), loses nothing
-        else. ParamError, with nothing changed, if the file is not a parameter file."""
+        else. ParamError, with nothing changed, if the file is not a parameter file; with strict,
+        also if a parameter it names is refused its value (all or nothing: a ground station's
+        load is answered FAILED rather than half applied; unknown names stay warnings)."""
         d = self.read_file(path)
-        warn = []
+        warn, refused = [], []
+        before = list(self.values)
         for k, v in d.items():
             try:
                 self.set(str(k), v)
             except (ParamError, TypeError, ValueError, OverflowError) as e:
-                warn.append(f"{path}: {printable(str(k)[:40])}: {printable(str(e)[:120])}")
+                w = f"{path}: {printable(str(k)[:40])}: {printable(str(e)[:120])}"
+                warn.append(w)
+                if str(k) in BY_NAME:
+                    refused.append(f"{printable(str(k)[:40])}: {printable(str(e)[:80])}")
+        if strict and refused:
+            self.values = before
+            raise ParamError(f"{len(refused)} value(s) refused, nothing loaded: " + "; ".join(refused[:3])
+                             + (" ..." if len(refused) > 3 else ""))
         return warn
 
     def index(self, name: str) -> int:

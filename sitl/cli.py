@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from .config import ConfigError, load
@@ -45,11 +46,14 @@ def _main(argv=None) -> int:
         if a.no_wind:
             cfg.wind.enabled = False
         if a.wind_window:
-            if a.wind_window[1] < a.wind_window[0]:
-                raise ConfigError("--wind-window: T_OFF must be >= T_ON")
+            on, off = a.wind_window
+            if not (math.isfinite(on) and math.isfinite(off) and 0 <= on <= off < 1e9):
+                raise ConfigError(f"--wind-window {on:g} {off:g}: needs 0 <= T_ON <= T_OFF, finite")
             cfg.wind.window = tuple(a.wind_window)
-        if a.speed <= 0:
-            raise ConfigError("--speed must be > 0")
+        if not (math.isfinite(a.speed) and 0.001 <= a.speed <= 1000):
+            raise ConfigError(f"--speed {a.speed:g}: a real-time factor from 0.001 to 1000")
+        if not (math.isfinite(a.progress) and a.progress >= 0):
+            raise ConfigError(f"--progress {a.progress:g}: seconds >= 0")
         if a.seed is not None and not 0 <= a.seed <= 2 ** 32 - 1:
             raise ConfigError(f"--seed {a.seed}: a gust seed is a whole number from 0 to {2 ** 32 - 1}")
         if a.duration is not None and not (0 < a.duration < 1e9):
@@ -58,7 +62,7 @@ def _main(argv=None) -> int:
             raise ConfigError("--truth-every must be >= 1 and --truth-max-mb > 0")
         if a.hold_at is not None and not (0 <= a.hold_at < 1e9):
             raise ConfigError(f"--hold-at {a.hold_at:g}: must be >= 0 s (and below 1e9 s)")
-        if not 0.001 <= a.resend <= 60 or not a.link_timeout > 0:
+        if not 0.001 <= a.resend <= 60 or not 0 < a.link_timeout < 1e6:
             raise ConfigError("--resend must be in [0.001, 60] s and --link-timeout > 0")
     except ConfigError as e:
         print(f"sitl: {e}", file=sys.stderr)

@@ -342,7 +342,9 @@ def test_a_huge_telemetry_log_is_read_in_bounded_memory(tmp_path):
     out = tlogread.read(str(p), ["ATTITUDE", "DEBUG_FLOAT_ARRAY"])
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
+    dmg = out.pop(tlogread.DAMAGE)
     assert out == {"ATTITUDE": [], "DEBUG_FLOAT_ARRAY": []}
+    assert dmg["bytes"] >= (64 << 20) - 16 and dmg["bad_crc"] == 0         # every byte said passed over
     assert peak < 8 * tlogread.CHUNK, peak
     with pytest.raises(OSError, match="a device"):
         tlogread.read("/dev/zero", ["ATTITUDE"])

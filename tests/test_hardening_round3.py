@@ -493,3 +493,79 @@ def test_a_campaigns_store_is_files_only_and_a_bad_line_is_skipped_with_a_warnin
     assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr[-2000:]
     assert f"warning: {len(bad)} line(s) of" in p.stdout and "their runs fly again" in p.stdout, p.stdout[-2000:]
     assert "1 already in" in p.stdout and "1 to fly" in p.stdout, p.stdout[-2000:]
+
+
+def test_unclear_errors_are_one_line_refusals(tmp_path):
+    """The defects: --jmavsim-speed nan and a jMAVSim command that exits were tracebacks,
+    --px4-speed nan / inf hung, an --out that is a file or cannot be made and `gcs synth --out
+    /dev/null/m` tracebacks; --hil-peer with --hil tcp: logged but not applied; `sitl --speed nan`
+    and `--wind-window nan nan` accepted; `gcs calibrate --evaluations 0` and `--factors ,`
+    accepted; a damaged tlog analysed without a word."""
+    from cli_inprocess import call
+    iris = os.path.join(ROOT, "configs", "experiments", "iris_sensors_circle.yaml")
+    exe = tmp_path / "exits"
+    exe.write_text("#!/bin/sh\nexit 3\n")
+    exe.chmod(0o755)
+    for args, text in ((["--px4", str(exe), "--px4-speed", "nan"], "--px4-speed nan"),
+                       (["--px4", str(exe), "--px4-speed", "inf"], "--px4-speed inf"),
+                       (["--jmavsim", str(exe), "--jmavsim-speed", "nan"], "--jmavsim-speed nan")):
+        p = call("gcs", "experiment", iris, "--duration", "2", "--out", str(tmp_path / "o"), *args)
+        assert p.returncode == 2 and text in p.stderr and "Traceback" not in p.stderr, (args, p.stderr)
+    afile = tmp_path / "a_file"
+    afile.write_text("x")
+    p = call("gcs", "experiment", CIRCLE, "--duration", "2", "--out", str(afile))
+    assert p.returncode == 2 and "not a directory" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    p = call("gcs", "synth", "--alpha", "0.1:1:3", "--eps", "0.01:0.1:3", "--out", "/dev/null/m")
+    assert p.returncode == 2 and "--out /dev/null/m" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    p = call("fcu", "--hil", "tcp:127.0.0.1:4560", "--hil-peer", "127.0.0.1:5000", "--no-storage")
+    assert p.returncode == 2 and "--hil-peer" in p.stderr and "does not apply" in p.stderr, p.stderr
+    for args in (["--speed", "nan"], ["--wind-window", "nan", "nan"], ["--speed", "inf"]):
+        p = call("sitl", *args)
+        assert p.returncode == 2 and args[0] in p.stderr, (args, p.stderr)
+    space = os.path.join(ROOT, "configs", "sensitivity", "paper.yaml")
+    for args, text in ((["--evaluations", "0"], "--evaluations 0"), (["--factors", ","], "name at least one")):
+        p = call("gcs", "calibrate", space, "--out", str(tmp_path / "cal"), "--serial", *args)
+        assert p.returncode == 2 and text in p.stderr and "Traceback" not in p.stderr, (args, p.stderr)
+
+
+@pytest.mark.process
+def test_a_jmavsim_command_that_exits_is_a_one_line_failure(tmp_path):
+    iris = os.path.join(ROOT, "configs", "experiments", "iris_sensors_circle.yaml")
+    exe = tmp_path / "exits"
+    exe.write_text("#!/bin/sh\necho 'no java here' >&2\nexit 3\n")
+    exe.chmod(0o755)
+    p = _gcs("experiment", iris, "--duration", "2", "--controllers", "PD", "--jmavsim", str(exe),
+             "--out", str(tmp_path / "o"), timeout=180)
+    assert p.returncode == 1 and "Traceback" not in p.stderr, p.stderr[-3000:]
+    assert "exited with code 3" in p.stderr, p.stderr[-3000:]
+
+
+def _small_tlog() -> bytes:
+    """A .tlog of 200 samples of the standard messages, as a ground station logs them."""
+    import struct
+    from pymavlink.dialects.v20 import common as mavlink
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    out = b""
+    for k in range(200):
+        ms = 20 * k
+        for m in (mavlink.MAVLink_local_position_ned_message(ms, 0.01 * k, 0.0, -4.0, 0.5, 0.0, 0.0),
+                  mavlink.MAVLink_position_target_local_ned_message(ms, 1, 0, 0.01 * k, 0.0, -4.0, 0.5, 0, 0, 0, 0, 0,
+                                                                    0.0, 0.0),
+                  mavlink.MAVLink_attitude_message(ms, 0.01, 0.02, 0.0, 0.0, 0.0, 0.0),
+                  mavlink.MAVLink_attitude_target_message(ms, 0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.5)):
+            out += struct.pack(">Q", 1_700_000_000_000_000 + ms * 1000) + m.pack(mav)
+    return out
+
+
+def test_a_damaged_tlog_is_said_when_analysed(tmp_path):
+    from cli_inprocess import call
+    raw = _small_tlog()
+    c = len(raw) // 2
+    bad = tmp_path / "damaged.tlog"
+    bad.write_bytes(raw[:c] + b"\x00" * 37 + b"\x55" * 11 + raw[c:])
+    good = tmp_path / "good.tlog"
+    good.write_bytes(raw)
+    p = call("gcs", "analyze", str(good))
+    assert "damaged" not in p.stderr, p.stderr
+    p = call("gcs", "analyze", str(bad))
+    assert p.returncode in (0, 1) and "the log is damaged" in p.stderr and "frame no MAVLink packet" in p.stderr, p.stderr

@@ -406,6 +406,12 @@ def test_a_storage_load_is_all_or_nothing(tmp_path):
     p.write_text(json.dumps({"Z_K1": 12.0, "NOPE": 3}))                      # valid, with one unknown
     assert f.command(R.MAV_CMD_PREFLIGHT_STORAGE, 0) == R.MAV_RESULT_ACCEPTED
     assert f.node.params.get("Z_K1") == 12.0
+    # half a file a parameter refuses: nothing of it applied, FAILED (it used to apply the rest, ACKed)
+    p.write_text(json.dumps({"Z_K1": 13.0, "Z_K2": -5.0}))
+    before = list(f.node.params.values)
+    assert f.command(R.MAV_CMD_PREFLIGHT_STORAGE, 0) == R.MAV_RESULT_FAILED
+    assert f.node.params.values == before and f.node.params.get("Z_K1") == 12.0
+    assert "nothing loaded" in "".join(f.texts(f.new()))
 
 
 def test_a_port_handed_out_is_claimed_for_other_processes_until_the_claim_is_old(monkeypatch, tmp_path):

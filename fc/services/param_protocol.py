@@ -113,7 +113,7 @@ class Params(Service):
                 return DENIED
             old = list(self.store.values)
             try:
-                warns = self.store.load_file(self.path)
+                warns = self.store.load_file(self.path, strict=True)
                 self.apply()
             except (OSError, ParamError, ValueError) as e:
                 self.store.values = old      # all or nothing

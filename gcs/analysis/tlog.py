@@ -132,6 +132,7 @@ def _from_messages(path: str, msgs: dict, frame=None) -> dict:
         out["att_t"] = ta[sa]
         out["att"] = A[sa] * flip          # (phi, theta, psi) = (roll, -pitch, -yaw)
         out["att_ref"] = Q[sa] * flip
+    out["damage"] = dict(msgs.get(tlogread.DAMAGE) or {"bytes": 0, "bad_crc": 0})
     return out
 
 

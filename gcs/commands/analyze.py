@@ -28,6 +28,12 @@ def main(a) -> int:
         if duration is None:
             source = "the whole log (it does not say where its mission ends)"
     res = {"log": a.log, "duration": duration, "duration_from": source, **analyze(log, duration)}
+    dmg = log.get("damage") or {}
+    if dmg.get("bytes"):     # garbage between packets, or packets whose CRC is wrong: said, not hidden
+        res["damage"] = dmg
+        print(f"gcs analyze: WARNING: {a.log}: {dmg['bytes']} byte(s) frame no MAVLink packet"
+              + (f" ({dmg['bad_crc']} packet(s) of the messages read fail their CRC)" if dmg.get("bad_crc") else "")
+              + ": the log is damaged; the indices are of what could be read", file=sys.stderr)
     # a log cut short (a killed run, a copy in progress) or a --duration beyond the log: the
     # indices cover less than was asked, which a script must not take for the mission's
     res["complete"] = duration is None or res["mission_time"] >= duration - ANALYZE_SLACK

@@ -20,8 +20,11 @@ SUBS = ("z", "theta", "phi", "psi")
 def design_map(alphas, epss, out_dir, objective, gain_cap, delta, x0, inertia, gains_path, delta_source,
                log=print) -> dict:
     """The map's numbers (gcs.design.design_map), then DIR/design_map.json and .png."""
+    try:
+        os.makedirs(out_dir, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"--out {out_dir}: {e.strerror or e}") from None
     m = dmap.compute(alphas, epss, objective, gain_cap, delta, x0, inertia, gains_path, delta_source, log)
-    os.makedirs(out_dir, exist_ok=True)
     jp, pp = os.path.join(out_dir, "design_map.json"), os.path.join(out_dir, "design_map.png")
     write_json(jp, m, indent=1)
     figure(m, pp)

@@ -71,12 +71,18 @@ CHUNK = 1 << 20         # bytes read at a time: memory stays bounded whatever th
 _MAX_PACKET = 8 + 12 + 255 + 13
 
 
+DAMAGE = "_damage"       # read()'s key of what it passed over: {"bytes": n, "bad_crc": k}
+
+
 def read(path: str, names) -> dict:
-    """{name: [(tlog timestamp us, {field: value}), ...]} for the messages named, file order.
-    The file is streamed (CHUNK bytes at a time); only a regular file is read (a FIFO or a
-    device raises fc.common.files.FileError, an OSError). Raises OSError if it cannot be read."""
+    """{name: [(tlog timestamp us, {field: value}), ...]} for the messages named, file order,
+    and under DAMAGE what was passed over to find the next packet (bytes that frame no packet,
+    packets of the messages asked for whose CRC is wrong): a damaged log is said, not taken
+    whole. The file is streamed (CHUNK bytes at a time); only a regular file is read (a FIFO or
+    a device raises fc.common.files.FileError, an OSError). Raises OSError if it cannot be read."""
     specs = dict(_spec(n) for n in names)
     out = {s.name: [] for s in specs.values()}
+    skipped = bad_crc = 0
     unpack_ts = struct.Struct(">Q").unpack_from
     with open_regular(path, "telemetry log") as f:
         buf = b""
@@ -108,10 +114,13 @@ def read(path: str, names) -> dict:
             else:
                 # not a packet start: skip to the next byte that could be one (as p += 1 would)
                 q = [x for x in (buf.find(b"\xfd", p + 9), buf.find(b"\xfe", p + 9)) if x >= 0]
-                p = min(q) - 8 if q else max(p + 1, n - 8)
+                p1 = min(q) - 8 if q else max(p + 1, n - 8)
+                skipped += p1 - p
+                p = p1
                 continue
             if end > n:
                 p += 1
+                skipped += 1
                 continue
             spec = specs.get(msgid)
             if spec is not None:
@@ -120,6 +129,8 @@ def read(path: str, names) -> dict:
                 c0 = a + hdr + plen
                 if crc != (buf[c0] | buf[c0 + 1] << 8):
                     p += 1
+                    skipped += 1
+                    bad_crc += 1
                     continue
                 payload = buf[a + hdr:a + hdr + plen]
                 if plen < spec.size:
@@ -130,6 +141,8 @@ def read(path: str, names) -> dict:
             elif end + 8 < n and buf[end + 8] not in (0xFD, 0xFE):
                 # an unchecked packet that is not followed by another: a false start, resync
                 p += 1
+                skipped += 1
                 continue
             p = end
+    out[DAMAGE] = {"bytes": skipped, "bad_crc": bad_crc}
     return out

@@ -38,8 +38,10 @@ from gcs.runs.sensitivity import Flights, _best, run_flags
 
 def _choose(space, out_dir, names):
     cont = [f for f in space.factors if not f.levels]
-    if names:
+    if names is not None:
         want = [n.strip() for n in names.split(",") if n.strip()]
+        if not want:
+            raise ConfigError(f"--factors {names!r}: name at least one factor of the space")
         by = {f.name: f for f in space.factors}
         bad = [n for n in want if n not in by]
         if bad:
@@ -63,9 +65,9 @@ def run_calibrate(space, out_dir: str, workers=None, scheduler=None, serial=Fals
                   factors=None) -> dict:
     t0 = time.monotonic()
     make_out_dir(out_dir, "gcs calibrate")
-    budget = int(evaluations or space.calibrate["evaluations"])
-    if budget < 1:
-        raise ConfigError("--evaluations: at least 1")
+    budget = int(evaluations if evaluations is not None else space.calibrate["evaluations"])
+    if not 1 <= budget <= 10000:
+        raise ConfigError(f"--evaluations {budget}: from 1 to 10000")
     chosen, why = _choose(space, out_dir, factors)
     targets = sa.paper_targets(space.experiments)
     if not targets:

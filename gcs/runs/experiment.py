@@ -182,7 +182,7 @@ def run_experiment(config_path: str, out_dir: str, duration=None, controllers=No
         raise ConfigError(str(e)) from None
     exp = dataclasses.replace(exp.with_controllers(controllers or exp.controllers), seed=seed)
     ctrls = exp.controllers
-    check_external(exp, px4, jmavsim)
+    check_external(exp, px4, jmavsim, px4_speed, jmavsim_speed)
     make_out_dir(out_dir, "gcs experiment")
     log(f"gcs: experiment {exp.name}: {', '.join(ctrls)}; {duration:g} s each, seed {seed}; "
         f"output in {out_dir}")

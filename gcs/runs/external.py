@@ -3,6 +3,7 @@ the options checked before anything flies, and a controller's run started in jMA
 PX4's Java simulator: its vehicle, its sensors, no gusts, no truth log; gcs.link.jmavsim)."""
 from __future__ import annotations
 
+import math
 import os
 
 from gcs.errors import ConfigError, ExperimentError
@@ -17,8 +18,14 @@ def _executable(path) -> bool:
     return os.path.isfile(path) and os.access(path, os.X_OK)
 
 
-def check_external(exp, px4, jmavsim):
+SPEED_RANGE = (0.1, 100.0)      # real-time factors a partner simulator is paced at
+
+
+def check_external(exp, px4, jmavsim, px4_speed=4.0, jmavsim_speed=4.0):
     """ConfigError unless the options fit the experiment (before anything starts)."""
+    for flag, v in (("--px4-speed", px4_speed), ("--jmavsim-speed", jmavsim_speed)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and SPEED_RANGE[0] <= v <= SPEED_RANGE[1]):
+            raise ConfigError(f"{flag} {v}: a real-time factor from {SPEED_RANGE[0]:g} to {SPEED_RANGE[1]:g}")
     if px4 and jmavsim:
         raise ConfigError("--px4 and --jmavsim: one at a time (PX4 flies in our simulator, the laws in jMAVSim)")
     if (px4 or jmavsim) and (exp.sitl.sensors is None or not exp.sitl.rotor_level):
