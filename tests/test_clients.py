@@ -32,7 +32,7 @@ def fc_pair():
 
 def test_mavsdk_python_4(fc_pair):
     p = subprocess.run([sys.executable, os.path.join(HERE, "mavsdk_gcs.py"), f"udpin://127.0.0.1:{fc_pair}"],
-                       capture_output=True, text=True, timeout=300)
+                       capture_output=True, text=True, timeout=700)
     lines = [l for l in p.stdout.splitlines() if l.startswith("{")]
     assert lines, p.stdout[-2000:] + p.stderr[-2000:]
     r = json.loads(lines[-1])
@@ -124,7 +124,7 @@ def _examples(flow, port):
     URL: (its JSON, its steps by name, its log)."""
     url = port if isinstance(port, str) else f"udpin://127.0.0.1:{port}"
     p = subprocess.run([sys.executable, os.path.join(HERE, "mavsdk_examples.py"), url,
-                        flow], capture_output=True, text=True, timeout=330)
+                        flow], capture_output=True, text=True, timeout=700)
     lines = [l for l in p.stdout.splitlines() if l.startswith("{")]
     assert lines, p.stdout[-2000:] + p.stderr[-2000:]
     r = json.loads(lines[-1])

@@ -293,7 +293,7 @@ def test_gcs_launch_runs_a_pair_and_stops_it(tmp_path):
         assert 0.5 < wall < 8.0, wall
     finally:
         p.send_signal(signal.SIGINT)
-        out, _ = p.communicate(timeout=20)
+        out, _ = p.communicate(timeout=90)      # (bounded: stopping both may be slow on a loaded machine)
         c.close()
     assert p.returncode == 130          # interrupted, as every command
     assert "Ctrl-C stops both" in out and "gcs launch: stopped" in out

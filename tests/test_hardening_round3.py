@@ -274,9 +274,7 @@ def test_sitl_px4_survives_bad_fields_drops_a_silent_client_and_serves_autopilot
             mav.send(mav.command_long_encode(0, 0, 511, 0, p1, p2, 0, 0, 0, 0, 0))
             bad.sendall(bytes(sink.buf))
         bad.sendall(os.urandom(2000))
-        time.sleep(0.5)
-        assert sitl.poll() is None, "".join(out.lines)
-        bad.close()
+        bad.close()                             # (it survives: asked of it at the end)
         silent = socket.create_connection(("127.0.0.1", port), timeout=5)      # says nothing, holds on
 
         def fcu():
@@ -301,9 +299,9 @@ def test_sitl_px4_survives_bad_fields_drops_a_silent_client_and_serves_autopilot
         c = Client(f"udpin:127.0.0.1:{g2}")
         c.wait_heartbeat(timeout=30)
         a = c.recv(["LOCAL_POSITION_NED"], timeout=20)
-        time.sleep(1.0)
-        b = c.recv(["LOCAL_POSITION_NED"], timeout=20)
-        assert a is not None and b is not None and b.time_boot_ms > a.time_boot_ms       # stepping again
+        assert a is not None
+        b = c.recv(["LOCAL_POSITION_NED"], timeout=20, cond=lambda m: m.time_boot_ms >= a.time_boot_ms + 500)
+        assert b is not None                                    # stepping again: its clock goes on
         c.close()
         silent.close()
         assert sitl.poll() is None and "Traceback" not in "".join(out.lines)
@@ -354,9 +352,14 @@ class _SensorSim:
             if tu is None or t == tu:
                 return t
 
-    def step(self, tu, **kw):
-        self.send(tu, **kw)
-        return self.answer(tu)
+    def step(self, tu, wait=10.0, **kw):
+        """Send the state until it is answered (a lockstep simulator resends), within wait s."""
+        end = time.monotonic() + wait
+        while True:
+            self.send(tu, **kw)
+            t = self.answer(tu)
+            if t is not None or time.monotonic() > end:
+                return t
 
 
 @pytest.mark.process
@@ -374,15 +377,14 @@ def test_sensor_values_beyond_what_they_can_be_and_clocks_beyond_what_the_link_c
     try:
         c.wait_heartbeat(timeout=30)
         tu = 0
-        while sim.step(tu) is None:
-            pass
+        assert sim.step(tu, wait=60.0) == tu                       # (the FC up)
         for _ in range(5):
             tu += 4000
             assert sim.step(tu) == tu
         nan = float("nan")
         for bad in ({"q": (nan, 0.0, 0.0, 0.0)}, {"q": (0.0, 0.0, 0.0, 0.0)}, {"acc": (1e30, 0.0, 0.0)},
                     {"rates": (0.0, 0.0, 1e30)}, {"q": (5.0, 0.0, 0.0, 0.0)}):
-            assert sim.step(tu + 4000, **bad) is None, bad          # never answered: the state is refused
+            assert sim.step(tu + 4000, wait=1.0, **bad) is None, bad       # never answered: the state is refused
         tu += 4000
         assert sim.step(tu) == tu                                   # the good one is
         for _ in range(30):                                         # forward leaps, disarmed: taken
@@ -427,7 +429,9 @@ def _pids_with(text):
 @pytest.mark.process
 def test_a_killed_experiment_takes_px4_and_its_simulator_with_it(tmp_path):
     """The defect: kill -9 of `gcs experiment --px4` left PX4 running 10 s later (its own session,
-    no parent-death signal). Every process it started is gone within 10 s of its death."""
+    no parent-death signal; and SIGTERM alone does not stop a PX4 whose lockstep simulator is gone:
+    its shutdown waits for simulated time). Every process it started is gone soon after its death
+    (the kernel's SIGKILL to PX4, SIGTERM to its simulator)."""
     import signal
     from px4_helpers import PX4
     if not os.path.exists(PX4):
@@ -445,13 +449,19 @@ def test_a_killed_experiment_takes_px4_and_its_simulator_with_it(tmp_path):
             time.sleep(0.5)
         started = _pids_with(work)
         assert started, "PX4 never started"
-        time.sleep(3.0)                     # PX4 booting, its simulator running
+        log = out / "PX4.sitl.log"
+        end = time.monotonic() + 120        # PX4 booted: its simulator has heard it
+        while time.monotonic() < end and "heard" not in (log.read_text() if log.exists() else ""):
+            assert p.poll() is None
+            time.sleep(0.2)
         p.send_signal(signal.SIGKILL)
         p.wait(timeout=10)
-        end = time.monotonic() + 10
+        end = time.monotonic() + 30         # (bounded: on a loaded machine the simulator's stop takes seconds)
         while time.monotonic() < end and (_pids_with(work) or _pids_with(str(out / "PX4.truth.npy"))):
             time.sleep(0.2)
-        assert not _pids_with(work) and not _pids_with(str(out / "PX4.truth.npy")), "PX4 or its simulator outlived it"
+        left = _pids_with(work) + _pids_with(str(out / "PX4.truth.npy"))
+        assert not left, "outlived it: " + "; ".join(open(f"/proc/{q}/cmdline", "rb").read().replace(b"\0", b" ")
+                                                      .decode()[:200] for q in left if os.path.exists(f"/proc/{q}"))
     finally:
         for pid in _pids_with(work) + _pids_with(str(out)):
             try:

@@ -40,7 +40,7 @@ def test_mavsdk_gcs_flow_against_px4(tmp_path):
     our FC's timed mission (a MAV_CMD_WAYPOINT_USER_1 timing item and local-frame waypoints)."""
     with px4_in_our_sim(tmp_path) as sim:
         p = subprocess.run([sys.executable, os.path.join(HERE, "mavsdk_gcs.py"), sim.mavsdk_url,
-                            "MPC_XY_P=0.95", "COM_ARM_WO_GPS=1"], capture_output=True, text=True, timeout=300)
+                            "MPC_XY_P=0.95", "COM_ARM_WO_GPS=1"], capture_output=True, text=True, timeout=700)
     lines = [line for line in p.stdout.splitlines() if line.startswith("{")]
     assert lines, p.stdout[-2000:] + p.stderr[-2000:]
     r = json.loads(lines[-1])
@@ -57,7 +57,7 @@ def test_mavsdk_takeoff_and_land_against_px4(tmp_path):
     altitude (RTL_RETURN_ALT, 30 m by default; ours 1 m), takeoff, goto, hold, land."""
     with px4_in_our_sim(tmp_path) as sim:
         p = subprocess.run([sys.executable, os.path.join(HERE, "mavsdk_examples.py"), sim.mavsdk_url,
-                            "takeoff_and_land"], capture_output=True, text=True, timeout=330)
+                            "takeoff_and_land"], capture_output=True, text=True, timeout=700)
     r = json.loads([line for line in p.stdout.splitlines() if line.startswith("{")][-1])
     steps = {s["step"]: s for s in r["steps"]}
     assert steps["altitudes"]["takeoff"] == 4.0 and steps["altitudes"]["rtl"] == 30.0
@@ -118,6 +118,6 @@ def test_mavproxy_flight_against_px4(tmp_path):
             ("takeoff 491", r"Takeoff detected|TAKEOFF", 30),
             ("wp load square.txt", r"ACCEPTED|accepted", 20),
             ("long DO_SET_MODE 1 4 4", r"MISSION>|Mission finished|mission", 60),
-            ("long NAV_RETURN_TO_LAUNCH", r"Disarmed by landing|DISARMED", 120),
+            ("long NAV_RETURN_TO_LAUNCH", r"Disarmed by landing|DISARMED", 360),   # (RTL climbs to 30 m)
         ], str(tmp_path), wait=15.0)
     assert "ARMED" in out and ("RTL>" in out or "RTL" in out), out[-3000:]

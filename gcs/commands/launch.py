@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import signal
 import socket
 import sys
 import time
@@ -43,16 +44,29 @@ def main(a) -> int:
     if not a.signing_key:
         print("gcs launch: the GCS link is not signed: any process that can send from the ground "
               "station's address can command the vehicle (--signing-key FILE; docs/PROTOCOL.md)", flush=True)
+    # Ctrl-C reaches the whole process group: the pair may see it and exit before this loop
+    # does, so the interruption is a flag (the exit status says it whatever came first)
+    interrupted = []
+
+    def on_int(signum, frame):
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+    old = signal.signal(signal.SIGINT, on_int)
     pair.start(delay=0.3)
     code = 0
     try:
         while pair.exited() is None:
             time.sleep(0.2)
         code = pair.exited()[1]
+        time.sleep(0.2)             # a Ctrl-C that stopped the pair is handled here, if it was one
         print(f"gcs launch: a process exited (code {code}); stopping the other", file=sys.stderr)
     except KeyboardInterrupt:
-        code = 130                  # interrupted: the convention of every command
+        pass
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)        # (a second Ctrl-C while stopping)
         pair.stop()
+        signal.signal(signal.SIGINT, old)
+    if interrupted:
+        code = 130                  # interrupted: the convention of every command
     print("gcs launch: stopped", flush=True)
     return code

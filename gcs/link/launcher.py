@@ -177,15 +177,21 @@ def _tail(path, n=8):
         return ""
 
 
-def die_with_parent():
-    """In a child, before exec: the kernel sends it SIGTERM when the process that started it dies
-    (Linux PR_SET_PDEATHSIG), so that a `kill -9` of `gcs experiment` does not leave `fc` and
-    `sitl` running (and a truth log growing). Elsewhere: nothing (the children stop on a lost link)."""
+def die_with_parent(sig=signal.SIGTERM):
+    """In a child, before exec: the kernel sends it sig (SIGTERM) when the process that started
+    it dies (Linux PR_SET_PDEATHSIG), so that a `kill -9` of `gcs experiment` does not leave `fc`
+    and `sitl` running (and a truth log growing). Elsewhere: nothing (the children stop on a lost
+    link). `die_with_parent_killed` is the same with SIGKILL, for a child whose own SIGTERM
+    shutdown can hang (PX4 in lockstep waits for simulated time that no longer passes)."""
     if sys.platform.startswith("linux"):
         try:
-            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)   # PR_SET_PDEATHSIG
+            ctypes.CDLL(None, use_errno=True).prctl(1, sig, 0, 0, 0)   # PR_SET_PDEATHSIG
         except (OSError, AttributeError):
             pass
+
+
+def die_with_parent_killed():
+    die_with_parent(signal.SIGKILL)
 
 
 class Pair:

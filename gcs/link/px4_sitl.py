@@ -18,7 +18,7 @@ import tempfile
 import time
 
 from fc.common.files import open_output
-from gcs.link.launcher import LaunchError, _claim, _prune_claims, _tail, die_with_parent, env
+from gcs.link.launcher import LaunchError, _claim, _prune_claims, _tail, die_with_parent, die_with_parent_killed, env
 
 FIRST_INSTANCE = 11         # 0..10 left to a user's own PX4 instances
 
@@ -94,10 +94,11 @@ class Px4InOurSim:
 
     def start(self):
         self.sitl = subprocess.Popen(self.sitl_cmd, env=env(), preexec_fn=die_with_parent, **self._out("sitl"))
-        # its own process group (stop() signals all of it), and SIGTERM from the kernel when this
-        # process dies, however it dies (a kill -9 of gcs experiment must not leave PX4 flying)
+        # its own process group (stop() signals all of it), and SIGKILL from the kernel when this
+        # process dies, however it dies (a kill -9 of gcs experiment must not leave PX4 flying; its
+        # SIGTERM shutdown waits for simulated time, which stops with its simulator)
         self.px4 = subprocess.Popen([self.command, self.workdir], env=self.px4_env, start_new_session=True,
-                                    preexec_fn=die_with_parent,
+                                    preexec_fn=die_with_parent_killed,
                                     cwd=self.workdir if os.path.isdir(self.workdir) else None, **self._out("px4"))
         return self
 

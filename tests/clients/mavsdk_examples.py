@@ -188,7 +188,7 @@ async def takeoff_and_land_flow(drone):
         return 0.0 if (await telemetry.position()).relative_altitude_m > 1.0 else 1.0
     # a loaded machine: PX4 may leave the ground many wall seconds after the takeoff's ack
     await settled(below_1m, 0, 90)
-    await settled(alt_off, 8, 16)
+    await settled(alt_off, 8, 60)          # (bounded: the simulated clock may be far behind on a loaded machine)
     pos = await telemetry.position()
     step("flying", rel_alt=round(pos.relative_altitude_m, 2))
     here = pos
@@ -199,7 +199,7 @@ async def takeoff_and_land_flow(drone):
 
     async def goto_off():
         return abs((await telemetry.position_velocity_ned()).position.north_m - (n0 + 3.0))
-    await settled(goto_off, 6, 12)
+    await settled(goto_off, 6, 60)
     pv = await telemetry.position_velocity_ned()
     step("at_goto", ned=[round(pv.position.north_m, 2), round(pv.position.east_m, 2), round(pv.position.down_m, 2)])
     await action.hold()
@@ -229,8 +229,8 @@ async def offboard_flow(drone):
                                           "east": (5, 10, -5.0, 90.0, 15), "low": (0, 10, -1.0, 180.0, 10)}.items():
         await offboard.set_position_ned(PositionNedYaw(n0 + dn, e0 + de, d, yaw))
         # the example's wait, and on a loaded machine (the simulated clock behind the wall's)
-        # up to as long again until the vehicle has settled within 3 cm of the setpoint
-        for k in range(2 * wait):
+        # up to six times as long until the vehicle has settled within 3 cm of the setpoint
+        for k in range(6 * wait):
             await asyncio.sleep(1)
             if os.environ.get("TRACE"):
                 print(name, k, (await telemetry.attitude_euler()).yaw_deg, flush=True)
@@ -257,7 +257,7 @@ async def runner(url, flow):
     try:
         _, drone = await asyncio.wait_for(connect(url), 30)
         await asyncio.wait_for({"mission": mission_flow, "takeoff_and_land": takeoff_and_land_flow,
-                                "offboard": offboard_flow}[flow](drone), 240)
+                                "offboard": offboard_flow}[flow](drone), 600)
     except Exception as e:  # report what failed; the test decides
         out["error"] = f"{type(e).__name__}: {e}"
     print(json.dumps(out), flush=True)

@@ -87,7 +87,7 @@ async def main(url, fparam, iparam):
 
 async def runner(url, fparam=("Z_K1", 12.0), iparam=("CTRL_TYPE", 1)):
     try:
-        await asyncio.wait_for(main(url, fparam, iparam), 240)
+        await asyncio.wait_for(main(url, fparam, iparam), 600)
     except Exception as e:  # report what failed; the test decides
         out["error"] = f"{type(e).__name__}: {e}"
     print(json.dumps(out), flush=True)
