@@ -64,7 +64,9 @@ def test_mavsdk_takeoff_and_land_against_px4(tmp_path):
     # climbing to 4 m (the example's wait is on the wall clock, PX4's climb on the simulation's:
     # on a busy machine it may not be there yet; it never settles within the example's 4 cm here)
     assert 1.0 < steps["flying"]["rel_alt"] < 4.5, steps["flying"]
-    assert r["flight_modes"][:2] == ["TAKEOFF", "HOLD"], r["flight_modes"]
+    # PX4 may report HOLD on the ground before the takeoff (its mode after boot): read from TAKEOFF
+    modes = r["flight_modes"]
+    assert "TAKEOFF" in modes and modes[modes.index("TAKEOFF"):][:2] == ["TAKEOFF", "HOLD"], modes
     if "error" in r:        # this PX4 with MAVSDK 4.1: goto_location (DO_REPOSITION) ends "UNKNOWN"
         assert "goto_location" in r["error"] and "Received unknown ack" in p.stderr, r["error"]
     else:
@@ -79,7 +81,8 @@ def test_mavsdk_offboard_against_px4(tmp_path):
     pos = steps["positions"]
     for name, want in {"up": [0, 0, -5], "north": [5, 0, -5], "east": [5, 10, -5]}.items():
         assert pos[name][:3] == pytest.approx(want, abs=0.5), (name, pos[name])
-    assert r["flight_modes"][:3] == ["OFFBOARD", "HOLD", "LAND"], r["flight_modes"]
+    modes = r["flight_modes"]         # from OFFBOARD (PX4 may say HOLD on the ground first)
+    assert "OFFBOARD" in modes and modes[modes.index("OFFBOARD"):][:3] == ["OFFBOARD", "HOLD", "LAND"], modes
 
 
 def test_mavproxy_against_px4(tmp_path):

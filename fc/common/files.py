@@ -12,7 +12,7 @@ path can hang a process, exhaust its memory or be turned against another file:
   open_output    a log written as it grows (a .tlog, a truth log, a process's output): a symlink,
                  FIFO, device or directory at the path is refused, a regular file truncated
   open_append    a record appended to as it grows (a campaign's runs.jsonl), the same refusals
-  replace_with   write_atomic for a writer that takes a path (pandas' to_parquet, numpy's save)
+  replace_with   write_atomic for a writer of a file (pandas' to_parquet, numpy's save)
 """
 from __future__ import annotations
 
@@ -76,24 +76,6 @@ def open_append(path: str, what: str = "record"):
     return os.fdopen(_open_checked(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_NOFOLLOW, what, 0o666), "a")
 
 
-def replace_with(path: str, write) -> None:
-    """path replaced in one step by what write(tmp) writes to a temporary path in the same
-    folder (made by mkstemp: O_EXCL, an unpredictable name, so a planted file is never written
-    through); on any failure the temporary file is removed and path is as it was."""
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def read_regular(path: str, max_bytes: int, what: str = "file") -> bytes:
     """The whole of a regular file of at most max_bytes, or FileError / OSError saying why not."""
     with open_regular(path, what) as f:
@@ -103,8 +85,11 @@ def read_regular(path: str, max_bytes: int, what: str = "file") -> bytes:
     return data
 
 
-def write_atomic(path: str, data: bytes, fsync: bool = True) -> None:
-    """data as the new content of path, atomically (see the module's docstring)."""
+def replace_with(path: str, write, fsync: bool = False) -> None:
+    """path replaced in one step by what write(f) writes to f, a binary file: a temporary file
+    made in the same folder by mkstemp (O_EXCL, an unpredictable name, so a planted file is never
+    written through), with the target's mode (or a new file's), then renamed over the target; on
+    any failure the temporary file is removed and the target is as it was."""
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
     try:                                # the file's own mode, or a new file's (mkstemp's is 0600)
@@ -115,7 +100,7 @@ def write_atomic(path: str, data: bytes, fsync: bool = True) -> None:
     try:
         os.fchmod(fd, mode)
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            write(f)
             f.flush()
             if fsync:
                 os.fsync(f.fileno())
@@ -126,6 +111,11 @@ def write_atomic(path: str, data: bytes, fsync: bool = True) -> None:
         except OSError:
             pass
         raise
+
+
+def write_atomic(path: str, data: bytes, fsync: bool = True) -> None:
+    """data as the new content of path, atomically (see the module's docstring)."""
+    replace_with(path, lambda f: f.write(data), fsync=fsync)
 
 
 def open_output(path: str, what: str = "log", mode: str = "wb"):

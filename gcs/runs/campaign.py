@@ -157,7 +157,7 @@ def fly(shared: dict, job: dict) -> dict:
     row["worker_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     if keep:
         path = os.path.join(shared["truth_dir"], f"{job['id']}.truth.npy")
-        replace_with(path, lambda tmp: np.save(open(tmp, "wb"), r["truth"]))
+        replace_with(path, lambda f: np.save(f, r["truth"]))
         row["truth"] = os.path.relpath(path, os.path.dirname(shared["truth_dir"]))
     return row
 

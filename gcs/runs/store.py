@@ -76,7 +76,7 @@ class Store:
         import pandas as pd         # (heavy, and only here)
         if self.rows:
             frame = pd.DataFrame(list(self.rows.values()))
-            replace_with(self.parquet, lambda tmp: frame.to_parquet(tmp, index=False))
+            replace_with(self.parquet, lambda f: frame.to_parquet(f, index=False))
         self.last_parquet = time.monotonic()
 
     def close(self):
