@@ -19,10 +19,11 @@ the law's memory), then the attitude filters' state.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
-from . import laws
+from . import allocation, laws
 from .common.jit import kernel
 from .laws import B_GAINS, B_KIND, B_PHYSICAL, G_BLOCK, M_BLOCK, law_step
 from .param_decl import SUBSYSTEMS, input_gain
@@ -69,6 +70,39 @@ def control_due(C, tu, h_prev):
 def hold_u(C, o):
     """The law's u of a step that ran, kept in C to be held until the next."""
     C[C_U], C[C_U + 1], C[C_U + 2], C[C_U + 3] = o[0], o[1], o[2], o[3]
+
+
+class FcArrays(NamedTuple):
+    """The FC's side of the closed loop, bundled for the compiled loops: the gains G, the law's
+    memory M, the control clock C, the law's outputs HO held between its ticks, the mixer's
+    allocation A (A_N = 0: the paper's vehicle, thrust and torques out), its scratch and its motor
+    outputs cmd."""
+    G: np.ndarray
+    M: np.ndarray
+    C: np.ndarray
+    HO: np.ndarray
+    A: np.ndarray
+    scratch: np.ndarray
+    cmd: np.ndarray
+
+
+@kernel(inline=True)
+def fc_step(G, M, C, HO, A, scratch, cmd, s, ref, tu, h_sample):
+    """The FC's step, written once (the FC's fast path, its Python path through
+    FlightController.on_clock and the in-process runner call it): on the control clock C at the
+    sample of time tu (control_due), the law (control_step) on the state s and the reference ref;
+    its outputs kept in HO and its u in C, held between the clock's ticks; on a rotor-level
+    airframe (A: the mixer's allocation, A_N > 0) the motor outputs mixed into cmd. Returns
+    whether the law ran (due)."""
+    due, h = control_due(C, tu, h_sample)
+    if due:
+        o = control_step(G, M, s, ref, h)
+        hold_u(C, o)
+        for i in range(len(HO)):
+            HO[i] = o[i]
+        if A[allocation.A_N] > 0:
+            allocation.mix(A, (s[6], s[7], s[8], s[9], s[10], s[11]), (o[0], o[1], o[2], o[3]), scratch, cmd)
+    return due
 
 
 def clock(rate_hz: float) -> np.ndarray:
@@ -216,6 +250,8 @@ class FlightController:
         self.G = None
         self.M = np.zeros(M_LEN)
         self.C = clock(params["FC_CTRL_RATE"])
+        self.HO = np.zeros(OUT_LEN)             # the law's last outputs (fc_step keeps them)
+        self._nomix = (np.zeros(allocation.A_LEN), np.zeros(3 * allocation.MAX_ROTORS), np.zeros(0))
         self.started = False
         self.set_gains(params)
 
@@ -261,9 +297,7 @@ class FlightController:
         law runs, None when the FC holds its last command (control_due)."""
         if not self.started:
             self.reset(s)
-        due, h = control_due(self.C, tu, h_sample)
-        if not due:
+        A, scratch, cmd = self._nomix       # (the FC's Python path mixes apart: fc/airframe.py's Mixer)
+        if not fc_step(self.G, self.M, self.C, self.HO, A, scratch, cmd, tuple(s), ref, tu, h_sample):
             return None
-        o = control_step(self.G, self.M, tuple(s), ref, h)
-        hold_u(self.C, o)
-        return Output(o)
+        return Output(tuple(self.HO.tolist()))

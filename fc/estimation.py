@@ -15,6 +15,7 @@ estimate becomes the paper-frame state of the laws by the same conversion as ODO
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -181,6 +182,15 @@ def fc_sense(EC, EX, H, v, gps, delay, home):
                                        v[5] - EX[es.E_B + 1], v[6] - EX[es.E_B + 2]))
 
 
+class EstArrays(NamedTuple):
+    """The estimator's arrays and constants fc_sense takes, bundled for the compiled loops."""
+    EC: np.ndarray
+    EX: np.ndarray
+    H: np.ndarray
+    delay: float
+    home: tuple
+
+
 class Estimation:
     """The FC's estimator and what it knows around it: sensing (whether the simulator sends
     sensors), the GPS delay, the origin; on_params follows the parameters."""
@@ -198,6 +208,10 @@ class Estimation:
         self.EC = config(p)
         self.delay = p["EST_GPS_DELAY"] * 1e-3
         self.home = (p["HOME_LAT"] * 1e-7, p["HOME_LON"] * 1e-7, float(p["HOME_ALT"]))
+
+    @property
+    def arrays(self) -> EstArrays:
+        return EstArrays(self.EC, self.EX, self.H, self.delay, self.home)
 
     def reset(self):
         """A new simulator session: the estimate starts afresh (its count of resets kept)."""

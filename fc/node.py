@@ -42,7 +42,7 @@ from .commander import Commander
 from .common import hil, hilcodec, sensorcodec
 from .common.jit import kernel
 from .common.link import UdpLink
-from .control import C_U, control_due, control_step, energy_step, hold_u
+from .control import C_U, energy_step, fc_step
 from .estimation import fc_sense
 from .estimator import E_REST
 from .flight import SIM_SILENCE
@@ -83,87 +83,50 @@ class Node:
         self.streams.step(time_usec)
 
 
-@kernel(inline=True)
-def _answer(tu, s, G, M, C, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay, tx_f32, seq, sysid,
-            compid, A, scratch, cmd):
-    """The control step of a timed mission on state s at tu, on the control clock C, and its
-    HIL_ACTUATOR_CONTROLS packed: (stepped, reference, outputs, frame length, energy); between
-    the clock's ticks the last command is sent again (stepped False, the outputs zero)."""
+@kernel("Tuple((int64, int64, UniTuple(float64, 12), UniTuple(float64, 12), int64, float64))("
+        + hilcodec.RO + ", uint8[:], float32[:], "                  # buf, rx_pay, rx_f32
+        "boolean, uint8[:], float64[:], float64[:], float64[:], float64[:, :], float64, UniTuple(float64, 3), "
+        "float64[:], float64[:], float64[:], float64[:], float64[:], float64[:], float64[:], "  # G M C HO A scratch cmd
+        "float64[:], float64[:, :], int64[:], float64[:], int64, int64, float64, float64, "   # TX TC off TY ...
+        "uint8[:], uint8[:], float32[:], int64, int64, int64)")
+def fc_exchange(buf, rx_pay, rx_f32, sensing, srx, v, EC, EX, H, delay, home, G, M, C, HO, A, scratch, cmd,
+                TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay, tx_f32, seq, sysid, compid):
+    """One plain step of a timed mission in one call: the simulator's datagram in buf parsed
+    (its ODOMETRY; or with sensors its HIL_SENSOR and HIL_GPS into v and the estimator advanced,
+    fc/estimation.py: fc_sense, the step flown on the estimate), the reference at the mission
+    time, the FC's step (fc.control.fc_step: on the control clock C the law, its outputs into HO,
+    on a rotor-level airframe the mixer's motor outputs into cmd; between the clock's ticks the
+    last command is sent again), the energy E of eq. (71) advanced, and HIL_ACTUATOR_CONTROLS
+    packed into out (thrust and torques, or the motor outputs). Returns (kind, time_usec, state,
+    reference, frame length, energy): kind 1 stepped, 7 answered with the last command held, 5
+    the state already answered (time_usec == last_tu), 6 a time that does not follow last_tu,
+    else the unpacker's code (0 not such a frame, 2 / 3 unusable): the Python path reports those."""
+    z12 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    gps = False
+    if sensing:
+        code, gps = sensorcodec.unpack_sensors(buf, srx, v)
+        tu = np.int64(v[0]) if code == 1 else np.int64(0)
+        s = z12
+    else:
+        code, tu, s = hilcodec.unpack_state(buf, rx_pay, rx_f32)
+    if code != 1:
+        return code, tu, s, z12, 0, E
+    if tu == last_tu:
+        return 5, tu, s, z12, 0, E
+    if last_tu >= 0 and (tu < last_tu or tu - last_tu > MAX_STEP_US):
+        return 6, tu, s, z12, 0, E
+    if sensing:
+        EX[E_REST] = 0.0            # armed: the gyro's offsets are not learnt at rest
+        s = fc_sense(EC, EX, H, v, gps, delay, home)
     h = (tu - last_tu) * 1e-6 if (last_tu >= 0 and tu > last_tu) else h_prev
     ref = traj_eval(TX, TC, off, TY, (tu - src_t0_us) * 1e-6)
-    due, hc = control_due(C, tu, h)
-    if due:
-        o = control_step(G, M, s, ref, hc)
-        hold_u(C, o)
-        if A[allocation.A_N] > 0:
-            allocation.mix(A, (s[6], s[7], s[8], s[9], s[10], s[11]), (o[0], o[1], o[2], o[3]), scratch, cmd)
-    else:
-        o = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-             0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    due = fc_step(G, M, C, HO, A, scratch, cmd, s, ref, tu, h)
     u = (C[C_U], C[C_U + 1], C[C_U + 2], C[C_U + 3])
     if A[allocation.A_N] > 0:
         n = hilcodec.pack_motors(out, tx_pay, tx_f32, seq, sysid, compid, tu, cmd, True)
     else:
         n = hilcodec.pack_controls(out, tx_pay, tx_f32, seq, sysid, compid, tu, u, True)
-    return due, ref, o, n, energy_step(E, u, h)
-
-
-@kernel("Tuple((int64, int64, UniTuple(float64, 12), UniTuple(float64, 12), UniTuple(float64, 24), "
-        "int64, float64))(" + hilcodec.RO + ", uint8[:], float32[:], float64[:], float64[:], float64[:], float64[:], "
-        "float64[:, :], int64[:], float64[:], int64, int64, float64, float64, uint8[:], uint8[:], float32[:], "
-        "int64, int64, int64, float64[:], float64[:], float64[:])")
-def fc_exchange(buf, rx_pay, rx_f32, G, M, C, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
-                tx_f32, seq, sysid, compid, A, scratch, cmd):
-    """One plain step of a timed mission in one call: the simulator's ODOMETRY in buf parsed,
-    the reference at the mission time, control_step, the energy E of eq. (71) advanced, and the
-    HIL_ACTUATOR_CONTROLS packed into out: thrust and torques, or on a rotor-level airframe
-    (A: the mixer's allocation, A_N > 0) the motor outputs in cmd; on the control clock C
-    (control_due: between its ticks the last command is sent again). Returns (kind, time_usec,
-    state, reference, outputs, frame length, energy): kind 1 stepped, 7 answered with the last
-    command held, 5 the state already answered (time_usec == last_tu), 6 a time that does not
-    follow last_tu, else unpack_state's code (0 not an ODOMETRY frame, 2 / 3 unusable): the
-    Python path reports those."""
-    code, tu, s = hilcodec.unpack_state(buf, rx_pay, rx_f32)
-    z12 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    z24 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-           0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    if code != 1:
-        return code, tu, s, z12, z24, 0, E
-    if tu == last_tu:
-        return 5, tu, s, z12, z24, 0, E
-    if last_tu >= 0 and (tu < last_tu or tu - last_tu > MAX_STEP_US):
-        return 6, tu, s, z12, z24, 0, E
-    due, ref, o, n, E = _answer(tu, s, G, M, C, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
-                                tx_f32, seq, sysid, compid, A, scratch, cmd)
-    return 1 if due else 7, tu, s, ref, o, n, E
-
-
-@kernel("Tuple((int64, int64, UniTuple(float64, 12), UniTuple(float64, 12), UniTuple(float64, 24), "
-        "int64, float64))(" + hilcodec.RO + ", uint8[:], float64[:], float64[:], float64[:], float64[:, :], "
-        "float64, UniTuple(float64, 3), float64[:], float64[:], float64[:], float64[:], float64[:, :], int64[:], float64[:], "
-        "int64, int64, float64, float64, uint8[:], uint8[:], float32[:], int64, int64, int64, float64[:], "
-        "float64[:], float64[:])")
-def fc_exchange_sensed(buf, rx_pay, v, EC, EX, H, delay, home, G, M, C, TX, TC, off, TY, src_t0_us, last_tu,
-                       h_prev, E, out, tx_pay, tx_f32, seq, sysid, compid, A, scratch, cmd):
-    """fc_exchange for a simulator that sends sensors: the datagram's HIL_SENSOR (and HIL_GPS)
-    parsed into v, the estimator advanced (fc/estimation.py: fc_sense), the step flown on the
-    estimate. Returns as fc_exchange (the state: the estimate)."""
-    z12 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    z24 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-           0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    code, gps = sensorcodec.unpack_sensors(buf, rx_pay, v)
-    if code != 1:
-        return code, 0, z12, z12, z24, 0, E
-    tu = np.int64(v[0])
-    if tu == last_tu:
-        return 5, tu, z12, z12, z24, 0, E
-    if last_tu >= 0 and (tu < last_tu or tu - last_tu > MAX_STEP_US):
-        return 6, tu, z12, z12, z24, 0, E
-    EX[E_REST] = 0.0            # armed: the gyro's offsets are not learnt at rest
-    s = fc_sense(EC, EX, H, v, gps, delay, home)
-    due, ref, o, n, E = _answer(tu, s, G, M, C, TX, TC, off, TY, src_t0_us, last_tu, h_prev, E, out, tx_pay,
-                                tx_f32, seq, sysid, compid, A, scratch, cmd)
-    return 1 if due else 7, tu, s, ref, o, n, E
+    return 1 if due else 7, tu, s, ref, n, energy_step(E, u, h)
 
 
 def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = True) -> int:
@@ -245,23 +208,18 @@ def serve(node: Node, log=print, spin: float = 0.0003, restore_signals: bool = T
                 fast = None if suspect else cmdr.fast_step()
                 if fast is not None:    # a plain step of a timed mission: one kernel call
                     ltu = -1 if last_tu is None else last_tu
-                    if est.sensing:
-                        kind, tu, s, rf, o, n, energy = fc_exchange_sensed(
-                            np.frombuffer(d, np.uint8), sensorcodec._RX, sensed_v, est.EC, est.EX, est.H,
-                            est.delay, est.home, *fast, ltu, flight.h, flight.energy, codec._out, codec._cp,
-                            codec._cf, codec.seq, codec.sysid, codec.compid, *flight.mixer.arrays)
-                    else:
-                        kind, tu, s, rf, o, n, energy = fc_exchange(
-                            np.frombuffer(d, np.uint8), *hilcodec._RX_STATE, *fast, ltu, flight.h, flight.energy,
-                            codec._out, codec._cp, codec._cf, codec.seq, codec.sysid, codec.compid,
-                            *flight.mixer.arrays)
+                    kind, tu, s, rf, n, energy = fc_exchange(
+                        np.frombuffer(d, np.uint8), *hilcodec._RX_STATE, est.sensing, sensorcodec._RX, sensed_v,
+                        est.EC, est.EX, est.H, est.delay, est.home, *fast[:3], flight.ctrl.HO,
+                        *flight.mixer.arrays, *fast[3:], ltu, flight.h, flight.energy, codec._out, codec._cp,
+                        codec._cf, codec.seq, codec.sysid, codec.compid)
                     if kind == 1 or kind == 7:
                         if last_tu is not None and tu > last_tu:
                             step_us = tu - last_tu
                         codec.seq = (codec.seq + 1) & 0xFF
                         last_tu, last_answer, answered_armed = tu, codec._out[:n].tobytes(), True
                         hil_link.send_bytes(last_answer)
-                        flight.fast_in(tu, s, rf, o if kind == 1 else None, energy)
+                        flight.fast_in(tu, s, rf, tuple(flight.ctrl.HO.tolist()) if kind == 1 else None, energy)
                         flight.last_hil_wall = now
                         try:
                             node.after_state(tu, s)

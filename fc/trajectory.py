@@ -11,6 +11,8 @@ reference holds the first point, after the last it holds the last point (zero de
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .common.jit import kernel
@@ -225,6 +227,14 @@ def traj_eval(X, C, off, Y, t):
     return (x, y, z, xd, yd, zd, xdd, ydd, zdd, p, pd, pdd)
 
 
+class TrajArrays(NamedTuple):
+    """A trajectory's arrays traj_eval takes (knots X, coefficients C, offsets off, ends Y)."""
+    X: np.ndarray
+    C: np.ndarray
+    off: np.ndarray
+    Y: np.ndarray
+
+
 class Trajectory:
     """Reference r(t) in the paper frame: eval(t) -> (pos, vel, acc, yaw, yaw', yaw'')."""
 
@@ -247,6 +257,10 @@ class Trajectory:
         self.C = np.ascontiguousarray(np.concatenate([a.c for a in axes]))
         self.off = np.append(np.cumsum([0] + [len(a.x) for a in axes]), [0, 0, 0, 0]).astype(np.int64)
         self.Y = np.array([v for a in axes for v in (a.y0, a.y1)])
+
+    @property
+    def arrays(self) -> TrajArrays:
+        return TrajArrays(self.X, self.C, self.off, self.Y)
 
     @property
     def duration(self) -> float:

@@ -19,6 +19,7 @@ same with or without sensors.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -70,6 +71,17 @@ def sense_and_pack(s, tu, SP, SX, GQ, SN, SI, acc_world, out, pay, seq, sysid, c
     return o, nf + 1
 
 
+class SensorArrays(NamedTuple):
+    """The sensors' arrays the kernels take (sitl/sensors.py: SP constants, SX state, GQ the GPS
+    queue, SN the unit draws, SI the next draw) and the datagram's payload scratch."""
+    SP: np.ndarray
+    SX: np.ndarray
+    GQ: np.ndarray
+    SN: np.ndarray
+    SI: np.ndarray
+    pay: np.ndarray
+
+
 class Sensed:
     """The sensor side of a Simulator (sitl/simulator.py makes one when its config has sensors)."""
 
@@ -82,6 +94,10 @@ class Sensed:
         self.SI = np.array([block], dtype=np.int64)
         self.out = np.zeros(sc.MAX_DATAGRAM, np.uint8)
         self.pay = np.zeros(80, np.uint8)
+
+    @property
+    def arrays(self) -> SensorArrays:
+        return SensorArrays(self.SP, self.SX, self.GQ, self.SN, self.SI, self.pay)
 
     def refill(self, need: int = 1):
         """Draws for the next `need` samples: the rest of the block moves to its start and new

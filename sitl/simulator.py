@@ -1,11 +1,16 @@
 """The simulator: the airframe and the disturbance stepped one HIL exchange at a time, pure (no I/O).
 
-`Simulator.apply(u, armed)` integrates one step and returns the truth-log row; `exchange` is the
-lockstep's fast path (one kernel: parse the FC's answer, step, pack the next state). The I/O edge
-that drives it over the HIL link is sitl/lockstep.py; the in-process runner (gcs/inprocess.py)
-calls sim_apply in its own compiled loop.
+The simulator's step is written once, `sim_step`: the FC's answer held over the exchange's steps
+(the vehicle's own step: sim_apply, or sim_apply_rotors on a rotor-level vehicle), a truth row
+each; `sim_sample` packs the next datagram (ODOMETRY, or the sensors'). Every driver calls them:
+`sim_exchange` (the lockstep's fast path: parse the FC's answer, sim_step, sim_sample, in one
+kernel), `Simulator.answer` / `apply` (its slow path, a step from Python), and the in-process
+runner's compiled loop (gcs/runs/inprocess.py). The I/O edge that drives it over the HIL link is
+sitl/lockstep.py.
 """
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
@@ -15,7 +20,7 @@ from fc.common.jit import kernel
 from . import wind
 from .dynamics import Airframe, airframe_step
 from .rotors import rotor_airframe_step
-from .sensed import Sensed, sense_and_pack
+from .sensed import Sensed, SensorArrays, sense_and_pack
 from .truthlog import ROW_ARMED, ROW_DELTA, ROW_GUST, ROW_LANDED, ROW_LEN, ROW_S, ROW_T, ROW_TF, ROW_U
 
 
@@ -28,6 +33,19 @@ X_S, X_LANDED, X_WIND = 0, 12, 13
 X_LEN = X_WIND + wind.WX_LEN
 I_K, I_KARM, I_HUS, I_NOISE, I_LEN = 0, 1, 2, 3, 4
 NOISE_BLOCK = 4096          # unit draws are taken in blocks; the sequence is one draw a step
+
+
+class SimArrays(NamedTuple):
+    """The simulator's side of the closed loop, bundled for the compiled loops: P, X, I and the
+    unit draws (above), a rotor-level vehicle's rotors R (sitl/rotors.py) and speeds W, and the
+    motor outputs cmd it is given."""
+    P: np.ndarray
+    X: np.ndarray
+    I: np.ndarray
+    noise: np.ndarray
+    R: np.ndarray
+    W: np.ndarray
+    cmd: np.ndarray
 
 
 @kernel(inline=True)
@@ -106,54 +124,20 @@ def sim_apply_rotors(P, X, I, noise, R, W, cmd, armed, row):
     _step_end(X, I, row, k, h, tf, s, s1, landed, landed1, uc, g, d, armed)
 
 
-@kernel("UniTuple(int64, 2)(float64[:], float64[:], int64[:], float64[:, :], "
-        + hilcodec.RO + ", uint8[:], float32[:], uint8[:], uint8[:], float32[:], float64[:], "
-        "int64, int64, int64)")
-def sim_exchange(P, X, I, noise, buf, rx_pay, rx_f32, out, tx_pay, tx_f32, row, seq, sysid, compid):
-    """One lockstep exchange in one call: the FC's HIL_ACTUATOR_CONTROLS in buf, if it answers
-    the present step, applied (sim_apply), and the next ODOMETRY packed into out.
-    Returns (code, frame length): code 1 stepped, 0 not such a frame, 3 non-finite values,
-    4 a frame for another step (stale)."""
-    code, tu, u, armed = hilcodec.unpack_controls(buf, rx_pay, rx_f32)
-    if code != 1:
-        return code, 0
-    if tu != I[I_K] * I[I_HUS]:
-        return 4, 0
-    sim_apply(P, X, I, noise, u, armed, row)
-    s = (X[X_S], X[X_S + 1], X[X_S + 2], X[X_S + 3], X[X_S + 4], X[X_S + 5], X[X_S + 6], X[X_S + 7],
-         X[X_S + 8], X[X_S + 9], X[X_S + 10], X[X_S + 11])
-    n = hilcodec.pack_state(out, tx_pay, tx_f32, seq, sysid, compid, I[I_K] * I[I_HUS], s)
-    return 1, n
-
-
-@kernel("UniTuple(int64, 2)(float64[:], float64[:], int64[:], float64[:, :], float64[:], float64[:], "
-        "float64[:], " + hilcodec.RO + ", uint8[:], float32[:], uint8[:], uint8[:], float32[:], "
-        "float64[:], int64, int64, int64)")
-def sim_exchange_rotors(P, X, I, noise, R, W, cmd, buf, rx_pay, rx_f32, out, tx_pay, tx_f32, row, seq,
-                        sysid, compid):
-    """sim_exchange for a rotor-level vehicle: the FC's motor outputs (one per rotor, into cmd)
-    applied with sim_apply_rotors. Codes as sim_exchange's (3: an output outside -1..1)."""
-    code, tu, armed = hilcodec.unpack_motors(buf, rx_pay, rx_f32, cmd)
-    if code != 1:
-        return code, 0
-    if tu != I[I_K] * I[I_HUS]:
-        return 4, 0
-    sim_apply_rotors(P, X, I, noise, R, W, cmd, armed, row)
-    s = (X[X_S], X[X_S + 1], X[X_S + 2], X[X_S + 3], X[X_S + 4], X[X_S + 5], X[X_S + 6], X[X_S + 7],
-         X[X_S + 8], X[X_S + 9], X[X_S + 10], X[X_S + 11])
-    n = hilcodec.pack_state(out, tx_pay, tx_f32, seq, sysid, compid, I[I_K] * I[I_HUS], s)
-    return 1, n
-
-
 @kernel
 def _state(X):
     return (X[X_S], X[X_S + 1], X[X_S + 2], X[X_S + 3], X[X_S + 4], X[X_S + 5], X[X_S + 6], X[X_S + 7],
             X[X_S + 8], X[X_S + 9], X[X_S + 10], X[X_S + 11])
 
 
-@kernel
-def _hold(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, sub):
-    """The answer held over sub steps (a truth row each); returns the mean world acceleration."""
+@kernel("UniTuple(float64, 3)(float64[:], float64[:], int64[:], float64[:, :], float64[:], float64[:], "
+        "float64[:], boolean, UniTuple(float64, 4), boolean, float64[:, :], int64)")
+def sim_step(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, sub):
+    """The simulator's step, whatever the vehicle: the FC's answer (u, thrust and torques; or on a
+    rotor-level vehicle, R and W its rotors, the motor outputs cmd) held over sub steps of h (the
+    exchange: 1 with ODOMETRY, the IMU's interval with sensors), a truth row each into rows[0..sub);
+    the vehicle's own step is sim_apply or sim_apply_rotors. Returns the mean world acceleration
+    over the sub steps (what the accelerometer of the next sample measures)."""
     v0 = (X[X_S + 3], X[X_S + 4], X[X_S + 5])
     for j in range(sub):
         if rotor:
@@ -164,14 +148,27 @@ def _hold(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, sub):
     return ((X[X_S + 3] - v0[0]) / T, (X[X_S + 4] - v0[1]) / T, (X[X_S + 5] - v0[2]) / T)
 
 
+@kernel(inline=True)
+def sim_sample(X, I, sensing, SP, SX, GQ, SN, SI, acc, out, tx_pay, tx_f32, pay, seq, sysid, compid):
+    """The datagram of the present step into out: ODOMETRY of the state, or with sensors the
+    sample's (HIL_SENSOR, HIL_GPS when due, HIL_STATE_QUATERNION; acc the last interval's mean
+    world acceleration). Returns (length, frames)."""
+    tu = I[I_K] * I[I_HUS]
+    if sensing:
+        return sense_and_pack(_state(X), tu, SP, SX, GQ, SN, SI, acc, out, pay, seq, sysid, compid)
+    return hilcodec.pack_state(out, tx_pay, tx_f32, seq, sysid, compid, tu, _state(X)), 1
+
+
 @kernel("UniTuple(int64, 3)(float64[:], float64[:], int64[:], float64[:, :], float64[:], float64[:], float64[:], "
-        "boolean, float64[:], float64[:], float64[:, :], float64[:, :], int64[:], " + hilcodec.RO + ", uint8[:], "
-        "float32[:], uint8[:], uint8[:], float64[:, :], int64, int64, int64, int64)")
-def sim_exchange_sensed(P, X, I, noise, R, W, cmd, rotor, SP, SX, GQ, SN, SI, buf, rx_pay, rx_f32,
-                        out, pay, rows, sub, seq, sysid, compid):
-    """One lockstep exchange with sensors: the FC's answer to the present sample (motor outputs
-    into cmd on a rotor-level vehicle, else thrust and torques) held over sub steps, then the
-    next sample's datagram into out. Returns (code, length, frames): code as sim_exchange's."""
+        "boolean, boolean, float64[:], float64[:], float64[:, :], float64[:, :], int64[:], " + hilcodec.RO + ", "
+        "uint8[:], float32[:], uint8[:], uint8[:], float32[:], uint8[:], float64[:, :], int64, int64, int64, int64)")
+def sim_exchange(P, X, I, noise, R, W, cmd, rotor, sensing, SP, SX, GQ, SN, SI, buf, rx_pay, rx_f32, out,
+                 tx_pay, tx_f32, pay, rows, sub, seq, sysid, compid):
+    """One lockstep exchange in one call: the FC's answer in buf to the present step (motor
+    outputs into cmd on a rotor-level vehicle, else HIL_ACTUATOR_CONTROLS' thrust and torques)
+    held over the exchange's sub steps (sim_step), then the next step's datagram into out
+    (sim_sample). Returns (code, length, frames): code 1 stepped, 0 not such a frame, 3
+    non-finite values (or a motor output outside -1..1), 4 a frame for another step (stale)."""
     if rotor:
         code, tu, armed = hilcodec.unpack_motors(buf, rx_pay, rx_f32, cmd)
         u = (0.0, 0.0, 0.0, 0.0)
@@ -181,8 +178,8 @@ def sim_exchange_sensed(P, X, I, noise, R, W, cmd, rotor, SP, SX, GQ, SN, SI, bu
         return code, 0, 0
     if tu != I[I_K] * I[I_HUS]:
         return 4, 0, 0
-    a = _hold(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, sub)
-    n, nf = sense_and_pack(_state(X), I[I_K] * I[I_HUS], SP, SX, GQ, SN, SI, a, out, pay, seq, sysid, compid)
+    a = sim_step(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, sub)
+    n, nf = sim_sample(X, I, sensing, SP, SX, GQ, SN, SI, a, out, tx_pay, tx_f32, pay, seq, sysid, compid)
     return 1, n, nf
 
 
@@ -221,16 +218,21 @@ class Simulator:
         self.draws = draws       # the wind model's draws fill the first columns of a block
         self.noise = np.zeros((NOISE_BLOCK, wind.MAX_DRAWS))
         self.n_rotors = cfg.vehicle.n if self.rotor_level else 0
-        self.row = np.zeros(ROW_LEN + 2 * self.n_rotors)     # the truth row (sitl/truthlog.py)
         self.sub = getattr(cfg, "substeps", 1)                # steps per HIL exchange
+        # the truth rows of the last exchange (sitl/truthlog.py), one a step
+        self.rows = np.zeros((self.sub, ROW_LEN + 2 * self.n_rotors))
         self.sensed = None
         if getattr(cfg, "sensors", None) is not None:         # PX4's sensor messages (sitl/sensed.py)
             self.sensed = Sensed(cfg, cfg.seed if seed is None else seed, cfg.vehicle.g, NOISE_BLOCK)
-            self.rows = np.zeros((self.sub, len(self.row)))   # the truth rows of the last exchange
-        else:
-            self.rows = self.row.reshape(1, -1)
         if not self.rotor_level:
             self.R, self.W, self.cmd = np.zeros(1), np.zeros(0), np.zeros(0)
+        z = self.sensed     # the sensors' arrays (empty without sensors: the kernels take them all the same)
+        self.sensors = z.arrays if z is not None else SensorArrays(
+            np.zeros(1), np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1, np.int64), np.zeros(1, np.uint8))
+
+    @property
+    def arrays(self) -> SimArrays:
+        return SimArrays(self.P, self.X, self.I, self.noise, self.R, self.W, self.cmd)
 
     def refill(self, need: int | None = None):
         """Unit draws for the next exchange (sub steps; or `need` steps): once fewer are left in
@@ -248,30 +250,37 @@ class Simulator:
 
     def frame(self, codec) -> bytes:
         """The datagram of the present step: ODOMETRY, or the sensors' (at rest: no acceleration)."""
+        return self._sample(codec, (0.0, 0.0, 0.0))
+
+    def _sample(self, codec, acc_world) -> bytes:
         if self.sensed is None:
             return codec.state(self.time_usec, self.state)
-        return self._sensed_frame(codec, (0.0, 0.0, 0.0))
-
-    def _sensed_frame(self, codec, acc_world) -> bytes:
         z = self.sensed
-        self.refill()
-        n, nf = sense_and_pack(self.state, self.time_usec, z.SP, z.SX, z.GQ, z.SN, z.SI, acc_world, z.out,
-                               z.pay, codec.seq, codec.sysid, codec.compid)
+        z.refill()
+        SP, SX, GQ, SN, SI, pay = self.sensors
+        n, nf = sense_and_pack(self.state, self.time_usec, SP, SX, GQ, SN, SI, acc_world, z.out, pay,
+                               codec.seq, codec.sysid, codec.compid)
         codec.seq = (codec.seq + nf) & 0xFF
         return z.out[:n].tobytes()
+
+    def _step(self, u, armed: bool):
+        """sim_step on the answer u (thrust and torques, or motor outputs): the mean acceleration."""
+        self.refill(self.sub)
+        if self.rotor_level:
+            self.cmd[:] = np.asarray(u, dtype=np.float64)
+            u = (0.0, 0.0, 0.0, 0.0)
+        return sim_step(self.P, self.X, self.I, self.noise, self.R, self.W, self.cmd, self.rotor_level,
+                        tuple(float(x) for x in u), bool(armed), self.rows, self.sub)
 
     def answer(self, u, armed: bool, codec) -> bytes:
         """The FC's answer u (thrust and torques, or motor outputs) over the exchange's sub
         steps (truth rows in self.rows), and the next datagram (the slow path of the lockstep)."""
-        v0 = self.state[3:6]
-        for j in range(self.sub):
-            self.apply(u, armed)
-            self.rows[j] = self.row
-        if self.sensed is None:
-            return codec.state(self.time_usec, self.state)
-        T = self.sub * self.h
-        v1 = self.state[3:6]
-        return self._sensed_frame(codec, tuple((b - a) / T for a, b in zip(v0, v1)))
+        return self._sample(codec, self._step(u, armed))
+
+    @property
+    def row(self) -> np.ndarray:
+        """The truth row of the last step (the last of the exchange's rows)."""
+        return self.rows[-1]
 
     @property
     def k(self) -> int:
@@ -290,40 +299,22 @@ class Simulator:
         return bool(self.X[X_LANDED])
 
     def apply(self, u, armed: bool):
-        """Apply input u over [t_k, t_k + h] (the paper's vehicle: thrust and torques; a rotor-level
-        one: a normalised command per motor); returns the truth row for t_k; advances k."""
-        self.refill()
-        if self.rotor_level:
-            sim_apply_rotors(self.P, self.X, self.I, self.noise, self.R, self.W,
-                             np.asarray(u, dtype=np.float64), bool(armed), self.row)
-        else:
-            sim_apply(self.P, self.X, self.I, self.noise, tuple(u), bool(armed), self.row)
-        return self.row.tolist()
+        """Apply input u over the exchange's sub steps (the paper's vehicle: thrust and torques; a
+        rotor-level one: a normalised command per motor); returns the last truth row; advances k."""
+        self._step(u, armed)
+        return self.rows[-1].tolist()
 
     def exchange(self, buf: bytes, codec):
-        """The fast lockstep path (sim_exchange): (code, next ODOMETRY frame or None)."""
+        """The fast lockstep path (sim_exchange): (code, the next datagram or None)."""
         self.refill()
         rx_pay, rx_f32 = hilcodec._RX_CONTROLS
-        if self.sensed is not None:
-            z = self.sensed
-            code, n, nf = sim_exchange_sensed(self.P, self.X, self.I, self.noise, self.R, self.W, self.cmd,
-                                              self.rotor_level, z.SP, z.SX, z.GQ, z.SN, z.SI,
-                                              np.frombuffer(buf, np.uint8), rx_pay, rx_f32, z.out, z.pay,
-                                              self.rows, self.sub, codec.seq, codec.sysid, codec.compid)
-            if code != 1:
-                return code, None
-            codec.seq = (codec.seq + nf) & 0xFF
-            return code, z.out[:n].tobytes()
-        if self.rotor_level:
-            code, n = sim_exchange_rotors(self.P, self.X, self.I, self.noise, self.R, self.W, self.cmd,
-                                          np.frombuffer(buf, np.uint8), rx_pay, rx_f32, codec._out,
-                                          codec._sp, codec._sf, self.row, codec.seq, codec.sysid,
-                                          codec.compid)
-        else:
-            code, n = sim_exchange(self.P, self.X, self.I, self.noise, np.frombuffer(buf, np.uint8),
-                                   rx_pay, rx_f32, codec._out, codec._sp, codec._sf, self.row,
+        SP, SX, GQ, SN, SI, pay = self.sensors
+        out = codec._out if self.sensed is None else self.sensed.out
+        code, n, nf = sim_exchange(self.P, self.X, self.I, self.noise, self.R, self.W, self.cmd, self.rotor_level,
+                                   self.sensed is not None, SP, SX, GQ, SN, SI, np.frombuffer(buf, np.uint8),
+                                   rx_pay, rx_f32, out, codec._sp, codec._sf, pay, self.rows, self.sub,
                                    codec.seq, codec.sysid, codec.compid)
         if code != 1:
             return code, None
-        codec.seq = (codec.seq + 1) & 0xFF
-        return code, codec._out[:n].tobytes()
+        codec.seq = (codec.seq + nf) & 0xFF
+        return code, out[:n].tobytes()

@@ -61,7 +61,7 @@ def test_a_campaign_over_two_vehicles_says_how_each_verdict_moves(tmp_path):
 
 
 def test_a_campaign_over_sensors_flies_the_estimator_in_process(tmp_path):
-    """grid.sensors: the points on sensors fly the FC's estimator in process (run_kernel_sensed),
+    """grid.sensors: the points on sensors fly the FC's estimator in process (gcs.runs.inprocess.run_loop),
     their rows carry the estimate's error."""
     import yaml
     c = tmp_path / "c.yaml"

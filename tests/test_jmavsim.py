@@ -90,13 +90,13 @@ def test_our_fc_flies_a_mission_in_jmavsim(tmp_path, truth):
             c.wait_heartbeat(timeout=30)
             c.upload_mission(_mission())
             c.set_mode(MISSION)
-            t_end = time.monotonic() + 60
-            while True:             # jMAVSim's GPS fix comes about 8 s (of its time) in
-                try:
+            t_end = time.monotonic() + 120
+            while True:             # jMAVSim's GPS fix comes about 8 s (of its time) in; a JVM on a
+                try:                # busy machine connects late (no simulator on the HIL link yet)
                     c.arm(True)
                     break
                 except GcsError as e:
-                    assert time.monotonic() < t_end and "GPS" in str(e), e
+                    assert time.monotonic() < t_end and ("GPS" in str(e) or "no simulator" in str(e)), e
                     time.sleep(0.5)
             reached, top, landed = set(), 0.0, False
             t_end = time.monotonic() + 120

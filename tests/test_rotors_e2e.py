@@ -1,5 +1,5 @@
 """The rotor-level vehicle over MAVLink: three processes fly the Iris with motor outputs on the
-HIL link (fc/airframe.py, sitl/simulator.py: sim_exchange_rotors), and the in-process runner
+HIL link (fc/airframe.py, sitl/simulator.py: sim_exchange on a rotor-level vehicle), and the in-process runner
 reproduces the flight bit for bit, motors and rotor speeds included."""
 import os
 

@@ -71,7 +71,7 @@ def test_a_flight_on_sensors_over_mavlink_is_the_in_process_flight_bit_for_bit(s
     from gcs.config.experiment import load
     from gcs.runs.inprocess import simulate
     from e2e_helpers import assert_same_truth
-    from gcs.runs.inprocess_sensed import SETTLE_S
+    from gcs.runs.inprocess import SETTLE_S
     from sitl.truthlog import load as load_truth
     out, res, _ = sensed_runs[sitl]
     exp = load(str(out.parent / "exp.yaml"))

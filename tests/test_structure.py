@@ -180,3 +180,31 @@ def test_no_module_over_400_lines_no_class_over_300():
                 if isinstance(n, ast.ClassDef) and n.end_lineno - n.lineno + 1 > 300:
                     big.append(f"{f.relative_to(ROOT)}: class {n.name} {n.end_lineno - n.lineno + 1} lines")
     assert not big, big
+
+
+def _calls(name):
+    """Where fc/, sitl/ and gcs/ call the function `name`: (file, the function the call is in)."""
+    out = []
+    for pkg in ("fc", "sitl", "gcs"):
+        for f in sorted(pathlib.Path(ROOT, pkg).rglob("*.py")):
+            tree = ast.parse(f.read_text())
+            for fn in ast.walk(tree):
+                if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    for n in ast.walk(fn):
+                        if (isinstance(n, ast.Call) and getattr(n.func, "id", getattr(n.func, "attr", None)) == name):
+                            out.append((str(f.relative_to(ROOT)), fn.name))
+    return sorted(set(out))
+
+
+def test_the_closed_loop_step_is_written_once():
+    """The FC's step and the simulator's step have one body each, called by the drivers, not
+    copied into them: the law from fc_step (and the FlightController's direct update), the
+    vehicle's step from sim_step alone; sim_step from the lockstep's exchange, the Simulator's
+    per-call wrapper and the in-process loop; fc_step from the FC's exchange, its Python path
+    and the in-process loop."""
+    assert _calls("control_step") == [("fc/control.py", "fc_step"), ("fc/control.py", "update_flat")]
+    assert _calls("sim_apply") == _calls("sim_apply_rotors") == [("sitl/simulator.py", "sim_step")]
+    assert _calls("sim_step") == [("gcs/runs/inprocess.py", "run_loop"), ("sitl/simulator.py", "_step"),
+                                  ("sitl/simulator.py", "sim_exchange")]
+    assert _calls("fc_step") == [("fc/control.py", "on_clock"), ("fc/node.py", "fc_exchange"),
+                                 ("gcs/runs/inprocess.py", "run_loop")]

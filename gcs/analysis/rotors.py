@@ -7,7 +7,7 @@
   over the flight's length (PX4 users watch the same thing in their actuator outputs);
 - per rotor: its share of steps at 0 and at 1, its longest stretch at a limit, its speeds.
 The in-process runner streams the first two in its kernel with the same definitions
-(gcs.runs.inprocess.run_kernel_rotors), so a campaign's rows and an experiment's agree.
+(gcs.runs.inprocess.run_loop), so a campaign's rows and an experiment's agree.
 """
 from __future__ import annotations
 

@@ -3,7 +3,7 @@ paper's ideal vehicle in the same run: lockstep flights of the circle (ISMC) thr
 fc processes on the ideal vehicle, the Iris (motors), the ideal vehicle with sensors (the FC on
 its estimator) and the Iris with sensors, taken in turn `repeat` times (a drift of the machine's
 speed hits them alike; the best of each), and in-process runs of the same four (with sensors:
-gcs/runs/inprocess_sensed.py, its 5 s on the ground included). Each figure also as a ratio to
+gcs/runs/inprocess.py on sensors, its 5 s on the ground included). Each figure also as a ratio to
 the ideal vehicle's."""
 from __future__ import annotations
 

@@ -17,7 +17,7 @@ from gcs.errors import ExperimentError
 from gcs.link.client import Client, GcsError
 from gcs.link.launcher import LaunchError, Pair
 from gcs.link.params_file import write_fc_params
-from gcs.runs.inprocess_sensed import SETTLE_S
+from gcs.runs.inprocess import SETTLE_S
 
 
 class Phases:

@@ -1,13 +1,13 @@
 """The in-process runners' scoring, streamed as they fly: the error indices of every declared
 index (gcs.analysis.indices) by the trapezoid rule, one step at a time, and the reference rows a
-kept run records (gcs.runs.inprocess, gcs.runs.inprocess_sensed)."""
+kept run records (gcs.runs.inprocess: run_loop)."""
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
-from fc import allocation
 from fc.common import hil
 from fc.control import OUT_CMD_ATT, OUT_REF_ATT, OUT_REF_ATT_RATE, OUT_SIGMA
 from fc.common.jit import kernel
@@ -21,7 +21,7 @@ N_REF = 16          # per step: reference x, y, z, the attitude command phi_c, t
                     # attitude reference the laws track, r and r' of phi, theta, psi (command-filtered)
 
 
-# the streamed scores (S of run_kernel): [0] samples so far, [1] the last t, [2:5] the last |e| and
+# the streamed scores (S of gcs.runs.inprocess.run_loop): [0] samples so far, [1] the last t, [2:5] the last |e| and
 # [5:8] the last |e|^2 of attitude, altitude, translation, then [8 + K g + i] the declared index i
 # (gcs.analysis.indices.INDICES, K of them) of group g: the trapezoid rule of
 # gcs.analysis.indices.indices, one step at a time, for t^q |e|^p with the exponents PE, QE
@@ -35,6 +35,18 @@ HEALTH_AT = 8 + 3 * K_INDICES
 H_LEN = 21
 SCORE_LEN = HEALTH_AT + H_LEN
 _TWO_PI = 2.0 * math.pi
+
+
+class ScoreArrays(NamedTuple):
+    """What the in-process loop streams, bundled: the scores and health S (SCORE_LEN), the
+    indices' exponents PE, QE, the mixer's counts (saturated steps, total variation, steps) and
+    its last commands, the estimate's errors (gcs.runs.inprocess: _estimate_error)."""
+    S: np.ndarray
+    PE: np.ndarray
+    QE: np.ndarray
+    stats: np.ndarray
+    prev: np.ndarray
+    E: np.ndarray
 
 
 def new_scores():
@@ -159,7 +171,7 @@ def streamed_health(S, h: float, saturated_share=None, estimate=None) -> dict:
 
 
 def streamed_scores(S, energy) -> dict:
-    """The indices run_kernel streamed, in score()'s layout."""
+    """The indices run_loop streamed, in score()'s layout."""
     out = {}
     for g, grp in enumerate(("attitude", "altitude", "translation")):
         out[grp] = {k: float(S[8 + K_INDICES * g + i]) for i, k in enumerate(INDEX_NAMES)}
@@ -168,39 +180,23 @@ def streamed_scores(S, energy) -> dict:
 
 
 @kernel(inline=True)
-def _held(HO, o):
-    """The law's outputs o of a step that ran, kept in HO for the steps that hold them."""
-    for i in range(len(HO)):
-        HO[i] = o[i]
-
-
-@kernel(inline=True)
-def held_counted(cmd, stats, weight):
-    """mix_counted's count for a step that holds the last commands (they do not vary)."""
-    for i in range(len(cmd)):
-        if cmd[i] <= 0.0 or cmd[i] >= 1.0:
-            stats[0] += weight
-            break
-    stats[2] += weight
-
-
-@kernel(inline=True)
-def mix_counted(A, s, o, scratch, cmd, prev, stats, counting, weight):
-    """The FC's mixer on the law's outputs o at state s, the commands rounded to float32 as
-    HIL_ACTUATOR_CONTROLS carries them, and counted into stats: steps with a command at 0 or 1
-    (saturated) and steps, weight each (the steps the commands are held for), and the commands'
-    total variation (from the second on: counting); gcs.analysis.rotors computes the same from a
-    truth log."""
-    allocation.mix(A, (s[6], s[7], s[8], s[9], s[10], s[11]), (o[0], o[1], o[2], o[3]), scratch, cmd)
+def link_motors(cmd, prev, stats, due, counting, weight):
+    """A rotor-level vehicle's motor commands as HIL_ACTUATOR_CONTROLS carries them (rounded to
+    float32 in place when the mixer made them: due), counted into stats: steps with a command at
+    0 or 1 (saturated) and steps, weight each (the steps the commands are held for), and the
+    commands' total variation (from the second on: counting); gcs.analysis.rotors computes the
+    same from a truth log. Between the control clock's ticks they are held: they do not vary."""
     sat = False
     for i in range(len(cmd)):
-        c = hil._f32(cmd[i])
-        cmd[i] = c
+        c = cmd[i]
+        if due:
+            c = hil._f32(c)
+            cmd[i] = c
+            if counting:
+                stats[1] += abs(c - prev[i])
+            prev[i] = c
         if c <= 0.0 or c >= 1.0:
             sat = True
-        if counting:
-            stats[1] += abs(c - prev[i])
-        prev[i] = c
     if sat:
         stats[0] += weight
     stats[2] += weight
