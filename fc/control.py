@@ -87,20 +87,20 @@ class FcArrays(NamedTuple):
 
 
 @kernel(inline=True)
-def fc_step(G, M, C, HO, A, scratch, cmd, s, ref, tu, h_sample):
+def fc_step(G, M, C, HO, A, scratch, cmd, s, ref, tu, h_sample, mixing):
     """The FC's step, written once (the FC's fast path, its Python path through
     FlightController.on_clock and the in-process runner call it): on the control clock C at the
     sample of time tu (control_due), the law (control_step) on the state s and the reference ref;
     its outputs kept in HO and its u in C, held between the clock's ticks; on a rotor-level
-    airframe (A: the mixer's allocation, A_N > 0) the motor outputs mixed into cmd. Returns
-    whether the law ran (due)."""
+    airframe (mixing, and A: the mixer's allocation, A_N > 0) the motor outputs mixed into cmd.
+    Returns whether the law ran (due)."""
     due, h = control_due(C, tu, h_sample)
     if due:
         o = control_step(G, M, s, ref, h)
         hold_u(C, o)
         for i in range(len(HO)):
             HO[i] = o[i]
-        if A[allocation.A_N] > 0:
+        if mixing and A[allocation.A_N] > 0:
             allocation.mix(A, (s[6], s[7], s[8], s[9], s[10], s[11]), (o[0], o[1], o[2], o[3]), scratch, cmd)
     return due
 
@@ -298,6 +298,6 @@ class FlightController:
         if not self.started:
             self.reset(s)
         A, scratch, cmd = self._nomix       # (the FC's Python path mixes apart: fc/airframe.py's Mixer)
-        if not fc_step(self.G, self.M, self.C, self.HO, A, scratch, cmd, tuple(s), ref, tu, h_sample):
+        if not fc_step(self.G, self.M, self.C, self.HO, A, scratch, cmd, tuple(s), ref, tu, h_sample, False):
             return None
         return Output(tuple(self.HO.tolist()))

@@ -120,7 +120,7 @@ def fc_exchange(buf, rx_pay, rx_f32, sensing, srx, v, EC, EX, H, delay, home, G,
         s = fc_sense(EC, EX, H, v, gps, delay, home)
     h = (tu - last_tu) * 1e-6 if (last_tu >= 0 and tu > last_tu) else h_prev
     ref = traj_eval(TX, TC, off, TY, (tu - src_t0_us) * 1e-6)
-    due = fc_step(G, M, C, HO, A, scratch, cmd, s, ref, tu, h)
+    due = fc_step(G, M, C, HO, A, scratch, cmd, s, ref, tu, h, True)
     u = (C[C_U], C[C_U + 1], C[C_U + 2], C[C_U + 3])
     if A[allocation.A_N] > 0:
         n = hilcodec.pack_motors(out, tx_pay, tx_f32, seq, sysid, compid, tu, cmd, True)

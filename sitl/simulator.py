@@ -130,20 +130,19 @@ def _state(X):
             X[X_S + 8], X[X_S + 9], X[X_S + 10], X[X_S + 11])
 
 
-@kernel("UniTuple(float64, 3)(float64[:], float64[:], int64[:], float64[:, :], float64[:], float64[:], "
-        "float64[:], boolean, UniTuple(float64, 4), boolean, float64[:, :], int64)")
-def sim_step(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, sub):
+@kernel(inline=True)
+def sim_step(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, r0, sub):
     """The simulator's step, whatever the vehicle: the FC's answer (u, thrust and torques; or on a
     rotor-level vehicle, R and W its rotors, the motor outputs cmd) held over sub steps of h (the
-    exchange: 1 with ODOMETRY, the IMU's interval with sensors), a truth row each into rows[0..sub);
+    exchange: 1 with ODOMETRY, the IMU's interval with sensors), a truth row each into rows[r0 .. r0 + sub);
     the vehicle's own step is sim_apply or sim_apply_rotors. Returns the mean world acceleration
     over the sub steps (what the accelerometer of the next sample measures)."""
     v0 = (X[X_S + 3], X[X_S + 4], X[X_S + 5])
     for j in range(sub):
         if rotor:
-            sim_apply_rotors(P, X, I, noise, R, W, cmd, armed, rows[j])
+            sim_apply_rotors(P, X, I, noise, R, W, cmd, armed, rows[r0 + j])
         else:
-            sim_apply(P, X, I, noise, u, armed, rows[j])
+            sim_apply(P, X, I, noise, u, armed, rows[r0 + j])
     T = sub * I[I_HUS] * 1e-6
     return ((X[X_S + 3] - v0[0]) / T, (X[X_S + 4] - v0[1]) / T, (X[X_S + 5] - v0[2]) / T)
 
@@ -178,7 +177,7 @@ def sim_exchange(P, X, I, noise, R, W, cmd, rotor, sensing, SP, SX, GQ, SN, SI, 
         return code, 0, 0
     if tu != I[I_K] * I[I_HUS]:
         return 4, 0, 0
-    a = sim_step(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, sub)
+    a = sim_step(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, 0, sub)
     n, nf = sim_sample(X, I, sensing, SP, SX, GQ, SN, SI, a, out, tx_pay, tx_f32, pay, seq, sysid, compid)
     return 1, n, nf
 
@@ -270,7 +269,7 @@ class Simulator:
             self.cmd[:] = np.asarray(u, dtype=np.float64)
             u = (0.0, 0.0, 0.0, 0.0)
         return sim_step(self.P, self.X, self.I, self.noise, self.R, self.W, self.cmd, self.rotor_level,
-                        tuple(float(x) for x in u), bool(armed), self.rows, self.sub)
+                        tuple(float(x) for x in u), bool(armed), self.rows, 0, self.sub)
 
     def answer(self, u, armed: bool, codec) -> bytes:
         """The FC's answer u (thrust and torques, or motor outputs) over the exchange's sub

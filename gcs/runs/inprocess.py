@@ -50,15 +50,14 @@ Z4 = (0.0, 0.0, 0.0, 0.0)
 
 
 @kernel(inline=True)
-def _sample(sim, sensing, sens, est, link, e, settle):
+def _sample(X, I, sensing, sens, est, link, e, settle):
     """The FC's view of the simulator's present step: the state through ODOMETRY's roundings, or
     with sensors the sample's datagram packed (sitl's sense_and_pack) and parsed into the
     estimator (fc_sense; at rest, its gyro offsets learnt, until the FC arms at `settle`)."""
-    X = sim.X
     s_true = (X[0], X[1], X[2], X[3], X[4], X[5], X[6], X[7], X[8], X[9], X[10], X[11])
     if not sensing:
         return s_true, hil.roundtrip_state(s_true)
-    tu = sim.I[I_K] * sim.I[I_HUS]
+    tu = I[I_K] * I[I_HUS]
     a = link.acc
     nb, nf = sense_and_pack(s_true, tu, sens.SP, sens.SX, sens.GQ, sens.SN, sens.SI, (a[0], a[1], a[2]),
                             link.buf, link.pay, 0, 1, 25)
@@ -81,7 +80,7 @@ def _estimate_error(E, s, s_true):
     E[5] = max(E[5], math.sqrt(dx * dx + dy * dy))
 
 
-@kernel
+@kernel(inline=True)
 def run_loop(e0, n_ex, settle, sub, sim, rotor, sensing, sens, fc, est, tr, sc, link, rows, refs, keep, energy):
     """Exchanges e0 .. e0 + n_ex - 1 of the closed loop, as the three processes make them: the
     sample (_sample), from exchange `settle` on (armed) the FC's step (fc_step) on the mission's
@@ -92,41 +91,72 @@ def run_loop(e0, n_ex, settle, sub, sim, rotor, sensing, sens, fc, est, tr, sc, 
     (fc.trajectory.TrajArrays), sc (gcs.runs.scoring.ScoreArrays), link (this module's
     LinkArrays). rows / refs: the truth log and reference (n x width, if keep; else the last
     exchange's). Returns the energy."""
-    hus = sim.I[I_HUS]
+    P, X, I, noise, R, W = sim.P, sim.X, sim.I, sim.noise, sim.R, sim.W
+    G, M, C, HO, A, scratch, cmd = fc.G, fc.M, fc.C, fc.HO, fc.A, fc.scratch, fc.cmd
+    S, PE, QE = sc.S, sc.PE, sc.QE
+    hus = I[I_HUS]
     h_ctrl = sub * hus * 1e-6
     t0_us = settle * sub * hus
     for j in range(n_ex):
         e = e0 + j
-        tu = sim.I[I_K] * hus
-        s_true, s = _sample(sim, sensing, sens, est, link, e, settle)
+        tu = I[I_K] * hus
+        s_true, s = _sample(X, I, sensing, sens, est, link, e, settle)
         armed = e >= settle
         u = Z4
         ref = s_true                # (a placeholder until armed: no reference is flown)
         if armed:
             if e == settle:
-                control_reset(fc.G, fc.M, s[6], s[7])
+                control_reset(G, M, s[6], s[7])
             ref = traj_eval(tr.X, tr.C, tr.off, tr.Y, (tu - t0_us) * 1e-6)
-            due = fc_step(fc.G, fc.M, fc.C, fc.HO, fc.A, fc.scratch, fc.cmd, s, ref, tu, h_ctrl)
-            energy = energy_step(energy, fc.HO, h_ctrl)
+            due = fc_step(G, M, C, HO, A, scratch, cmd, s, ref, tu, h_ctrl, rotor)
+            energy = energy_step(energy, HO, h_ctrl)
             if rotor:
-                link_motors(fc.cmd, sc.prev, sc.stats, due, e > settle, float(sub))
+                link_motors(cmd, sc.prev, sc.stats, due, e > settle, float(sub))
             else:
-                u = hil.roundtrip_controls((fc.HO[0], fc.HO[1], fc.HO[2], fc.HO[3]))
+                u = hil.roundtrip_controls((HO[0], HO[1], HO[2], HO[3]))
             if sensing and (e - settle) * h_ctrl >= 10.0:
                 _estimate_error(sc.E, s, s_true)
         elif rotor:
-            for i in range(len(fc.cmd)):
-                fc.cmd[i] = 0.0
+            for i in range(len(cmd)):
+                cmd[i] = 0.0
         r0 = j * sub if keep else 0
-        a = sim_step(sim.P, sim.X, sim.I, sim.noise, sim.R, sim.W, fc.cmd, rotor, u, armed, rows[r0:r0 + sub], sub)
-        link.acc[0], link.acc[1], link.acc[2] = a
+        a = sim_step(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, r0, sub)
+        if sensing:
+            link.acc[0], link.acc[1], link.acc[2] = a
         if armed:
             for k in range(sub):
                 row = rows[r0 + k]
                 # one step an exchange: its own reference; with sensors each step's at its time
                 rk = traj_eval(tr.X, tr.C, tr.off, tr.Y, row[ROW_TF]) if sensing else ref
-                _record(sc.S, sc.PE, sc.QE, row, fc.HO, rk, refs, r0 + k, keep, sim.P)
+                _record(S, PE, QE, row, HO, rk, refs, r0 + k, keep, P)
     return energy
+
+
+# run_loop compiled once per kind of vehicle: rotor and sensing constants there (and without sensors
+# one step an exchange, no time on the ground), so that the compiler drops the branches a kind never
+# takes (the loop itself is written once, above)
+@kernel
+def _loop_ideal(e0, n_ex, settle, sub, sim, sens, fc, est, tr, sc, link, rows, refs, keep, energy):
+    return run_loop(e0, n_ex, 0, 1, sim, False, False, sens, fc, est, tr, sc, link, rows, refs, keep, energy)
+
+
+@kernel
+def _loop_rotors(e0, n_ex, settle, sub, sim, sens, fc, est, tr, sc, link, rows, refs, keep, energy):
+    return run_loop(e0, n_ex, 0, 1, sim, True, False, sens, fc, est, tr, sc, link, rows, refs, keep, energy)
+
+
+@kernel
+def _loop_sensed(e0, n_ex, settle, sub, sim, sens, fc, est, tr, sc, link, rows, refs, keep, energy):
+    return run_loop(e0, n_ex, settle, sub, sim, False, True, sens, fc, est, tr, sc, link, rows, refs, keep, energy)
+
+
+@kernel
+def _loop_rotors_sensed(e0, n_ex, settle, sub, sim, sens, fc, est, tr, sc, link, rows, refs, keep, energy):
+    return run_loop(e0, n_ex, settle, sub, sim, True, True, sens, fc, est, tr, sc, link, rows, refs, keep, energy)
+
+
+LOOPS = {(False, False): _loop_ideal, (True, False): _loop_rotors, (False, True): _loop_sensed,
+         (True, True): _loop_rotors_sensed}
 
 
 class LinkArrays(NamedTuple):
@@ -175,6 +205,7 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
     link = LinkArrays(z.out if sensing else np.zeros(1, np.uint8), sim.sensors.pay, np.zeros(SENSOR_OUT), np.zeros(3))
     energy = 0.0
     per = max(1, NOISE_BLOCK // sub)
+    loop = LOOPS[bool(rotor), sensing]
     t0 = time.perf_counter()
     # in blocks of NOISE_BLOCK steps, each with the block of unit draws the simulator takes:
     # the same sequence, and memory that does not grow with the mission
@@ -184,8 +215,8 @@ def simulate(sitl_cfg, params: dict, items, duration: float, seed: int | None = 
         if sensing:
             z.refill(m)
         rw, rf = (rows[e0 * sub:(e0 + m) * sub], refs[e0 * sub:(e0 + m) * sub]) if keep_truth else (rows, refs)
-        energy = run_loop(e0, m, settle, sub, sim.arrays, rotor, sensing, sim.sensors, fc, est.arrays,
-                          traj.arrays, sc, link, rw, rf, keep_truth, energy)
+        energy = loop(e0, m, settle, sub, sim.arrays, sim.sensors, fc, est.arrays, traj.arrays, sc, link, rw, rf,
+                      keep_truth, energy)
     wall = time.perf_counter() - t0
     n = n_ex * sub
     flown = (n_ex - settle) * h_ctrl
