@@ -53,7 +53,7 @@ class Flight:
 
     def ref_time(self) -> float:
         """Seconds since the active reference started (integer microseconds first, so that the
-        in-process runner, gcs/inprocess.py, reproduces it bit for bit)."""
+        in-process runner, gcs/runs/inprocess.py, reproduces it bit for bit)."""
         return ((self.t_us or 0) - self.src_t0_us) * 1e-6
 
     def sim_alive(self) -> bool:

@@ -4,7 +4,7 @@ Each subsystem flies, on its sliding surface or as its nominal part, the PD-like
 e'' = -k1 e - k2 e' of the normalised double integrator (Table 2's gains; the laws' linear parts:
 `linear(p, sub, q)` of a law plug-in, else its K1, K2). Condition (34) of Proposition 2 has a
 solution P for these gains if and only if every pole of A - B K has real part < -alpha / 2
-(gcs/lmi.py gives the proof: with X = P^-1 it is a Lyapunov inequality for A - B K + alpha / 2 I),
+(gcs/design/lmi.py gives the proof: with X = P^-1 it is a Lyapunov inequality for A - B K + alpha / 2 I),
 whatever eps. So the check is exact, needs no solver and costs microseconds: the slowest pole of
 s^2 + k2 s + k1.
 

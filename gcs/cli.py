@@ -32,7 +32,7 @@ def main(argv=None) -> int:
     s.add_argument("--eps", required=True,
                    help="epsilon > 0 of eq. (34), or LO:HI:N for a map (N geometrically spaced values)")
     s.add_argument("--objective", choices=("min-gain", "min-bound", "max-margin"), default="min-gain",
-                   help="what the synthesis optimises (default min-gain; see gcs/lmi.py)")
+                   help="what the synthesis optimises (default min-gain; see gcs/design/lmi.py)")
     s.add_argument("--gain-cap", type=float, default=100.0,
                    help="||K|| cap of min-bound and max-margin (default 100)")
     s.add_argument("--delta", type=float, default=None,

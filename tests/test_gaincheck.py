@@ -55,7 +55,7 @@ def test_failing_gains(over, failed):
 
 def test_the_check_agrees_with_the_lmi():
     """Away from the boundary; near it the ground station's certificate also asks for a margin
-    (gcs/lmi.py: t / eps >= 0.001), which the FC's exact feasibility test does not."""
+    (gcs/design/lmi.py: t / eps >= 0.001), which the FC's exact feasibility test does not."""
     from gcs.design.lmi import verify
     for k1, k2, a in ((11.0762, 7.9104, 3.2), (11.0762, 7.9104, 3.8), (3.0, 1.0, 0.5), (3.0, 1.0, 1.1)):
         p = defaults(Z_K1=k1, Z_K2=k2, LMI_ALPHA=a)

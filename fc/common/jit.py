@@ -2,7 +2,7 @@
 
 Every kernel is written once, in plain-float Python that numba compiles: the simulator and the
 FC processes call the compiled functions step by step, and the in-process runner
-(gcs/inprocess.py) compiles one loop around the very same functions. No fastmath: IEEE
+(gcs/runs/inprocess.py) compiles one loop around the very same functions. No fastmath: IEEE
 arithmetic in the order written, the results equal plain Python's.
 
 The cache. numba caches each compiled kernel keyed by its own source file only: a kernel that

@@ -65,7 +65,7 @@ def _wrap(a):
 
 def signals(truth, ref, h: float) -> dict:
     """{loop: (e, e', e'')} at the truth log's steps from the replay's reference rows
-    (gcs.inprocess.N_REF columns); e'' by forward differences (the last sample repeated)."""
+    (gcs.runs.scoring.N_REF columns); e'' by forward differences (the last sample repeated)."""
     d = truth
 
     def fwd(v):

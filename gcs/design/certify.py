@@ -1,7 +1,7 @@
 """Verify before flying: the certificate of every gain a set of parameter values would fly.
 
 For each controller (fc/laws), the normalised closed loops its subsystems fly (fc.gaincheck:
-nominal_gains) are certified by Proposition 2 (gcs.lmi.verify: (34) with its margin) at alpha and
+nominal_gains) are certified by Proposition 2 (gcs.design.lmi.verify: (34) with its margin) at alpha and
 eps; the outer x / y loop, which the paper leaves outside the LMI, is verified too and reported,
 but does not decide (the FC only needs it stable). `gcs params upload`, `gcs params load` and
 `gcs experiment` refuse gains that fail, unless told to force them.

@@ -71,7 +71,7 @@ def compute(alphas, epss, objective="min-gain", gain_cap=lmi.GAIN_CAP, delta=1.0
     m["wall_seconds"] = time.monotonic() - t0
     m["feasibility_note"] = ("(A, B) is controllable, so some gain satisfies (34) at every alpha, eps > 0; "
                              "given gains satisfy it iff every closed-loop pole decays faster than alpha / 2, "
-                             "whatever eps (gcs/lmi.py). Points marked not certified are the solver's or the "
+                             "whatever eps (gcs/design/lmi.py). Points marked not certified are the solver's or the "
                              "margin rule's.")
     log(f"gcs synth: {n} points in {m['wall_seconds']:.1f} s")
     return m
