@@ -43,16 +43,30 @@ def est_config(cfg=None) -> np.ndarray:
     return EC
 
 
-class EstimatorConfig:
-    """The estimator's constants (its defaults: the Iris's sensors of sitl/sensors.py)."""
+# the estimator's constants and the parameters they come from (the FC's: config below)
+FIELDS = {"k_p": "EST_ATT_KP", "k_i": "EST_BIAS_KI", "k_mag": "EST_MAG_K", "declination_deg": "EST_MAG_DEC",
+          "acc_noise": "EST_ACC_NOISE", "gps_pos_noise": "EST_GPS_P_NOISE", "gps_vel_noise": "EST_GPS_V_NOISE",
+          "baro_noise": "EST_BARO_NOISE", "gps_height": "EST_GPS_HGT", "gyro_cal": "EST_GYRO_CAL",
+          "truth": "EST_TRUTH"}
+CASTS = {"gps_height": bool, "gyro_cal": bool, "truth": int}
 
-    def __init__(self, k_p=0.2, k_i=0.05, k_mag=0.5, declination_deg=3.0, acc_noise=0.35,
-                 gps_pos_noise=0.5, gps_vel_noise=0.3, baro_noise=0.5, history=0.5, gps_height=True,
-                 gyro_cal=False, truth=0):
-        self.k_p, self.k_i, self.k_mag, self.declination_deg = k_p, k_i, k_mag, declination_deg
-        self.acc_noise, self.gps_pos_noise, self.gps_vel_noise = acc_noise, gps_pos_noise, gps_vel_noise
-        self.baro_noise, self.history, self.gps_height = baro_noise, history, gps_height
-        self.gyro_cal, self.truth = gyro_cal, truth
+
+class EstimatorConfig:
+    """The estimator's constants. Each one not given is its parameter's value in p (a mapping
+    name -> value), else the parameter's default as the FC holds it (fc.param_table: a REAL32 in
+    float32), so that an estimator made here is the one the FC flies. history: the GPS delay's,
+    at least 0.5 s."""
+
+    def __init__(self, p=None, **given):
+        if p is None:
+            from .param_table import ParamStore     # (it imports this module's declarations)
+            p = ParamStore().gains()
+        for f, name in FIELDS.items():
+            v = given.pop(f) if f in given else p[name]
+            setattr(self, f, CASTS.get(f, float)(v))
+        self.history = float(given.pop("history", max(0.5, 2.0 * p["EST_GPS_DELAY"] * 1e-3)))
+        if given:
+            raise TypeError(f"EstimatorConfig: unknown {', '.join(sorted(given))}")
 
 
 class Estimator:
@@ -142,11 +156,7 @@ def params() -> list:
 
 def config(p) -> np.ndarray:
     """The estimator's EC from the parameter values p."""
-    return est_config(EstimatorConfig(
-        k_p=p["EST_ATT_KP"], k_i=p["EST_BIAS_KI"], k_mag=p["EST_MAG_K"], declination_deg=p["EST_MAG_DEC"],
-        acc_noise=p["EST_ACC_NOISE"], gps_pos_noise=p["EST_GPS_P_NOISE"], gps_vel_noise=p["EST_GPS_V_NOISE"],
-        baro_noise=p["EST_BARO_NOISE"], history=max(0.5, 2.0 * p["EST_GPS_DELAY"] * 1e-3),
-        gps_height=bool(p["EST_GPS_HGT"]), gyro_cal=bool(p["EST_GYRO_CAL"]), truth=int(p["EST_TRUTH"])))
+    return est_config(EstimatorConfig(p))
 
 
 @kernel("UniTuple(float64, 12)(float64[:], float64[:], float64[:, :], float64[:], boolean, float64, "

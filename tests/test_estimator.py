@@ -4,6 +4,7 @@ outliers are rejected by the innovation gate, silent sensors become unhealthy.""
 import math
 
 import numpy as np
+import pytest
 
 from fc.estimation import Estimator
 from sitl.sensors import SensorConfig, Sensors
@@ -202,3 +203,19 @@ def test_a_vehicle_moved_while_disarmed_is_not_taken_for_a_gyro_offset():
     est.EX[es.E_REST] = 1.0
     fly(lambda t: (0.0,) * 6 + (0.0, 0.0, 0.5 * t) + (0.0, 0.0, 0.5), 5.0, sensors=sn, est=est)
     assert abs(est.gyro_bias[2]) < 0.05
+
+
+def test_the_default_estimator_is_the_one_the_fc_flies():
+    """EstimatorConfig's defaults are the parameters' (EST_GPS_HGT 0, EST_GYRO_CAL 1, ...), as the
+    FC holds them: a unit test of Estimator() tests the estimator the FC configures."""
+    from fc.estimation import EstimatorConfig, config, est_config
+    from fc.param_table import ParamStore
+    store = ParamStore()
+    assert np.array_equal(est_config(EstimatorConfig()), config(store.gains()))
+    c = EstimatorConfig()
+    assert c.gps_height is False and c.gyro_cal is True and c.truth == 0
+    store.set("EST_GPS_HGT", 1)
+    assert EstimatorConfig(store.gains()).gps_height is True
+    assert EstimatorConfig(gyro_cal=False).gyro_cal is False
+    with pytest.raises(TypeError, match="unknown"):
+        EstimatorConfig(gps_hight=True)
