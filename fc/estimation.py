@@ -24,7 +24,7 @@ from .common import frames
 from .common.geo import global_to_ned
 from .common.jit import kernel
 from .common.sensorcodec import BARO_BITS, HSQ_OUT, MAG_BITS
-from .param_decl import INT32, REAL32, Param
+from .param_decl import INT32, REAL32, Param, f32
 
 HEALTH = ("imu", "gps", "baro", "mag")
 
@@ -59,8 +59,7 @@ class EstimatorConfig:
 
     def __init__(self, p=None, **given):
         if p is None:
-            from .param_table import ParamStore     # (it imports this module's declarations)
-            p = ParamStore().gains()
+            p = {q.name: f32(q.default) if q.type == REAL32 else q.default for q in params()}
         for f, name in FIELDS.items():
             v = given.pop(f) if f in given else p[name]
             setattr(self, f, CASTS.get(f, float)(v))

@@ -208,3 +208,15 @@ def test_the_closed_loop_step_is_written_once():
                                   ("sitl/simulator.py", "sim_exchange")]
     assert _calls("fc_step") == [("fc/control.py", "on_clock"), ("fc/node.py", "fc_exchange"),
                                  ("gcs/runs/inprocess.py", "run_loop")]
+
+
+def test_the_readme_reads_in_five_minutes():
+    """At most 120 lines, no table cell over 40 words; the detail lives in docs/."""
+    text = pathlib.Path(ROOT, "README.md").read_text()
+    assert len(text.splitlines()) <= 120
+    for line in text.splitlines():
+        if line.startswith("|"):
+            for cell in line.strip("|").split("|"):
+                assert len(cell.split()) <= 40, cell
+    for doc in ("USAGE", "RESULTS", "PROTOCOL", "SPEED", "ARCHITECTURE"):
+        assert f"(docs/{doc}.md)" in text and pathlib.Path(ROOT, "docs", f"{doc}.md").exists(), doc
