@@ -42,7 +42,10 @@ def fly(tmp, experiment, controllers, duration, window, seed=4, sitl="sitl.yaml"
                        cwd=str(tmp))
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     with open(out / "results.json") as f:
-        return out, json.load(f), p.stdout
+        res = json.load(f)
+    from gcs.analysis.results import SCHEMA_VERSION
+    assert res["schema_version"] == SCHEMA_VERSION, res.get("schema_version")
+    return out, res, p.stdout
 
 
 def start_pair(storage=None, sitl_args=(), capture_sitl=False, link_timeout=5):

@@ -59,6 +59,11 @@ class RunResult:
                    list(d.get("flags") or []))
 
 
+# results.json's layout: its version says which readers understand it (1: the layout of
+# docs/RESULTS.md, "What an experiment does"); a change of a key's meaning raises it
+SCHEMA_VERSION = 1
+
+
 @dataclass
 class ExperimentResult:
     experiment: str
@@ -81,7 +86,7 @@ class ExperimentResult:
     truth_logs: dict | None = None       # {"bytes": {controller: size}, "kept": whether they stay}
 
     def to_dict(self) -> dict:
-        d = {"gusts": self.gusts, "experiment": self.experiment, "title": self.title, "config": self.config,
+        d = {"schema_version": SCHEMA_VERSION, "gusts": self.gusts, "experiment": self.experiment, "title": self.title, "config": self.config,
              "duration": self.duration, "seed": self.seed, "step": self.step,
              "controllers": {c: r.to_dict() for c, r in self.controllers.items()},
              "gain_certificates": self.gain_certificates, "parameters": dict(self.parameters),
