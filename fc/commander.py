@@ -338,7 +338,7 @@ class Commander:
         return self.flight.control(s, self.armed), self.armed
 
     def fast_step(self):
-        """The constants of the node's fast path (fc.node.fc_exchange) when the next step is a
+        """The constants of the node's fast path (fc.exchange.fc_exchange) when the next step is a
         plain step of a timed mission (armed, flying its trajectory, nothing pending), else None."""
         f = self.flight
         src = f.source

@@ -154,7 +154,7 @@ def test_analyze_rejects_non_logs(tmp_path):
 @pytest.mark.parametrize("ctrl,cid", [("PD", 0), ("ISMC", 2)])
 def test_in_process_run_equals_the_three_process_run(circle_run, ctrl, cid):
     """Same physics and control code with no transport: the truth log is reproduced exactly.
-    (In flight the FC steps through its one-call fast path, fc.node.fc_exchange, and the sitl
+    (In flight the FC steps through its one-call fast path, fc.exchange.fc_exchange, and the sitl
     through sim_exchange; the in-process loop calls the kernels one by one, as the slow paths do.)"""
     from sitl.config import load
     from sitl.truthlog import load as load_truth

@@ -206,7 +206,7 @@ def test_the_closed_loop_step_is_written_once():
     assert _calls("sim_apply") == _calls("sim_apply_rotors") == [("sitl/simulator.py", "sim_step")]
     assert _calls("sim_step") == [("gcs/runs/inprocess.py", "run_loop"), ("sitl/simulator.py", "_step"),
                                   ("sitl/simulator.py", "sim_exchange")]
-    assert _calls("fc_step") == [("fc/control.py", "on_clock"), ("fc/node.py", "fc_exchange"),
+    assert _calls("fc_step") == [("fc/control.py", "on_clock"), ("fc/exchange.py", "fc_exchange"),
                                  ("gcs/runs/inprocess.py", "run_loop")]
 
 

@@ -258,6 +258,11 @@ class Codec:
         self._sp, self._sf = _scratch(ODO_SIZE, 8, 55)
         self._cp, self._cf = _scratch(ACT_SIZE, 16, 16)
 
+    @property
+    def tx_buffers(self):
+        """The answer's frame and the HIL_ACTUATOR_CONTROLS scratch, for a kernel that packs it."""
+        return self._out, self._cp, self._cf
+
     def state(self, time_usec: int, s) -> bytes:
         """Paper-frame state -> ODOMETRY frame (same as fc.common.hil.encode_state)."""
         n = pack_state(self._out, self._sp, self._sf, self.seq, self.sysid, self.compid,
@@ -282,6 +287,7 @@ class Codec:
 
 _RX_STATE = _scratch(ODO_SIZE, 8, 55)
 _RX_CONTROLS = _scratch(ACT_SIZE, 16, 16)
+RX_STATE = _RX_STATE            # (a kernel's parse scratch: fc/exchange.py)
 
 
 def parse_state(buf: bytes):

@@ -288,3 +288,4 @@ def parse_sensors(buf: bytes):
 
 
 _RX = np.zeros(80, np.uint8)
+RX = _RX                        # (a kernel's parse scratch: fc/exchange.py)
