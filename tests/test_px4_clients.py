@@ -118,10 +118,14 @@ def test_mavproxy_flight_against_px4(tmp_path):
     with px4_in_our_sim(tmp_path) as sim:
         out = _mavproxy(sim.gcs_url, [
             ("param set MIS_TAKEOFF_ALT 3", r"MIS_TAKEOFF_ALT", 30),
+            # PX4's RTL climbs to RTL_RETURN_ALT (30 m by default) before it returns: 8 m keeps the
+            # flight short in simulated time, which a busy machine stretches on the wall clock
+            ("param set RTL_RETURN_ALT 8", r"RTL_RETURN_ALT", 30),
+            ("param set RTL_DESCEND_ALT 5", r"RTL_DESCEND_ALT", 30),
             ("arm throttle", r"ARMED", 20),
             ("takeoff 491", r"Takeoff detected|TAKEOFF", 30),
             ("wp load square.txt", r"ACCEPTED|accepted", 20),
             ("long DO_SET_MODE 1 4 4", r"MISSION>|Mission finished|mission", 60),
-            ("long NAV_RETURN_TO_LAUNCH", r"Disarmed by landing|DISARMED", 360),   # (RTL climbs to 30 m)
+            ("long NAV_RETURN_TO_LAUNCH", r"Disarmed by landing|DISARMED", 360),
         ], str(tmp_path), wait=15.0)
     assert "ARMED" in out and ("RTL>" in out or "RTL" in out), out[-3000:]
