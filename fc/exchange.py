@@ -35,9 +35,10 @@ def fc_exchange(buf, rx_pay, rx_f32, sensing, srx, v, EC, EX, H, delay, home, G,
     on a rotor-level airframe the mixer's motor outputs into cmd; between the clock's ticks the
     last command is sent again), the energy E of eq. (71) advanced, and HIL_ACTUATOR_CONTROLS
     packed into out (thrust and torques, or the motor outputs). Returns (kind, time_usec, state,
-    reference, frame length, energy): kind 1 stepped, 7 answered with the last command held, 5
-    the state already answered (time_usec == last_tu), 6 a time that does not follow last_tu,
-    else the unpacker's code (0 not such a frame, 2 / 3 unusable): the Python path reports those."""
+    reference, frame length, energy): kind STEPPED, HELD (answered with the last command held),
+    RESENT (the state already answered: time_usec == last_tu), NOT_NEXT (a time that does not
+    follow last_tu), else the unpacker's code (0 not such a frame, 2 / 3 unusable): the Python
+    path reports those."""
     z12 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     gps = False
     if sensing:
@@ -49,9 +50,9 @@ def fc_exchange(buf, rx_pay, rx_f32, sensing, srx, v, EC, EX, H, delay, home, G,
     if code != 1:
         return code, tu, s, z12, 0, E
     if tu == last_tu:
-        return 5, tu, s, z12, 0, E
+        return RESENT, tu, s, z12, 0, E
     if last_tu >= 0 and (tu < last_tu or tu - last_tu > MAX_STEP_US):
-        return 6, tu, s, z12, 0, E
+        return NOT_NEXT, tu, s, z12, 0, E
     if sensing:
         EX[E_REST] = 0.0            # armed: the gyro's offsets are not learnt at rest
         s = fc_sense(EC, EX, H, v, gps, delay, home)
@@ -63,7 +64,7 @@ def fc_exchange(buf, rx_pay, rx_f32, sensing, srx, v, EC, EX, H, delay, home, G,
         n = hilcodec.pack_motors(out, tx_pay, tx_f32, seq, sysid, compid, tu, cmd, True)
     else:
         n = hilcodec.pack_controls(out, tx_pay, tx_f32, seq, sysid, compid, tu, u, True)
-    return 1 if due else 7, tu, s, ref, n, energy_step(E, u, h)
+    return STEPPED if due else HELD, tu, s, ref, n, energy_step(E, u, h)
 
 
 class Exchange:

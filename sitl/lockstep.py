@@ -27,7 +27,7 @@ import time
 from fc.common import hil, hilcodec
 from fc.common.link import UdpLink
 
-from .simulator import Simulator
+from .simulator import STALE, STEPPED, UNUSABLE, Simulator
 
 
 def _answer_armed(d: bytes, sim: Simulator):
@@ -108,13 +108,13 @@ def run_lockstep(sim: Simulator, link: UdpLink, truth=None, realtime: bool = Fal
                         hold_us = None
                         log(f"sitl: FC armed at t = {sim.time_usec / 1e6:.3f} s; the clock runs")
                 kind, frame = sim.exchange(d, codec)
-                if kind == 1:
+                if kind == STEPPED:
                     nxt = frame
                     continue
-                if kind == 4:       # an answer to another step (a resend crossed ours)
+                if kind == STALE:   # an answer to another step (a resend crossed ours)
                     continue
                 c = None
-                if kind == 3:
+                if kind == UNUSABLE:
                     reject(hilcodec.MOTOR_RANGE if sim.rotor_level else "non-finite values")
                     continue
                 for m in link.parse(d):     # not our fast path: let pymavlink look at it

@@ -33,6 +33,9 @@ X_S, X_LANDED, X_WIND = 0, 12, 13
 X_LEN = X_WIND + wind.WX_LEN
 I_K, I_KARM, I_HUS, I_NOISE, I_LEN = 0, 1, 2, 3, 4
 NOISE_BLOCK = 4096          # unit draws are taken in blocks; the sequence is one draw a step
+# sim_exchange's codes: stepped, not an answer frame, unusable values (non-finite, a motor output
+# outside -1..1), an answer to another step (stale)
+STEPPED, NOT_ANSWER, UNUSABLE, STALE = 1, 0, 3, 4
 
 
 class SimArrays(NamedTuple):
@@ -166,8 +169,9 @@ def sim_exchange(P, X, I, noise, R, W, cmd, rotor, sensing, SP, SX, GQ, SN, SI, 
     """One lockstep exchange in one call: the FC's answer in buf to the present step (motor
     outputs into cmd on a rotor-level vehicle, else HIL_ACTUATOR_CONTROLS' thrust and torques)
     held over the exchange's sub steps (sim_step), then the next step's datagram into out
-    (sim_sample). Returns (code, length, frames): code 1 stepped, 0 not such a frame, 3
-    non-finite values (or a motor output outside -1..1), 4 a frame for another step (stale)."""
+    (sim_sample). Returns (code, length, frames): STEPPED, NOT_ANSWER (not such a frame),
+    UNUSABLE (non-finite values, or a motor output outside -1..1), STALE (a frame for another
+    step); the unpackers' codes are the same numbers."""
     if rotor:
         code, tu, armed = hilcodec.unpack_motors(buf, rx_pay, rx_f32, cmd)
         u = (0.0, 0.0, 0.0, 0.0)
@@ -176,10 +180,10 @@ def sim_exchange(P, X, I, noise, R, W, cmd, rotor, sensing, SP, SX, GQ, SN, SI, 
     if code != 1:
         return code, 0, 0
     if tu != I[I_K] * I[I_HUS]:
-        return 4, 0, 0
+        return STALE, 0, 0
     a = sim_step(P, X, I, noise, R, W, cmd, rotor, u, armed, rows, 0, sub)
     n, nf = sim_sample(X, I, sensing, SP, SX, GQ, SN, SI, a, out, tx_pay, tx_f32, pay, seq, sysid, compid)
-    return 1, n, nf
+    return STEPPED, n, nf
 
 
 class Simulator:
@@ -313,7 +317,7 @@ class Simulator:
                                    self.sensed is not None, SP, SX, GQ, SN, SI, np.frombuffer(buf, np.uint8),
                                    rx_pay, rx_f32, out, codec._sp, codec._sf, pay, self.rows, self.sub,
                                    codec.seq, codec.sysid, codec.compid)
-        if code != 1:
+        if code != STEPPED:
             return code, None
         codec.seq = (codec.seq + nf) & 0xFF
         return code, out[:n].tobytes()
